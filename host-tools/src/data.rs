@@ -1,0 +1,212 @@
+//! The data CSV format (`SPEC.md` §8): one row per sample, a header of
+//! fixed names, SI units, angles in rad.
+//!
+//! Readers accept any subset of the columns and report bad input with the
+//! file, the line and the column: short rows, fields that are not finite
+//! numbers, time that does not increase.
+
+use anyhow::Result;
+use std::path::{Path, PathBuf};
+
+/// Every column the tools write, in order.
+pub const ALL_COLUMNS: [&str; 22] = [
+    "t", "tau_x", "tau_y", "tau_z", "tau_k", "tau_m", "tau_n", "u", "v", "w", "p", "q", "r", "x",
+    "y", "z", "phi", "theta", "psi", "current_n", "current_e", "current_d",
+];
+/// The six force/moment columns.
+pub const TAU_COLUMNS: [&str; 6] = ["tau_x", "tau_y", "tau_z", "tau_k", "tau_m", "tau_n"];
+/// The six body-velocity columns.
+pub const NU_COLUMNS: [&str; 6] = ["u", "v", "w", "p", "q", "r"];
+/// The six position/attitude columns.
+pub const ETA_COLUMNS: [&str; 6] = ["x", "y", "z", "phi", "theta", "psi"];
+/// The optional NED current columns.
+pub const CURRENT_COLUMNS: [&str; 3] = ["current_n", "current_e", "current_d"];
+
+/// A bad data file, with where.
+#[derive(Debug, thiserror::Error)]
+pub enum DataError {
+    /// The file could not be opened or read.
+    #[error("{path}: {source}")]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// A problem at a line (and maybe a column).
+    #[error("{path}:{line}:{}{msg}", column.as_ref().map(|c| format!(" column `{c}`:")).unwrap_or_default())]
+    At {
+        /// File.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// Column name, when one is to blame.
+        column: Option<String>,
+        /// What is wrong.
+        msg: String,
+    },
+    /// Columns a command needs are absent.
+    #[error("{path}: missing column(s) {missing} (the file has: {have})")]
+    MissingColumns {
+        /// File.
+        path: PathBuf,
+        /// Comma-separated names.
+        missing: String,
+        /// Comma-separated names present.
+        have: String,
+    },
+}
+
+/// A parsed CSV file: its header and its rows, all finite numbers.
+#[derive(Clone, Debug)]
+pub struct Table {
+    /// Where it came from.
+    pub path: PathBuf,
+    /// Header names.
+    pub columns: Vec<String>,
+    /// Rows, each as long as the header.
+    pub rows: Vec<Vec<f64>>,
+    /// The 1-based line of each row in the file.
+    pub lines: Vec<u64>,
+}
+
+impl Table {
+    /// Index of a column.
+    pub fn col(&self, name: &str) -> Option<usize> {
+        self.columns.iter().position(|c| c == name)
+    }
+
+    /// Indices of the named columns, or an error listing the missing ones.
+    pub fn require(&self, names: &[&str]) -> Result<Vec<usize>, DataError> {
+        let missing: Vec<&str> = names.iter().copied().filter(|n| self.col(n).is_none()).collect();
+        if !missing.is_empty() {
+            return Err(DataError::MissingColumns {
+                path: self.path.clone(),
+                missing: missing.join(", "),
+                have: self.columns.join(", "),
+            });
+        }
+        Ok(names.iter().map(|n| self.col(n).unwrap_or(0)).collect())
+    }
+
+    /// One column as a vector.
+    pub fn column(&self, idx: usize) -> Vec<f64> {
+        self.rows.iter().map(|r| r[idx]).collect()
+    }
+
+    /// Checks that column `t` exists and strictly increases.
+    pub fn check_time(&self) -> Result<usize, DataError> {
+        let t = self.require(&["t"])?[0];
+        for k in 1..self.rows.len() {
+            let (a, b) = (self.rows[k - 1][t], self.rows[k][t]);
+            if !(b > a) {
+                return Err(DataError::At {
+                    path: self.path.clone(),
+                    line: self.lines[k],
+                    column: Some("t".into()),
+                    msg: format!(" time {b} does not increase (previous row: {a})"),
+                });
+            }
+        }
+        Ok(t)
+    }
+}
+
+/// Reads a CSV file with a header row into a [`Table`].
+pub fn read_table(path: &Path) -> Result<Table, DataError> {
+    let file = std::fs::File::open(path).map_err(|source| DataError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .comment(Some(b'#'))
+        .from_reader(std::io::BufReader::new(file));
+    let at = |line: u64, column: Option<String>, msg: String| DataError::At {
+        path: path.to_owned(),
+        line,
+        column,
+        msg,
+    };
+    let headers = rdr
+        .headers()
+        .map_err(|e| at(1, None, format!(" cannot read the header: {e}")))?
+        .clone();
+    let columns: Vec<String> = headers.iter().map(|s| s.to_string()).collect();
+    if columns.is_empty() || columns.iter().all(|c| c.is_empty()) {
+        return Err(at(1, None, " the file has no header row".into()));
+    }
+    for (i, c) in columns.iter().enumerate() {
+        if columns[..i].contains(c) {
+            return Err(at(1, Some(c.clone()), " the column appears twice in the header".into()));
+        }
+    }
+    let mut rows = Vec::new();
+    let mut lines = Vec::new();
+    let mut rec = csv::StringRecord::new();
+    loop {
+        match rdr.read_record(&mut rec) {
+            Ok(false) => break,
+            Ok(true) => {}
+            Err(e) => {
+                let line = e.position().map(|p| p.line()).unwrap_or(0);
+                return Err(at(line, None, format!(" {e}")));
+            }
+        }
+        let line = rec.position().map(|p| p.line()).unwrap_or(0);
+        if rec.len() != columns.len() {
+            let column = columns.get(rec.len()).cloned();
+            let what = if rec.len() < columns.len() { "missing" } else { "extra field" };
+            return Err(at(
+                line,
+                column.or_else(|| Some(format!("#{}", rec.len()))),
+                format!(" {what}: expected {} fields as in the header, found {}", columns.len(), rec.len()),
+            ));
+        }
+        let mut row = Vec::with_capacity(columns.len());
+        for (j, field) in rec.iter().enumerate() {
+            let v: f64 = field
+                .parse()
+                .map_err(|_| at(line, Some(columns[j].clone()), format!(" not a number: {field:?}")))?;
+            if !v.is_finite() {
+                return Err(at(line, Some(columns[j].clone()), format!(" not a finite number: {field:?}")));
+            }
+            row.push(v);
+        }
+        rows.push(row);
+        lines.push(line);
+    }
+    if rows.is_empty() {
+        return Err(at(1, None, " the file has a header but no data rows".into()));
+    }
+    Ok(Table {
+        path: path.to_owned(),
+        columns,
+        rows,
+        lines,
+    })
+}
+
+/// Writes rows under a header, atomically, in the shortest form that reads
+/// back to the same `f64`.
+pub fn write_csv(path: &Path, header: &[&str], rows: &[Vec<f64>]) -> Result<()> {
+    crate::atomic::write_with(path, |w| {
+        writeln!(w, "{}", header.join(","))?;
+        let mut buf = ryu::Buffer::new();
+        let mut line = String::with_capacity(header.len() * 12);
+        for row in rows {
+            line.clear();
+            for (j, v) in row.iter().enumerate() {
+                if j > 0 {
+                    line.push(',');
+                }
+                line.push_str(buf.format(*v));
+            }
+            line.push('\n');
+            w.write_all(line.as_bytes())?;
+        }
+        Ok(())
+    })
+}

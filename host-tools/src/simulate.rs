@@ -1,0 +1,171 @@
+//! `rovnet simulate`: the plant driven by replayed or generated inputs.
+//!
+//! One engine serves both: a table of input rows `(t_k, τ_k, current_k)`;
+//! τ and the current are held from row k to row k+1, the interval is
+//! sub-stepped with `ceil(Δt/dt)` equal RK4 steps, and output row k is the
+//! state at `t_k`. A generated run builds that table at the control rate and
+//! runs the same engine, so replaying its CSV gives the same states.
+
+use crate::data::ALL_COLUMNS;
+use crate::progress::Progress;
+use anyhow::{bail, Result};
+use dynamics::{GaussMarkov, GaussMarkovParams, Plant, State, Vehicle};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// One input sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InputRow {
+    /// Time, s.
+    pub t: f64,
+    /// Commanded τ (saturated by the plant).
+    pub tau: [f64; 6],
+    /// NED current over the following interval, if the input gives it.
+    pub current: Option<[f64; 3]>,
+}
+
+/// Where the current comes from when the inputs do not give it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CurrentSpec {
+    /// Still water.
+    None,
+    /// Constant NED velocity.
+    Constant([f64; 3]),
+    /// Gauss–Markov speed and direction (seeded).
+    GaussMarkov(GaussMarkovParams),
+}
+
+/// Standard deviations of the sensor noise added to the logged states at
+/// `--noise 1` (the dynamics never see it): DVL-class velocity, gyro rates,
+/// USBL-class position, pressure depth, AHRS angles.
+pub const NOISE_STD: [f64; 12] = [
+    0.01, 0.01, 0.01, 0.002, 0.002, 0.002, // u v w p q r
+    0.05, 0.05, 0.02, 0.003, 0.003, 0.005, // x y z φ θ ψ
+];
+
+/// How to run.
+#[derive(Clone, Debug)]
+pub struct SimConfig {
+    /// RK4 step, s.
+    pub dt: f64,
+    /// Current when the inputs have none.
+    pub current: CurrentSpec,
+    /// Noise scale (0 = exact states).
+    pub noise: f64,
+    /// Seed for the current and the noise.
+    pub seed: u64,
+    /// Initial state.
+    pub initial: State,
+}
+
+/// What a run produced.
+#[derive(Clone, Debug)]
+pub struct SimOutput {
+    /// One row per input row, columns [`ALL_COLUMNS`].
+    pub rows: Vec<Vec<f64>>,
+    /// RK4 steps taken.
+    pub steps: u64,
+    /// Steps whose commanded τ was saturated.
+    pub saturated_steps: u64,
+}
+
+/// Runs the plant over the input rows.
+pub fn run(vehicle: &Vehicle, inputs: &[InputRow], cfg: &SimConfig, progress: &mut Progress) -> Result<SimOutput> {
+    if !(cfg.dt > 0.0) || !cfg.dt.is_finite() {
+        bail!("--dt must be a positive number of seconds (got {})", cfg.dt);
+    }
+    let mut plant = Plant::new(vehicle.clone());
+    plant.state = cfg.initial;
+    let mut rng_current = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xC0FF_EE00_0000_0001);
+    let mut rng_noise = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x0000_5E45_0000_0002);
+    let mut gm = match cfg.current {
+        CurrentSpec::GaussMarkov(p) => Some(GaussMarkov::new(p)),
+        _ => None,
+    };
+    let mut rows = Vec::with_capacity(inputs.len());
+    let n = inputs.len();
+    for k in 0..n {
+        let row = &inputs[k];
+        let current = match (row.current, &mut gm, cfg.current) {
+            (Some(c), _, _) => c,
+            (None, Some(g), _) => {
+                if k > 0 {
+                    let dtk = row.t - inputs[k - 1].t;
+                    let a: f64 = StandardNormal.sample(&mut rng_current);
+                    let b: f64 = StandardNormal.sample(&mut rng_current);
+                    g.step(dtk, a, b);
+                }
+                g.velocity_ned()
+            }
+            (None, None, CurrentSpec::Constant(c)) => c,
+            _ => [0.0; 3],
+        };
+        let (tau, _) = vehicle.saturate(&row.tau);
+        let mut out = Vec::with_capacity(ALL_COLUMNS.len());
+        out.push(row.t);
+        out.extend_from_slice(&tau);
+        let s = plant.state;
+        out.extend_from_slice(&s.nu);
+        out.extend_from_slice(&s.eta);
+        out.extend_from_slice(&current);
+        if cfg.noise > 0.0 {
+            for j in 0..12 {
+                let z: f64 = StandardNormal.sample(&mut rng_noise);
+                out[7 + j] += cfg.noise * NOISE_STD[j] * z;
+            }
+        }
+        rows.push(out);
+        if k + 1 < n {
+            let span = inputs[k + 1].t - row.t;
+            let steps = ((span / cfg.dt) - 1e-9).ceil().max(1.0) as u64;
+            let h = span / steps as f64;
+            for _ in 0..steps {
+                plant
+                    .step(&row.tau, &current, &[0.0; 3], h)
+                    .map_err(|e| anyhow::anyhow!("in the interval starting at t = {} s: {e}", row.t))?;
+            }
+        }
+        if k % 256 == 0 || k + 1 == n {
+            progress.set(k as u64 + 1, &format!("t = {:.0} s", row.t));
+        }
+    }
+    progress.finish();
+    Ok(SimOutput {
+        rows,
+        steps: plant.steps,
+        saturated_steps: plant.saturated_steps,
+    })
+}
+
+/// Input rows from a CSV table: `t` and any of `tau_*` (absent ones are 0),
+/// optionally all three current columns.
+pub fn inputs_from_table(t: &crate::data::Table) -> Result<Vec<InputRow>> {
+    let ti = t.check_time()?;
+    let taus: Vec<Option<usize>> = crate::data::TAU_COLUMNS.iter().map(|c| t.col(c)).collect();
+    if taus.iter().all(|c| c.is_none()) {
+        bail!(
+            "{}: no tau_* column (expected some of {})",
+            t.path.display(),
+            crate::data::TAU_COLUMNS.join(", ")
+        );
+    }
+    let cur: Vec<Option<usize>> = crate::data::CURRENT_COLUMNS.iter().map(|c| t.col(c)).collect();
+    let has_current = match cur.iter().filter(|c| c.is_some()).count() {
+        0 => false,
+        3 => true,
+        _ => bail!(
+            "{}: give all of {} or none",
+            t.path.display(),
+            crate::data::CURRENT_COLUMNS.join(", ")
+        ),
+    };
+    Ok(t.rows
+        .iter()
+        .map(|r| InputRow {
+            t: r[ti],
+            tau: core::array::from_fn(|i| taus[i].map(|c| r[c]).unwrap_or(0.0)),
+            current: has_current.then(|| core::array::from_fn(|i| r[cur[i].unwrap_or(0)])),
+        })
+        .collect())
+}
