@@ -19,11 +19,18 @@ where
         .prefix(".rovnet-")
         .suffix(".tmp")
         .tempfile_in(dir)
-        .with_context(|| format!("cannot write {}: cannot create a file in {}", path.display(), dir.display()))?;
+        .with_context(|| {
+            format!(
+                "cannot write {}: cannot create a file in {}",
+                path.display(),
+                dir.display()
+            )
+        })?;
     {
         let mut w = std::io::BufWriter::with_capacity(1 << 16, tmp.as_file());
         fill(&mut w).with_context(|| format!("writing {}", path.display()))?;
-        w.flush().with_context(|| format!("writing {}", path.display()))?;
+        w.flush()
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     tmp.as_file().sync_all().ok();
     tmp.persist(path)

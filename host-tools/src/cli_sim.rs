@@ -88,7 +88,11 @@ impl SimulateArgs {
             if v[0] < 0.0 {
                 bail!("--current: speed must be >= 0 (got {})", v[0]);
             }
-            return Ok(CurrentSpec::Constant(current_ned(v[0], v[1].to_radians(), 0.0)));
+            return Ok(CurrentSpec::Constant(current_ned(
+                v[0],
+                v[1].to_radians(),
+                0.0,
+            )));
         }
         if let Some(c) = &self.current_gm {
             let v = numbers(c, "--current-gm", 5)?;
@@ -130,7 +134,10 @@ pub fn simulate(a: &SimulateArgs) -> Result<()> {
             let t = read_table(path)?;
             let rows = inputs_from_table(&t)?;
             if rows.iter().any(|r| r.current.is_some()) && !matches!(current, CurrentSpec::None) {
-                bail!("{}: the file has current columns; drop --current/--current-gm", path.display());
+                bail!(
+                    "{}: the file has current columns; drop --current/--current-gm",
+                    path.display()
+                );
             }
             rows
         }
@@ -166,7 +173,8 @@ pub fn simulate(a: &SimulateArgs) -> Result<()> {
     let out = run(&vehicle, &inputs, &cfg, &mut progress)?;
     let sim_time = start.elapsed();
     write_csv(&a.out, &ALL_COLUMNS, &out.rows)?;
-    let span = inputs.last().map(|r| r.t).unwrap_or(0.0) - inputs.first().map(|r| r.t).unwrap_or(0.0);
+    let span =
+        inputs.last().map(|r| r.t).unwrap_or(0.0) - inputs.first().map(|r| r.t).unwrap_or(0.0);
     eprintln!(
         "simulated {} for {span:.1} s: {} RK4 steps in {:.3} s ({:.2} M steps/s), {} saturated; wrote {} rows to {} ({:.3} s total)",
         vehicle.params().name,

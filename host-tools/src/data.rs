@@ -10,8 +10,28 @@ use std::path::{Path, PathBuf};
 
 /// Every column the tools write, in order.
 pub const ALL_COLUMNS: [&str; 22] = [
-    "t", "tau_x", "tau_y", "tau_z", "tau_k", "tau_m", "tau_n", "u", "v", "w", "p", "q", "r", "x",
-    "y", "z", "phi", "theta", "psi", "current_n", "current_e", "current_d",
+    "t",
+    "tau_x",
+    "tau_y",
+    "tau_z",
+    "tau_k",
+    "tau_m",
+    "tau_n",
+    "u",
+    "v",
+    "w",
+    "p",
+    "q",
+    "r",
+    "x",
+    "y",
+    "z",
+    "phi",
+    "theta",
+    "psi",
+    "current_n",
+    "current_e",
+    "current_d",
 ];
 /// The six force/moment columns.
 pub const TAU_COLUMNS: [&str; 6] = ["tau_x", "tau_y", "tau_z", "tau_k", "tau_m", "tau_n"];
@@ -78,7 +98,11 @@ impl Table {
 
     /// Indices of the named columns, or an error listing the missing ones.
     pub fn require(&self, names: &[&str]) -> Result<Vec<usize>, DataError> {
-        let missing: Vec<&str> = names.iter().copied().filter(|n| self.col(n).is_none()).collect();
+        let missing: Vec<&str> = names
+            .iter()
+            .copied()
+            .filter(|n| self.col(n).is_none())
+            .collect();
         if !missing.is_empty() {
             return Err(DataError::MissingColumns {
                 path: self.path.clone(),
@@ -140,7 +164,11 @@ pub fn read_table(path: &Path) -> Result<Table, DataError> {
     }
     for (i, c) in columns.iter().enumerate() {
         if columns[..i].contains(c) {
-            return Err(at(1, Some(c.clone()), " the column appears twice in the header".into()));
+            return Err(at(
+                1,
+                Some(c.clone()),
+                " the column appears twice in the header".into(),
+            ));
         }
     }
     let mut rows = Vec::new();
@@ -158,20 +186,36 @@ pub fn read_table(path: &Path) -> Result<Table, DataError> {
         let line = rec.position().map(|p| p.line()).unwrap_or(0);
         if rec.len() != columns.len() {
             let column = columns.get(rec.len()).cloned();
-            let what = if rec.len() < columns.len() { "missing" } else { "extra field" };
+            let what = if rec.len() < columns.len() {
+                "missing"
+            } else {
+                "extra field"
+            };
             return Err(at(
                 line,
                 column.or_else(|| Some(format!("#{}", rec.len()))),
-                format!(" {what}: expected {} fields as in the header, found {}", columns.len(), rec.len()),
+                format!(
+                    " {what}: expected {} fields as in the header, found {}",
+                    columns.len(),
+                    rec.len()
+                ),
             ));
         }
         let mut row = Vec::with_capacity(columns.len());
         for (j, field) in rec.iter().enumerate() {
-            let v: f64 = field
-                .parse()
-                .map_err(|_| at(line, Some(columns[j].clone()), format!(" not a number: {field:?}")))?;
+            let v: f64 = field.parse().map_err(|_| {
+                at(
+                    line,
+                    Some(columns[j].clone()),
+                    format!(" not a number: {field:?}"),
+                )
+            })?;
             if !v.is_finite() {
-                return Err(at(line, Some(columns[j].clone()), format!(" not a finite number: {field:?}")));
+                return Err(at(
+                    line,
+                    Some(columns[j].clone()),
+                    format!(" not a finite number: {field:?}"),
+                ));
             }
             row.push(v);
         }
@@ -179,7 +223,11 @@ pub fn read_table(path: &Path) -> Result<Table, DataError> {
         lines.push(line);
     }
     if rows.is_empty() {
-        return Err(at(1, None, " the file has a header but no data rows".into()));
+        return Err(at(
+            1,
+            None,
+            " the file has a header but no data rows".into(),
+        ));
     }
     Ok(Table {
         path: path.to_owned(),

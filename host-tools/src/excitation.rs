@@ -7,7 +7,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// Which generator.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Excitation {
     /// Holds of random length (2–20 s) at random levels, moved at a hand's
@@ -26,7 +28,13 @@ pub const STICK_RATE: f64 = 1.5;
 
 /// Generates `n` samples at spacing `dt` for the DOFs with `tau_max > 0`,
 /// returning τ per sample.
-pub fn generate(kind: Excitation, tau_max: &[f64; 6], n: usize, dt: f64, seed: u64) -> Vec<[f64; 6]> {
+pub fn generate(
+    kind: Excitation,
+    tau_max: &[f64; 6],
+    n: usize,
+    dt: f64,
+    seed: u64,
+) -> Vec<[f64; 6]> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut out = vec![[0.0; 6]; n];
     let dofs: Vec<usize> = (0..6).filter(|&i| tau_max[i] > 0.0).collect();
@@ -85,7 +93,9 @@ fn multisine(rng: &mut ChaCha8Rng, n: usize, dt: f64, slot: usize) -> Vec<f64> {
     let freqs: Vec<f64> = (0..K)
         .map(|j| f0 * (f1 / f0).powf((j as f64 + offset) / K as f64))
         .collect();
-    let phases: Vec<f64> = (0..K).map(|_| rng.random_range(0.0..std::f64::consts::TAU)).collect();
+    let phases: Vec<f64> = (0..K)
+        .map(|_| rng.random_range(0.0..std::f64::consts::TAU))
+        .collect();
     let raw: Vec<f64> = (0..n)
         .map(|k| {
             let t = k as f64 * dt;
@@ -142,7 +152,12 @@ mod tests {
     #[test]
     fn generators_are_seeded_bounded_and_use_only_actuated_dofs() {
         let tmax = dynamics::ZAK110.actuation.tau_max;
-        for kind in [Excitation::Operator, Excitation::Multisine, Excitation::Prbs, Excitation::Steps] {
+        for kind in [
+            Excitation::Operator,
+            Excitation::Multisine,
+            Excitation::Prbs,
+            Excitation::Steps,
+        ] {
             let a = generate(kind, &tmax, 3000, 0.1, 5);
             let b = generate(kind, &tmax, 3000, 0.1, 5);
             let c = generate(kind, &tmax, 3000, 0.1, 6);
@@ -157,7 +172,10 @@ mod tests {
             }
             // Every actuated DOF moves.
             for i in [0, 2, 5] {
-                assert!(a.iter().any(|r| r[i].abs() > 0.1 * tmax[i]), "{kind:?} dof {i}");
+                assert!(
+                    a.iter().any(|r| r[i].abs() > 0.1 * tmax[i]),
+                    "{kind:?} dof {i}"
+                );
             }
         }
     }

@@ -21,9 +21,11 @@ impl Progress {
         let bar = if std::io::stderr().is_terminal() {
             let b = indicatif::ProgressBar::new(len);
             b.set_style(
-                indicatif::ProgressStyle::with_template("{prefix:>10} [{bar:40}] {percent:>3}% {msg} eta {eta}")
-                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-                    .progress_chars("=> "),
+                indicatif::ProgressStyle::with_template(
+                    "{prefix:>10} [{bar:40}] {percent:>3}% {msg} eta {eta}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
             );
             b.set_prefix(label.to_string());
             Some(b)
@@ -58,8 +60,15 @@ impl Progress {
         if let Some(b) = &self.bar {
             b.set_position(pos);
             b.set_message(msg.to_string());
-        } else if pos >= self.next_log && self.start.elapsed().as_secs_f64() > 0.5 || pos >= self.len && self.next_log <= self.len {
-            eprintln!("{}: {:>3}% {}", self.label, 100 * pos.min(self.len) / self.len, msg);
+        } else if pos >= self.next_log && self.start.elapsed().as_secs_f64() > 0.5
+            || pos >= self.len && self.next_log <= self.len
+        {
+            eprintln!(
+                "{}: {:>3}% {}",
+                self.label,
+                100 * pos.min(self.len) / self.len,
+                msg
+            );
             self.next_log = pos + self.len / 10;
         }
     }

@@ -71,7 +71,12 @@ pub struct SimOutput {
 }
 
 /// Runs the plant over the input rows.
-pub fn run(vehicle: &Vehicle, inputs: &[InputRow], cfg: &SimConfig, progress: &mut Progress) -> Result<SimOutput> {
+pub fn run(
+    vehicle: &Vehicle,
+    inputs: &[InputRow],
+    cfg: &SimConfig,
+    progress: &mut Progress,
+) -> Result<SimOutput> {
     if !(cfg.dt > 0.0) || !cfg.dt.is_finite() {
         bail!("--dt must be a positive number of seconds (got {})", cfg.dt);
     }
@@ -121,9 +126,9 @@ pub fn run(vehicle: &Vehicle, inputs: &[InputRow], cfg: &SimConfig, progress: &m
             let steps = ((span / cfg.dt) - 1e-9).ceil().max(1.0) as u64;
             let h = span / steps as f64;
             for _ in 0..steps {
-                plant
-                    .step(&row.tau, &current, &[0.0; 3], h)
-                    .map_err(|e| anyhow::anyhow!("in the interval starting at t = {} s: {e}", row.t))?;
+                plant.step(&row.tau, &current, &[0.0; 3], h).map_err(|e| {
+                    anyhow::anyhow!("in the interval starting at t = {} s: {e}", row.t)
+                })?;
             }
         }
         if k % 256 == 0 || k + 1 == n {
@@ -150,7 +155,10 @@ pub fn inputs_from_table(t: &crate::data::Table) -> Result<Vec<InputRow>> {
             crate::data::TAU_COLUMNS.join(", ")
         );
     }
-    let cur: Vec<Option<usize>> = crate::data::CURRENT_COLUMNS.iter().map(|c| t.col(c)).collect();
+    let cur: Vec<Option<usize>> = crate::data::CURRENT_COLUMNS
+        .iter()
+        .map(|c| t.col(c))
+        .collect();
     let has_current = match cur.iter().filter(|c| c.is_some()).count() {
         0 => false,
         3 => true,

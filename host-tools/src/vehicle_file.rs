@@ -21,7 +21,10 @@ fn locate(text: &str, dotted: &str) -> Option<(usize, usize)> {
     for (i, raw) in text.lines().enumerate() {
         let line = raw.split('#').next().unwrap_or("").trim();
         if line.starts_with('[') && line.ends_with(']') {
-            current = line.trim_matches(|c| c == '[' || c == ']').trim().to_string();
+            current = line
+                .trim_matches(|c| c == '[' || c == ']')
+                .trim()
+                .to_string();
         } else if current == table {
             if let Some((k, _)) = line.split_once('=') {
                 if k.trim() == key {
@@ -91,12 +94,18 @@ mod tests {
     fn bad_files_name_the_field_and_line() {
         let cases = [
             (GOOD.replace("mass = 110.0\n", ""), "missing field `mass`"),
-            (GOOD.replace("mass = 110.0", "mass = 110.0\ncolour = 3"), "unknown field `colour`"),
+            (
+                GOOD.replace("mass = 110.0", "mass = 110.0\ncolour = 3"),
+                "unknown field `colour`",
+            ),
             (
                 GOOD.replace("linear_damping = [24.867", "linear_damping = [-24.867"),
                 "hydrodynamics.linear_damping[0]: must be >= 0",
             ),
-            (GOOD.replace("rho = 1025.0", "rho = nan"), "environment.rho: must be a finite number"),
+            (
+                GOOD.replace("rho = 1025.0", "rho = nan"),
+                "environment.rho: must be a finite number",
+            ),
         ];
         for (text, want) in cases {
             let e = parse(&text, "v.toml").unwrap_err().to_string();
@@ -104,10 +113,17 @@ mod tests {
             assert!(e.starts_with("v.toml:"), "{e}");
             assert!(!e.contains('\n'), "one line: {e}");
         }
-        let e = parse(&GOOD.replace("linear_damping = [24.867", "linear_damping = [-24.867"), "v.toml")
-            .unwrap_err()
-            .to_string();
-        let line = GOOD.lines().position(|l| l.starts_with("linear_damping")).unwrap() + 1;
+        let e = parse(
+            &GOOD.replace("linear_damping = [24.867", "linear_damping = [-24.867"),
+            "v.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        let line = GOOD
+            .lines()
+            .position(|l| l.starts_with("linear_damping"))
+            .unwrap()
+            + 1;
         assert!(e.starts_with(&format!("v.toml:{line}:")), "{e}");
     }
 }

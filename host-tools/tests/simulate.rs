@@ -28,14 +28,28 @@ fn replaying_a_generated_run_reproduces_its_states() {
     let d = tmp();
     let gen = d.path().join("gen.csv");
     let st = rovnet()
-        .args(["simulate", "--excitation", "operator", "--duration", "120", "--seed", "3"])
+        .args([
+            "simulate",
+            "--excitation",
+            "operator",
+            "--duration",
+            "120",
+            "--seed",
+            "3",
+        ])
         .args(["--current-gm", "0.2,45,0.05,20,60", "--out"])
         .arg(&gen)
         .status()
         .unwrap();
     assert!(st.success());
     let rep = d.path().join("rep.csv");
-    let st = rovnet().args(["simulate", "--inputs"]).arg(&gen).arg("--out").arg(&rep).status().unwrap();
+    let st = rovnet()
+        .args(["simulate", "--inputs"])
+        .arg(&gen)
+        .arg("--out")
+        .arg(&rep)
+        .status()
+        .unwrap();
     assert!(st.success());
     let (h1, a) = read(&gen);
     let (h2, b) = read(&rep);
@@ -55,7 +69,17 @@ fn same_seed_same_bytes_and_noise_only_touches_states() {
     let run = |name: &str, extra: &[&str]| -> PathBuf {
         let p = d.path().join(name);
         let st = rovnet()
-            .args(["simulate", "--excitation", "multisine", "--duration", "30", "--seed", "9", "--current", "0.3,90"])
+            .args([
+                "simulate",
+                "--excitation",
+                "multisine",
+                "--duration",
+                "30",
+                "--seed",
+                "9",
+                "--current",
+                "0.3,90",
+            ])
             .args(extra)
             .arg("--out")
             .arg(&p)
@@ -98,16 +122,35 @@ fn expect_failure(args: &[&str], out: &Path, want: &[&str]) {
 #[test]
 fn bad_vehicle_files_are_one_line_errors_naming_file_line_and_field() {
     let d = tmp();
-    let good = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../vehicles/zak110.toml")).unwrap();
+    let good = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../vehicles/zak110.toml"
+    ))
+    .unwrap();
     let cases: [(&str, String, &[&str]); 4] = [
-        ("missing.toml", good.replace("volume = 0.10946", ""), &["missing field `volume`"]),
-        ("unknown.toml", good.replace("g = 9.81", "g = 9.81\ndepth = 3"), &["unknown field `depth`", ":10:"]),
+        (
+            "missing.toml",
+            good.replace("volume = 0.10946", ""),
+            &["missing field `volume`"],
+        ),
+        (
+            "unknown.toml",
+            good.replace("g = 9.81", "g = 9.81\ndepth = 3"),
+            &["unknown field `depth`", ":10:"],
+        ),
         (
             "negative.toml",
-            good.replace("quadratic_damping = [250.381", "quadratic_damping = [-250.381"),
+            good.replace(
+                "quadratic_damping = [250.381",
+                "quadratic_damping = [-250.381",
+            ),
             &["hydrodynamics.quadratic_damping[0]", ">= 0", ":22:"],
         ),
-        ("nan.toml", good.replace("mass = 110.0", "mass = nan"), &["rigid_body.mass", "finite", ":12:"]),
+        (
+            "nan.toml",
+            good.replace("mass = 110.0", "mass = nan"),
+            &["rigid_body.mass", "finite", ":12:"],
+        ),
     ];
     for (name, text, want) in cases {
         let p = d.path().join(name);
@@ -116,7 +159,13 @@ fn bad_vehicle_files_are_one_line_errors_naming_file_line_and_field() {
         w.extend_from_slice(want);
         let out = d.path().join(format!("{name}.csv"));
         expect_failure(
-            &["simulate", "--vehicle", p.to_str().unwrap(), "--duration", "5"],
+            &[
+                "simulate",
+                "--vehicle",
+                p.to_str().unwrap(),
+                "--duration",
+                "5",
+            ],
             &out,
             &w,
         );
@@ -129,10 +178,26 @@ fn bad_input_csvs_are_one_line_errors_naming_file_line_and_column() {
     let header = "t,tau_x,tau_y,tau_z,tau_k,tau_m,tau_n\n";
     let good = "0,0,0,0,0,0,0\n0.1,100,0,0,0,0,0\n";
     let cases: [(&str, String, &[&str]); 4] = [
-        ("short.csv", format!("{header}{good}0.2,100,0\n"), &[":4:", "column `tau_z`", "missing"]),
-        ("nan.csv", format!("{header}{good}0.2,100,0,NaN,0,0,0\n"), &[":4:", "column `tau_z`", "finite"]),
-        ("time.csv", format!("{header}{good}0.05,100,0,0,0,0,0\n"), &[":4:", "column `t`", "does not increase"]),
-        ("text.csv", format!("{header}{good}0.2,fast,0,0,0,0,0\n"), &[":4:", "column `tau_x`", "not a number"]),
+        (
+            "short.csv",
+            format!("{header}{good}0.2,100,0\n"),
+            &[":4:", "column `tau_z`", "missing"],
+        ),
+        (
+            "nan.csv",
+            format!("{header}{good}0.2,100,0,NaN,0,0,0\n"),
+            &[":4:", "column `tau_z`", "finite"],
+        ),
+        (
+            "time.csv",
+            format!("{header}{good}0.05,100,0,0,0,0,0\n"),
+            &[":4:", "column `t`", "does not increase"],
+        ),
+        (
+            "text.csv",
+            format!("{header}{good}0.2,fast,0,0,0,0,0\n"),
+            &[":4:", "column `tau_x`", "not a number"],
+        ),
     ];
     for (name, text, want) in cases {
         let p = d.path().join(name);
@@ -150,13 +215,28 @@ fn replay_sub_steps_irregular_intervals() {
     // the state at each row must match a direct run with the same steps.
     let d = tmp();
     let p = d.path().join("in.csv");
-    std::fs::write(&p, "t,tau_x,tau_z,tau_n\n0,460,0,0\n0.1,460,100,0\n0.35,0,100,50\n1.0,0,0,0\n").unwrap();
+    std::fs::write(
+        &p,
+        "t,tau_x,tau_z,tau_n\n0,460,0,0\n0.1,460,100,0\n0.35,0,100,50\n1.0,0,0,0\n",
+    )
+    .unwrap();
     let out = d.path().join("out.csv");
-    assert!(rovnet().args(["simulate", "--inputs"]).arg(&p).arg("--out").arg(&out).status().unwrap().success());
+    assert!(rovnet()
+        .args(["simulate", "--inputs"])
+        .arg(&p)
+        .arg("--out")
+        .arg(&out)
+        .status()
+        .unwrap()
+        .success());
     let (h, rows) = read(&out);
     let v = dynamics::Vehicle::new(dynamics::ZAK110).unwrap();
     let mut s = dynamics::State::default();
-    let segs = [([460.0, 0.0, 0.0, 0.0, 0.0, 0.0], 0.1, 10), ([460.0, 0.0, 100.0, 0.0, 0.0, 0.0], 0.25, 25), ([0.0, 0.0, 100.0, 0.0, 0.0, 50.0], 0.65, 65)];
+    let segs = [
+        ([460.0, 0.0, 0.0, 0.0, 0.0, 0.0], 0.1, 10),
+        ([460.0, 0.0, 100.0, 0.0, 0.0, 0.0], 0.25, 25),
+        ([0.0, 0.0, 100.0, 0.0, 0.0, 50.0], 0.65, 65),
+    ];
     let ui = h.iter().position(|c| c == "u").unwrap();
     for (k, (tau, span, n)) in segs.iter().enumerate() {
         for _ in 0..*n {

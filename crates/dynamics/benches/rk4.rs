@@ -10,7 +10,16 @@ fn bench(c: &mut Criterion) {
     let tau = [300.0, 0.0, 100.0, 0.0, 0.0, 50.0];
     let vc = [0.2, -0.1, 0.0];
     c.bench_function("zak110 rk4 step with current", |b| {
-        b.iter(|| rk4_step(&v, black_box(&s), black_box(&tau), black_box(&vc), &[0.0; 3], 0.01))
+        b.iter(|| {
+            rk4_step(
+                &v,
+                black_box(&s),
+                black_box(&tau),
+                black_box(&vc),
+                &[0.0; 3],
+                0.01,
+            )
+        })
     });
 }
 

@@ -63,13 +63,18 @@ impl GaussMarkov {
     /// Advances by `dt` seconds given two standard-normal samples.
     pub fn step(&mut self, dt: f64, n_speed: f64, n_direction: f64) {
         let p = &self.params;
-        let t = if p.time_constant > 0.0 { p.time_constant } else { 1.0 };
+        let t = if p.time_constant > 0.0 {
+            p.time_constant
+        } else {
+            1.0
+        };
         let a = libm::exp(-dt / t);
         let k = libm::sqrt((1.0 - a * a).max(0.0));
         self.speed = p.mean_speed + a * (self.speed - p.mean_speed) + p.sigma_speed * k * n_speed;
         self.speed = self.speed.clamp(0.0, p.max_speed.max(0.0));
-        self.direction =
-            p.mean_direction + a * (self.direction - p.mean_direction) + p.sigma_direction * k * n_direction;
+        self.direction = p.mean_direction
+            + a * (self.direction - p.mean_direction)
+            + p.sigma_direction * k * n_direction;
     }
 
     /// The current velocity in NED now.

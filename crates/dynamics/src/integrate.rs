@@ -70,9 +70,27 @@ pub fn rk4_step(
         return Err(StepError::BadStep);
     }
     let (e1, n1) = v.derivative(&s.eta, &s.nu, tau, v_c_n, v_c_n_dot)?;
-    let (e2, n2) = v.derivative(&axpy(&s.eta, 0.5 * h, &e1), &axpy(&s.nu, 0.5 * h, &n1), tau, v_c_n, v_c_n_dot)?;
-    let (e3, n3) = v.derivative(&axpy(&s.eta, 0.5 * h, &e2), &axpy(&s.nu, 0.5 * h, &n2), tau, v_c_n, v_c_n_dot)?;
-    let (e4, n4) = v.derivative(&axpy(&s.eta, h, &e3), &axpy(&s.nu, h, &n3), tau, v_c_n, v_c_n_dot)?;
+    let (e2, n2) = v.derivative(
+        &axpy(&s.eta, 0.5 * h, &e1),
+        &axpy(&s.nu, 0.5 * h, &n1),
+        tau,
+        v_c_n,
+        v_c_n_dot,
+    )?;
+    let (e3, n3) = v.derivative(
+        &axpy(&s.eta, 0.5 * h, &e2),
+        &axpy(&s.nu, 0.5 * h, &n2),
+        tau,
+        v_c_n,
+        v_c_n_dot,
+    )?;
+    let (e4, n4) = v.derivative(
+        &axpy(&s.eta, h, &e3),
+        &axpy(&s.nu, h, &n3),
+        tau,
+        v_c_n,
+        v_c_n_dot,
+    )?;
     let mut out = *s;
     let k = h / 6.0;
     for i in 0..6 {
@@ -115,7 +133,13 @@ impl Plant {
     /// Saturates the commanded τ, takes one RK4 step of `h`, and returns the
     /// τ actually applied. On error the state is unchanged.
     #[inline]
-    pub fn step(&mut self, tau_cmd: &V6, v_c_n: &V3, v_c_n_dot: &V3, h: f64) -> Result<V6, StepError> {
+    pub fn step(
+        &mut self,
+        tau_cmd: &V6,
+        v_c_n: &V3,
+        v_c_n_dot: &V3,
+        h: f64,
+    ) -> Result<V6, StepError> {
         let (tau, clipped) = self.vehicle.saturate(tau_cmd);
         self.state = rk4_step(&self.vehicle, &self.state, &tau, v_c_n, v_c_n_dot, h)?;
         self.time += h;

@@ -115,7 +115,14 @@ mod tests {
     fn gimbal_lock_is_an_error_not_nan() {
         let e = euler_rate_matrix(0.1, core::f64::consts::FRAC_PI_2).unwrap_err();
         assert!(matches!(e, KinematicsError::GimbalLock { .. }));
-        assert!(eta_dot(&[0.0, 0.0, 0.0, 0.0, -core::f64::consts::FRAC_PI_2, 0.0], &[1.0; 6]).is_err());
-        assert_eq!(euler_rate_matrix(f64::NAN, 0.0), Err(KinematicsError::NonFinite));
+        assert!(eta_dot(
+            &[0.0, 0.0, 0.0, 0.0, -core::f64::consts::FRAC_PI_2, 0.0],
+            &[1.0; 6]
+        )
+        .is_err());
+        assert_eq!(
+            euler_rate_matrix(f64::NAN, 0.0),
+            Err(KinematicsError::NonFinite)
+        );
     }
 }

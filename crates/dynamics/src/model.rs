@@ -57,7 +57,14 @@ pub fn coriolis_times(m: &M6, nu: &V6, x: &V6) -> V6 {
     let a = cross(&p1, &x2);
     let b = cross(&p1, &x1);
     let c = cross(&p2, &x2);
-    [-a[0], -a[1], -a[2], -b[0] - c[0], -b[1] - c[1], -b[2] - c[2]]
+    [
+        -a[0],
+        -a[1],
+        -a[2],
+        -b[0] - c[0],
+        -b[1] - c[1],
+        -b[2] - c[2],
+    ]
 }
 
 impl Vehicle {
@@ -92,7 +99,8 @@ impl Vehicle {
         // M_RB itself must be positive definite (a physical rigid body),
         // and so must the total M that is inverted.
         spd_inverse(&m_rb).ok_or(not_pd("rigid_body.inertia"))?;
-        let m_inv = spd_inverse(&mat6_add(&m_rb, &m_a)).ok_or(not_pd("hydrodynamics.added_mass"))?;
+        let m_inv =
+            spd_inverse(&mat6_add(&m_rb, &m_a)).ok_or(not_pd("hydrodynamics.added_mass"))?;
         Ok(Vehicle {
             weight: params.weight(),
             buoyancy: params.buoyancy(),
@@ -232,14 +240,7 @@ impl Vehicle {
     ///
     /// `(M_RB + M_A) ν̇ = τ − C_RB(ν)ν − C_A(ν_r)ν_r − D(ν_r)ν_r − g(η) + M_A ν̇_c`.
     #[inline(always)]
-    pub fn acceleration(
-        &self,
-        eta: &V6,
-        nu: &V6,
-        tau: &V6,
-        v_c_n: &V3,
-        v_c_n_dot: &V3,
-    ) -> V6 {
+    pub fn acceleration(&self, eta: &V6, nu: &V6, tau: &V6, v_c_n: &V3, v_c_n_dot: &V3) -> V6 {
         let r = kinematics::rotation(eta[3], eta[4], eta[5]);
         let c = self.current_in_body(&r, nu, v_c_n, v_c_n_dot);
         self.acceleration_with(eta, nu, tau, &c, true)

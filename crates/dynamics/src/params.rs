@@ -221,7 +221,12 @@ impl VehicleParams {
     /// matrix is checked by [`crate::Vehicle::new`], which builds it.)
     pub fn validate_fields(&self) -> Result<(), ParamError> {
         use Problem::*;
-        check("environment.rho", None, self.environment.rho, Some(NotPositive))?;
+        check(
+            "environment.rho",
+            None,
+            self.environment.rho,
+            Some(NotPositive),
+        )?;
         check("environment.g", None, self.environment.g, Some(NotPositive))?;
         let rb = &self.rigid_body;
         check("rigid_body.mass", None, rb.mass, Some(NotPositive))?;
@@ -229,11 +234,23 @@ impl VehicleParams {
         check_all("rigid_body.r_g", &rb.r_g, None)?;
         check_all("rigid_body.r_b", &rb.r_b, None)?;
         check_all("rigid_body.inertia", &rb.inertia, Some(Negative))?;
-        check_all("rigid_body.products_of_inertia", &rb.products_of_inertia, None)?;
+        check_all(
+            "rigid_body.products_of_inertia",
+            &rb.products_of_inertia,
+            None,
+        )?;
         let h = &self.hydrodynamics;
         check_all("hydrodynamics.added_mass", &h.added_mass, Some(Negative))?;
-        check_all("hydrodynamics.linear_damping", &h.linear_damping, Some(Negative))?;
-        check_all("hydrodynamics.quadratic_damping", &h.quadratic_damping, Some(Negative))?;
+        check_all(
+            "hydrodynamics.linear_damping",
+            &h.linear_damping,
+            Some(Negative),
+        )?;
+        check_all(
+            "hydrodynamics.quadratic_damping",
+            &h.quadratic_damping,
+            Some(Negative),
+        )?;
         check_all("actuation.tau_max", &self.actuation.tau_max, Some(Negative))?;
         Ok(())
     }

@@ -7,7 +7,10 @@ use crate::*;
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     }
     fn v6(&mut self, scale: f64) -> V6 {
@@ -92,11 +95,22 @@ fn steady_surge_matches_damping_root() {
     let v = Vehicle::new(ZAK110.neutrally_buoyant()).unwrap();
     let h = &ZAK110.hydrodynamics;
     for tau_x in [460.0, 200.0, -300.0] {
-        let s = run(&v, State::default(), [tau_x, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0; 3], 0.01, 600.0);
+        let s = run(
+            &v,
+            State::default(),
+            [tau_x, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0; 3],
+            0.01,
+            600.0,
+        );
         let (a, b) = (h.quadratic_damping[0], h.linear_damping[0]);
         let mag = (-b + (b * b + 4.0 * a * f64::abs(tau_x)).sqrt()) / (2.0 * a);
         let want = mag * f64::signum(tau_x);
-        assert!(((s.nu[0] - want) / want).abs() <= 1e-6, "u = {} want {want}", s.nu[0]);
+        assert!(
+            ((s.nu[0] - want) / want).abs() <= 1e-6,
+            "u = {} want {want}",
+            s.nu[0]
+        );
         if tau_x == 460.0 {
             assert!((want - 1.3067).abs() < 1e-3, "zak110 top speed {want}");
         }
@@ -141,13 +155,20 @@ fn small_roll_and_pitch_periods_match_theory() {
         let mut s0 = State::default();
         s0.eta[idx] = 0.02;
         let got = oscillation_period(&v, s0, idx);
-        assert!(((got - want) / want).abs() < 0.02, "dof {idx}: period {got} want {want}");
+        assert!(
+            ((got - want) / want).abs() < 0.02,
+            "dof {idx}: period {got} want {want}"
+        );
         // And the zak110 figures quoted in the issue (its own W and B).
-        let bg0 = ZAK110.rigid_body.r_g[2] * ZAK110.weight() - ZAK110.rigid_body.r_b[2] * ZAK110.buoyancy();
+        let bg0 = ZAK110.rigid_body.r_g[2] * ZAK110.weight()
+            - ZAK110.rigid_body.r_b[2] * ZAK110.buoyancy();
         let zak = 2.0 * core::f64::consts::PI * (inertia / bg0).sqrt();
         let expect = if idx == 3 { 2.42 } else { 3.70 };
         assert!((zak - expect).abs() < 0.01, "{zak}");
-        assert!(((got - zak) / zak).abs() < 0.02, "dof {idx}: period {got} vs zak110 {zak}");
+        assert!(
+            ((got - zak) / zak).abs() < 0.02,
+            "dof {idx}: period {got} vs zak110 {zak}"
+        );
     }
 }
 
@@ -158,9 +179,13 @@ fn vehicle_drifts_with_a_constant_current() {
     let mut s = State::default();
     s.eta[5] = 0.7; // heading NE-ish, so body and NED differ
     let s = run(&v, s, [0.0; 6], vc, 0.01, 400.0);
-    let ground = kinematics::body_to_ned(s.eta[3], s.eta[4], s.eta[5], &[s.nu[0], s.nu[1], s.nu[2]]);
+    let ground =
+        kinematics::body_to_ned(s.eta[3], s.eta[4], s.eta[5], &[s.nu[0], s.nu[1], s.nu[2]]);
     for i in 0..3 {
-        assert!((ground[i] - vc[i]).abs() < 1e-4, "ground {ground:?} vs current {vc:?}");
+        assert!(
+            (ground[i] - vc[i]).abs() < 1e-4,
+            "ground {ground:?} vs current {vc:?}"
+        );
     }
     for i in 3..6 {
         assert!(s.nu[i].abs() < 1e-4);
@@ -177,22 +202,38 @@ fn both_forms_of_the_current_equation_agree_and_dropping_nu_c_dot_is_caught() {
         eta[5] *= 8.0;
         let mut nu = rng.v6(0.6);
         nu[5] = 0.4 + 0.4 * rng.next().abs(); // turning
-        let tau = [300.0 * rng.next(), 0.0, 200.0 * rng.next(), 0.0, 0.0, 80.0 * rng.next()];
+        let tau = [
+            300.0 * rng.next(),
+            0.0,
+            200.0 * rng.next(),
+            0.0,
+            0.0,
+            80.0 * rng.next(),
+        ];
         let vc = [0.3 * rng.next(), 0.3 * rng.next(), 0.1 * rng.next()];
         let a = v.acceleration(&eta, &nu, &tau, &vc, &[0.0; 3]);
         let b = v.acceleration_relative_form(&eta, &nu, &tau, &vc);
         let norm = a.iter().map(|x| x * x).sum::<f64>().sqrt();
         for i in 0..6 {
-            assert!((a[i] - b[i]).abs() <= 1e-12 * (1.0 + norm), "forms differ: {a:?} vs {b:?}");
+            assert!(
+                (a[i] - b[i]).abs() <= 1e-12 * (1.0 + norm),
+                "forms differ: {a:?} vs {b:?}"
+            );
         }
         let r = kinematics::rotation(eta[3], eta[4], eta[5]);
         let c = v.current_in_body(&r, &nu, &vc, &[0.0; 3]);
         let wrong = v.acceleration_with(&eta, &nu, &tau, &c, false);
-        let diff = (0..6).map(|i| (wrong[i] - a[i]).powi(2)).sum::<f64>().sqrt();
+        let diff = (0..6)
+            .map(|i| (wrong[i] - a[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
         worst_drop = worst_drop.max(diff / norm.max(1e-9));
         assert!(diff > 1e-6, "dropping nu_c_dot must change the result");
     }
-    assert!(worst_drop > 0.05, "dropping nu_c_dot should matter in turns: {worst_drop}");
+    assert!(
+        worst_drop > 0.05,
+        "dropping nu_c_dot should matter in turns: {worst_drop}"
+    );
 }
 
 #[test]
@@ -217,16 +258,35 @@ fn rk4_is_fourth_order() {
     };
     let (e1, e2, e3) = (err(0.1), err(0.05), err(0.025));
     let (r1, r2) = (e1 / e2, e2 / e3);
-    assert!((12.0..20.0).contains(&r1) && (12.0..20.0).contains(&r2), "ratios {r1} {r2}");
+    assert!(
+        (12.0..20.0).contains(&r1) && (12.0..20.0).contains(&r2),
+        "ratios {r1} {r2}"
+    );
 }
 
 #[test]
 fn saturation_is_applied_and_counted() {
     let mut plant = Plant::new(zak());
-    let tau = plant.step(&[1000.0, 50.0, -400.0, 0.0, 0.0, 10.0], &[0.0; 3], &[0.0; 3], 0.01).unwrap();
+    let tau = plant
+        .step(
+            &[1000.0, 50.0, -400.0, 0.0, 0.0, 10.0],
+            &[0.0; 3],
+            &[0.0; 3],
+            0.01,
+        )
+        .unwrap();
     assert_eq!(tau, [460.0, 0.0, -300.0, 0.0, 0.0, 10.0]);
-    plant.step(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], &[0.0; 3], &[0.0; 3], 0.01).unwrap();
-    let tau = plant.step(&[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0], &[0.0; 3], &[0.0; 3], 0.01).unwrap();
+    plant
+        .step(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], &[0.0; 3], &[0.0; 3], 0.01)
+        .unwrap();
+    let tau = plant
+        .step(
+            &[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0],
+            &[0.0; 3],
+            &[0.0; 3],
+            0.01,
+        )
+        .unwrap();
     assert_eq!(tau[0], 0.0);
     assert_eq!((plant.steps, plant.saturated_steps), (3, 2));
 }
@@ -236,7 +296,10 @@ fn bad_parameters_name_their_field() {
     let mut p = ZAK110;
     p.hydrodynamics.linear_damping[2] = -1.0;
     let e = Vehicle::new(p).unwrap_err();
-    assert_eq!((e.field, e.index, e.problem), ("hydrodynamics.linear_damping", Some(2), Problem::Negative));
+    assert_eq!(
+        (e.field, e.index, e.problem),
+        ("hydrodynamics.linear_damping", Some(2), Problem::Negative)
+    );
     let mut p = ZAK110;
     p.rigid_body.mass = f64::INFINITY;
     assert_eq!(Vehicle::new(p).unwrap_err().problem, Problem::NonFinite);
@@ -255,6 +318,8 @@ fn gimbal_lock_is_an_error_in_a_step() {
         nu: [0.0; 6],
     };
     let e = rk4_step(&v, &s, &[0.0; 6], &[0.0; 3], &[0.0; 3], 0.01).unwrap_err();
-    assert!(matches!(e, StepError::Kinematics(KinematicsError::GimbalLock { .. })));
+    assert!(matches!(
+        e,
+        StepError::Kinematics(KinematicsError::GimbalLock { .. })
+    ));
 }
-
