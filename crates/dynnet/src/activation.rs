@@ -1,0 +1,141 @@
+//! Activation functions `F` of eq. 9.
+
+use crate::real::Real;
+
+/// The activation of a layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[repr(u8)]
+pub enum Activation {
+    /// `tanh(x)` through `libm`.
+    Tanh = 0,
+    /// `1 / (1 + e^{−x})`.
+    Logistic = 1,
+    /// `x` (output layers).
+    Linear = 2,
+    /// A [7/6] Padé approximant of `tanh`, clamped to ±1 beyond
+    /// [`FAST_TANH_CLAMP`]: one division and no `exp`. Max error against
+    /// f64 `tanh` is measured by the test `fast_tanh_error` and stated in
+    /// [`FAST_TANH_MAX_ERROR`].
+    FastTanh = 3,
+}
+
+/// Beyond this |x| [`Activation::FastTanh`] returns ±1.
+pub const FAST_TANH_CLAMP: f64 = 4.97;
+/// Upper bound of |fast_tanh(x) − tanh(x)| over all x (measured in f64 by the
+/// test `fast_tanh_error`; f32 adds ≤ 1.2e-7 of rounding).
+pub const FAST_TANH_MAX_ERROR: f64 = 2.0e-4;
+
+impl Activation {
+    /// From its file code.
+    pub fn from_code(c: u8) -> Option<Activation> {
+        match c {
+            0 => Some(Activation::Tanh),
+            1 => Some(Activation::Logistic),
+            2 => Some(Activation::Linear),
+            3 => Some(Activation::FastTanh),
+            _ => None,
+        }
+    }
+
+    /// Applies the function.
+    #[inline(always)]
+    pub fn apply<T: Real>(self, x: T) -> T {
+        match self {
+            Activation::Tanh => x.tanh(),
+            Activation::Logistic => T::one() / (T::one() + (-x).exp()),
+            Activation::Linear => x,
+            Activation::FastTanh => fast_tanh(x),
+        }
+    }
+
+    /// Derivative `F'(x)` given `x` and `y = F(x)`.
+    #[inline(always)]
+    pub fn derivative<T: Real>(self, x: T, y: T) -> T {
+        match self {
+            Activation::Tanh => T::one() - y * y,
+            Activation::Logistic => y * (T::one() - y),
+            Activation::Linear => T::one(),
+            Activation::FastTanh => {
+                if x.abs() >= T::of(FAST_TANH_CLAMP) {
+                    T::zero()
+                } else {
+                    let x2 = x * x;
+                    let n =
+                        x * (T::of(135135.0) + x2 * (T::of(17325.0) + x2 * (T::of(378.0) + x2)));
+                    let d = T::of(135135.0)
+                        + x2 * (T::of(62370.0) + x2 * (T::of(3150.0) + x2 * T::of(28.0)));
+                    let dn = T::of(135135.0)
+                        + x2 * (T::of(3.0 * 17325.0) + x2 * (T::of(5.0 * 378.0) + x2 * T::of(7.0)));
+                    let dd = x
+                        * (T::of(2.0 * 62370.0)
+                            + x2 * (T::of(4.0 * 3150.0) + x2 * T::of(6.0 * 28.0)));
+                    (dn * d - n * dd) / (d * d)
+                }
+            }
+        }
+    }
+}
+
+/// The [7/6] Padé approximant of `tanh` (Lambert's continued fraction),
+/// clamped to ±1 for |x| ≥ [`FAST_TANH_CLAMP`].
+#[inline(always)]
+pub fn fast_tanh<T: Real>(x: T) -> T {
+    let c = T::of(FAST_TANH_CLAMP);
+    if x >= c {
+        return T::one();
+    }
+    if x <= -c {
+        return -T::one();
+    }
+    if x.is_nan() {
+        return x;
+    }
+    let x2 = x * x;
+    let n = x * (T::of(135135.0) + x2 * (T::of(17325.0) + x2 * (T::of(378.0) + x2)));
+    let d = T::of(135135.0) + x2 * (T::of(62370.0) + x2 * (T::of(3150.0) + x2 * T::of(28.0)));
+    n / d
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_tanh_error() {
+        let mut worst: f64 = 0.0;
+        let mut worst32: f64 = 0.0;
+        for i in -200_000..=200_000 {
+            let x = i as f64 * 1e-4;
+            worst = worst.max((fast_tanh(x) - x.tanh()).abs());
+            worst32 = worst32.max((fast_tanh(x as f32) as f64 - x.tanh()).abs());
+        }
+        std::println!("fast_tanh max error: f64 {worst:e}, f32 {worst32:e}");
+        assert!(worst <= FAST_TANH_MAX_ERROR, "{worst}");
+        assert!(worst32 <= FAST_TANH_MAX_ERROR + 2e-7, "{worst32}");
+        let mut t32: f64 = 0.0;
+        for i in -200_000..=200_000 {
+            let x = i as f64 * 1e-4;
+            t32 = t32.max(((x as f32).tanh() as f64 - x.tanh()).abs());
+        }
+        std::println!("libm tanhf max error: {t32:e}");
+    }
+
+    #[test]
+    fn derivatives_match_finite_differences() {
+        for a in [
+            Activation::Tanh,
+            Activation::Logistic,
+            Activation::Linear,
+            Activation::FastTanh,
+        ] {
+            for i in -40..40 {
+                let x = i as f64 * 0.121;
+                let h = 1e-6;
+                let fd = (a.apply(x + h) - a.apply(x - h)) / (2.0 * h);
+                let an = a.derivative(x, a.apply(x));
+                assert!((fd - an).abs() < 1e-6, "{a:?} at {x}: {fd} vs {an}");
+            }
+        }
+    }
+}

@@ -1,0 +1,601 @@
+//! The dynamic neural network (paper Fig. 6): layers of dynamic neurons,
+//! fully connected between neighbours, all memory inside the filters.
+
+use crate::activation::Activation;
+use crate::filter::{Section, SectionState, POLE_RADIUS};
+use crate::real::Real;
+
+/// The shape of one layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct LayerShape {
+    /// Number of neurons.
+    pub width: u8,
+    /// Filter order n ≥ 1 of every neuron in the layer.
+    pub order: u8,
+    /// Activation F.
+    pub activation: Activation,
+}
+
+impl LayerShape {
+    /// Number of filter sections per neuron: ⌈n/2⌉.
+    pub const fn sections(&self) -> usize {
+        (self.order as usize).div_ceil(2)
+    }
+}
+
+/// Why a network could not be built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum NetError {
+    /// No layers, or more than the capacity `L`.
+    LayerCount {
+        /// Requested.
+        got: usize,
+        /// Capacity.
+        capacity: usize,
+    },
+    /// Zero inputs, or more than the width capacity `N`.
+    InputCount {
+        /// Requested.
+        got: usize,
+        /// Capacity.
+        capacity: usize,
+    },
+    /// A layer with zero neurons or more than `N`.
+    LayerWidth {
+        /// Layer index.
+        layer: usize,
+        /// Requested.
+        got: usize,
+        /// Capacity.
+        capacity: usize,
+    },
+    /// A filter order of 0 or above `2·S`.
+    FilterOrder {
+        /// Layer index.
+        layer: usize,
+        /// Requested.
+        got: usize,
+        /// Capacity.
+        capacity: usize,
+    },
+    /// More weights in total than the capacity `W`.
+    WeightCount {
+        /// Requested.
+        got: usize,
+        /// Capacity.
+        capacity: usize,
+    },
+    /// The flat parameter slice has the wrong length.
+    ParamCount {
+        /// Expected from the shape.
+        expected: usize,
+        /// Given.
+        got: usize,
+    },
+    /// A parameter is NaN or infinite.
+    NonFinite {
+        /// Index in the flat parameter vector.
+        index: usize,
+    },
+    /// A normalisation standard deviation is not > 0.
+    BadScale {
+        /// Index in the flat parameter vector.
+        index: usize,
+    },
+    /// A filter section has a pole outside [`POLE_RADIUS`], or a first-order
+    /// section has non-zero second-order coefficients.
+    Unstable {
+        /// Layer index.
+        layer: usize,
+        /// Neuron index.
+        neuron: usize,
+        /// Section index.
+        section: usize,
+    },
+}
+
+impl core::fmt::Display for NetError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            NetError::LayerCount { got, capacity } => write!(f, "{got} layers (capacity 1..={capacity})"),
+            NetError::InputCount { got, capacity } => write!(f, "{got} inputs (capacity 1..={capacity})"),
+            NetError::LayerWidth { layer, got, capacity } => {
+                write!(f, "layer {layer} has {got} neurons (capacity 1..={capacity})")
+            }
+            NetError::FilterOrder { layer, got, capacity } => {
+                write!(f, "layer {layer} has filter order {got} (capacity 1..={capacity})")
+            }
+            NetError::WeightCount { got, capacity } => write!(f, "{got} weights (capacity {capacity})"),
+            NetError::ParamCount { expected, got } => {
+                write!(f, "{got} parameters where the shape needs {expected}")
+            }
+            NetError::NonFinite { index } => write!(f, "parameter {index} is not finite"),
+            NetError::BadScale { index } => write!(f, "normalisation scale {index} is not > 0"),
+            NetError::Unstable { layer, neuron, section } => write!(
+                f,
+                "layer {layer} neuron {neuron} section {section} is not stable (pole radius > {POLE_RADIUS})"
+            ),
+        }
+    }
+}
+
+/// Why a step was not taken.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum StepError {
+    /// `x` or `y` has the wrong length.
+    Shape,
+    /// An input was NaN or infinite: the sample was rejected, the filter
+    /// states are unchanged and `y` holds the previous output.
+    NonFiniteInput,
+}
+
+/// Normalised inputs are clamped to ±this many standard deviations, so that
+/// finite but absurd inputs cannot overflow the filter states.
+pub const INPUT_CLAMP: f64 = 1e3;
+
+/// Observes the internals of a step (the trainer records them for
+/// back-propagation through time). The default observer does nothing.
+pub trait Tracer<T> {
+    /// Called once per neuron per step with the weighted sum `φ` (eq. 7),
+    /// each section's output (the last is `γ`, eq. 8) and `y` (eq. 9).
+    fn neuron(&mut self, layer: usize, neuron: usize, phi: T, sections: &[T], y: T);
+    /// Called once per step with the normalised, clamped network inputs.
+    fn inputs(&mut self, _x: &[T]) {}
+}
+
+/// The tracer that records nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoTrace;
+impl<T> Tracer<T> for NoTrace {
+    #[inline(always)]
+    fn neuron(&mut self, _: usize, _: usize, _: T, _: &[T], _: T) {}
+}
+
+/// A dynamic neural network with fixed capacities: at most `L` layers, `N`
+/// neurons (and inputs) per layer, `W` weights in all, and `S` filter
+/// sections (order ≤ 2·S) per neuron.
+///
+/// If a `Network` exists, its shape fits its capacity, every parameter is
+/// finite and every filter is stable, so [`Network::step`] cannot fail except
+/// on the caller's slice lengths and non-finite inputs.
+///
+/// ```
+/// use dynnet::{Activation, LayerShape, Network};
+/// // 1 input → 1 linear neuron of order 1: γ(k) = 0.5 γ(k−1) + 0.5 φ(k).
+/// let shape = [LayerShape { width: 1, order: 1, activation: Activation::Linear }];
+/// // in mean, in std, out mean, out std, w, bias, slope, b0 b1 b2 a1 a2
+/// let p = [0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0, 0.5, 0.0, 0.0, -0.5, 0.0];
+/// let mut net = Network::<f32, 2, 4, 16, 1>::from_flat(1, &shape, &p).unwrap();
+/// let mut y = [0.0];
+/// net.step(&[1.0], &mut y).unwrap();
+/// assert_eq!(y[0], 0.5);
+/// net.step(&[1.0], &mut y).unwrap();
+/// assert_eq!(y[0], 0.75);
+/// ```
+#[derive(Clone, Debug)]
+pub struct Network<T, const L: usize, const N: usize, const W: usize, const S: usize> {
+    n_inputs: usize,
+    n_layers: usize,
+    shapes: [LayerShape; L],
+    w: [T; W],
+    bias: [[T; N]; L],
+    slope: [[T; N]; L],
+    sec: [[[Section<T>; S]; N]; L],
+    st: [[[SectionState<T>; S]; N]; L],
+    in_mean: [T; N],
+    in_std: [T; N],
+    in_inv_std: [T; N],
+    out_mean: [T; N],
+    out_std: [T; N],
+    last_out: [T; N],
+}
+
+/// The number of runtime parameters of a shape (the flat layout of
+/// [`Network::from_flat`]), or `None` for an empty shape.
+pub fn param_count(n_inputs: usize, shapes: &[LayerShape]) -> usize {
+    let n_out = shapes.last().map(|s| s.width as usize).unwrap_or(0);
+    let mut count = 2 * n_inputs + 2 * n_out;
+    let mut m = n_inputs;
+    for s in shapes {
+        let n = s.width as usize;
+        count += n * m + 2 * n + 5 * n * s.sections();
+        m = n;
+    }
+    count
+}
+
+impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
+    Network<T, L, N, W, S>
+{
+    /// Checks a shape against the capacities.
+    pub fn check_shape(n_inputs: usize, shapes: &[LayerShape]) -> Result<(), NetError> {
+        if shapes.is_empty() || shapes.len() > L {
+            return Err(NetError::LayerCount {
+                got: shapes.len(),
+                capacity: L,
+            });
+        }
+        if n_inputs == 0 || n_inputs > N {
+            return Err(NetError::InputCount {
+                got: n_inputs,
+                capacity: N,
+            });
+        }
+        let mut weights = 0;
+        let mut m = n_inputs;
+        for (l, s) in shapes.iter().enumerate() {
+            let n = s.width as usize;
+            if n == 0 || n > N {
+                return Err(NetError::LayerWidth {
+                    layer: l,
+                    got: n,
+                    capacity: N,
+                });
+            }
+            if s.order == 0 || s.sections() > S {
+                return Err(NetError::FilterOrder {
+                    layer: l,
+                    got: s.order as usize,
+                    capacity: 2 * S,
+                });
+            }
+            weights += n * m;
+            m = n;
+        }
+        if weights > W {
+            return Err(NetError::WeightCount {
+                got: weights,
+                capacity: W,
+            });
+        }
+        Ok(())
+    }
+
+    /// Builds a network from its runtime parameters, in this order:
+    /// input mean and std (n_inputs each), output mean and std (n_outputs
+    /// each), then per layer: weights (row per neuron), biases `c`, slopes
+    /// `g_s`, and per neuron per section `b0 b1 b2 a1 a2`.
+    /// The filter states start at zero; see [`Network::reset_to_rest`].
+    pub fn from_flat(n_inputs: usize, shapes: &[LayerShape], p: &[T]) -> Result<Self, NetError> {
+        Self::from_flat_iter(n_inputs, shapes, p.iter().copied(), p.len())
+    }
+
+    /// [`Network::from_flat`] from an iterator of `len` parameters.
+    pub fn from_flat_iter<I: Iterator<Item = T>>(
+        n_inputs: usize,
+        shapes: &[LayerShape],
+        mut p: I,
+        len: usize,
+    ) -> Result<Self, NetError> {
+        Self::check_shape(n_inputs, shapes)?;
+        let expected = param_count(n_inputs, shapes);
+        if len != expected {
+            return Err(NetError::ParamCount { expected, got: len });
+        }
+        let z = T::zero();
+        let mut k = 0usize;
+        let mut next = || -> Result<T, NetError> {
+            let v = p.next().ok_or(NetError::ParamCount { expected, got: k })?;
+            if !v.is_finite() {
+                return Err(NetError::NonFinite { index: k });
+            }
+            k += 1;
+            Ok(v)
+        };
+        let mut net = Network {
+            n_inputs,
+            n_layers: shapes.len(),
+            shapes: [LayerShape {
+                width: 0,
+                order: 1,
+                activation: Activation::Linear,
+            }; L],
+            w: [z; W],
+            bias: [[z; N]; L],
+            slope: [[z; N]; L],
+            sec: [[[Section::default(); S]; N]; L],
+            st: [[[SectionState::default(); S]; N]; L],
+            in_mean: [z; N],
+            in_std: [z; N],
+            in_inv_std: [z; N],
+            out_mean: [z; N],
+            out_std: [z; N],
+            last_out: [z; N],
+        };
+        net.shapes[..shapes.len()].copy_from_slice(shapes);
+        let n_out = shapes[shapes.len() - 1].width as usize;
+        for i in 0..n_inputs {
+            net.in_mean[i] = next()?;
+        }
+        for i in 0..n_inputs {
+            let sd = next()?;
+            if !(sd > z) {
+                return Err(NetError::BadScale {
+                    index: n_inputs + i,
+                });
+            }
+            net.in_std[i] = sd;
+            net.in_inv_std[i] = T::one() / sd;
+        }
+        for i in 0..n_out {
+            net.out_mean[i] = next()?;
+            net.last_out[i] = net.out_mean[i];
+        }
+        for i in 0..n_out {
+            let sd = next()?;
+            if !(sd > z) {
+                return Err(NetError::BadScale {
+                    index: 2 * n_inputs + n_out + i,
+                });
+            }
+            net.out_std[i] = sd;
+        }
+        let mut woff = 0;
+        let mut m = n_inputs;
+        for (l, s) in shapes.iter().enumerate() {
+            let n = s.width as usize;
+            for x in net.w[woff..woff + n * m].iter_mut() {
+                *x = next()?;
+            }
+            woff += n * m;
+            for j in 0..n {
+                net.bias[l][j] = next()?;
+            }
+            for j in 0..n {
+                net.slope[l][j] = next()?;
+            }
+            let ns = s.sections();
+            for j in 0..n {
+                for q in 0..ns {
+                    let c = [next()?, next()?, next()?, next()?, next()?];
+                    let section = Section {
+                        b: [c[0], c[1], c[2]],
+                        a: [c[3], c[4]],
+                    };
+                    let first_order = (s.order as usize) % 2 == 1 && q == ns - 1;
+                    if !section.is_stable(POLE_RADIUS) || (first_order && (c[2] != z || c[4] != z))
+                    {
+                        return Err(NetError::Unstable {
+                            layer: l,
+                            neuron: j,
+                            section: q,
+                        });
+                    }
+                    net.sec[l][j][q] = section;
+                }
+            }
+            m = n;
+        }
+        Ok(net)
+    }
+
+    /// Writes the runtime parameters in the [`Network::from_flat`] layout;
+    /// returns how many were written, or `None` if `out` is too short.
+    pub fn to_flat(&self, out: &mut [T]) -> Option<usize> {
+        let count = param_count(self.n_inputs, self.shapes());
+        if out.len() < count {
+            return None;
+        }
+        let n_out = self.n_outputs();
+        let mut k = 0;
+        for i in 0..self.n_inputs {
+            out[k + i] = self.in_mean[i];
+            out[k + self.n_inputs + i] = self.in_std[i];
+        }
+        k += 2 * self.n_inputs;
+        for i in 0..n_out {
+            out[k + i] = self.out_mean[i];
+            out[k + n_out + i] = self.out_std[i];
+        }
+        k += 2 * n_out;
+        let mut woff = 0;
+        let mut m = self.n_inputs;
+        for l in 0..self.n_layers {
+            let s = self.shapes[l];
+            let n = s.width as usize;
+            out[k..k + n * m].copy_from_slice(&self.w[woff..woff + n * m]);
+            woff += n * m;
+            k += n * m;
+            out[k..k + n].copy_from_slice(&self.bias[l][..n]);
+            k += n;
+            out[k..k + n].copy_from_slice(&self.slope[l][..n]);
+            k += n;
+            for j in 0..n {
+                for q in 0..s.sections() {
+                    let c = &self.sec[l][j][q];
+                    out[k..k + 5].copy_from_slice(&[c.b[0], c.b[1], c.b[2], c.a[0], c.a[1]]);
+                    k += 5;
+                }
+            }
+            m = n;
+        }
+        Some(k)
+    }
+
+    /// Number of inputs.
+    pub fn n_inputs(&self) -> usize {
+        self.n_inputs
+    }
+
+    /// Number of outputs (width of the last layer).
+    pub fn n_outputs(&self) -> usize {
+        self.shapes[self.n_layers - 1].width as usize
+    }
+
+    /// The layer shapes.
+    pub fn shapes(&self) -> &[LayerShape] {
+        &self.shapes[..self.n_layers]
+    }
+
+    /// Total number of runtime parameters.
+    pub fn param_count(&self) -> usize {
+        param_count(self.n_inputs, self.shapes())
+    }
+
+    /// Sets every filter state to zero (zero is *not* rest when inputs are
+    /// normalised; see [`Network::reset_to_rest`]).
+    pub fn reset_zero(&mut self) {
+        self.st = [[[SectionState::default(); S]; N]; L];
+        for i in 0..N {
+            self.last_out[i] = self.out_mean[i];
+        }
+    }
+
+    #[inline(always)]
+    fn normalise(&self, x: &[T], a: &mut [T; N]) {
+        let c = T::of(INPUT_CLAMP);
+        for i in 0..self.n_inputs {
+            let v = (x[i] - self.in_mean[i]) * self.in_inv_std[i];
+            a[i] = v.max(-c).min(c);
+        }
+    }
+
+    /// Puts every filter at the steady state that the constant input `x0`
+    /// (physical units) would hold — "from rest" in `SPEC.md` §5 — and
+    /// writes the corresponding steady output to `y`.
+    pub fn reset_to_rest(&mut self, x0: &[T], y: &mut [T]) -> Result<(), StepError> {
+        if x0.len() != self.n_inputs || y.len() != self.n_outputs() {
+            return Err(StepError::Shape);
+        }
+        if x0.iter().any(|v| !v.is_finite()) {
+            return Err(StepError::NonFiniteInput);
+        }
+        let mut a = [T::zero(); N];
+        let mut b = [T::zero(); N];
+        self.normalise(x0, &mut a);
+        let mut m = self.n_inputs;
+        let mut woff = 0;
+        for l in 0..self.n_layers {
+            let s = self.shapes[l];
+            let n = s.width as usize;
+            for j in 0..n {
+                let row = &self.w[woff + j * m..woff + (j + 1) * m];
+                let mut phi = self.bias[l][j];
+                for i in 0..m {
+                    phi = phi + row[i] * a[i];
+                }
+                let mut u = phi;
+                for q in 0..s.sections() {
+                    let (st, out) = self.sec[l][j][q].rest(u);
+                    self.st[l][j][q] = st;
+                    u = out;
+                }
+                b[j] = s.activation.apply(self.slope[l][j] * u);
+            }
+            woff += n * m;
+            m = n;
+            core::mem::swap(&mut a, &mut b);
+        }
+        for i in 0..m {
+            let v = a[i] * self.out_std[i] + self.out_mean[i];
+            self.last_out[i] = v;
+            y[i] = v;
+        }
+        Ok(())
+    }
+
+    /// One time step: input `x` (physical units, length `n_inputs`) →
+    /// output `y` (physical units, length `n_outputs`).
+    ///
+    /// Non-finite inputs are rejected: the states stay as they were, `y`
+    /// repeats the last output, and [`StepError::NonFiniteInput`] is
+    /// returned. Finite inputs are clamped to ±[`INPUT_CLAMP`] standard
+    /// deviations after normalisation, so the states always stay finite.
+    #[inline]
+    pub fn step(&mut self, x: &[T], y: &mut [T]) -> Result<(), StepError> {
+        self.step_traced(x, y, &mut NoTrace)
+    }
+
+    /// [`Network::step`] reporting its internals to a [`Tracer`].
+    #[inline]
+    pub fn step_traced<R: Tracer<T>>(
+        &mut self,
+        x: &[T],
+        y: &mut [T],
+        tr: &mut R,
+    ) -> Result<(), StepError> {
+        let n_out = self.n_outputs();
+        if x.len() != self.n_inputs || y.len() != n_out {
+            return Err(StepError::Shape);
+        }
+        if x.iter().any(|v| !v.is_finite()) {
+            y.copy_from_slice(&self.last_out[..n_out]);
+            return Err(StepError::NonFiniteInput);
+        }
+        let mut a = [T::zero(); N];
+        let mut b = [T::zero(); N];
+        self.normalise(x, &mut a);
+        tr.inputs(&a[..self.n_inputs]);
+        let mut m = self.n_inputs;
+        let mut woff = 0;
+        let mut outs = [T::zero(); S];
+        for l in 0..self.n_layers {
+            let s = self.shapes[l];
+            let n = s.width as usize;
+            let ns = s.sections();
+            for j in 0..n {
+                let row = &self.w[woff + j * m..woff + (j + 1) * m];
+                let mut phi = self.bias[l][j];
+                for i in 0..m {
+                    phi = phi + row[i] * a[i];
+                }
+                let mut u = phi;
+                for q in 0..ns {
+                    u = self.sec[l][j][q].step(&mut self.st[l][j][q], u);
+                    outs[q] = u;
+                }
+                let out = s.activation.apply(self.slope[l][j] * u);
+                tr.neuron(l, j, phi, &outs[..ns], out);
+                b[j] = out;
+            }
+            woff += n * m;
+            m = n;
+            core::mem::swap(&mut a, &mut b);
+        }
+        for i in 0..n_out {
+            let v = a[i] * self.out_std[i] + self.out_mean[i];
+            self.last_out[i] = v;
+            y[i] = v;
+        }
+        Ok(())
+    }
+
+    /// The direct-form coefficients of eq. 8 for one neuron:
+    /// `a = [1, a_1 … a_n]`, `b = [b_0 … b_n]` written into the first n + 1
+    /// entries of `a` and `b`. Returns n, or `None` for an index out of
+    /// range or slices shorter than n + 1.
+    pub fn direct_form(
+        &self,
+        layer: usize,
+        neuron: usize,
+        a: &mut [f64],
+        b: &mut [f64],
+    ) -> Option<usize> {
+        if layer >= self.n_layers || neuron >= self.shapes[layer].width as usize {
+            return None;
+        }
+        let s = self.shapes[layer];
+        let order = s.order as usize;
+        if a.len() <= order || b.len() <= order {
+            return None;
+        }
+        let (da, db) = crate::filter::direct_form::<T, 9>(
+            &self.sec[layer][neuron][..s.sections().min(4)],
+            order,
+        );
+        a[..=order].copy_from_slice(&da[..=order]);
+        b[..=order].copy_from_slice(&db[..=order]);
+        Some(order)
+    }
+
+    /// The sections of one neuron.
+    pub fn sections(&self, layer: usize, neuron: usize) -> &[Section<T>] {
+        if layer >= self.n_layers {
+            return &[];
+        }
+        &self.sec[layer][neuron.min(N - 1)][..self.shapes[layer].sections()]
+    }
+}

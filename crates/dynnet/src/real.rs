@@ -1,0 +1,34 @@
+//! The float types the network runs in: `f32` on the controller, `f64` in
+//! the trainer. One forward pass is written against [`Real`].
+
+use core::fmt::Debug;
+
+/// `f32` or `f64`, with the math the network needs (through `libm`).
+pub trait Real: num_traits::Float + Default + Debug + Send + Sync + 'static {
+    /// From an `f64` (rounded for `f32`).
+    fn of(x: f64) -> Self;
+    /// To `f64`.
+    fn to_f64(self) -> f64;
+}
+
+impl Real for f32 {
+    #[inline(always)]
+    fn of(x: f64) -> Self {
+        x as f32
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn of(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+}

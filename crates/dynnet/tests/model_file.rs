@@ -1,0 +1,190 @@
+//! The model file: round trip, every rejection, never a panic.
+
+mod common;
+use common::*;
+use dynnet::model::write::{to_bytes, ModelInfo};
+use dynnet::{load, Activation, LayerShape, LoadError, NetError, RefNetwork};
+use proptest::prelude::*;
+
+fn info() -> ModelInfo {
+    ModelInfo {
+        sample_time: 0.1,
+        input_names: vec!["tau_x".into(), "tau_z".into(), "tau_n".into()],
+        output_names: ["u", "v", "w", "p", "q", "r"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+        metadata: "{\"note\":\"test fixture\"}".into(),
+    }
+}
+
+/// The deterministic reference model (also the committed fixture).
+fn reference_bytes() -> (Vec<f64>, Vec<u8>) {
+    let mut rng = Lcg(1);
+    let shapes = reference_shape();
+    let p = random_params(&mut rng, 3, &shapes, 1.5, true);
+    let bytes = to_bytes(3, &shapes, &p, &info());
+    (p, bytes)
+}
+
+const FIXTURE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/reference.rvnt");
+
+#[test]
+fn fixture_is_the_reference_model() {
+    let (_, bytes) = reference_bytes();
+    if std::env::var_os("UPDATE_FIXTURES").is_some() {
+        std::fs::write(FIXTURE, &bytes).unwrap();
+    }
+    assert_eq!(
+        std::fs::read(FIXTURE).unwrap(),
+        bytes,
+        "run with UPDATE_FIXTURES=1 to regenerate"
+    );
+}
+
+#[test]
+fn round_trip_is_bit_exact() {
+    let (p, bytes) = reference_bytes();
+    let m = load::<2, 16, 160, 1>(&bytes).unwrap();
+    assert_eq!(m.sample_time, 0.1);
+    assert_eq!(m.input_names, "tau_x,tau_z,tau_n");
+    assert_eq!(m.output_names, "u,v,w,p,q,r");
+    let mut flat = vec![0.0f32; p.len()];
+    assert_eq!(m.network.to_flat(&mut flat), Some(p.len()));
+    for (a, b) in flat.iter().zip(&p) {
+        assert_eq!(a.to_bits(), (*b as f32).to_bits());
+    }
+    let again = to_bytes(
+        3,
+        m.network.shapes(),
+        &flat.iter().map(|v| *v as f64).collect::<Vec<_>>(),
+        &info(),
+    );
+    assert_eq!(again, bytes);
+    println!("reference model file: {} bytes", bytes.len());
+}
+
+#[test]
+fn each_corruption_has_its_own_error() {
+    let (p, bytes) = reference_bytes();
+    let ld = |b: &[u8]| {
+        load::<2, 16, 160, 1>(b)
+            .map(|_| ())
+            .expect_err(&format!("len {} accepted", b.len()))
+    };
+    // Wrong magic.
+    let mut b = bytes.clone();
+    b[0] = b'X';
+    assert_eq!(ld(&b), LoadError::BadMagic);
+    // Newer version (varint at byte 4).
+    let mut b = bytes.clone();
+    b[4] = 2;
+    assert_eq!(ld(&b), LoadError::UnsupportedVersion { found: 2 });
+    // A flipped bit in the payload.
+    let mut b = bytes.clone();
+    let mid = b.len() / 2;
+    b[mid] ^= 0x10;
+    assert_eq!(ld(&b), LoadError::BadCrc);
+    // Truncated.
+    assert_eq!(ld(&bytes[..bytes.len() - 10]), LoadError::BadCrc);
+    assert_eq!(ld(&bytes[..3]), LoadError::Truncated);
+    assert_eq!(ld(&[]), LoadError::Truncated);
+    // A shape over capacity: 40 hidden neurons into a 16-wide network.
+    let wide = [
+        LayerShape {
+            width: 40,
+            order: 2,
+            activation: Activation::Tanh,
+        },
+        LayerShape {
+            width: 6,
+            order: 2,
+            activation: Activation::Linear,
+        },
+    ];
+    let mut rng = Lcg(3);
+    let pw = random_params(&mut rng, 3, &wide, 1.0, true);
+    let b = to_bytes(3, &wide, &pw, &info());
+    assert!(matches!(
+        ld(&b),
+        LoadError::Network(NetError::LayerWidth {
+            layer: 0,
+            got: 40,
+            ..
+        })
+    ));
+    // ...which a bigger capacity accepts.
+    assert!(load::<2, 64, 512, 1>(&b).is_ok());
+    // A NaN weight.
+    let mut pn = p.clone();
+    pn[20] = f64::NAN;
+    let b = to_bytes(3, &reference_shape(), &pn, &info());
+    assert_eq!(
+        ld(&b),
+        LoadError::Network(NetError::NonFinite { index: 20 })
+    );
+    // An unstable filter written by a buggy tool.
+    let mut pu = p.clone();
+    let k = 18 + 48 + 32; // first section of the first neuron: b0 b1 b2 a1 a2
+    pu[k + 3] = -2.5;
+    let b = to_bytes(3, &reference_shape(), &pu, &info());
+    assert!(matches!(
+        ld(&b),
+        LoadError::Network(NetError::Unstable {
+            layer: 0,
+            neuron: 0,
+            section: 0
+        })
+    ));
+    // Name count.
+    let mut i = info();
+    i.input_names.pop();
+    assert_eq!(
+        ld(&to_bytes(3, &reference_shape(), &p, &i)),
+        LoadError::NameCount
+    );
+    // Bad sample time.
+    let mut i = info();
+    i.sample_time = f32::NAN;
+    assert_eq!(
+        ld(&to_bytes(3, &reference_shape(), &p, &i)),
+        LoadError::BadSampleTime
+    );
+}
+
+#[test]
+fn memory_footprint() {
+    let net = std::mem::size_of::<RefNetwork<f32>>();
+    println!("size_of RefNetwork<f32> = {net} bytes");
+    assert!(net <= 4096 - 256, "{net}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    #[test]
+    fn random_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..1500)) {
+        let _ = load::<2, 16, 160, 1>(&bytes);
+    }
+
+    #[test]
+    fn mutated_files_are_rejected_or_valid(flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 1..6), cut in any::<usize>()) {
+        let (_, mut bytes) = reference_bytes();
+        for (pos, x) in flips {
+            let n = bytes.len();
+            bytes[pos % n] ^= x | 1;
+        }
+        let cut = cut % (bytes.len() + 1);
+        if let Ok(m) = load::<2, 16, 160, 1>(&bytes[..cut.max(bytes.len() - 3 * (cut % 2))]) {
+            {
+                // Accepted only if it is a valid, stable model.
+                let mut net = m.network;
+                let mut y = [0.0f32; 6];
+                for _ in 0..100 {
+                    net.step(&[1.0, 2.0, 3.0], &mut y).unwrap();
+                }
+                prop_assert!(y.iter().all(|v| v.is_finite()));
+            }
+        }
+    }
+}

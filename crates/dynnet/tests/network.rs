@@ -1,0 +1,454 @@
+//! The network against eq. 7–9 by hand and against an independent
+//! direct-form implementation; stability; f32 vs f64.
+
+mod common;
+use common::*;
+use dynnet::filter::{stable_pair, stable_single};
+use dynnet::{Activation, HostNetwork, LayerShape, Network, RefNetwork, StepError, POLE_RADIUS};
+
+type Net64 = HostNetwork<f64>;
+
+fn one_neuron(order: u8, sections: &[[f64; 5]]) -> (Net64, [f64; 2], f64, f64) {
+    // 2 inputs, identity normalisation, tanh, slope 0.7, bias 0.3.
+    let shape = [LayerShape {
+        width: 1,
+        order,
+        activation: Activation::Tanh,
+    }];
+    let w = [0.8, -0.4];
+    let (c, gs) = (0.3, 0.7);
+    let mut p = vec![0.0, 0.0, 1.0, 1.0, 0.0, 1.0, w[0], w[1], c, gs];
+    for s in sections {
+        p.extend_from_slice(s);
+    }
+    (Net64::from_flat(2, &shape, &p).unwrap(), w, c, gs)
+}
+
+#[test]
+fn order_one_neuron_by_hand() {
+    // γ(k) = −a1 γ(k−1) + b0 φ(k) + b1 φ(k−1), a1 = −0.6, b0 = 0.5, b1 = 0.2.
+    let (mut net, _, _, _) = one_neuron(1, &[[0.5, 0.2, 0.0, -0.6, 0.0]]);
+    let xs = [[1.0, 0.0], [1.0, 2.0], [-1.0, 0.5]];
+    // φ = 0.8 x1 − 0.4 x2 + 0.3 → 1.1, 0.3, −0.7
+    // γ1 = 0.5·1.1 = 0.55
+    // γ2 = 0.6·0.55 + 0.5·0.3 + 0.2·1.1 = 0.33 + 0.15 + 0.22 = 0.70
+    // γ3 = 0.6·0.70 + 0.5·(−0.7) + 0.2·0.3 = 0.42 − 0.35 + 0.06 = 0.13
+    let want = [0.55f64, 0.70, 0.13].map(|g| (0.7 * g).tanh());
+    for (x, w) in xs.iter().zip(want) {
+        let mut y = [0.0];
+        net.step(x, &mut y).unwrap();
+        assert!((y[0] - w).abs() < 1e-15, "{} vs {w}", y[0]);
+    }
+}
+
+/// Eq. 8 in direct form with explicit histories.
+struct Direct {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    phi: Vec<f64>,
+    gam: Vec<f64>,
+}
+impl Direct {
+    fn new(a: Vec<f64>, b: Vec<f64>) -> Self {
+        let n = a.len();
+        Direct {
+            a,
+            b,
+            phi: vec![0.0; n],
+            gam: vec![0.0; n],
+        }
+    }
+    fn step(&mut self, phi: f64) -> f64 {
+        self.phi.rotate_right(1);
+        self.phi[0] = phi;
+        let mut g = 0.0;
+        for m in 0..self.b.len() {
+            g += self.b[m] * self.phi[m];
+        }
+        for m in 1..self.a.len() {
+            g -= self.a[m] * self.gam[m - 1];
+        }
+        self.gam.rotate_right(1);
+        self.gam[0] = g;
+        g
+    }
+}
+
+fn polymul(p: &[f64], q: &[f64]) -> Vec<f64> {
+    let mut r = vec![0.0; p.len() + q.len() - 1];
+    for i in 0..p.len() {
+        for j in 0..q.len() {
+            r[i + j] += p[i] * q[j];
+        }
+    }
+    r
+}
+
+/// eq. 8 coefficients of a cascade, multiplied out here (not by dynnet).
+fn cascade(order: usize, sections: &[[f64; 5]]) -> (Vec<f64>, Vec<f64>) {
+    let mut a = vec![1.0];
+    let mut b = vec![1.0];
+    for s in sections {
+        a = polymul(&a, &[1.0, s[3], s[4]]);
+        b = polymul(&b, &[s[0], s[1], s[2]]);
+    }
+    a.truncate(order + 1);
+    b.truncate(order + 1);
+    (a, b)
+}
+
+#[test]
+fn orders_two_and_three_match_eq_8() {
+    let cases: [(u8, Vec<[f64; 5]>); 2] = [
+        (2, vec![[0.4, 0.1, -0.2, -1.1, 0.45]]),
+        (
+            3,
+            vec![[0.4, 0.1, -0.2, -1.1, 0.45], [1.0, 0.3, 0.0, -0.5, 0.0]],
+        ),
+    ];
+    for (order, secs) in cases {
+        let (mut net, w, c, gs) = one_neuron(order, &secs);
+        let (a, b) = cascade(order as usize, &secs);
+        assert_eq!(a.len(), order as usize + 1);
+        let mut da = [0.0; 5];
+        let mut db = [0.0; 5];
+        assert_eq!(
+            net.direct_form(0, 0, &mut da, &mut db),
+            Some(order as usize)
+        );
+        for i in 0..=order as usize {
+            assert!((da[i] - a[i]).abs() < 1e-15 && (db[i] - b[i]).abs() < 1e-15);
+        }
+        let mut d = Direct::new(a, b);
+        let mut rng = Lcg(order as u64);
+        for _ in 0..200 {
+            let x = [rng.sym(), rng.sym()];
+            let phi = w[0] * x[0] + w[1] * x[1] + c;
+            let want = (gs * d.step(phi)).tanh();
+            let mut y = [0.0];
+            net.step(&x, &mut y).unwrap();
+            assert!(
+                (y[0] - want).abs() < 1e-12,
+                "order {order}: {} vs {want}",
+                y[0]
+            );
+        }
+    }
+}
+
+/// A whole network in direct form, written independently of dynnet.
+struct DirectNet {
+    shapes: Vec<LayerShape>,
+    n_inputs: usize,
+    p: Vec<f64>,
+    filters: Vec<Vec<Direct>>,
+}
+
+impl DirectNet {
+    fn new(n_inputs: usize, shapes: &[LayerShape], p: &[f64]) -> Self {
+        let n_out = shapes.last().unwrap().width as usize;
+        let mut k = 2 * n_inputs + 2 * n_out;
+        let mut filters = Vec::new();
+        let mut m = n_inputs;
+        for s in shapes {
+            let n = s.width as usize;
+            k += n * m + 2 * n;
+            let mut layer = Vec::new();
+            for _ in 0..n {
+                let secs: Vec<[f64; 5]> = (0..s.sections())
+                    .map(|q| {
+                        let c = &p[k + 5 * q..k + 5 * q + 5];
+                        [c[0], c[1], c[2], c[3], c[4]]
+                    })
+                    .collect();
+                k += 5 * s.sections();
+                let (a, b) = cascade(s.order as usize, &secs);
+                layer.push(Direct::new(a, b));
+            }
+            filters.push(layer);
+            m = n;
+        }
+        DirectNet {
+            shapes: shapes.to_vec(),
+            n_inputs,
+            p: p.to_vec(),
+            filters,
+        }
+    }
+
+    fn step(&mut self, x: &[f64]) -> Vec<f64> {
+        let ni = self.n_inputs;
+        let n_out = self.shapes.last().unwrap().width as usize;
+        let p = &self.p;
+        let mut a: Vec<f64> = (0..ni).map(|i| (x[i] - p[i]) / p[ni + i]).collect();
+        let mut k = 2 * ni + 2 * n_out;
+        for (l, s) in self.shapes.iter().enumerate() {
+            let n = s.width as usize;
+            let m = a.len();
+            let w = &p[k..k + n * m];
+            let bias = &p[k + n * m..k + n * m + n];
+            let slope = &p[k + n * m + n..k + n * m + 2 * n];
+            k += n * m + 2 * n + 5 * n * s.sections();
+            a = (0..n)
+                .map(|j| {
+                    let phi: f64 = (0..m).map(|i| w[j * m + i] * a[i]).sum::<f64>() + bias[j];
+                    let g = self.filters[l][j].step(phi);
+                    match s.activation {
+                        Activation::Tanh => (slope[j] * g).tanh(),
+                        Activation::Linear => slope[j] * g,
+                        Activation::Logistic => 1.0 / (1.0 + (-slope[j] * g).exp()),
+                        Activation::FastTanh => unreachable!(),
+                    }
+                })
+                .collect();
+        }
+        let om = &p[2 * ni..2 * ni + n_out];
+        let os = &p[2 * ni + n_out..2 * ni + 2 * n_out];
+        (0..n_out).map(|i| a[i] * os[i] + om[i]).collect()
+    }
+}
+
+#[test]
+fn network_step_response_matches_direct_form() {
+    let shapes = [
+        LayerShape {
+            width: 5,
+            order: 2,
+            activation: Activation::Tanh,
+        },
+        LayerShape {
+            width: 4,
+            order: 1,
+            activation: Activation::Logistic,
+        },
+        LayerShape {
+            width: 2,
+            order: 3,
+            activation: Activation::Linear,
+        },
+    ];
+    let mut rng = Lcg(42);
+    let p = random_params(&mut rng, 3, &shapes, 2.0, true);
+    let mut net = Net64::from_flat(3, &shapes, &p).unwrap();
+    let mut direct = DirectNet::new(3, &shapes, &p);
+    let x = [20.0, -5.0, 60.0];
+    let mut worst: f64 = 0.0;
+    let mut moved: f64 = 0.0;
+    let mut first = None;
+    for _ in 0..500 {
+        let mut y = [0.0; 2];
+        net.step(&x, &mut y).unwrap();
+        let want = direct.step(&x);
+        first.get_or_insert(y);
+        for i in 0..2 {
+            worst = worst.max((y[i] - want[i]).abs());
+            moved = moved.max((y[i] - first.unwrap()[i]).abs());
+        }
+    }
+    assert!(worst < 1e-10, "max difference {worst}");
+    assert!(moved > 1e-3, "the step response should move");
+}
+
+fn max_pole_radius(a1: f64, a2: f64) -> f64 {
+    let disc = a1 * a1 - 4.0 * a2;
+    if disc >= 0.0 {
+        let s = disc.sqrt();
+        ((-a1 + s) / 2.0).abs().max(((-a1 - s) / 2.0).abs())
+    } else {
+        a2.sqrt()
+    }
+}
+
+#[test]
+fn rest_is_a_fixed_point_for_constant_input() {
+    let mut rng = Lcg(5);
+    let shapes = reference_shape();
+    let p = random_params(&mut rng, 3, &shapes, 1.5, true);
+    let mut net = Net64::from_flat(3, &shapes, &p).unwrap();
+    let x = [100.0, -30.0, 12.0];
+    let mut y0 = [0.0; 6];
+    net.reset_to_rest(&x, &mut y0).unwrap();
+    for _ in 0..50 {
+        let mut y = [0.0; 6];
+        net.step(&x, &mut y).unwrap();
+        for i in 0..6 {
+            assert!((y[i] - y0[i]).abs() < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn non_finite_inputs_are_rejected_without_touching_state() {
+    let mut rng = Lcg(9);
+    let shapes = reference_shape();
+    let p = random_params(&mut rng, 3, &shapes, 1.0, true);
+    let mut a =
+        RefNetwork::<f32>::from_flat(3, &shapes, &p.iter().map(|v| *v as f32).collect::<Vec<_>>())
+            .unwrap();
+    let mut b = a.clone();
+    let mut ya = [0.0f32; 6];
+    let mut yb = [0.0f32; 6];
+    for k in 0..300 {
+        let x = [(k as f32 * 0.1).sin() * 100.0, 0.0, 20.0];
+        a.step(&x, &mut ya).unwrap();
+        if k % 7 == 3 {
+            let prev = yb;
+            for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+                assert_eq!(
+                    b.step(&[bad, 0.0, 1.0], &mut yb),
+                    Err(StepError::NonFiniteInput)
+                );
+                assert_eq!(yb, prev, "holds the last output");
+            }
+        }
+        b.step(&x, &mut yb).unwrap();
+        assert_eq!(ya, yb, "rejected samples leave no trace");
+    }
+    // Absurd but finite inputs are clamped: outputs stay finite.
+    for _ in 0..1000 {
+        a.step(&[3e38, -3e38, 1e30], &mut ya).unwrap();
+        assert!(ya.iter().all(|v| v.is_finite()));
+    }
+    assert_eq!(a.step(&[1.0, 2.0], &mut ya), Err(StepError::Shape));
+}
+
+#[test]
+fn random_parameters_even_huge_give_stable_bounded_networks() {
+    let mut rng = Lcg(77);
+    let shapes = [
+        LayerShape {
+            width: 6,
+            order: 3,
+            activation: Activation::Tanh,
+        },
+        LayerShape {
+            width: 3,
+            order: 4,
+            activation: Activation::Linear,
+        },
+    ];
+    for trial in 0..20 {
+        let raw = [1.0, 10.0, 1e3, 1e6][trial % 4];
+        let p = random_params(&mut rng, 3, &shapes, raw, true);
+        // Every filter's poles strictly inside the unit circle.
+        let net = Net64::from_flat(3, &shapes, &p).unwrap();
+        for (l, s) in shapes.iter().enumerate() {
+            for j in 0..s.width as usize {
+                for sec in net.sections(l, j) {
+                    let r = max_pole_radius(sec.a[0], sec.a[1]);
+                    assert!(r < 1.0 && r <= POLE_RADIUS + 1e-9, "radius {r}");
+                }
+            }
+        }
+        // Extreme raw values directly.
+        for &v in &[-1e6, 1e6, 0.0] {
+            let (a, _) = stable_pair(v, -v);
+            assert!(max_pole_radius(a[0], a[1]) < 1.0);
+            let (a1, _) = stable_single(v);
+            assert!(a1.abs() < 1.0);
+        }
+        // BIBO bound: hidden tanh outputs are within ±1; the linear output
+        // layer's |φ| ≤ Σ|w| + |c|, |γ| ≤ ‖h‖₁·max|φ| with ‖h‖₁ of the
+        // cascade ≤ Π of the sections' impulse-response l1 norms.
+        let n_out = 3;
+        let k0 = 2 * 3 + 2 * n_out + (6 * 3 + 2 * 6 + 5 * 6 * 2);
+        let mut bound = [0.0f64; 3];
+        for j in 0..n_out {
+            let w = &p[k0 + j * 6..k0 + (j + 1) * 6];
+            let c = p[k0 + 18 + j];
+            let g = p[k0 + 18 + 3 + j];
+            let mut h1 = 1.0;
+            for sec in net.sections(1, j) {
+                let mut st = dynnet::SectionState::default();
+                let mut sum = 0.0;
+                for k in 0..200_000 {
+                    sum += sec.step(&mut st, if k == 0 { 1.0 } else { 0.0 }).abs();
+                }
+                h1 *= sum;
+            }
+            let phi = w.iter().map(|v| v.abs()).sum::<f64>() + c.abs();
+            let (mean, sd) = (p[6 + j], p[6 + n_out + j]);
+            bound[j] = mean.abs() + sd * g.abs() * h1 * phi * (1.0 + 1e-9);
+        }
+        let mut net = net;
+        let mut y = [0.0; 3];
+        let input = operator_input(&mut rng, 100_000, [200.0, 100.0, 50.0]);
+        for x in &input {
+            net.step(x, &mut y).unwrap();
+            for j in 0..n_out {
+                assert!(
+                    y[j].is_finite() && y[j].abs() <= bound[j],
+                    "|y{j}| = {} > bound {}",
+                    y[j],
+                    bound[j]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn f32_agrees_with_f64_on_the_reference_network() {
+    let shapes = reference_shape();
+    let mut rng = Lcg(2024);
+    let p = random_params(&mut rng, 3, &shapes, 2.0, true);
+    let p32: Vec<f32> = p.iter().map(|v| *v as f32).collect();
+    // Both run the f32-rounded parameters, so the difference is arithmetic.
+    let p64: Vec<f64> = p32.iter().map(|v| *v as f64).collect();
+    let mut n32 = RefNetwork::<f32>::from_flat(3, &shapes, &p32).unwrap();
+    let mut n64 = RefNetwork::<f64>::from_flat(3, &shapes, &p64).unwrap();
+    let input = operator_input(&mut rng, 10_000, [460.0, 300.0, 120.0]);
+    let mut y32 = [0.0f32; 6];
+    let mut y64 = [0.0f64; 6];
+    n32.reset_to_rest(&[0.0; 3], &mut y32).unwrap();
+    n64.reset_to_rest(&[0.0; 3], &mut y64).unwrap();
+    let mut lo = [f64::MAX; 6];
+    let mut hi = [f64::MIN; 6];
+    let mut worst = [0.0f64; 6];
+    for x in &input {
+        let x32 = [x[0] as f32, x[1] as f32, x[2] as f32];
+        n32.step(&x32, &mut y32).unwrap();
+        n64.step(x, &mut y64).unwrap();
+        for i in 0..6 {
+            lo[i] = lo[i].min(y64[i]);
+            hi[i] = hi[i].max(y64[i]);
+            worst[i] = worst[i].max((y32[i] as f64 - y64[i]).abs());
+        }
+    }
+    for i in 0..6 {
+        let range = hi[i] - lo[i];
+        assert!(range > 1e-3, "output {i} should move");
+        assert!(
+            worst[i] <= 1e-4 * range,
+            "output {i}: {} of range {range}",
+            worst[i] / range
+        );
+    }
+}
+
+#[test]
+fn shapes_over_capacity_are_errors() {
+    let p = vec![0.0; 10];
+    let wide = [LayerShape {
+        width: 17,
+        order: 2,
+        activation: Activation::Tanh,
+    }];
+    assert!(matches!(
+        RefNetwork::<f32>::check_shape(3, &wide),
+        Err(dynnet::NetError::LayerWidth { got: 17, .. })
+    ));
+    let deep = [LayerShape {
+        width: 2,
+        order: 3,
+        activation: Activation::Tanh,
+    }];
+    assert!(matches!(
+        RefNetwork::<f32>::check_shape(3, &deep),
+        Err(dynnet::NetError::FilterOrder { got: 3, .. })
+    ));
+    assert!(matches!(
+        Network::<f32, 2, 16, 160, 1>::from_flat(3, &[], &p),
+        Err(dynnet::NetError::LayerCount { .. })
+    ));
+}
