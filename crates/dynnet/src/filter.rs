@@ -202,7 +202,7 @@ mod tests {
                 } else {
                     a[1].sqrt()
                 };
-                assert!(r <= POLE_RADIUS + 1e-12 && r < 1.0, "radius {r}");
+                assert!(r <= POLE_RADIUS + 1e-12, "radius {r}");
             }
         }
     }

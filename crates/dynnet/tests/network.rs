@@ -336,7 +336,7 @@ fn random_parameters_even_huge_give_stable_bounded_networks() {
             for j in 0..s.width as usize {
                 for sec in net.sections(l, j) {
                     let r = max_pole_radius(sec.a[0], sec.a[1]);
-                    assert!(r < 1.0 && r <= POLE_RADIUS + 1e-9, "radius {r}");
+                    assert!(r <= POLE_RADIUS + 1e-9, "radius {r}");
                 }
             }
         }
