@@ -8,4 +8,5 @@ pub mod data;
 pub mod excitation;
 pub mod progress;
 pub mod simulate;
+pub mod train;
 pub mod vehicle_file;

@@ -457,6 +457,17 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
     /// (physical units) would hold — "from rest" in `SPEC.md` §5 — and
     /// writes the corresponding steady output to `y`.
     pub fn reset_to_rest(&mut self, x0: &[T], y: &mut [T]) -> Result<(), StepError> {
+        self.reset_to_rest_traced(x0, y, &mut NoTrace)
+    }
+
+    /// [`Network::reset_to_rest`] reporting the steady internals (φ, the
+    /// sections' steady outputs, y) to a [`Tracer`].
+    pub fn reset_to_rest_traced<R: Tracer<T>>(
+        &mut self,
+        x0: &[T],
+        y: &mut [T],
+        tr: &mut R,
+    ) -> Result<(), StepError> {
         if x0.len() != self.n_inputs || y.len() != self.n_outputs() {
             return Err(StepError::Shape);
         }
@@ -466,8 +477,10 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         let mut a = [T::zero(); N];
         let mut b = [T::zero(); N];
         self.normalise(x0, &mut a);
+        tr.inputs(&a[..self.n_inputs]);
         let mut m = self.n_inputs;
         let mut woff = 0;
+        let mut outs = [T::zero(); S];
         for l in 0..self.n_layers {
             let s = self.shapes[l];
             let n = s.width as usize;
@@ -482,8 +495,10 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
                     let (st, out) = self.sec[l][j][q].rest(u);
                     self.st[l][j][q] = st;
                     u = out;
+                    outs[q] = u;
                 }
                 b[j] = s.activation.apply(self.slope[l][j] * u);
+                tr.neuron(l, j, phi, &outs[..s.sections()], b[j]);
             }
             woff += n * m;
             m = n;
