@@ -2,10 +2,14 @@
 //! `main.rs` only parses arguments and prints.
 #![warn(missing_docs)]
 
+pub mod arx;
 pub mod atomic;
+pub mod bfgs;
 pub mod cli_sim;
+pub mod cli_train;
 pub mod data;
 pub mod excitation;
+pub mod pipeline;
 pub mod progress;
 pub mod simulate;
 pub mod train;

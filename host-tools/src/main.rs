@@ -16,12 +16,18 @@ struct Cli {
 enum Command {
     /// Simulate a vehicle (6-DOF Fossen model with currents) and write CSV.
     Simulate(host_tools::cli_sim::SimulateArgs),
+    /// Identify a dynamic neural network from CSV logs with BFGS.
+    Train(host_tools::cli_train::TrainArgs),
+    /// The whole job end to end on zak110: simulate, train, evaluate vs ARX.
+    Demo(host_tools::cli_train::DemoArgs),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Simulate(a) => host_tools::cli_sim::simulate(a),
+        Command::Train(a) => host_tools::cli_train::train_cmd(a),
+        Command::Demo(a) => host_tools::cli_train::demo(a),
     };
     if let Err(e) = result {
         // One line, no backtrace: the message says what and where.

@@ -1,0 +1,501 @@
+//! `rovnet train` and `rovnet demo`.
+
+use crate::arx::Arx;
+use crate::bfgs::Settings;
+use crate::data::{write_csv, ALL_COLUMNS};
+use crate::excitation::{generate, Excitation};
+use crate::pipeline::{
+    load_sequences, problem, scores, train, write_model, CurrentMode, TrainReport,
+};
+use crate::progress::Progress;
+use crate::simulate::{run, CurrentSpec, InputRow, SimConfig};
+use crate::train::{Arch, Norm, Sequence};
+use anyhow::{bail, Context, Result};
+use dynnet::{Activation, LayerShape};
+use std::path::{Path, PathBuf};
+
+/// Identify a dynamic neural network from CSV logs with BFGS.
+///
+/// The network is run freely from rest over each whole sequence (simulation
+/// error, not one-step prediction) and its exact gradient is computed by
+/// back-propagation through time. Writes the model (postcard, for the
+/// controller) and a JSON report with the cost per iteration.
+///
+/// Example:
+///
+///   rovnet train --data run1.csv --data run2.csv --val val.csv --out model.rvnt
+#[derive(Debug, clap::Args)]
+#[command(verbatim_doc_comment)]
+pub struct TrainArgs {
+    /// Training CSV files (one sequence each, regular sampling).
+    #[arg(long, required = true)]
+    pub data: Vec<PathBuf>,
+    /// Validation CSV files (early stop and model selection).
+    #[arg(long)]
+    pub val: Vec<PathBuf>,
+    /// Model file to write.
+    #[arg(long, short)]
+    pub out: PathBuf,
+    /// JSON report (default: the model path with .json).
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Input columns.
+    #[arg(long, value_delimiter = ',', default_value = "tau_x,tau_z,tau_n")]
+    pub inputs: Vec<String>,
+    /// Output columns.
+    #[arg(long, value_delimiter = ',', default_value = "u,v,w,p,q,r")]
+    pub outputs: Vec<String>,
+    /// How current columns are used.
+    #[arg(long, value_enum, default_value = "relative")]
+    pub current: CurrentMode,
+    /// Architecture and solver.
+    #[command(flatten)]
+    pub net: NetArgs,
+}
+
+/// Architecture and solver options.
+#[derive(Debug, Clone, clap::Args)]
+pub struct NetArgs {
+    /// Hidden layer widths, e.g. 16 or 16,8.
+    #[arg(long, value_delimiter = ',', default_value = "16")]
+    pub hidden: Vec<u8>,
+    /// Filter order of the hidden neurons.
+    #[arg(long, default_value_t = 2)]
+    pub order: u8,
+    /// Filter order of the output neurons.
+    #[arg(long, default_value_t = 2)]
+    pub output_order: u8,
+    /// Hidden activation.
+    #[arg(long, value_enum, default_value = "tanh")]
+    pub activation: Act,
+    /// Neurons without bias.
+    #[arg(long)]
+    pub no_bias: bool,
+    /// Samples at the start of each sequence excluded from the cost.
+    #[arg(long, default_value_t = 0)]
+    pub burn_in: usize,
+    /// BFGS iteration cap.
+    #[arg(long, default_value_t = 300)]
+    pub iters: usize,
+    /// Wall-clock limit, s.
+    #[arg(long, default_value_t = 120.0)]
+    pub time_limit: f64,
+    /// Start from V(0) = I exactly as the paper (default: scaled by sᵀr/rᵀr after the first step).
+    #[arg(long)]
+    pub paper_start: bool,
+    /// Seed of the initialisation.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Stop after this many iterations without a better validation cost.
+    #[arg(long, default_value_t = 40)]
+    pub patience: usize,
+}
+
+/// Hidden activation choice.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum Act {
+    /// tanh.
+    Tanh,
+    /// Logistic sigmoid.
+    Logistic,
+    /// Rational approximation of tanh (fast on the MCU).
+    FastTanh,
+}
+
+impl NetArgs {
+    fn arch(&self, n_inputs: usize, n_outputs: usize) -> Result<Arch> {
+        let act = match self.activation {
+            Act::Tanh => Activation::Tanh,
+            Act::Logistic => Activation::Logistic,
+            Act::FastTanh => Activation::FastTanh,
+        };
+        let mut shapes: Vec<LayerShape> = self
+            .hidden
+            .iter()
+            .map(|&w| LayerShape {
+                width: w,
+                order: self.order,
+                activation: act,
+            })
+            .collect();
+        shapes.push(LayerShape {
+            width: n_outputs as u8,
+            order: self.output_order,
+            activation: Activation::Linear,
+        });
+        dynnet::HostNetwork::<f64>::check_shape(n_inputs, &shapes)
+            .map_err(|e| anyhow::anyhow!("network too large for dynnet: {e}"))?;
+        Ok(Arch {
+            n_inputs,
+            shapes,
+            bias: !self.no_bias,
+        })
+    }
+
+    fn settings(&self) -> Settings {
+        Settings {
+            max_iters: self.iters,
+            time_limit: self.time_limit,
+            scaled_start: !self.paper_start,
+            ..Default::default()
+        }
+    }
+}
+
+/// The trained network and ARX, evaluated.
+struct Outcome {
+    fit_net: Vec<f64>,
+    rmse_net: Vec<f64>,
+    fit_arx: Vec<f64>,
+    rmse_arx: Vec<f64>,
+    report: TrainReport,
+}
+
+fn fit_and_score(
+    net: &NetArgs,
+    inputs: &[String],
+    outputs: &[String],
+    train_seqs: Vec<Sequence>,
+    val_seqs: Vec<Sequence>,
+    test_seqs: &[Sequence],
+    dt: f64,
+    model_path: &Path,
+    metadata: serde_json::Value,
+) -> Result<Outcome> {
+    let n_in = train_seqs[0].x[0].len();
+    let arch = net.arch(n_in, outputs.len())?;
+    let norm = Norm::from_data(&train_seqs);
+    let arx = Arx::fit(&train_seqs, &norm, 2, 2);
+    let pr = problem(arch.clone(), norm.clone(), train_seqs, net.burn_in);
+    let val = if val_seqs.is_empty() {
+        None
+    } else {
+        Some(problem(arch, norm, val_seqs, net.burn_in))
+    };
+    eprintln!(
+        "training {} parameters on {} sequences ({} samples)",
+        pr.n_params(),
+        pr.seqs.len(),
+        pr.seqs.iter().map(|s| s.x.len()).sum::<usize>()
+    );
+    let mut progress = Progress::new(net.iters as u64, "train");
+    let (theta, report) = train(
+        &pr,
+        val.as_ref(),
+        &net.settings(),
+        net.seed,
+        net.patience,
+        &mut progress,
+    );
+    eprintln!(
+        "BFGS: {} iterations in {:.1} s, stopped on {:?}, final cost {:.6}",
+        report.iterations,
+        report.seconds,
+        report.stop,
+        report.cost.last().copied().unwrap_or(f64::NAN)
+    );
+    let p = pr.runtime(&theta);
+    let preds: Vec<Vec<Vec<f64>>> = test_seqs.iter().map(|s| pr.simulate(&p, &s.x)).collect();
+    let (fit_net, rmse_net) = scores(test_seqs, &preds, outputs.len());
+    let arx_preds: Vec<Vec<Vec<f64>>> = test_seqs
+        .iter()
+        .map(|s| arx.simulate(&s.x, &s.y[0]))
+        .collect();
+    let (fit_arx, rmse_arx) = scores(test_seqs, &arx_preds, outputs.len());
+    let mut meta = metadata;
+    meta["bfgs_iterations"] = report.iterations.into();
+    meta["final_cost"] = report.cost.last().copied().unwrap_or(f64::NAN).into();
+    meta["seed"] = net.seed.into();
+    let mut in_names = inputs.to_vec();
+    if n_in > inputs.len() {
+        in_names.extend(["current_bx", "current_by", "current_bz"].map(String::from));
+    }
+    write_model(
+        model_path,
+        &pr,
+        &theta,
+        dt,
+        &in_names,
+        outputs,
+        meta.to_string(),
+    )?;
+    Ok(Outcome {
+        fit_net,
+        rmse_net,
+        fit_arx,
+        rmse_arx,
+        report,
+    })
+}
+
+fn table(outputs: &[String], o: &Outcome) -> String {
+    let mut s = String::from(
+        "| output | network FIT % | network RMSE | ARX FIT % | ARX RMSE |\n|---|---|---|---|---|\n",
+    );
+    for (i, name) in outputs.iter().enumerate() {
+        s += &format!(
+            "| {name} | {:.1} | {:.4} | {:.1} | {:.4} |\n",
+            o.fit_net[i], o.rmse_net[i], o.fit_arx[i], o.rmse_arx[i]
+        );
+    }
+    s
+}
+
+fn hash_file(path: &Path) -> String {
+    // FNV-1a 64: a content fingerprint for the metadata, not security.
+    let bytes = std::fs::read(path).unwrap_or_default();
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    format!("{h:016x}")
+}
+
+/// Runs `rovnet train`.
+pub fn train_cmd(a: &TrainArgs) -> Result<()> {
+    let (train_seqs, dt) = load_sequences(&a.data, &a.inputs, &a.outputs, a.current)?;
+    let (val_seqs, dtv) = if a.val.is_empty() {
+        (vec![], dt)
+    } else {
+        load_sequences(&a.val, &a.inputs, &a.outputs, a.current)?
+    };
+    if (dtv - dt).abs() > 1e-6 * dt {
+        bail!("validation sample time {dtv} s differs from training {dt} s");
+    }
+    // Check the output path before spending minutes training.
+    let dir = a
+        .out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        bail!(
+            "cannot write {}: directory {} does not exist",
+            a.out.display(),
+            dir.display()
+        );
+    }
+    let test: Vec<Sequence> = if val_seqs.is_empty() {
+        train_seqs.clone()
+    } else {
+        val_seqs.clone()
+    };
+    let meta = serde_json::json!({
+        "data": a.data.iter().map(|p| serde_json::json!({"file": p.display().to_string(), "fnv64": hash_file(p)})).collect::<Vec<_>>(),
+        "current": a.current,
+        "hidden": a.net.hidden, "order": a.net.order, "output_order": a.net.output_order,
+    });
+    let o = fit_and_score(
+        &a.net, &a.inputs, &a.outputs, train_seqs, val_seqs, &test, dt, &a.out, meta,
+    )?;
+    let report = a
+        .report
+        .clone()
+        .unwrap_or_else(|| a.out.with_extension("json"));
+    let json = serde_json::json!({
+        "training": o.report,
+        "validation": { "fit": o.fit_net, "rmse": o.rmse_net, "arx_fit": o.fit_arx, "arx_rmse": o.rmse_arx, "outputs": a.outputs },
+    });
+    crate::atomic::write_bytes(&report, serde_json::to_string_pretty(&json)?.as_bytes())?;
+    println!("{}", table(&a.outputs, &o));
+    println!("wrote {} and {}", a.out.display(), report.display());
+    Ok(())
+}
+
+/// Run the whole job on the built-in vehicle: simulate zak110 in a current,
+/// train the dynamic network with BFGS, evaluate it on unseen maneuvers
+/// against ARX, and write the model and a report.
+#[derive(Debug, clap::Args)]
+pub struct DemoArgs {
+    /// Output directory.
+    #[arg(long, default_value = "rovnet-demo")]
+    pub out: PathBuf,
+    /// A short run (small data, few iterations) for tests and a first look.
+    #[arg(long)]
+    pub quick: bool,
+}
+
+struct DataSpec {
+    name: &'static str,
+    kind: Excitation,
+    seconds: f64,
+    seed: u64,
+}
+
+fn simulate_to(dir: &Path, d: &DataSpec, current: CurrentSpec) -> Result<PathBuf> {
+    let vehicle = dynamics::Vehicle::new(dynamics::ZAK110).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let n = (d.seconds / 0.1).round() as usize + 1;
+    let taus = generate(d.kind, &vehicle.params().actuation.tau_max, n, 0.1, d.seed);
+    let inputs: Vec<InputRow> = taus
+        .into_iter()
+        .enumerate()
+        .map(|(k, tau)| InputRow {
+            t: k as f64 * 0.1,
+            tau,
+            current: None,
+        })
+        .collect();
+    let cfg = SimConfig {
+        dt: 0.01,
+        current,
+        noise: 0.0,
+        seed: d.seed,
+        initial: Default::default(),
+    };
+    let out = run(&vehicle, &inputs, &cfg, &mut Progress::hidden())?;
+    let path = dir.join(format!("{}.csv", d.name));
+    write_csv(&path, &ALL_COLUMNS, &out.rows)?;
+    Ok(path)
+}
+
+/// Runs `rovnet demo`.
+pub fn demo(a: &DemoArgs) -> Result<()> {
+    let start = std::time::Instant::now();
+    let data_dir = a.out.join("data");
+    std::fs::create_dir_all(&data_dir)
+        .with_context(|| format!("cannot create {}", data_dir.display()))?;
+    let scale = if a.quick { 0.2 } else { 1.0 };
+    use Excitation::*;
+    let specs = [
+        (
+            "train",
+            DataSpec {
+                name: "train_operator",
+                kind: Operator,
+                seconds: 900.0 * scale,
+                seed: 11,
+            },
+            0.1,
+        ),
+        (
+            "train",
+            DataSpec {
+                name: "train_multisine",
+                kind: Multisine,
+                seconds: 600.0 * scale,
+                seed: 12,
+            },
+            0.25,
+        ),
+        (
+            "train",
+            DataSpec {
+                name: "train_prbs",
+                kind: Prbs,
+                seconds: 300.0 * scale,
+                seed: 13,
+            },
+            0.0,
+        ),
+        (
+            "val",
+            DataSpec {
+                name: "val_operator",
+                kind: Operator,
+                seconds: 300.0 * scale,
+                seed: 21,
+            },
+            0.15,
+        ),
+        (
+            "test",
+            DataSpec {
+                name: "test_operator",
+                kind: Operator,
+                seconds: 600.0 * scale,
+                seed: 31,
+            },
+            0.2,
+        ),
+        (
+            "test",
+            DataSpec {
+                name: "test_multisine",
+                kind: Multisine,
+                seconds: 300.0 * scale,
+                seed: 32,
+            },
+            0.3,
+        ),
+    ];
+    let (mut tr, mut va, mut te) = (vec![], vec![], vec![]);
+    for (role, spec, speed) in &specs {
+        let gm = dynamics::GaussMarkovParams {
+            mean_speed: *speed,
+            sigma_speed: 0.03,
+            mean_direction: (spec.seed as f64 * 47.0).to_radians(),
+            sigma_direction: 15f64.to_radians(),
+            time_constant: 120.0,
+            max_speed: 0.35,
+        };
+        let path = simulate_to(&data_dir, spec, CurrentSpec::GaussMarkov(gm))?;
+        eprintln!(
+            "[{:5.1} s] simulated {} ({:.0} s of {:?}, current ≈ {speed} m/s) -> {}",
+            start.elapsed().as_secs_f64(),
+            spec.name,
+            spec.seconds,
+            spec.kind,
+            path.display()
+        );
+        match *role {
+            "train" => tr.push(path),
+            "val" => va.push(path),
+            _ => te.push(path),
+        }
+    }
+    let inputs: Vec<String> = ["tau_x", "tau_z", "tau_n"].map(String::from).to_vec();
+    let outputs: Vec<String> = ["u", "v", "w", "p", "q", "r"].map(String::from).to_vec();
+    let mode = CurrentMode::Relative;
+    let (train_seqs, dt) = load_sequences(&tr, &inputs, &outputs, mode)?;
+    let (val_seqs, _) = load_sequences(&va, &inputs, &outputs, mode)?;
+    let (test_seqs, _) = load_sequences(&te, &inputs, &outputs, mode)?;
+    let net = NetArgs {
+        hidden: vec![16],
+        order: 2,
+        output_order: 2,
+        activation: Act::Tanh,
+        no_bias: false,
+        burn_in: 0,
+        iters: if a.quick { 15 } else { 400 },
+        time_limit: if a.quick { 30.0 } else { 120.0 },
+        paper_start: false,
+        seed: 1,
+        patience: 60,
+    };
+    let model = a.out.join("model.rvnt");
+    let meta = serde_json::json!({"demo": true, "vehicle": "zak110", "current": "relative", "quick": a.quick});
+    let o = fit_and_score(
+        &net, &inputs, &outputs, train_seqs, val_seqs, &test_seqs, dt, &model, meta,
+    )?;
+    let tab = table(&outputs, &o);
+    let mut md = format!(
+        "# rovnet demo report\n\nVehicle zak110, Gauss–Markov currents, network 3 → 16 tanh (order 2) → 6 linear (order 2), {} parameters, {} BFGS iterations ({:.1} s, stop: {:?}).\nOutputs are water-relative velocities (ν − ν_c). Test data: {} (unseen seeds), run freely from rest.\n\n{tab}\n## Training cost per iteration (paper Fig. 11)\n\n| iteration | training J | validation J |\n|---|---|---|\n",
+        o.report.n_params,
+        o.report.iterations,
+        o.report.seconds,
+        o.report.stop,
+        te.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+    );
+    for (i, (c, v)) in o.report.cost.iter().zip(&o.report.val_cost).enumerate() {
+        if i % 10 == 0 || i + 1 == o.report.cost.len() {
+            md += &format!("| {} | {c:.6} | {v:.6} |\n", i + 1);
+        }
+    }
+    let report = a.out.join("report.md");
+    crate::atomic::write_bytes(&report, md.as_bytes())?;
+    let json = serde_json::json!({"training": o.report, "test": {"outputs": outputs, "fit": o.fit_net, "rmse": o.rmse_net, "arx_fit": o.fit_arx, "arx_rmse": o.rmse_arx}});
+    crate::atomic::write_bytes(
+        &a.out.join("report.json"),
+        serde_json::to_string_pretty(&json)?.as_bytes(),
+    )?;
+    println!("\n{tab}");
+    println!(
+        "model:  {}\nreport: {}\ndata:   {}\ntotal {:.1} s",
+        model.display(),
+        report.display(),
+        data_dir.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

@@ -1,0 +1,93 @@
+//! `rovnet demo --quick` end to end, and `rovnet train` on its data.
+
+use std::process::Command;
+
+fn rovnet() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_rovnet"));
+    c.env_remove("RUST_BACKTRACE");
+    c
+}
+
+#[test]
+fn demo_quick_produces_model_report_and_data() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("demo");
+    let o = rovnet()
+        .args(["demo", "--quick", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("| u |") && stdout.contains("model.rvnt"),
+        "{stdout}"
+    );
+    // The model file is one the controller loads.
+    let bytes = std::fs::read(out.join("model.rvnt")).unwrap();
+    let m = dynnet::load::<2, 16, 160, 1>(&bytes).expect("reference-capacity model");
+    assert_eq!(m.output_names, "u,v,w,p,q,r");
+    assert_eq!(m.input_names, "tau_x,tau_z,tau_n");
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("| r |") && report.contains("validation J"));
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let fits = json["test"]["fit"].as_array().unwrap();
+    assert_eq!(fits.len(), 6);
+    // Even the quick run learns surge: the cost fell.
+    let cost = json["training"]["cost"].as_array().unwrap();
+    assert!(cost.last().unwrap().as_f64().unwrap() < 0.8 * cost[0].as_f64().unwrap());
+    assert!(fits[0].as_f64().unwrap() > 30.0, "surge FIT {fits:?}");
+
+    // `rovnet train` on the demo's data, and its errors.
+    let model = d.path().join("m.rvnt");
+    let o = rovnet()
+        .args(["train", "--iters", "5", "--hidden", "4", "--data"])
+        .arg(out.join("data/train_operator.csv"))
+        .arg("--val")
+        .arg(out.join("data/val_operator.csv"))
+        .arg("--out")
+        .arg(&model)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dynnet::load::<2, 16, 160, 1>(&std::fs::read(&model).unwrap()).is_ok());
+    assert!(model.with_extension("json").exists());
+
+    let bad = d.path().join("bad.csv");
+    std::fs::write(&bad, "t,tau_x,tau_z,u\n0,1,2,3\n0.1,1,2,3\n").unwrap();
+    let o = rovnet()
+        .args(["train", "--data"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(d.path().join("x.rvnt"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("bad.csv") && err.contains("missing column(s) tau_n, v, w, p, q, r"),
+        "{err}"
+    );
+    assert!(!d.path().join("x.rvnt").exists());
+
+    let o = rovnet()
+        .args(["train", "--hidden", "200", "--data"])
+        .arg(out.join("data/val_operator.csv"))
+        .arg("--out")
+        .arg(d.path().join("y.rvnt"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("too large"));
+
+    let o = rovnet()
+        .args(["train", "--data"])
+        .arg(out.join("data/val_operator.csv"))
+        .arg("--out")
+        .arg(d.path().join("no/such/dir/z.rvnt"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("does not exist"));
+}
