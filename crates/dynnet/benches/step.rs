@@ -37,6 +37,20 @@ fn bench(c: &mut Criterion) {
             black_box(y64[0])
         })
     });
+    // The same network with the fast tanh in the hidden layer.
+    let mut flat = vec![0.0f32; n32.param_count()];
+    n32.to_flat(&mut flat).unwrap();
+    let mut shapes = n32.shapes().to_vec();
+    shapes[0].activation = Activation::FastTanh;
+    let mut nf = RefNetwork::<f32>::from_flat(3, &shapes, &flat).unwrap();
+    c.bench_function("reference net step f32 fast tanh", |b| {
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            let x = [(k % 200) as f32 * 2.0, 50.0, -20.0];
+            nf.step(black_box(&x), &mut y32).unwrap();
+            black_box(y32[0])
+        })
+    });
     let xs: Vec<f32> = (0..256).map(|i| (i as f32 - 128.0) / 25.0).collect();
     for a in [Activation::Tanh, Activation::FastTanh, Activation::Logistic] {
         c.bench_function(&format!("activation {a:?} f32 x256"), |b| {

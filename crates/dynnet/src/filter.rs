@@ -35,6 +35,13 @@ use crate::real::Real;
 /// time constant of at most 100 s).
 pub const POLE_RADIUS: f64 = 0.999;
 
+/// Saturates at ±[`STATE_LIMIT`](crate::network::STATE_LIMIT).
+#[inline(always)]
+fn sat<T: Real>(x: T) -> T {
+    let l = T::of(crate::network::STATE_LIMIT);
+    x.min(l).max(-l)
+}
+
 /// A section's coefficients.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -57,7 +64,9 @@ impl<T: Real> Section<T> {
     /// One step: input `u`, returns the output.
     #[inline(always)]
     pub fn step(&self, st: &mut SectionState<T>, u: T) -> T {
-        let y = self.b[0] * u + st.s[0];
+        // Saturating y alone bounds the states too: they are fixed linear
+        // combinations of bounded u and y.
+        let y = sat(self.b[0] * u + st.s[0]);
         st.s[0] = self.b[1] * u - self.a[0] * y + st.s[1];
         st.s[1] = self.b[2] * u - self.a[1] * y;
         y
@@ -74,9 +83,9 @@ impl<T: Real> Section<T> {
     /// that output.
     #[inline]
     pub fn rest(&self, u: T) -> (SectionState<T>, T) {
-        let y = self.dc_gain() * u;
-        let s2 = self.b[2] * u - self.a[1] * y;
-        let s1 = self.b[1] * u - self.a[0] * y + s2;
+        let y = sat(self.dc_gain() * u);
+        let s2 = sat(self.b[2] * u - self.a[1] * y);
+        let s1 = sat(self.b[1] * u - self.a[0] * y + s2);
         (SectionState { s: [s1, s2] }, y)
     }
 

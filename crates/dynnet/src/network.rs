@@ -79,7 +79,14 @@ pub enum NetError {
         /// Index in the flat parameter vector.
         index: usize,
     },
-    /// A normalisation standard deviation is not > 0.
+    /// A weight, bias, slope or numerator coefficient beyond ±[`PARAM_LIMIT`],
+    /// or a mean beyond ±[`SCALE_LIMIT`].
+    OutOfRange {
+        /// Index in the flat parameter vector.
+        index: usize,
+    },
+    /// A normalisation standard deviation outside
+    /// [1/[`SCALE_LIMIT`], [`SCALE_LIMIT`]].
     BadScale {
         /// Index in the flat parameter vector.
         index: usize,
@@ -112,7 +119,8 @@ impl core::fmt::Display for NetError {
                 write!(f, "{got} parameters where the shape needs {expected}")
             }
             NetError::NonFinite { index } => write!(f, "parameter {index} is not finite"),
-            NetError::BadScale { index } => write!(f, "normalisation scale {index} is not > 0"),
+            NetError::OutOfRange { index } => write!(f, "parameter {index} is out of range"),
+            NetError::BadScale { index } => write!(f, "normalisation scale {index} is out of range"),
             NetError::Unstable { layer, neuron, section } => write!(
                 f,
                 "layer {layer} neuron {neuron} section {section} is not stable (pole radius > {POLE_RADIUS})"
@@ -135,6 +143,17 @@ pub enum StepError {
 /// Normalised inputs are clamped to ±this many standard deviations, so that
 /// finite but absurd inputs cannot overflow the filter states.
 pub const INPUT_CLAMP: f64 = 1e3;
+/// Largest |weight|, |bias|, |slope| or |numerator coefficient| a network
+/// accepts. With [`INPUT_CLAMP`], [`STATE_LIMIT`] and [`SCALE_LIMIT`] this
+/// bounds every intermediate value well inside `f32` range, so a step can
+/// never produce a non-finite output (found by fuzzing the loader).
+pub const PARAM_LIMIT: f64 = 1e6;
+/// Largest |mean| and standard deviation, and the inverse of the smallest
+/// standard deviation, of the normalisation.
+pub const SCALE_LIMIT: f64 = 1e9;
+/// Filter outputs and states saturate at ±this value (normalised units;
+/// trained networks stay many orders of magnitude below it).
+pub const STATE_LIMIT: f64 = 1e15;
 
 /// Observes the internals of a step (the trainer records them for
 /// back-propagation through time). The default observer does nothing.
@@ -277,10 +296,16 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         }
         let z = T::zero();
         let mut k = 0usize;
+        let n_out0 = shapes[shapes.len() - 1].width as usize;
+        let n_norm = 2 * n_inputs + 2 * n_out0;
         let mut next = || -> Result<T, NetError> {
             let v = p.next().ok_or(NetError::ParamCount { expected, got: k })?;
             if !v.is_finite() {
                 return Err(NetError::NonFinite { index: k });
+            }
+            let limit = if k < n_norm { SCALE_LIMIT } else { PARAM_LIMIT };
+            if v.abs().to_f64() > limit {
+                return Err(NetError::OutOfRange { index: k });
             }
             k += 1;
             Ok(v)
@@ -449,7 +474,13 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         let c = T::of(INPUT_CLAMP);
         for i in 0..self.n_inputs {
             let v = (x[i] - self.in_mean[i]) * self.in_inv_std[i];
-            a[i] = v.max(-c).min(c);
+            a[i] = if v > c {
+                c
+            } else if v < -c {
+                -c
+            } else {
+                v
+            };
         }
     }
 

@@ -188,3 +188,30 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn fuzz_found_model_with_non_finite_outputs_is_now_rejected() {
+    // cargo fuzz (CRC-recomputing mode) found a file that passed validation
+    // but whose outputs overflowed; parameter ranges are now checked.
+    let bytes = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/fuzz-crash-nonfinite.rvnt"
+    ))
+    .unwrap();
+    let r = load::<2, 16, 160, 1>(&bytes);
+    println!("{:?}", r.as_ref().map(|_| ()));
+    match r {
+        Err(LoadError::Network(NetError::OutOfRange { .. }))
+        | Err(LoadError::Network(NetError::BadScale { .. })) => {}
+        Err(e) => panic!("unexpected error {e:?}"),
+        Ok(m) => {
+            let mut net = m.network;
+            let mut y = [0.0f32; 16];
+            let (ni, no) = (net.n_inputs(), net.n_outputs());
+            for _ in 0..64 {
+                net.step(&[1.0; 16][..ni], &mut y[..no]).unwrap();
+                assert!(y[..no].iter().all(|v| v.is_finite()));
+            }
+        }
+    }
+}
