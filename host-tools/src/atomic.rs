@@ -33,6 +33,14 @@ where
             .with_context(|| format!("writing {}", path.display()))?;
     }
     tmp.as_file().sync_all().ok();
+    // tempfile creates 0600; a model or log is an ordinary file (0644).
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        tmp.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644))
+            .ok();
+    }
     tmp.persist(path)
         .map_err(|e| e.error)
         .with_context(|| format!("cannot write {}", path.display()))?;

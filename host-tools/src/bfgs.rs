@@ -36,7 +36,7 @@ impl Default for Settings {
 }
 
 /// Why the solver stopped.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Stop {
     /// Gradient below tolerance.
@@ -70,8 +70,196 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// Minimises `f` (returning cost and gradient) from `x0`. The observer
-/// returns `false` to stop. Returns the final point, cost and reason.
+/// The quasi-Newton method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Method {
+    /// Dense inverse-Hessian BFGS (the paper), O(P²) memory and time.
+    Bfgs,
+    /// Limited-memory BFGS with this many (s, r) pairs, O(m·P).
+    Lbfgs(usize),
+}
+
+/// Everything the solver needs to continue: a checkpoint resumes from it
+/// exactly (same iterates, bit for bit).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct State {
+    /// Method.
+    pub method: Method,
+    /// Current point.
+    pub x: Vec<f64>,
+    /// Cost at `x`.
+    pub f: f64,
+    /// Gradient at `x`.
+    pub g: Vec<f64>,
+    /// Dense inverse Hessian (row-major), BFGS only.
+    v: Vec<f64>,
+    /// L-BFGS pairs (s, r), oldest first.
+    pairs: Vec<(Vec<f64>, Vec<f64>)>,
+    /// Iterations done.
+    pub iter: usize,
+    first: bool,
+    small: usize,
+}
+
+impl State {
+    /// Evaluates `f` at `x0` and sets `V(0) = I`.
+    pub fn new<F: FnMut(&[f64]) -> (f64, Vec<f64>)>(
+        f: &mut F,
+        x0: Vec<f64>,
+        method: Method,
+    ) -> State {
+        let n = x0.len();
+        let (fx, g) = f(&x0);
+        let mut v = Vec::new();
+        if method == Method::Bfgs {
+            v = vec![0.0; n * n];
+            for i in 0..n {
+                v[i * n + i] = 1.0;
+            }
+        }
+        State {
+            method,
+            x: x0,
+            f: fx,
+            g,
+            v,
+            pairs: Vec::new(),
+            iter: 0,
+            first: true,
+            small: 0,
+        }
+    }
+
+    /// ‖∇J‖∞ at the current point.
+    pub fn grad_inf(&self) -> f64 {
+        self.g.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+    }
+
+    fn direction(&self) -> Vec<f64> {
+        let n = self.x.len();
+        match self.method {
+            Method::Bfgs => (0..n)
+                .map(|i| -dot(&self.v[i * n..(i + 1) * n], &self.g))
+                .collect(),
+            Method::Lbfgs(_) => {
+                // Two-loop recursion, H0 = (sᵀr/rᵀr)·I from the newest pair.
+                let mut q = self.g.clone();
+                let mut alphas = Vec::with_capacity(self.pairs.len());
+                for (s, r) in self.pairs.iter().rev() {
+                    let rho = 1.0 / dot(s, r);
+                    let a = rho * dot(s, &q);
+                    for i in 0..n {
+                        q[i] -= a * r[i];
+                    }
+                    alphas.push((a, rho));
+                }
+                if let Some((s, r)) = self.pairs.last() {
+                    let gamma = dot(s, r) / dot(r, r);
+                    for e in q.iter_mut() {
+                        *e *= gamma;
+                    }
+                }
+                for ((s, r), (a, rho)) in self.pairs.iter().zip(alphas.iter().rev()) {
+                    let b = rho * dot(r, &q);
+                    for i in 0..n {
+                        q[i] += s[i] * (a - b);
+                    }
+                }
+                q.iter().map(|v| -v).collect()
+            }
+        }
+    }
+
+    fn reset(&mut self) {
+        let n = self.x.len();
+        if self.method == Method::Bfgs {
+            for i in 0..n {
+                for j in 0..n {
+                    self.v[i * n + j] = if i == j { 1.0 } else { 0.0 };
+                }
+            }
+        }
+        self.pairs.clear();
+    }
+
+    /// One iteration: direction, line search, update. Returns why the solver
+    /// stops, if it does.
+    pub fn step<F: FnMut(&[f64]) -> (f64, Vec<f64>)>(
+        &mut self,
+        f: &mut F,
+        s: &Settings,
+    ) -> Option<Stop> {
+        let n = self.x.len();
+        if self.grad_inf() < s.grad_tol {
+            return Some(Stop::Gradient);
+        }
+        if self.iter >= s.max_iters {
+            return Some(Stop::MaxIters);
+        }
+        let mut d = self.direction();
+        if dot(&d, &self.g) >= 0.0 {
+            // Not a descent direction (round-off): restart from V = I.
+            self.reset();
+            d = self.g.iter().map(|v| -v).collect();
+        }
+        let Some((alpha, fnew, gnew)) = line_search(f, &self.x, self.f, &self.g, &d) else {
+            return Some(Stop::LineSearch);
+        };
+        let sv: Vec<f64> = d.iter().map(|di| alpha * di).collect();
+        let r: Vec<f64> = gnew.iter().zip(&self.g).map(|(a, b)| a - b).collect();
+        let sr = dot(&sv, &r);
+        for i in 0..n {
+            self.x[i] += sv[i];
+        }
+        let change = (self.f - fnew).abs() / self.f.abs().max(1e-300);
+        self.f = fnew;
+        self.g = gnew;
+        self.iter += 1;
+        if sr > 1e-300 {
+            match self.method {
+                Method::Bfgs => {
+                    let v = &mut self.v;
+                    if self.first && s.scaled_start {
+                        let scale = sr / dot(&r, &r);
+                        for e in v.iter_mut() {
+                            *e *= scale;
+                        }
+                    }
+                    let hr: Vec<f64> = (0..n).map(|i| dot(&v[i * n..(i + 1) * n], &r)).collect();
+                    let rhr = dot(&r, &hr);
+                    let c1 = (1.0 + rhr / sr) / sr;
+                    for i in 0..n {
+                        let row = &mut v[i * n..(i + 1) * n];
+                        let (si, hi) = (sv[i], hr[i]);
+                        for j in 0..n {
+                            row[j] += c1 * si * sv[j] - (si * hr[j] + hi * sv[j]) / sr;
+                        }
+                    }
+                }
+                Method::Lbfgs(m) => {
+                    if self.pairs.len() == m.max(1) {
+                        self.pairs.remove(0);
+                    }
+                    self.pairs.push((sv, r));
+                }
+            }
+            self.first = false;
+        }
+        self.small = if change < s.cost_tol {
+            self.small + 1
+        } else {
+            0
+        };
+        if self.small >= 5 {
+            return Some(Stop::CostChange);
+        }
+        None
+    }
+}
+
+/// Minimises `f` (returning cost and gradient) from `x0` with dense BFGS.
+/// The observer returns `false` to stop. Returns the final point, cost,
+/// reason and iterations.
 pub fn minimize<F, O>(
     mut f: F,
     x0: Vec<f64>,
@@ -83,82 +271,23 @@ where
     O: FnMut(&Iter) -> bool,
 {
     let start = std::time::Instant::now();
-    let n = x0.len();
-    let mut x = x0;
-    let (mut fx, mut g) = f(&x);
-    let mut v = vec![0.0; n * n];
-    for i in 0..n {
-        v[i * n + i] = 1.0;
-    }
-    let mut first = true;
-    let mut small = 0;
-    let mut hr = vec![0.0; n];
-    for iter in 1..=s.max_iters {
-        let ginf = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if ginf < s.grad_tol {
-            return (x, fx, Stop::Gradient, iter - 1);
-        }
+    let mut st = State::new(&mut f, x0, Method::Bfgs);
+    loop {
         if start.elapsed().as_secs_f64() > s.time_limit {
-            return (x, fx, Stop::Time, iter - 1);
+            return (st.x, st.f, Stop::Time, st.iter);
         }
-        // d = −V g
-        let mut d: Vec<f64> = (0..n).map(|i| -dot(&v[i * n..(i + 1) * n], &g)).collect();
-        if dot(&d, &g) >= 0.0 {
-            // Not a descent direction (round-off): restart from V = I.
-            for i in 0..n {
-                for j in 0..n {
-                    v[i * n + j] = if i == j { 1.0 } else { 0.0 };
-                }
-            }
-            d = g.iter().map(|v| -v).collect();
+        if let Some(stop) = st.step(&mut f, s) {
+            return (st.x, st.f, stop, st.iter);
         }
-        let Some((alpha, fnew, gnew)) = line_search(&mut f, &x, fx, &g, &d) else {
-            return (x, fx, Stop::LineSearch, iter - 1);
-        };
-        let sv: Vec<f64> = d.iter().map(|di| alpha * di).collect();
-        let r: Vec<f64> = gnew.iter().zip(&g).map(|(a, b)| a - b).collect();
-        let sr = dot(&sv, &r);
-        for i in 0..n {
-            x[i] += sv[i];
-        }
-        let change = (fx - fnew).abs() / fx.abs().max(1e-300);
-        fx = fnew;
-        g = gnew;
-        if sr > 1e-300 {
-            if first && s.scaled_start {
-                let scale = sr / dot(&r, &r);
-                for e in v.iter_mut() {
-                    *e *= scale;
-                }
-            }
-            first = false;
-            for i in 0..n {
-                hr[i] = dot(&v[i * n..(i + 1) * n], &r);
-            }
-            let rhr = dot(&r, &hr);
-            let c1 = (1.0 + rhr / sr) / sr;
-            for i in 0..n {
-                let row = &mut v[i * n..(i + 1) * n];
-                for j in 0..n {
-                    row[j] += c1 * sv[i] * sv[j] - (sv[i] * hr[j] + hr[i] * sv[j]) / sr;
-                }
-            }
-        }
-        let ginf = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         if !observe(&Iter {
-            iter,
-            cost: fx,
-            grad_inf: ginf,
-            x: &x,
+            iter: st.iter,
+            cost: st.f,
+            grad_inf: st.grad_inf(),
+            x: &st.x,
         }) {
-            return (x, fx, Stop::Observer, iter);
-        }
-        small = if change < s.cost_tol { small + 1 } else { 0 };
-        if small >= 5 {
-            return (x, fx, Stop::CostChange, iter);
+            return (st.x, st.f, Stop::Observer, st.iter);
         }
     }
-    (x, fx, Stop::MaxIters, s.max_iters)
 }
 
 /// Strong-Wolfe line search (c1 = 1e-4, c2 = 0.9): returns α, J and ∇J at
@@ -299,6 +428,80 @@ mod tests {
             assert!(f < 1e-12, "f = {f} after {iters} ({stop:?})");
             assert!(x.iter().all(|v| (v - 1.0).abs() < 1e-5));
         }
+    }
+
+    fn is_spd(v: &[f64], n: usize) -> bool {
+        let mut l = vec![0.0; n * n];
+        for j in 0..n {
+            let mut d = v[j * n + j];
+            for k in 0..j {
+                d -= l[j * n + k] * l[j * n + k];
+            }
+            if !(d > 0.0) {
+                return false;
+            }
+            l[j * n + j] = d.sqrt();
+            for i in (j + 1)..n {
+                let mut s = v[i * n + j];
+                for k in 0..j {
+                    s -= l[i * n + k] * l[j * n + k];
+                }
+                l[i * n + j] = s / l[j * n + j];
+            }
+        }
+        true
+    }
+
+    #[test]
+    fn inverse_hessian_stays_symmetric_positive_definite() {
+        let x0: Vec<f64> = (0..20)
+            .map(|i| if i % 2 == 0 { -1.2 } else { 1.0 })
+            .collect();
+        let mut f = rosenbrock;
+        for scaled in [false, true] {
+            let mut st = State::new(&mut f, x0.clone(), Method::Bfgs);
+            let s = Settings {
+                max_iters: 300,
+                grad_tol: 1e-9,
+                scaled_start: scaled,
+                ..Default::default()
+            };
+            let mut steps = 0;
+            while st.step(&mut f, &s).is_none() {
+                steps += 1;
+                let n = 20;
+                let mut asym: f64 = 0.0;
+                let mut scale: f64 = 0.0;
+                for i in 0..n {
+                    for j in 0..n {
+                        asym = asym.max((st.v[i * n + j] - st.v[j * n + i]).abs());
+                        scale = scale.max(st.v[i * n + j].abs());
+                    }
+                }
+                assert!(asym <= 1e-12 * scale, "asymmetry {asym}");
+                assert!(
+                    is_spd(&st.v, n),
+                    "V not positive definite at iteration {steps}"
+                );
+            }
+            assert!(steps > 20 && st.f < 1e-10);
+        }
+    }
+
+    #[test]
+    fn lbfgs_minimises_rosenbrock() {
+        let x0: Vec<f64> = (0..100)
+            .map(|i| if i % 2 == 0 { -1.2 } else { 1.0 })
+            .collect();
+        let mut f = rosenbrock;
+        let mut st = State::new(&mut f, x0, Method::Lbfgs(10));
+        let s = Settings {
+            max_iters: 5000,
+            grad_tol: 1e-8,
+            ..Default::default()
+        };
+        while st.step(&mut f, &s).is_none() {}
+        assert!(st.f < 1e-12, "{}", st.f);
     }
 
     #[test]

@@ -1,9 +1,11 @@
 //! `rovnet train` and `rovnet demo`.
 
 use crate::arx::Arx;
+use crate::bfgs::Method;
 use crate::bfgs::Settings;
 use crate::data::{write_csv, ALL_COLUMNS};
 use crate::excitation::{generate, Excitation};
+use crate::pipeline::TrainOptions;
 use crate::pipeline::{
     load_sequences, problem, scores, train, write_model, CurrentMode, TrainReport,
 };
@@ -89,6 +91,22 @@ pub struct NetArgs {
     /// Stop after this many iterations without a better validation cost.
     #[arg(long, default_value_t = 40)]
     pub patience: usize,
+    /// Use L-BFGS with this many correction pairs instead of dense BFGS
+    /// (for large networks: O(m·P) instead of O(P²) per iteration).
+    #[arg(long, value_name = "M")]
+    pub lbfgs: Option<usize>,
+    /// Seeded random restarts (seed, seed+1, …); the best on validation is kept.
+    #[arg(long, default_value_t = 1)]
+    pub restarts: usize,
+    /// Checkpoint file (written atomically every --checkpoint-every iterations).
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Iterations between checkpoints.
+    #[arg(long, default_value_t = 10)]
+    pub checkpoint_every: usize,
+    /// Continue from --checkpoint (same data and options required).
+    #[arg(long, requires = "checkpoint")]
+    pub resume: bool,
 }
 
 /// Hidden activation choice.
@@ -140,6 +158,61 @@ impl NetArgs {
             ..Default::default()
         }
     }
+
+    fn options(&self, arch: &Arch, seqs: &[Sequence]) -> TrainOptions {
+        // FNV-1a over the data bits, the architecture and the options that
+        // change the iterates: a checkpoint only resumes the same problem.
+        let mut h: u64 = 0xcbf29ce484222325;
+        let mut eat = |b: &[u8]| {
+            for &x in b {
+                h ^= x as u64;
+                h = h.wrapping_mul(0x100000001b3);
+            }
+        };
+        for s in seqs {
+            for row in s.x.iter().chain(&s.y) {
+                for v in row {
+                    eat(&v.to_bits().to_le_bytes());
+                }
+            }
+        }
+        eat(format!(
+            "{arch:?}{}{:?}{}{}{}",
+            self.seed, self.lbfgs, self.paper_start, self.burn_in, self.restarts
+        )
+        .as_bytes());
+        TrainOptions {
+            settings: self.settings(),
+            method: self.lbfgs.map(Method::Lbfgs).unwrap_or(Method::Bfgs),
+            seed: self.seed,
+            patience: self.patience,
+            restarts: self.restarts.max(1),
+            checkpoint: self.checkpoint.clone(),
+            checkpoint_every: self.checkpoint_every,
+            resume: self.resume,
+            fingerprint: format!("{h:016x}"),
+            stop_flag: Some(stop_flag()),
+        }
+    }
+}
+
+/// A flag set by Ctrl-C (SIGINT): training stops after the current
+/// iteration and still writes the best model so far.
+fn stop_flag() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+    use std::sync::{atomic::AtomicBool, Arc, OnceLock};
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    FLAG.get_or_init(|| {
+        let f = Arc::new(AtomicBool::new(false));
+        let g = f.clone();
+        let _ = ctrlc::set_handler(move || {
+            eprintln!(
+                "\nCtrl-C: stopping after this iteration (the best model so far will be written)"
+            );
+            g.store(true, std::sync::atomic::Ordering::SeqCst);
+        });
+        f
+    })
+    .clone()
 }
 
 /// The trained network and ARX, evaluated.
@@ -178,15 +251,9 @@ fn fit_and_score(
         pr.seqs.len(),
         pr.seqs.iter().map(|s| s.x.len()).sum::<usize>()
     );
-    let mut progress = Progress::new(net.iters as u64, "train");
-    let (theta, report) = train(
-        &pr,
-        val.as_ref(),
-        &net.settings(),
-        net.seed,
-        net.patience,
-        &mut progress,
-    );
+    let mut progress = Progress::new((net.iters * net.restarts.max(1)) as u64, "train");
+    let opts = net.options(&pr.arch, &pr.seqs);
+    let (theta, report) = train(&pr, val.as_ref(), &opts, &mut progress)?;
     eprintln!(
         "BFGS: {} iterations in {:.1} s, stopped on {:?}, final cost {:.6}",
         report.iterations,
@@ -462,6 +529,11 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         paper_start: false,
         seed: 1,
         patience: 60,
+        lbfgs: None,
+        restarts: 1,
+        checkpoint: None,
+        checkpoint_every: 10,
+        resume: false,
     };
     let model = a.out.join("model.rvnt");
     let meta = serde_json::json!({"demo": true, "vehicle": "zak110", "current": "relative", "quick": a.quick});

@@ -1,7 +1,7 @@
 //! From CSV logs to a trained, evaluated, exported model: data selection,
 //! metrics (`SPEC.md` §7), the training loop with progress, model export.
 
-use crate::bfgs::{minimize, Settings, Stop};
+use crate::bfgs::{Method, Settings, State, Stop};
 use crate::data::{read_table, CURRENT_COLUMNS};
 use crate::progress::Progress;
 use crate::train::{Arch, Norm, Problem, Sequence};
@@ -155,69 +155,219 @@ pub fn scores(seqs: &[Sequence], preds: &[Vec<Vec<f64>>], n_out: usize) -> (Vec<
 pub struct TrainReport {
     /// Trainable parameters.
     pub n_params: usize,
-    /// BFGS iterations.
+    /// BFGS iterations of the chosen run.
     pub iterations: usize,
-    /// Why it stopped.
+    /// Why the chosen run stopped.
     pub stop: Stop,
-    /// Cost per iteration (training).
+    /// Cost per iteration (training) of the chosen run.
     pub cost: Vec<f64>,
-    /// Validation cost per iteration.
+    /// Validation cost per iteration of the chosen run.
     pub val_cost: Vec<f64>,
-    /// Wall time, s.
+    /// Wall time, s (all restarts).
     pub seconds: f64,
-    /// Seed.
+    /// Seed of the chosen run.
     pub seed: u64,
+    /// Which restart was chosen (best validation cost).
+    pub restart: usize,
+    /// Best validation cost of each restart.
+    pub restart_val_costs: Vec<f64>,
 }
 
-/// Trains with BFGS, keeping the parameters of the best validation cost
-/// (early stop after `patience` iterations without improvement).
+/// How to train.
+#[derive(Clone, Debug)]
+pub struct TrainOptions {
+    /// Solver settings.
+    pub settings: Settings,
+    /// BFGS or L-BFGS.
+    pub method: Method,
+    /// Seed of the first restart; restart r uses seed + r.
+    pub seed: u64,
+    /// Early stop after this many iterations without a better validation cost.
+    pub patience: usize,
+    /// Number of seeded restarts (≥ 1).
+    pub restarts: usize,
+    /// Checkpoint file, written atomically every `checkpoint_every` iterations.
+    pub checkpoint: Option<std::path::PathBuf>,
+    /// Iterations between checkpoints.
+    pub checkpoint_every: usize,
+    /// Resume from the checkpoint file.
+    pub resume: bool,
+    /// Identifies data + architecture + options; a checkpoint of another
+    /// problem is refused.
+    pub fingerprint: String,
+    /// Set (e.g. by Ctrl-C) to stop cleanly after the current iteration.
+    pub stop_flag: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+}
+
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+struct Run {
+    seed: u64,
+    state: State,
+    costs: Vec<f64>,
+    vals: Vec<f64>,
+    best_val: f64,
+    best_theta: Vec<f64>,
+    since_best: usize,
+    stop: Option<Stop>,
+}
+
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+struct Checkpoint {
+    format: u32,
+    fingerprint: String,
+    finished: Vec<Run>,
+    current: Option<Run>,
+}
+
+fn new_run<F: FnMut(&[f64]) -> (f64, Vec<f64>)>(
+    f: &mut F,
+    problem: &Problem,
+    seed: u64,
+    method: Method,
+) -> Run {
+    let theta0 = problem.init(seed);
+    let state = State::new(f, theta0.clone(), method);
+    Run {
+        seed,
+        state,
+        costs: vec![],
+        vals: vec![],
+        best_val: f64::INFINITY,
+        best_theta: theta0,
+        since_best: 0,
+        stop: None,
+    }
+}
+
+/// Trains with BFGS (or L-BFGS), keeping the parameters of the best
+/// validation cost, over seeded restarts; checkpoints and resumes.
 pub fn train(
     problem: &Problem,
     val: Option<&Problem>,
-    settings: &Settings,
-    seed: u64,
-    patience: usize,
+    o: &TrainOptions,
     progress: &mut Progress,
-) -> (Vec<f64>, TrainReport) {
+) -> Result<(Vec<f64>, TrainReport)> {
+    use std::sync::atomic::Ordering;
     let start = std::time::Instant::now();
-    let theta0 = problem.init(seed);
-    let mut costs = Vec::new();
-    let mut vals = Vec::new();
-    let mut best = (f64::INFINITY, theta0.clone());
-    let mut since_best = 0;
-    let (theta, _f, stop, iters) = minimize(
-        |t| problem.cost_grad(t),
-        theta0,
-        settings,
-        |it| {
-            costs.push(it.cost);
-            let vc = val.map(|v| v.cost(it.x)).unwrap_or(it.cost);
-            vals.push(vc);
-            if vc < best.0 {
-                best = (vc, it.x.to_vec());
-                since_best = 0;
+    let mut f = |t: &[f64]| problem.cost_grad(t);
+    let mut ck = Checkpoint {
+        format: 1,
+        fingerprint: o.fingerprint.clone(),
+        finished: vec![],
+        current: None,
+    };
+    if o.resume {
+        let path = o
+            .checkpoint
+            .as_ref()
+            .ok_or_else(|| anyhow::anyhow!("--resume needs --checkpoint FILE"))?;
+        let bytes = std::fs::read(path)
+            .map_err(|e| anyhow::anyhow!("cannot read checkpoint {}: {e}", path.display()))?;
+        let c: Checkpoint = serde_json::from_slice(&bytes)
+            .map_err(|e| anyhow::anyhow!("{}: not a rovnet checkpoint: {e}", path.display()))?;
+        if c.fingerprint != o.fingerprint {
+            bail!(
+                "{}: the checkpoint is of another problem (data, architecture or options differ)",
+                path.display()
+            );
+        }
+        progress.println(&format!(
+            "resuming from {}: restart {}, iteration {}",
+            path.display(),
+            c.finished.len(),
+            c.current.as_ref().map(|r| r.state.iter).unwrap_or(0)
+        ));
+        ck = c;
+    }
+    let save = |ck: &Checkpoint| -> Result<()> {
+        if let Some(path) = &o.checkpoint {
+            crate::atomic::write_bytes(path, &serde_json::to_vec(ck)?)?;
+        }
+        Ok(())
+    };
+    let total_iters = (o.settings.max_iters * o.restarts.max(1)) as u64;
+    let mut interrupted = false;
+    while ck.finished.len() < o.restarts.max(1) && !interrupted {
+        let r = ck.finished.len();
+        let mut run = match ck.current.take() {
+            Some(run) => run,
+            None => new_run(&mut f, problem, o.seed + r as u64, o.method),
+        };
+        loop {
+            if start.elapsed().as_secs_f64() > o.settings.time_limit {
+                run.stop = Some(Stop::Time);
+                break;
+            }
+            if let Some(stop) = run.state.step(&mut f, &o.settings) {
+                run.stop = Some(stop);
+                break;
+            }
+            let it = run.state.iter;
+            run.costs.push(run.state.f);
+            let vc = val.map(|v| v.cost(&run.state.x)).unwrap_or(run.state.f);
+            run.vals.push(vc);
+            if vc < run.best_val {
+                run.best_val = vc;
+                run.best_theta = run.state.x.clone();
+                run.since_best = 0;
             } else {
-                since_best += 1;
+                run.since_best += 1;
             }
             progress.set(
-                it.iter as u64,
-                &format!("iter {} cost {:.5} val {:.5}", it.iter, it.cost, vc),
+                (r * o.settings.max_iters + it) as u64,
+                &format!(
+                    "restart {}/{} iter {it} cost {:.5} val {vc:.5}",
+                    r + 1,
+                    o.restarts.max(1),
+                    run.state.f
+                ),
             );
-            since_best < patience
-        },
-    );
+            if run.since_best >= o.patience {
+                run.stop = Some(Stop::Observer);
+                break;
+            }
+            if o.stop_flag
+                .as_ref()
+                .is_some_and(|s| s.load(Ordering::SeqCst))
+            {
+                run.stop = Some(Stop::Observer);
+                interrupted = true;
+                break;
+            }
+            if o.checkpoint.is_some() && it % o.checkpoint_every.max(1) == 0 {
+                ck.current = Some(run);
+                save(&ck)?;
+                run = ck.current.take().unwrap_or_else(|| unreachable!());
+            }
+        }
+        ck.finished.push(run);
+        if !interrupted {
+            save(&ck)?;
+        }
+    }
+    progress.set(total_iters, "done");
     progress.finish();
-    let chosen = if best.0.is_finite() { best.1 } else { theta };
+    if interrupted {
+        progress.println("interrupted: writing the best model so far");
+    }
+    let (best_i, best) = ck
+        .finished
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.best_val.total_cmp(&b.1.best_val))
+        .ok_or_else(|| anyhow::anyhow!("no training run finished"))?;
     let report = TrainReport {
         n_params: problem.n_params(),
-        iterations: iters,
-        stop,
-        cost: costs,
-        val_cost: vals,
+        iterations: best.state.iter,
+        stop: best.stop.unwrap_or(Stop::Observer),
+        cost: best.costs.clone(),
+        val_cost: best.vals.clone(),
         seconds: start.elapsed().as_secs_f64(),
-        seed,
+        seed: best.seed,
+        restart: best_i,
+        restart_val_costs: ck.finished.iter().map(|r| r.best_val).collect(),
     };
-    (chosen, report)
+    Ok((best.best_theta.clone(), report))
 }
 
 /// Writes the model file atomically.

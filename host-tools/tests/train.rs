@@ -1,0 +1,158 @@
+//! `rovnet train`: identification quality on zak110, determinism,
+//! checkpoint/resume after SIGKILL.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn rovnet() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_rovnet"));
+    c.env_remove("RUST_BACKTRACE");
+    c
+}
+
+fn demo_data(dir: &Path) -> PathBuf {
+    let out = dir.join("demo");
+    let o = rovnet()
+        .args(["demo", "--quick", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out.join("data")
+}
+
+fn train_args(data: &Path, out: &Path, iters: &str) -> Command {
+    let mut c = rovnet();
+    c.args([
+        "train",
+        "--iters",
+        iters,
+        "--hidden",
+        "8",
+        "--patience",
+        "1000",
+        "--data",
+    ])
+    .arg(data.join("train_operator.csv"))
+    .arg("--data")
+    .arg(data.join("train_multisine.csv"))
+    .arg("--val")
+    .arg(data.join("val_operator.csv"))
+    .arg("--out")
+    .arg(out);
+    c
+}
+
+#[test]
+fn same_seed_gives_a_byte_identical_model_whatever_the_thread_count() {
+    let d = tempfile::tempdir().unwrap();
+    let data = demo_data(d.path());
+    let mut models = vec![];
+    for (i, threads) in ["2", "2", "1"].iter().enumerate() {
+        let m = d.path().join(format!("m{i}.rvnt"));
+        let o = train_args(&data, &m, "15")
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        models.push(std::fs::read(&m).unwrap());
+    }
+    assert_eq!(models[0], models[1], "same seed, same threads");
+    assert_eq!(models[0], models[2], "1 vs 2 threads");
+}
+
+#[test]
+fn resume_after_sigkill_ends_at_the_uninterrupted_model() {
+    let d = tempfile::tempdir().unwrap();
+    let data = demo_data(d.path());
+    let full = d.path().join("full.rvnt");
+    let o = train_args(&data, &full, "80").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let ck = d.path().join("ck.json");
+    let part = d.path().join("part.rvnt");
+    let mut child = train_args(&data, &part, "80")
+        .args(["--checkpoint-every", "3", "--checkpoint"])
+        .arg(&ck)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while !ck.exists() && start.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap(); // SIGKILL
+    let status = child.wait().unwrap();
+    assert!(ck.exists(), "no checkpoint was written");
+    let killed_early = !status.success();
+    assert!(killed_early, "the run finished before it could be killed");
+    let o = train_args(&data, &part, "80")
+        .args(["--resume", "--checkpoint"])
+        .arg(&ck)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("resuming from"));
+    assert_eq!(
+        std::fs::read(&full).unwrap(),
+        std::fs::read(&part).unwrap(),
+        "resumed run must end at the same model"
+    );
+
+    // A checkpoint of another problem is refused.
+    let o = rovnet()
+        .args([
+            "train",
+            "--iters",
+            "5",
+            "--hidden",
+            "4",
+            "--resume",
+            "--checkpoint",
+        ])
+        .arg(&ck)
+        .arg("--data")
+        .arg(data.join("train_operator.csv"))
+        .arg("--out")
+        .arg(d.path().join("other.rvnt"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("another problem"));
+}
+
+#[test]
+fn zak110_identification_beats_arx_and_meets_the_fit_targets() {
+    // The full demo: 30 min of training data (operator + multisine + PRBS,
+    // Gauss–Markov currents), test maneuvers with other seeds, free run.
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("demo");
+    let o = rovnet().args(["demo", "--out"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let fit: Vec<f64> = json["test"]["fit"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let arx: Vec<f64> = json["test"]["arx_fit"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    println!("network FIT {fit:?}\nARX FIT {arx:?}");
+    // u v w p q r
+    let min = [85.0, 45.0, 85.0, f64::NEG_INFINITY, 45.0, 60.0];
+    for i in 0..6 {
+        assert!(fit[i] >= min[i], "output {i}: FIT {} < {}", fit[i], min[i]);
+        assert!(
+            fit[i] > arx[i],
+            "output {i}: network {} does not beat ARX {}",
+            fit[i],
+            arx[i]
+        );
+    }
+}
