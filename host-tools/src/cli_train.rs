@@ -7,7 +7,7 @@ use crate::data::{write_csv, ALL_COLUMNS};
 use crate::excitation::{generate, Excitation};
 use crate::pipeline::TrainOptions;
 use crate::pipeline::{
-    load_sequences, problem, scores, train, write_model, CurrentMode, TrainReport,
+    load_sequences, problem, scores, train, write_model, CurrentMode, Resample, TrainReport,
 };
 use crate::progress::Progress;
 use crate::simulate::{run, CurrentSpec, InputRow, SimConfig};
@@ -50,6 +50,14 @@ pub struct TrainArgs {
     /// How current columns are used.
     #[arg(long, value_enum, default_value = "relative")]
     pub current: CurrentMode,
+    /// Resample irregular logs to this sample time, s (inputs held, states
+    /// interpolated). Without it, irregular sampling is an error.
+    #[arg(long, value_name = "DT")]
+    pub resample: Option<f64>,
+    /// With --resample: a gap longer than this (s) splits the log into
+    /// separate sequences (default 5·DT).
+    #[arg(long, value_name = "S", requires = "resample")]
+    pub max_gap: Option<f64>,
     /// Architecture and solver.
     #[command(flatten)]
     pub net: NetArgs,
@@ -321,11 +329,19 @@ fn hash_file(path: &Path) -> String {
 
 /// Runs `rovnet train`.
 pub fn train_cmd(a: &TrainArgs) -> Result<()> {
-    let (train_seqs, dt) = load_sequences(&a.data, &a.inputs, &a.outputs, a.current)?;
+    let resample = match a.resample {
+        Some(dt) if !(dt > 0.0) || !dt.is_finite() => bail!("--resample must be > 0 s (got {dt})"),
+        Some(dt) => Some(Resample {
+            dt,
+            max_gap: a.max_gap.unwrap_or(5.0 * dt),
+        }),
+        None => None,
+    };
+    let (train_seqs, dt) = load_sequences(&a.data, &a.inputs, &a.outputs, a.current, resample)?;
     let (val_seqs, dtv) = if a.val.is_empty() {
         (vec![], dt)
     } else {
-        load_sequences(&a.val, &a.inputs, &a.outputs, a.current)?
+        load_sequences(&a.val, &a.inputs, &a.outputs, a.current, resample)?
     };
     if (dtv - dt).abs() > 1e-6 * dt {
         bail!("validation sample time {dtv} s differs from training {dt} s");
@@ -514,9 +530,9 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     let inputs: Vec<String> = ["tau_x", "tau_z", "tau_n"].map(String::from).to_vec();
     let outputs: Vec<String> = ["u", "v", "w", "p", "q", "r"].map(String::from).to_vec();
     let mode = CurrentMode::Relative;
-    let (train_seqs, dt) = load_sequences(&tr, &inputs, &outputs, mode)?;
-    let (val_seqs, _) = load_sequences(&va, &inputs, &outputs, mode)?;
-    let (test_seqs, _) = load_sequences(&te, &inputs, &outputs, mode)?;
+    let (train_seqs, dt) = load_sequences(&tr, &inputs, &outputs, mode, None)?;
+    let (val_seqs, _) = load_sequences(&va, &inputs, &outputs, mode, None)?;
+    let (test_seqs, _) = load_sequences(&te, &inputs, &outputs, mode, None)?;
     let net = NetArgs {
         hidden: vec![16],
         order: 2,

@@ -2,6 +2,7 @@
 //! metrics (`SPEC.md` §7), the training loop with progress, model export.
 
 use crate::bfgs::{Method, Settings, State, Stop};
+
 use crate::data::{read_table, CURRENT_COLUMNS};
 use crate::progress::Progress;
 use crate::train::{Arch, Norm, Problem, Sequence};
@@ -22,89 +23,157 @@ pub enum CurrentMode {
     Ignore,
 }
 
-/// Loads one sequence per file with the named inputs and outputs.
+/// Resampling of irregular logs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Resample {
+    /// New sample time, s.
+    pub dt: f64,
+    /// A gap longer than this splits the log into separate sequences, s.
+    pub max_gap: f64,
+}
+
+/// Rows on a regular grid of `r.dt`: input columns held from the last
+/// sample at or before each grid time, all other columns interpolated
+/// linearly; split where two samples are more than `r.max_gap` apart.
+fn resample_rows(rows: &[Vec<f64>], ti: usize, held: &[usize], r: Resample) -> Vec<Vec<Vec<f64>>> {
+    let mut segments = vec![];
+    let mut start = 0;
+    for k in 1..=rows.len() {
+        if k == rows.len() || rows[k][ti] - rows[k - 1][ti] > r.max_gap {
+            let seg = &rows[start..k];
+            let (t0, t1) = (seg[0][ti], seg[seg.len() - 1][ti]);
+            let n = ((t1 - t0) / r.dt + 1e-9).floor() as usize + 1;
+            let mut out = Vec::with_capacity(n);
+            let mut j = 0;
+            for g in 0..n {
+                let t = t0 + g as f64 * r.dt;
+                while j + 1 < seg.len() && seg[j + 1][ti] <= t {
+                    j += 1;
+                }
+                let a = &seg[j];
+                let row: Vec<f64> = if j + 1 < seg.len() {
+                    let b = &seg[j + 1];
+                    let w = (t - a[ti]) / (b[ti] - a[ti]);
+                    (0..a.len())
+                        .map(|c| {
+                            if held.contains(&c) {
+                                a[c]
+                            } else {
+                                a[c] + w * (b[c] - a[c])
+                            }
+                        })
+                        .collect()
+                } else {
+                    a.clone()
+                };
+                let mut row = row;
+                row[ti] = t;
+                out.push(row);
+            }
+            if out.len() >= 2 {
+                segments.push(out);
+            }
+            start = k;
+        }
+    }
+    segments
+}
+
+/// Loads the sequences of CSV files with the named inputs and outputs: one
+/// per file, or — with `resample` — one per gap-free stretch on a regular
+/// grid. Without `resample`, irregular or mismatched sample times are errors.
 pub fn load_sequences(
     paths: &[std::path::PathBuf],
     inputs: &[String],
     outputs: &[String],
     mode: CurrentMode,
+    resample: Option<Resample>,
 ) -> Result<(Vec<Sequence>, f64)> {
     let mut seqs = Vec::new();
-    let mut dt_all: Option<f64> = None;
+    let mut dt_all: Option<f64> = resample.map(|r| r.dt);
     for path in paths {
         let t = read_table(path)?;
         let ti = t.check_time()?;
         let names: Vec<&str> = inputs.iter().chain(outputs).map(|s| s.as_str()).collect();
         let idx = t.require(&names)?;
         let (ii, oi) = idx.split_at(inputs.len());
-        // Regular sampling.
-        let times = t.column(ti);
-        let dt = (times[times.len() - 1] - times[0]) / (times.len() - 1).max(1) as f64;
-        for k in 1..times.len() {
-            let d = times[k] - times[k - 1];
-            if (d - dt).abs() > 1e-6 * dt.max(1e-9) + 1e-9 {
-                bail!(
-                    "{}:{}: column `t`: irregular sampling (interval {d} s, the file's mean is {dt} s); resample the log first",
-                    path.display(),
-                    t.lines[k]
-                );
+        let segments = match resample {
+            Some(r) => resample_rows(&t.rows, ti, ii, r),
+            None => {
+                let times = t.column(ti);
+                let dt = (times[times.len() - 1] - times[0]) / (times.len() - 1).max(1) as f64;
+                for k in 1..times.len() {
+                    let d = times[k] - times[k - 1];
+                    if (d - dt).abs() > 1e-6 * dt.max(1e-9) + 1e-9 {
+                        bail!(
+                            "{}:{}: column `t`: irregular sampling (interval {d} s, the file's mean is {dt} s); use --resample DT",
+                            path.display(),
+                            t.lines[k]
+                        );
+                    }
+                }
+                if let Some(d0) = dt_all {
+                    if (d0 - dt).abs() > 1e-6 * d0 {
+                        bail!("{}: sample time {dt} s differs from the other files' {d0} s; use --resample DT", path.display());
+                    }
+                }
+                dt_all = Some(dt);
+                vec![t.rows.clone()]
             }
-        }
-        if let Some(d0) = dt_all {
-            if (d0 - dt).abs() > 1e-6 * d0 {
-                bail!(
-                    "{}: sample time {dt} s differs from the other files' {d0} s",
-                    path.display()
-                );
-            }
-        }
-        dt_all = Some(dt);
+        };
         let has_current = CURRENT_COLUMNS.iter().all(|c| t.col(c).is_some());
         let cur = if has_current && mode != CurrentMode::Ignore {
-            let c = t.require(&["current_n", "current_e", "current_d", "phi", "theta", "psi"])?;
-            Some(c)
+            Some(t.require(&["current_n", "current_e", "current_d", "phi", "theta", "psi"])?)
         } else {
             None
         };
-        let mut x = Vec::with_capacity(t.rows.len());
-        let mut y = Vec::with_capacity(t.rows.len());
-        for r in &t.rows {
-            let mut xr: Vec<f64> = ii.iter().map(|&i| r[i]).collect();
-            let mut yr: Vec<f64> = oi.iter().map(|&i| r[i]).collect();
-            if let Some(c) = &cur {
-                let vb = dynamics::kinematics::ned_to_body(
-                    r[c[3]],
-                    r[c[4]],
-                    r[c[5]],
-                    &[r[c[0]], r[c[1]], r[c[2]]],
-                );
-                match mode {
-                    CurrentMode::Input => xr.extend_from_slice(&vb),
-                    CurrentMode::Relative => {
-                        for (o, name) in outputs.iter().enumerate() {
-                            match name.as_str() {
-                                "u" => yr[o] -= vb[0],
-                                "v" => yr[o] -= vb[1],
-                                "w" => yr[o] -= vb[2],
-                                _ => {}
+        if mode == CurrentMode::Input && cur.is_none() {
+            bail!(
+                "{}: --current input needs the columns current_n, current_e, current_d",
+                path.display()
+            );
+        }
+        for (si, rows) in segments.iter().enumerate() {
+            let mut x = Vec::with_capacity(rows.len());
+            let mut y = Vec::with_capacity(rows.len());
+            for r in rows {
+                let mut xr: Vec<f64> = ii.iter().map(|&i| r[i]).collect();
+                let mut yr: Vec<f64> = oi.iter().map(|&i| r[i]).collect();
+                if let Some(c) = &cur {
+                    let vb = dynamics::kinematics::ned_to_body(
+                        r[c[3]],
+                        r[c[4]],
+                        r[c[5]],
+                        &[r[c[0]], r[c[1]], r[c[2]]],
+                    );
+                    match mode {
+                        CurrentMode::Input => xr.extend_from_slice(&vb),
+                        CurrentMode::Relative => {
+                            for (o, name) in outputs.iter().enumerate() {
+                                match name.as_str() {
+                                    "u" => yr[o] -= vb[0],
+                                    "v" => yr[o] -= vb[1],
+                                    "w" => yr[o] -= vb[2],
+                                    _ => {}
+                                }
                             }
                         }
+                        CurrentMode::Ignore => {}
                     }
-                    CurrentMode::Ignore => {}
                 }
+                x.push(xr);
+                y.push(yr);
             }
-            x.push(xr);
-            y.push(yr);
+            let name = if segments.len() > 1 {
+                format!("{}#{}", path.display(), si + 1)
+            } else {
+                path.display().to_string()
+            };
+            seqs.push(Sequence { name, x, y });
         }
-        seqs.push(Sequence {
-            name: path.display().to_string(),
-            x,
-            y,
-        });
     }
-    let n_in = seqs.first().map(|s| s.x[0].len()).unwrap_or(0);
-    if seqs.iter().any(|s| s.x[0].len() != n_in) {
-        bail!("--current input needs current columns in every file");
+    if seqs.is_empty() {
+        bail!("no usable sequence in the data");
     }
     Ok((seqs, dt_all.unwrap_or(0.1)))
 }
@@ -402,5 +471,146 @@ pub fn problem(arch: Arch, norm: Norm, seqs: Vec<Sequence>, burn_in: usize) -> P
         norm,
         seqs,
         burn_in,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::train::Arch;
+
+    #[test]
+    fn resampling_holds_inputs_interpolates_states_and_splits_gaps() {
+        // columns: t, tau, u
+        let rows = vec![
+            vec![0.0, 1.0, 0.0],
+            vec![0.07, 2.0, 0.7],
+            vec![0.21, 3.0, 2.1],
+            vec![0.30, 4.0, 3.0],
+            vec![5.0, 5.0, 0.0], // after a 4.7 s gap
+            vec![5.25, 6.0, 1.0],
+        ];
+        let segs = resample_rows(
+            &rows,
+            0,
+            &[1],
+            Resample {
+                dt: 0.1,
+                max_gap: 1.0,
+            },
+        );
+        assert_eq!(segs.len(), 2);
+        let a = &segs[0];
+        assert_eq!(a.len(), 4); // 0, 0.1, 0.2, 0.3
+        assert_eq!(a[1][1], 2.0); // held from t = 0.07
+        assert!((a[1][2] - 1.0).abs() < 1e-12); // u interpolated
+        assert!((a[2][2] - 2.0).abs() < 1e-12);
+        assert_eq!(a[2][1], 2.0);
+        assert_eq!(a[3][1], 4.0);
+        let b = &segs[1];
+        assert_eq!(b.len(), 3); // 5.0, 5.1, 5.2
+        assert!((b[2][2] - 0.8).abs() < 1e-12);
+    }
+
+    use dynnet::{Activation, LayerShape};
+    use rand::{Rng, SeedableRng};
+
+    fn inputs(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> Vec<Vec<f64>> {
+        let mut level = [0.0; 2];
+        (0..n)
+            .map(|k| {
+                if k % 25 == 0 {
+                    level = [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)];
+                }
+                vec![100.0 * level[0], 30.0 * level[1] + 5.0]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn training_recovers_a_known_teacher_network() {
+        let arch = Arch {
+            n_inputs: 2,
+            shapes: vec![
+                LayerShape {
+                    width: 4,
+                    order: 2,
+                    activation: Activation::Tanh,
+                },
+                LayerShape {
+                    width: 2,
+                    order: 1,
+                    activation: Activation::Linear,
+                },
+            ],
+            bias: true,
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let xs: Vec<Vec<Vec<f64>>> = (0..4).map(|_| inputs(&mut rng, 400)).collect();
+        // The teacher: a random network of the same shape.
+        let norm0 = Norm {
+            in_mean: vec![0.0, 5.0],
+            in_std: vec![60.0, 18.0],
+            out_mean: vec![0.0; 2],
+            out_std: vec![1.0; 2],
+        };
+        let teacher = Problem {
+            arch: arch.clone(),
+            norm: norm0,
+            seqs: vec![],
+            burn_in: 0,
+        };
+        let mut theta_t = teacher.init(99);
+        for t in theta_t.iter_mut() {
+            *t += rng.random_range(-0.5..0.5);
+        }
+        let pt = teacher.runtime(&theta_t);
+        let seqs: Vec<Sequence> = xs
+            .iter()
+            .enumerate()
+            .map(|(i, x)| Sequence {
+                name: format!("teacher{i}"),
+                x: x.clone(),
+                y: teacher.simulate(&pt, x),
+            })
+            .collect();
+        let (train_s, test_s) = seqs.split_at(3);
+        // The student normalises like the teacher so the two are comparable.
+        let mut norm = Norm::from_data(train_s);
+        norm.in_mean = teacher.norm.in_mean.clone();
+        norm.in_std = teacher.norm.in_std.clone();
+        let pr = Problem {
+            arch,
+            norm,
+            seqs: train_s.to_vec(),
+            burn_in: 0,
+        };
+        let o = TrainOptions {
+            settings: Settings {
+                max_iters: 1500,
+                grad_tol: 1e-10,
+                cost_tol: 1e-14,
+                ..Default::default()
+            },
+            method: Method::Bfgs,
+            seed: 1,
+            patience: usize::MAX,
+            restarts: 3,
+            checkpoint: None,
+            checkpoint_every: 10,
+            resume: false,
+            fingerprint: String::new(),
+            stop_flag: None,
+        };
+        let (theta, report) = train(&pr, None, &o, &mut Progress::hidden()).unwrap();
+        let p = pr.runtime(&theta);
+        let preds: Vec<Vec<Vec<f64>>> = test_s.iter().map(|s| pr.simulate(&p, &s.x)).collect();
+        let (fit, _) = scores(test_s, &preds, 2);
+        println!(
+            "teacher recovery: FIT {fit:?}, {} iterations, cost {:e}",
+            report.iterations,
+            report.cost.last().unwrap()
+        );
+        assert!(fit.iter().all(|f| *f >= 99.9), "held-out FIT {fit:?}");
     }
 }

@@ -156,3 +156,62 @@ fn zak110_identification_beats_arx_and_meets_the_fit_targets() {
         );
     }
 }
+
+#[test]
+fn irregular_logs_are_an_error_unless_resampled() {
+    let d = tempfile::tempdir().unwrap();
+    let data = demo_data(d.path());
+    // Drop every 7th row and cut a 10 s gap: an irregular log.
+    let text = std::fs::read_to_string(data.join("train_operator.csv")).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    let header = lines.remove(0);
+    let kept: Vec<&str> = lines
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| i % 7 != 3 && !(300..400).contains(i))
+        .map(|(_, l)| *l)
+        .collect();
+    let irregular = d.path().join("irregular.csv");
+    std::fs::write(&irregular, format!("{header}\n{}\n", kept.join("\n"))).unwrap();
+    let out = d.path().join("m.rvnt");
+    let o = rovnet()
+        .args(["train", "--iters", "3", "--hidden", "4", "--data"])
+        .arg(&irregular)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("irregular.csv:")
+            && err.contains("irregular sampling")
+            && err.contains("--resample"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let o = rovnet()
+        .args([
+            "train",
+            "--iters",
+            "3",
+            "--hidden",
+            "4",
+            "--resample",
+            "0.1",
+            "--max-gap",
+            "2",
+            "--data",
+        ])
+        .arg(&irregular)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Two sequences: the gap split the log.
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.with_extension("json")).unwrap()).unwrap();
+    assert!(json["training"]["n_params"].as_u64().unwrap() > 0);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("on 2 sequences"));
+}
