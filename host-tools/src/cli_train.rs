@@ -90,9 +90,11 @@ pub struct NetArgs {
     /// Wall-clock limit, s.
     #[arg(long, default_value_t = 120.0)]
     pub time_limit: f64,
-    /// Start from V(0) = I exactly as the paper (default: scaled by sᵀr/rᵀr after the first step).
+    /// Scale V(0) by sᵀr/rᵀr after the first step (the textbook start)
+    /// instead of the paper's V(0) = I. On the zak110 demo data the paper's
+    /// start reached the same cost in about half the iterations (3 seeds).
     #[arg(long)]
-    pub paper_start: bool,
+    pub scaled_start: bool,
     /// Seed of the initialisation.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -162,7 +164,7 @@ impl NetArgs {
         Settings {
             max_iters: self.iters,
             time_limit: self.time_limit,
-            scaled_start: !self.paper_start,
+            scaled_start: self.scaled_start,
             ..Default::default()
         }
     }
@@ -186,7 +188,7 @@ impl NetArgs {
         }
         eat(format!(
             "{arch:?}{}{:?}{}{}{}",
-            self.seed, self.lbfgs, self.paper_start, self.burn_in, self.restarts
+            self.seed, self.lbfgs, self.scaled_start, self.burn_in, self.restarts
         )
         .as_bytes());
         TrainOptions {
@@ -542,7 +544,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         burn_in: 0,
         iters: if a.quick { 15 } else { 400 },
         time_limit: if a.quick { 30.0 } else { 120.0 },
-        paper_start: false,
+        scaled_start: false,
         seed: 1,
         patience: 60,
         lbfgs: None,

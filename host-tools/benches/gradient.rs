@@ -1,0 +1,41 @@
+//! Cost of one gradient evaluation (BPTT) versus one forward pass on the
+//! `rovnet demo --quick` training data (3 → 16 tanh → 6 linear, order 2;
+//! 3 sequences, 3,603 samples).
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use host_tools::pipeline::{load_sequences, CurrentMode};
+use host_tools::train::{Arch, Norm, Problem};
+
+fn bench(c: &mut Criterion) {
+    let dir = std::env::temp_dir().join("rovnet-bench-gradient");
+    if !dir.join("data/train_prbs.csv").exists() {
+        let st = std::process::Command::new(env!("CARGO_BIN_EXE_rovnet"))
+            .args(["demo", "--quick", "--out"])
+            .arg(&dir)
+            .status()
+            .unwrap();
+        assert!(st.success());
+    }
+    let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let files: Vec<_> = ["train_operator", "train_multisine", "train_prbs"].iter().map(|n| dir.join(format!("data/{n}.csv"))).collect();
+    let (seqs, _) = load_sequences(&files, &names(&["tau_x", "tau_z", "tau_n"]), &names(&["u", "v", "w", "p", "q", "r"]), CurrentMode::Relative, None).unwrap();
+    let arch = Arch {
+        n_inputs: 3,
+        shapes: vec![
+            dynnet::LayerShape { width: 16, order: 2, activation: dynnet::Activation::Tanh },
+            dynnet::LayerShape { width: 6, order: 2, activation: dynnet::Activation::Linear },
+        ],
+        bias: true,
+    };
+    let norm = Norm::from_data(&seqs);
+    let pr = Problem { arch, norm, seqs, burn_in: 0 };
+    let theta = pr.init(1);
+    let mut g = c.benchmark_group("training");
+    g.sample_size(20);
+    g.bench_function("forward cost", |b| b.iter(|| pr.cost(&theta)));
+    g.bench_function("cost + gradient", |b| b.iter(|| pr.cost_grad(&theta)));
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
