@@ -17,18 +17,41 @@ fn bench(c: &mut Criterion) {
         assert!(st.success());
     }
     let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
-    let files: Vec<_> = ["train_operator", "train_multisine", "train_prbs"].iter().map(|n| dir.join(format!("data/{n}.csv"))).collect();
-    let (seqs, _) = load_sequences(&files, &names(&["tau_x", "tau_z", "tau_n"]), &names(&["u", "v", "w", "p", "q", "r"]), CurrentMode::Relative, None).unwrap();
+    let files: Vec<_> = ["train_operator", "train_multisine", "train_prbs"]
+        .iter()
+        .map(|n| dir.join(format!("data/{n}.csv")))
+        .collect();
+    let (seqs, _) = load_sequences(
+        &files,
+        &names(&["tau_x", "tau_z", "tau_n"]),
+        &names(&["u", "v", "w", "p", "q", "r"]),
+        CurrentMode::Relative,
+        None,
+    )
+    .unwrap();
     let arch = Arch {
         n_inputs: 3,
         shapes: vec![
-            dynnet::LayerShape { width: 16, order: 2, activation: dynnet::Activation::Tanh },
-            dynnet::LayerShape { width: 6, order: 2, activation: dynnet::Activation::Linear },
+            dynnet::LayerShape {
+                width: 16,
+                order: 2,
+                activation: dynnet::Activation::Tanh,
+            },
+            dynnet::LayerShape {
+                width: 6,
+                order: 2,
+                activation: dynnet::Activation::Linear,
+            },
         ],
         bias: true,
     };
     let norm = Norm::from_data(&seqs);
-    let pr = Problem { arch, norm, seqs, burn_in: 0 };
+    let pr = Problem {
+        arch,
+        norm,
+        seqs,
+        burn_in: 0,
+    };
     let theta = pr.init(1);
     let mut g = c.benchmark_group("training");
     g.sample_size(20);

@@ -558,32 +558,46 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     let o = fit_and_score(
         &net, &inputs, &outputs, train_seqs, val_seqs, &test_seqs, dt, &model, meta,
     )?;
-    let tab = table(&outputs, &o);
-    let mut md = format!(
-        "# rovnet demo report\n\nVehicle zak110, Gauss–Markov currents, network 3 → 16 tanh (order 2) → 6 linear (order 2), {} parameters, {} BFGS iterations ({:.1} s, stop: {:?}).\nOutputs are water-relative velocities (ν − ν_c). Test data: {} (unseen seeds), run freely from rest.\n\n{tab}\n## Training cost per iteration (paper Fig. 11)\n\n| iteration | training J | validation J |\n|---|---|---|\n",
-        o.report.n_params,
-        o.report.iterations,
-        o.report.seconds,
-        o.report.stop,
-        te.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+    let training = serde_json::json!({"training": o.report});
+    let train_json = a.out.join("training.json");
+    crate::atomic::write_bytes(
+        &train_json,
+        serde_json::to_string_pretty(&training)?.as_bytes(),
+    )?;
+    eprintln!(
+        "[{:5.1} s] evaluating on the test maneuvers, drawing figures",
+        start.elapsed().as_secs_f64()
     );
-    for (i, (c, v)) in o.report.cost.iter().zip(&o.report.val_cost).enumerate() {
-        if i % 10 == 0 || i + 1 == o.report.cost.len() {
-            md += &format!("| {} | {c:.6} | {v:.6} |\n", i + 1);
-        }
-    }
-    let report = a.out.join("report.md");
-    crate::atomic::write_bytes(&report, md.as_bytes())?;
-    let json = serde_json::json!({"training": o.report, "test": {"outputs": outputs, "fit": o.fit_net, "rmse": o.rmse_net, "arx_fit": o.fit_arx, "arx_rmse": o.rmse_arx}});
+    let eval_args = crate::eval::EvalArgs {
+        model: model.clone(),
+        data: te.clone(),
+        baseline: Some("arx".into()),
+        arx_data: tr.clone(),
+        plots: Some(a.out.join("figures")),
+        report: Some(a.out.join("report.html")),
+        train_report: Some(train_json.clone()),
+        json: false,
+    };
+    let ev = crate::eval::evaluate(&eval_args)?;
+    let arx = ev.arx.clone().unwrap_or(crate::eval::Metrics {
+        fit: vec![],
+        rmse: vec![],
+    });
+    let json = serde_json::json!({
+        "training": o.report,
+        "test": {"outputs": ev.outputs, "fit": ev.network.fit, "rmse": ev.network.rmse, "arx_fit": arx.fit, "arx_rmse": arx.rmse},
+        "figures": ev.figures,
+    });
     crate::atomic::write_bytes(
         &a.out.join("report.json"),
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
-    println!("\n{tab}");
+    println!("\n{}", crate::eval::table(&ev));
     println!(
-        "model:  {}\nreport: {}\ndata:   {}\ntotal {:.1} s",
+        "model:   {}\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
         model.display(),
-        report.display(),
+        a.out.join("report.html").display(),
+        a.out.join("figures").display(),
         data_dir.display(),
         start.elapsed().as_secs_f64()
     );

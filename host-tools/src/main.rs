@@ -18,6 +18,8 @@ enum Command {
     Simulate(host_tools::cli_sim::SimulateArgs),
     /// Identify a dynamic neural network from CSV logs with BFGS.
     Train(host_tools::cli_train::TrainArgs),
+    /// Evaluate a model on logs: free-run FIT/RMSE vs ARX, figures, report.
+    Evaluate(host_tools::eval::EvalArgs),
     /// The whole job end to end on zak110: simulate, train, evaluate vs ARX.
     Demo(host_tools::cli_train::DemoArgs),
 }
@@ -27,6 +29,7 @@ fn main() {
     let result = match &cli.command {
         Command::Simulate(a) => host_tools::cli_sim::simulate(a),
         Command::Train(a) => host_tools::cli_train::train_cmd(a),
+        Command::Evaluate(a) => host_tools::eval::evaluate_cmd(a),
         Command::Demo(a) => host_tools::cli_train::demo(a),
     };
     if let Err(e) = result {

@@ -28,8 +28,40 @@ fn demo_quick_produces_model_report_and_data() {
     let m = dynnet::load::<2, 16, 160, 1>(&bytes).expect("reference-capacity model");
     assert_eq!(m.output_names, "u,v,w,p,q,r");
     assert_eq!(m.input_names, "tau_x,tau_z,tau_n");
-    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
-    assert!(report.contains("| r |") && report.contains("validation J"));
+    let report = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(report.contains("<td>r</td>"));
+    // Every figure exists, is a valid, non-trivial PNG/SVG, and the report shows each PNG.
+    for fig in [
+        "fig7_trajectory",
+        "fig8_control",
+        "fig9_linear_velocities",
+        "fig10_angular_velocities",
+        "fig11_mse",
+    ] {
+        let png = std::fs::read(out.join("figures").join(format!("{fig}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{fig}.png signature");
+        let (w, h) = (
+            u32::from_be_bytes(png[16..20].try_into().unwrap()),
+            u32::from_be_bytes(png[20..24].try_into().unwrap()),
+        );
+        assert_eq!((w, h), (1000, 750));
+        assert!(
+            png.len() > 20_000,
+            "{fig}.png looks empty ({} bytes)",
+            png.len()
+        );
+        let svg = std::fs::read_to_string(out.join("figures").join(format!("{fig}.svg"))).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.contains("<polyline"),
+            "{fig}.svg has no series"
+        );
+        assert!(
+            report.contains(&format!("figures/{fig}.png")),
+            "report misses {fig}"
+        );
+    }
+    let svg9 = std::fs::read_to_string(out.join("figures/fig9_linear_velocities.svg")).unwrap();
+    assert!(svg9.contains("network") && svg9.contains("measured"));
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     let fits = json["test"]["fit"].as_array().unwrap();

@@ -1,0 +1,357 @@
+//! The paper's figures (Fig. 7–11) as PNG and SVG with `plotters` and an
+//! embedded DejaVu Sans (no system fonts): measured in black, model in blue.
+
+use anyhow::{anyhow, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+fn init_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+const MODEL: RGBColor = RGBColor(0, 80, 220);
+const SIZE: (u32, u32) = (1000, 750);
+
+/// One panel of a time plot.
+#[derive(Debug, Clone)]
+pub struct Panel<'a> {
+    /// y-axis label with unit.
+    pub label: String,
+    /// Measured series.
+    pub measured: &'a [f64],
+    /// Model series, if any.
+    pub model: Option<&'a [f64]>,
+}
+
+fn err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> anyhow::Error + '_ {
+    move |e| anyhow!("cannot draw {}: {e:?}", path.display())
+}
+
+/// Draws into a temporary file beside `path` (same extension, so plotters
+/// picks the same encoder) and renames it over `path`: a figure is either
+/// the old one or the complete new one.
+fn atomic<F: FnOnce(&Path) -> Result<(), String>>(path: &Path, draw: F) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(anyhow!(
+            "cannot write {}: directory {} does not exist",
+            path.display(),
+            dir.display()
+        ));
+    }
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("figure");
+    let tmp = dir.join(format!(
+        ".{}.{}.tmp.{}",
+        name,
+        std::process::id(),
+        path.extension().and_then(|e| e.to_str()).unwrap_or("png")
+    ));
+    let result = draw(&tmp).map_err(err(path));
+    if result.is_err() || !tmp.exists() {
+        let _ = std::fs::remove_file(&tmp);
+        return result.and(Err(anyhow!("cannot write {}", path.display())));
+    }
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        anyhow!("cannot write {}: {e}", path.display())
+    })
+}
+
+fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in vals.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-6);
+    (lo - pad, hi + pad)
+}
+
+fn draw_panels<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    t: &[f64],
+    panels: &[Panel],
+    legend: bool,
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
+    let root = root
+        .titled(title, ("sans-serif", 26))
+        .map_err(|e| format!("{e:?}"))?;
+    let areas = root.split_evenly((panels.len(), 1));
+    let (t0, t1) = (
+        t.first().copied().unwrap_or(0.0),
+        t.last()
+            .copied()
+            .unwrap_or(1.0)
+            .max(t.first().copied().unwrap_or(0.0) + 1e-9),
+    );
+    for (i, (area, p)) in areas.iter().zip(panels).enumerate() {
+        let (lo, hi) = range(
+            p.measured
+                .iter()
+                .copied()
+                .chain(p.model.into_iter().flatten().copied()),
+        );
+        let mut chart = ChartBuilder::on(area)
+            .margin(8)
+            .x_label_area_size(if i + 1 == panels.len() { 40 } else { 20 })
+            .y_label_area_size(80)
+            .build_cartesian_2d(t0..t1, lo..hi)
+            .map_err(|e| format!("{e:?}"))?;
+        let mut mesh = chart.configure_mesh();
+        mesh.y_desc(p.label.as_str())
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
+            .light_line_style(WHITE.mix(0.0));
+        if i + 1 == panels.len() {
+            mesh.x_desc("t [s]");
+        }
+        mesh.draw().map_err(|e| format!("{e:?}"))?;
+        chart
+            .draw_series(LineSeries::new(
+                t.iter().copied().zip(p.measured.iter().copied()),
+                BLACK.stroke_width(2),
+            ))
+            .map_err(|e| format!("{e:?}"))?
+            .label("measured")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        if let Some(m) = p.model {
+            chart
+                .draw_series(LineSeries::new(
+                    t.iter().copied().zip(m.iter().copied()),
+                    MODEL.stroke_width(2),
+                ))
+                .map_err(|e| format!("{e:?}"))?
+                .label("network")
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], MODEL.stroke_width(2))
+                });
+            if legend && i == 0 {
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .label_font(("sans-serif", 14))
+                    .draw()
+                    .map_err(|e| format!("{e:?}"))?;
+            }
+        }
+    }
+    root.present().map_err(|e| format!("{e:?}"))
+}
+
+/// Writes `stem.png` and `stem.svg` of stacked time panels.
+pub fn time_panels(stem: &Path, title: &str, t: &[f64], panels: &[Panel]) -> Result<Vec<PathBuf>> {
+    init_font();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    atomic(&png, |p| {
+        draw_panels(
+            BitMapBackend::new(p, SIZE).into_drawing_area(),
+            title,
+            t,
+            panels,
+            true,
+        )
+    })?;
+    atomic(&svg, |p| {
+        draw_panels(
+            SVGBackend::new(p, SIZE).into_drawing_area(),
+            title,
+            t,
+            panels,
+            true,
+        )
+    })?;
+    Ok(vec![png, svg])
+}
+
+fn draw_trajectory<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    measured: &[[f64; 3]],
+    model: &[[f64; 3]],
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
+    // Axes: x = east, y = up (−depth), z = north.
+    let all = measured.iter().chain(model);
+    let (mut e0, mut e1) = range(all.clone().map(|p| p[1]));
+    let (u0, u1) = range(all.clone().map(|p| -p[2]));
+    let (mut n0, mut n1) = range(all.map(|p| p[0]));
+    // Same scale north and east, so the horizontal path is not distorted.
+    let span = (e1 - e0).max(n1 - n0);
+    let (ec, nc) = (0.5 * (e0 + e1), 0.5 * (n0 + n1));
+    (e0, e1, n0, n1) = (
+        ec - 0.5 * span,
+        ec + 0.5 * span,
+        nc - 0.5 * span,
+        nc + 0.5 * span,
+    );
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Fig. 7 — trajectory: measured vs dead-reckoned from the network",
+            ("sans-serif", 24),
+        )
+        .margin(20)
+        .build_cartesian_3d(e0..e1, u0..u1, n0..n1)
+        .map_err(|e| format!("{e:?}"))?;
+    chart.with_projection(|mut p| {
+        p.pitch = 0.5;
+        p.yaw = 0.6;
+        p.scale = 0.85;
+        p.into_matrix()
+    });
+    chart
+        .configure_axes()
+        .label_style(("sans-serif", 13))
+        .x_formatter(&|v| format!("E {v:.0}"))
+        .y_formatter(&|v| format!("{:.1}", -v))
+        .z_formatter(&|v| format!("N {v:.0}"))
+        .draw()
+        .map_err(|e| format!("{e:?}"))?;
+    chart
+        .draw_series(LineSeries::new(
+            measured.iter().map(|p| (p[1], -p[2], p[0])),
+            BLACK.stroke_width(2),
+        ))
+        .map_err(|e| format!("{e:?}"))?
+        .label("measured")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    chart
+        .draw_series(LineSeries::new(
+            model.iter().map(|p| (p[1], -p[2], p[0])),
+            MODEL.stroke_width(2),
+        ))
+        .map_err(|e| format!("{e:?}"))?
+        .label("network (dead reckoning)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], MODEL.stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(|e| format!("{e:?}"))?;
+    root.draw(&Text::new(
+        "depth [m] vertical, north/east [m]",
+        (20, SIZE.1 as i32 - 30),
+        ("sans-serif", 15),
+    ))
+    .map_err(|e| format!("{e:?}"))?;
+    root.present().map_err(|e| format!("{e:?}"))
+}
+
+/// Fig. 7: `stem.png`/`.svg`, positions as NED `[x y z]`.
+pub fn trajectory(stem: &Path, measured: &[[f64; 3]], model: &[[f64; 3]]) -> Result<Vec<PathBuf>> {
+    init_font();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    atomic(&png, |p| {
+        draw_trajectory(
+            BitMapBackend::new(p, SIZE).into_drawing_area(),
+            measured,
+            model,
+        )
+    })?;
+    atomic(&svg, |p| {
+        draw_trajectory(
+            SVGBackend::new(p, SIZE).into_drawing_area(),
+            measured,
+            model,
+        )
+    })?;
+    Ok(vec![png, svg])
+}
+
+fn draw_mse<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    train: &[f64],
+    val: &[f64],
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
+    let n = train.len().max(val.len()).max(2) as f64;
+    let lo = train
+        .iter()
+        .chain(val)
+        .copied()
+        .filter(|v| *v > 0.0)
+        .fold(f64::INFINITY, f64::min)
+        .min(1.0);
+    let hi = train
+        .iter()
+        .chain(val)
+        .copied()
+        .fold(0.0f64, f64::max)
+        .max(lo * 10.0);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Fig. 11 — mean-square error over BFGS iterations",
+            ("sans-serif", 24),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(90)
+        .build_cartesian_2d(1.0..n, (lo * 0.8..hi * 1.2).log_scale())
+        .map_err(|e| format!("{e:?}"))?;
+    chart
+        .configure_mesh()
+        .x_desc("iteration")
+        .y_desc("J = ½·MSE (normalised)")
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .draw()
+        .map_err(|e| format!("{e:?}"))?;
+    chart
+        .draw_series(LineSeries::new(
+            train.iter().enumerate().map(|(i, v)| (i as f64 + 1.0, *v)),
+            BLACK.stroke_width(2),
+        ))
+        .map_err(|e| format!("{e:?}"))?
+        .label("training")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    chart
+        .draw_series(LineSeries::new(
+            val.iter().enumerate().map(|(i, v)| (i as f64 + 1.0, *v)),
+            MODEL.stroke_width(2),
+        ))
+        .map_err(|e| format!("{e:?}"))?
+        .label("validation")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], MODEL.stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(|e| format!("{e:?}"))?;
+    root.present().map_err(|e| format!("{e:?}"))
+}
+
+/// Fig. 11: `stem.png`/`.svg`.
+pub fn mse(stem: &Path, train: &[f64], val: &[f64]) -> Result<Vec<PathBuf>> {
+    init_font();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    atomic(&png, |p| {
+        draw_mse(BitMapBackend::new(p, SIZE).into_drawing_area(), train, val)
+    })?;
+    atomic(&svg, |p| {
+        draw_mse(SVGBackend::new(p, SIZE).into_drawing_area(), train, val)
+    })?;
+    Ok(vec![png, svg])
+}
