@@ -579,6 +579,37 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         json: false,
     };
     let ev = crate::eval::evaluate(&eval_args)?;
+    // The firmware in the loop: the lawn-mower scenario with this model.
+    eprintln!(
+        "[{:5.1} s] running the onboard controller in the loop (firmware-sim, lawnmower scenario)",
+        start.elapsed().as_secs_f64()
+    );
+    let sc_path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware-sim/scenarios/lawnmower.toml");
+    let mut sc = firmware_sim::scenario::Scenario::parse(
+        include_str!("../../firmware-sim/scenarios/lawnmower.toml"),
+        &sc_path,
+    )?;
+    if a.quick {
+        sc.duration = sc.duration.min(240.0);
+    }
+    let model_bytes = std::fs::read(&model)?;
+    let (rows, sim) = firmware_sim::sim::run(
+        &sc,
+        &model_bytes,
+        &mut firmware_sim::sim::Scripted(&sc),
+        &Default::default(),
+    )?;
+    let sim_log = a.out.join("sim_lawnmower.csv");
+    firmware_sim::sim::write_log(&sim_log, &rows)?;
+    let sim_text = firmware_sim::sim::format_summary(&sc.name, &sim);
+    let report_path = a.out.join("report.html");
+    let html = std::fs::read_to_string(&report_path)?;
+    let section = format!(
+        "<h2>Firmware in the loop (rovnet-sim, {} scenario)</h2>\n<pre>{}</pre>\n<p>Log: <code>sim_lawnmower.csv</code></p>\n</body>",
+        sc.name, sim_text
+    );
+    crate::atomic::write_bytes(&report_path, html.replace("</body>", &section).as_bytes())?;
     let arx = ev.arx.clone().unwrap_or(crate::eval::Metrics {
         fit: vec![],
         rmse: vec![],
@@ -593,6 +624,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
     println!("\n{}", crate::eval::table(&ev));
+    print!("{sim_text}");
     println!(
         "model:   {}\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
         model.display(),

@@ -30,6 +30,11 @@ fn demo_quick_produces_model_report_and_data() {
     assert_eq!(m.input_names, "tau_x,tau_z,tau_n");
     let report = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(report.contains("<td>r</td>"));
+    assert!(
+        report.contains("Firmware in the loop") && report.contains("hold-last"),
+        "sim summary in the report"
+    );
+    assert!(out.join("sim_lawnmower.csv").exists());
     // Every figure exists, is a valid, non-trivial PNG/SVG, and the report shows each PNG.
     for fig in [
         "fig7_trajectory",

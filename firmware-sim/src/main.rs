@@ -1,0 +1,115 @@
+//! `rovnet-sim`: run the onboard controller against the simulated vehicle.
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use firmware_sim::scenario::Scenario;
+use firmware_sim::sim::{format_summary, run, write_log, RunOptions, Scripted, StickSource};
+use std::path::PathBuf;
+
+/// rovnet-sim — the firmware's control loop on a desktop: `onboard::tick()`
+/// at 10 Hz against the 6-DOF plant at 100 Hz, with DVL/AHRS/depth sensor
+/// models and scripted DVL dropouts. Prints velocity and position errors of
+/// the network-aided estimator against "hold the last DVL velocity" and
+/// "assume zero velocity", and the time per tick.
+///
+/// Example:
+///
+///   rovnet-sim firmware-sim/scenarios/lawnmower.toml --log run.csv
+#[derive(Debug, Parser)]
+#[command(name = "rovnet-sim", version, verbatim_doc_comment)]
+struct Cli {
+    /// Scenario TOML (see firmware-sim/scenarios/).
+    scenario: PathBuf,
+    /// Model file (overrides the scenario's `model`).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Write the per-tick log (truth, sensors, estimate, τ, flags) as CSV.
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// Pace the loop to the wall clock (default: as fast as possible).
+    #[arg(long)]
+    realtime: bool,
+    /// Read the sticks from a gamepad (build with --features joystick;
+    /// needs libudev-dev): left stick = surge/yaw, right stick = heave.
+    #[arg(long)]
+    joystick: bool,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    seed: Option<u64>,
+}
+
+#[cfg(feature = "joystick")]
+struct Pad(gilrs::Gilrs);
+#[cfg(feature = "joystick")]
+impl StickSource for Pad {
+    fn sticks(&mut self, _t: f64) -> [f64; 3] {
+        while self.0.next_event().is_some() {}
+        let Some((_, g)) = self.0.gamepads().next() else {
+            return [0.0; 3];
+        };
+        let a = |ax| g.axis_data(ax).map(|d| d.value() as f64).unwrap_or(0.0);
+        [
+            a(gilrs::Axis::LeftStickY),
+            -a(gilrs::Axis::RightStickY),
+            a(gilrs::Axis::LeftStickX),
+        ]
+    }
+}
+
+fn main_() -> Result<()> {
+    let cli = Cli::parse();
+    let mut sc = Scenario::load(&cli.scenario)?;
+    if let Some(s) = cli.seed {
+        sc.seed = s;
+    }
+    let model_path = cli
+        .model
+        .clone()
+        .or_else(|| sc.model.as_ref().map(|m| sc.base.join(m)));
+    let model = match &model_path {
+        Some(p) => {
+            std::fs::read(p).with_context(|| format!("cannot read model {}", p.display()))?
+        }
+        None => vec![],
+    };
+    if let Some(p) = &model_path {
+        if let Err(e) = dynnet::load::<2, 16, 160, 1>(&model) {
+            eprintln!(
+                "warning: {}: {e}; the controller runs without network aiding (flag MODEL_INVALID)",
+                p.display()
+            );
+        }
+    }
+    let mut scripted = Scripted(&sc);
+    #[cfg(feature = "joystick")]
+    let mut pad;
+    let sticks: &mut dyn StickSource = if cli.joystick {
+        #[cfg(feature = "joystick")]
+        {
+            pad = Pad(gilrs::Gilrs::new().map_err(|e| anyhow::anyhow!("gamepad: {e}"))?);
+            &mut pad
+        }
+        #[cfg(not(feature = "joystick"))]
+        bail!("this rovnet-sim was built without gamepad support: cargo build --release -p firmware-sim --features joystick (needs libudev-dev)");
+    } else {
+        &mut scripted
+    };
+    let opts = RunOptions {
+        realtime: cli.realtime || cli.joystick,
+        faults: vec![],
+    };
+    let (rows, summary) = run(&sc, &model, sticks, &opts)?;
+    if let Some(log) = &cli.log {
+        write_log(log, &rows)?;
+        println!("log: {} ({} rows)", log.display(), rows.len());
+    }
+    print!("{}", format_summary(&sc.name, &summary));
+    Ok(())
+}
+
+fn main() {
+    if let Err(e) = main_() {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

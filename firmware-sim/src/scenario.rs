@@ -1,0 +1,272 @@
+//! The scenario file (TOML).
+//!
+//! ```toml
+//! name = "lawnmower"
+//! vehicle = "zak110"                # preset or a vehicle TOML (relative to this file)
+//! model = "../models/zak110.rvnt"   # model file (relative to this file)
+//! duration = 400.0                  # s
+//! seed = 1
+//! initial_depth = 50.0             # m
+//!
+//! [current]                         # constant ...
+//! speed = 0.2                       # m/s
+//! direction_deg = 90.0              # towards, from north
+//! # ... or Gauss–Markov: mean_speed, direction_deg, sigma_speed, sigma_direction_deg, time_constant
+//!
+//! [[keyframes]]                     # stick deflections, interpolated linearly
+//! t = 0.0
+//! surge = 0.8
+//! heave = 0.0
+//! yaw = 0.0
+//!
+//! [dvl]
+//! rate_hz = 5.0
+//! noise = 0.01                      # m/s (1σ)
+//! dropouts = [[120.0, 180.0]]       # [start, end] s
+//!
+//! [ahrs]
+//! noise_deg = 0.2
+//! rate_noise = 0.002                # rad/s
+//!
+//! [depth]
+//! noise = 0.02                      # m
+//! ```
+
+use anyhow::{anyhow, bail, Context, Result};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Constant or Gauss–Markov current.
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct CurrentSpec {
+    /// Speed, m/s (constant), or mean speed (Gauss–Markov).
+    #[serde(default, alias = "mean_speed")]
+    pub speed: f64,
+    /// Direction the water flows towards, degrees from north.
+    #[serde(default)]
+    pub direction_deg: f64,
+    /// Gauss–Markov: speed standard deviation, m/s (0 = constant current).
+    #[serde(default)]
+    pub sigma_speed: f64,
+    /// Gauss–Markov: direction standard deviation, degrees.
+    #[serde(default)]
+    pub sigma_direction_deg: f64,
+    /// Gauss–Markov: correlation time, s.
+    #[serde(default = "default_tc")]
+    pub time_constant: f64,
+}
+
+fn default_tc() -> f64 {
+    120.0
+}
+
+/// A stick keyframe.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Keyframe {
+    /// Time, s.
+    pub t: f64,
+    /// Surge deflection.
+    #[serde(default)]
+    pub surge: f64,
+    /// Heave deflection.
+    #[serde(default)]
+    pub heave: f64,
+    /// Yaw deflection.
+    #[serde(default)]
+    pub yaw: f64,
+}
+
+/// DVL model.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Dvl {
+    /// Update rate, Hz.
+    #[serde(default = "default_dvl_rate")]
+    pub rate_hz: f64,
+    /// Noise, m/s (1σ).
+    #[serde(default)]
+    pub noise: f64,
+    /// Dropout windows `[start, end]`, s.
+    #[serde(default)]
+    pub dropouts: Vec<[f64; 2]>,
+}
+
+fn default_dvl_rate() -> f64 {
+    5.0
+}
+
+impl Default for Dvl {
+    fn default() -> Self {
+        Dvl {
+            rate_hz: 5.0,
+            noise: 0.0,
+            dropouts: vec![],
+        }
+    }
+}
+
+/// AHRS model.
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Ahrs {
+    /// Attitude noise, degrees (1σ).
+    #[serde(default)]
+    pub noise_deg: f64,
+    /// Rate noise, rad/s (1σ).
+    #[serde(default)]
+    pub rate_noise: f64,
+}
+
+/// Pressure (depth) sensor model.
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Depth {
+    /// Noise, m (1σ).
+    #[serde(default)]
+    pub noise: f64,
+}
+
+/// A whole scenario.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Name.
+    pub name: String,
+    /// Preset or vehicle TOML path.
+    #[serde(default = "default_vehicle")]
+    pub vehicle: String,
+    /// Model file path.
+    pub model: Option<PathBuf>,
+    /// Duration, s.
+    pub duration: f64,
+    /// Seed of all noise and the current.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Starting depth, m (the plant has no free surface: start deep enough).
+    #[serde(default = "default_depth")]
+    pub initial_depth: f64,
+    /// Current.
+    #[serde(default)]
+    pub current: CurrentSpec,
+    /// Stick script.
+    #[serde(default)]
+    pub keyframes: Vec<Keyframe>,
+    /// DVL.
+    #[serde(default)]
+    pub dvl: Dvl,
+    /// AHRS.
+    #[serde(default)]
+    pub ahrs: Ahrs,
+    /// Depth sensor.
+    #[serde(default)]
+    pub depth: Depth,
+    /// Directory of the scenario file (paths are relative to it).
+    #[serde(skip)]
+    pub base: PathBuf,
+}
+
+fn default_vehicle() -> String {
+    "zak110".into()
+}
+fn default_seed() -> u64 {
+    1
+}
+fn default_depth() -> f64 {
+    50.0
+}
+
+impl Scenario {
+    /// Reads and checks a scenario file.
+    pub fn load(path: &Path) -> Result<Scenario> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read scenario {}", path.display()))?;
+        Scenario::parse(&text, path)
+    }
+
+    /// Parses a scenario text; `path` names it in errors and anchors its
+    /// relative paths.
+    pub fn parse(text: &str, path: &Path) -> Result<Scenario> {
+        let mut s: Scenario = toml::from_str(text).map_err(|e| {
+            let msg = e.message().replace('\n', " ");
+            match e.span() {
+                Some(sp) => {
+                    let line = text[..sp.start.min(text.len())].matches('\n').count() + 1;
+                    anyhow!("{}:{line}: {msg}", path.display())
+                }
+                None => anyhow!("{}: {msg}", path.display()),
+            }
+        })?;
+        s.base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        s.check().map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        Ok(s)
+    }
+
+    fn check(&mut self) -> Result<()> {
+        if !(self.duration > 0.0) || !self.duration.is_finite() {
+            bail!("duration must be > 0 s");
+        }
+        if !(self.dvl.rate_hz > 0.0) {
+            bail!("dvl.rate_hz must be > 0");
+        }
+        for (i, k) in self.keyframes.iter().enumerate() {
+            if !k.t.is_finite() || (i > 0 && k.t < self.keyframes[i - 1].t) {
+                bail!(
+                    "keyframes must have finite, non-decreasing t (keyframe {})",
+                    i + 1
+                );
+            }
+        }
+        for d in &self.dvl.dropouts {
+            if !(d[1] > d[0]) {
+                bail!("dvl.dropouts: each window must be [start, end] with end > start");
+            }
+        }
+        Ok(())
+    }
+
+    /// The vehicle.
+    pub fn vehicle(&self) -> Result<dynamics::Vehicle> {
+        let params = match dynamics::preset(&self.vehicle) {
+            Some(p) => p,
+            None => {
+                let p = self.base.join(&self.vehicle);
+                let text = std::fs::read_to_string(&p).with_context(|| {
+                    format!("vehicle {}: not a preset and not readable", p.display())
+                })?;
+                toml::from_str(&text).map_err(|e| anyhow!("{}: {}", p.display(), e.message()))?
+            }
+        };
+        dynamics::Vehicle::new(params).map_err(|e| anyhow!("vehicle {}: {e}", self.vehicle))
+    }
+
+    /// Stick deflections at time `t` (linear between keyframes).
+    pub fn sticks(&self, t: f64) -> [f64; 3] {
+        let k = &self.keyframes;
+        if k.is_empty() {
+            return [0.0; 3];
+        }
+        let v = |f: &Keyframe| [f.surge, f.heave, f.yaw];
+        if t <= k[0].t {
+            return v(&k[0]);
+        }
+        for w in k.windows(2) {
+            if t < w[1].t {
+                let a = (t - w[0].t) / (w[1].t - w[0].t).max(1e-12);
+                let (p, q) = (v(&w[0]), v(&w[1]));
+                return [
+                    p[0] + a * (q[0] - p[0]),
+                    p[1] + a * (q[1] - p[1]),
+                    p[2] + a * (q[2] - p[2]),
+                ];
+            }
+        }
+        v(&k[k.len() - 1])
+    }
+
+    /// Whether the DVL is in a scripted dropout at `t`.
+    pub fn in_dropout(&self, t: f64) -> bool {
+        self.dvl.dropouts.iter().any(|d| t >= d[0] && t < d[1])
+    }
+}
