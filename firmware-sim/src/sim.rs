@@ -127,7 +127,8 @@ pub fn run(
     let mut cfg = Config::ZAK110;
     cfg.dt = DT as f32;
     cfg.tau_max = [tmax[0] as f32, tmax[2] as f32, tmax[5] as f32];
-    let mut ctl = Controller::new(cfg, model);
+    let mut storage = Box::new(onboard::Net::placeholder());
+    let mut ctl = Controller::new(cfg, &mut storage, model);
     let mut plant = Plant::new(vehicle);
     plant.state.eta[2] = sc.initial_depth;
     ctl.set_position([0.0, 0.0, sc.initial_depth as f32]);

@@ -539,7 +539,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         hidden: vec![16],
         order: 2,
         output_order: 2,
-        activation: Act::Tanh,
+        activation: Act::FastTanh,
         no_bias: false,
         burn_in: 0,
         iters: if a.quick { 15 } else { 400 },

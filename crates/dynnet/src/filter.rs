@@ -38,8 +38,15 @@ pub const POLE_RADIUS: f64 = 0.999;
 /// Saturates at ±[`STATE_LIMIT`](crate::network::STATE_LIMIT).
 #[inline(always)]
 fn sat<T: Real>(x: T) -> T {
+    // Comparisons rather than min/max: those are library calls on Cortex-M.
     let l = T::of(crate::network::STATE_LIMIT);
-    x.min(l).max(-l)
+    if x > l {
+        l
+    } else if x < -l {
+        -l
+    } else {
+        x
+    }
 }
 
 /// A section's coefficients.

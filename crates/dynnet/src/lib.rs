@@ -46,7 +46,7 @@ pub mod real;
 
 pub use activation::{fast_tanh, Activation, FAST_TANH_MAX_ERROR};
 pub use filter::{Section, SectionState, POLE_RADIUS};
-pub use model::{load, LoadError, Model, MAGIC, VERSION};
+pub use model::{load, load_into, LoadError, Model, ModelMeta, MAGIC, VERSION};
 pub use network::{
     param_count, LayerShape, NetError, Network, NoTrace, StepError, Tracer, INPUT_CLAMP,
 };

@@ -149,11 +149,42 @@ fn count_names(s: &str) -> usize {
     }
 }
 
+/// What a model file says besides the network (borrowed from the file).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModelMeta<'a> {
+    /// Sample time, s.
+    pub sample_time: f32,
+    /// Comma-separated input names.
+    pub input_names: &'a str,
+    /// Comma-separated output names.
+    pub output_names: &'a str,
+    /// Free-text training metadata.
+    pub metadata: &'a str,
+}
+
 /// Validates and loads a model file into a network of capacity
 /// `(L, N, W, S)`.
 pub fn load<const L: usize, const N: usize, const W: usize, const S: usize>(
     bytes: &[u8],
 ) -> Result<Model<'_, L, N, W, S>, LoadError> {
+    let mut network = Network::placeholder();
+    let meta = load_into(bytes, &mut network)?;
+    Ok(Model {
+        network,
+        sample_time: meta.sample_time,
+        input_names: meta.input_names,
+        output_names: meta.output_names,
+        metadata: meta.metadata,
+    })
+}
+
+/// [`load`] into existing storage, in place: the way to load on an MCU
+/// without a second copy of the network on the stack. On error `network`
+/// is unchanged.
+pub fn load_into<'a, const L: usize, const N: usize, const W: usize, const S: usize>(
+    bytes: &'a [u8],
+    network: &mut Network<f32, L, N, W, S>,
+) -> Result<ModelMeta<'a>, LoadError> {
     if bytes.len() < 4 + 1 + 4 {
         return Err(if bytes.len() >= 4 && bytes[..4] != MAGIC {
             LoadError::BadMagic
@@ -220,9 +251,8 @@ pub fn load<const L: usize, const N: usize, const W: usize, const S: usize>(
     if wire.params.len() != 4 * count {
         return Err(LoadError::ParamBytes);
     }
-    let network = Network::from_flat_bytes(n_inputs, shapes, wire.params)?;
-    Ok(Model {
-        network,
+    network.assign_from_flat_bytes(n_inputs, shapes, wire.params)?;
+    Ok(ModelMeta {
         sample_time: wire.sample_time,
         input_names: wire.input_names,
         output_names: wire.output_names,
@@ -238,6 +268,18 @@ impl<const L: usize, const N: usize, const W: usize, const S: usize> Network<f32
         shapes: &[LayerShape],
         bytes: &[u8],
     ) -> Result<Self, NetError> {
+        let mut net = Self::placeholder();
+        net.assign_from_flat_bytes(n_inputs, shapes, bytes)?;
+        Ok(net)
+    }
+
+    /// [`Network::assign_from_flat_iter`] from `f32` little-endian bytes.
+    pub fn assign_from_flat_bytes(
+        &mut self,
+        n_inputs: usize,
+        shapes: &[LayerShape],
+        bytes: &[u8],
+    ) -> Result<(), NetError> {
         Self::check_shape(n_inputs, shapes)?;
         let expected = param_count(n_inputs, shapes);
         if bytes.len() != 4 * expected {
@@ -246,14 +288,10 @@ impl<const L: usize, const N: usize, const W: usize, const S: usize> Network<f32
                 got: bytes.len() / 4,
             });
         }
-        Network::from_flat_iter(
-            n_inputs,
-            shapes,
-            bytes
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])),
-            expected,
-        )
+        let values = bytes
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
+        self.assign_from_flat_iter(n_inputs, shapes, values, expected)
     }
 }
 

@@ -123,7 +123,7 @@ impl core::fmt::Display for NetError {
             NetError::BadScale { index } => write!(f, "normalisation scale {index} is out of range"),
             NetError::Unstable { layer, neuron, section } => write!(
                 f,
-                "layer {layer} neuron {neuron} section {section} is not stable (pole radius > {POLE_RADIUS})"
+                "layer {layer} neuron {neuron} section {section} is not stable (a pole beyond the allowed radius)"
             ),
         }
     }
@@ -158,6 +158,9 @@ pub const STATE_LIMIT: f64 = 1e15;
 /// Observes the internals of a step (the trainer records them for
 /// back-propagation through time). The default observer does nothing.
 pub trait Tracer<T> {
+    /// Whether the tracer records anything (`false` lets the step skip the
+    /// bookkeeping entirely).
+    const ACTIVE: bool = true;
     /// Called once per neuron per step with the weighted sum `φ` (eq. 7),
     /// each section's output (the last is `γ`, eq. 8) and `y` (eq. 9).
     fn neuron(&mut self, layer: usize, neuron: usize, phi: T, sections: &[T], y: T);
@@ -169,6 +172,7 @@ pub trait Tracer<T> {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NoTrace;
 impl<T> Tracer<T> for NoTrace {
+    const ACTIVE: bool = false;
     #[inline(always)]
     fn neuron(&mut self, _: usize, _: usize, _: T, _: &[T], _: T) {}
 }
@@ -282,13 +286,74 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         Self::from_flat_iter(n_inputs, shapes, p.iter().copied(), p.len())
     }
 
+    /// A valid, trivial network (1 input → 1 linear neuron of order 1 with
+    /// zero weights): the starting value of storage that
+    /// [`Network::assign_from_flat_iter`] or [`crate::load_into`] fills in
+    /// place.
+    pub fn placeholder() -> Self {
+        let z = T::zero();
+        let mut net = Network {
+            n_inputs: 1,
+            n_layers: 1,
+            shapes: [LayerShape {
+                width: 1,
+                order: 1,
+                activation: Activation::Linear,
+            }; L],
+            w: [z; W],
+            bias: [[z; N]; L],
+            slope: [[T::one(); N]; L],
+            sec: [[[Section::default(); S]; N]; L],
+            st: [[[SectionState::default(); S]; N]; L],
+            in_mean: [z; N],
+            in_std: [T::one(); N],
+            in_inv_std: [T::one(); N],
+            out_mean: [z; N],
+            out_std: [T::one(); N],
+            last_out: [z; N],
+        };
+        net.shapes[0] = LayerShape {
+            width: 1,
+            order: 1,
+            activation: Activation::Linear,
+        };
+        net
+    }
+
     /// [`Network::from_flat`] from an iterator of `len` parameters.
-    pub fn from_flat_iter<I: Iterator<Item = T>>(
+    pub fn from_flat_iter<I: Iterator<Item = T> + Clone>(
+        n_inputs: usize,
+        shapes: &[LayerShape],
+        p: I,
+        len: usize,
+    ) -> Result<Self, NetError> {
+        let mut net = Self::placeholder();
+        net.assign_from_flat_iter(n_inputs, shapes, p, len)?;
+        Ok(net)
+    }
+
+    /// Replaces this network, in place, by the one the parameters describe
+    /// (no second copy on the stack: what an MCU wants). Everything is
+    /// validated before anything is written, so on error the network is
+    /// left as it was.
+    pub fn assign_from_flat_iter<I: Iterator<Item = T> + Clone>(
+        &mut self,
+        n_inputs: usize,
+        shapes: &[LayerShape],
+        p: I,
+        len: usize,
+    ) -> Result<(), NetError> {
+        Self::fill(None, n_inputs, shapes, p.clone(), len)?;
+        Self::fill(Some(self), n_inputs, shapes, p, len)
+    }
+
+    fn fill<I: Iterator<Item = T>>(
+        mut target: Option<&mut Self>,
         n_inputs: usize,
         shapes: &[LayerShape],
         mut p: I,
         len: usize,
-    ) -> Result<Self, NetError> {
+    ) -> Result<(), NetError> {
         Self::check_shape(n_inputs, shapes)?;
         let expected = param_count(n_inputs, shapes);
         if len != expected {
@@ -296,8 +361,8 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         }
         let z = T::zero();
         let mut k = 0usize;
-        let n_out0 = shapes[shapes.len() - 1].width as usize;
-        let n_norm = 2 * n_inputs + 2 * n_out0;
+        let n_out = shapes[shapes.len() - 1].width as usize;
+        let n_norm = 2 * n_inputs + 2 * n_out;
         let mut next = || -> Result<T, NetError> {
             let v = p.next().ok_or(NetError::ParamCount { expected, got: k })?;
             if !v.is_finite() {
@@ -310,67 +375,70 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             k += 1;
             Ok(v)
         };
-        let mut net = Network {
-            n_inputs,
-            n_layers: shapes.len(),
-            shapes: [LayerShape {
-                width: 0,
-                order: 1,
-                activation: Activation::Linear,
-            }; L],
-            w: [z; W],
-            bias: [[z; N]; L],
-            slope: [[z; N]; L],
-            sec: [[[Section::default(); S]; N]; L],
-            st: [[[SectionState::default(); S]; N]; L],
-            in_mean: [z; N],
-            in_std: [z; N],
-            in_inv_std: [z; N],
-            out_mean: [z; N],
-            out_std: [z; N],
-            last_out: [z; N],
-        };
-        net.shapes[..shapes.len()].copy_from_slice(shapes);
-        let n_out = shapes[shapes.len() - 1].width as usize;
+        if let Some(net) = target.as_deref_mut() {
+            net.n_inputs = n_inputs;
+            net.n_layers = shapes.len();
+            net.shapes[..shapes.len()].copy_from_slice(shapes);
+            net.st = [[[SectionState::default(); S]; N]; L];
+        }
         for i in 0..n_inputs {
-            net.in_mean[i] = next()?;
+            let v = next()?;
+            if let Some(net) = target.as_deref_mut() {
+                net.in_mean[i] = v;
+            }
         }
         for i in 0..n_inputs {
             let sd = next()?;
-            if !(sd > z) {
+            if !(sd.to_f64() >= 1.0 / SCALE_LIMIT) {
                 return Err(NetError::BadScale {
                     index: n_inputs + i,
                 });
             }
-            net.in_std[i] = sd;
-            net.in_inv_std[i] = T::one() / sd;
+            if let Some(net) = target.as_deref_mut() {
+                net.in_std[i] = sd;
+                net.in_inv_std[i] = T::one() / sd;
+            }
         }
         for i in 0..n_out {
-            net.out_mean[i] = next()?;
-            net.last_out[i] = net.out_mean[i];
+            let v = next()?;
+            if let Some(net) = target.as_deref_mut() {
+                net.out_mean[i] = v;
+                net.last_out[i] = v;
+            }
         }
         for i in 0..n_out {
             let sd = next()?;
-            if !(sd > z) {
+            if !(sd.to_f64() >= 1.0 / SCALE_LIMIT) {
                 return Err(NetError::BadScale {
                     index: 2 * n_inputs + n_out + i,
                 });
             }
-            net.out_std[i] = sd;
+            if let Some(net) = target.as_deref_mut() {
+                net.out_std[i] = sd;
+            }
         }
         let mut woff = 0;
         let mut m = n_inputs;
         for (l, s) in shapes.iter().enumerate() {
             let n = s.width as usize;
-            for x in net.w[woff..woff + n * m].iter_mut() {
-                *x = next()?;
+            for q in 0..n * m {
+                let v = next()?;
+                if let Some(net) = target.as_deref_mut() {
+                    net.w[woff + q] = v;
+                }
             }
             woff += n * m;
             for j in 0..n {
-                net.bias[l][j] = next()?;
+                let v = next()?;
+                if let Some(net) = target.as_deref_mut() {
+                    net.bias[l][j] = v;
+                }
             }
             for j in 0..n {
-                net.slope[l][j] = next()?;
+                let v = next()?;
+                if let Some(net) = target.as_deref_mut() {
+                    net.slope[l][j] = v;
+                }
             }
             let ns = s.sections();
             for j in 0..n {
@@ -389,12 +457,14 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
                             section: q,
                         });
                     }
-                    net.sec[l][j][q] = section;
+                    if let Some(net) = target.as_deref_mut() {
+                        net.sec[l][j][q] = section;
+                    }
                 }
             }
             m = n;
         }
-        Ok(net)
+        Ok(())
     }
 
     /// Writes the runtime parameters in the [`Network::from_flat`] layout;
@@ -582,20 +652,30 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             let s = self.shapes[l];
             let n = s.width as usize;
             let ns = s.sections();
-            for j in 0..n {
-                let row = &self.w[woff + j * m..woff + (j + 1) * m];
-                let mut phi = self.bias[l][j];
-                for i in 0..m {
-                    phi = phi + row[i] * a[i];
+            let inputs = &a[..m];
+            let act = s.activation;
+            let neurons = self.w[woff..woff + n * m]
+                .chunks_exact(m)
+                .zip(self.sec[l].iter().zip(self.st[l].iter_mut()))
+                .zip(self.bias[l].iter().zip(self.slope[l].iter()))
+                .zip(b.iter_mut());
+            for (j, (((row, (sec, st)), (&c, &g)), out)) in neurons.enumerate() {
+                let mut phi = c;
+                for (w, x) in row.iter().zip(inputs) {
+                    phi = phi + *w * *x;
                 }
                 let mut u = phi;
-                for q in 0..ns {
-                    u = self.sec[l][j][q].step(&mut self.st[l][j][q], u);
-                    outs[q] = u;
+                for (q, (sq, sst)) in sec[..ns].iter().zip(st[..ns].iter_mut()).enumerate() {
+                    u = sq.step(sst, u);
+                    if R::ACTIVE {
+                        outs[q] = u;
+                    }
                 }
-                let out = s.activation.apply(self.slope[l][j] * u);
-                tr.neuron(l, j, phi, &outs[..ns], out);
-                b[j] = out;
+                let y = act.apply(g * u);
+                if R::ACTIVE {
+                    tr.neuron(l, j, phi, &outs[..ns], y);
+                }
+                *out = y;
             }
             woff += n * m;
             m = n;

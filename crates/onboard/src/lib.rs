@@ -171,11 +171,13 @@ impl Config {
 /// network: 3 → 16 → 6, order ≤ 2).
 pub type Net = RefNetwork<f32>;
 
-/// The controller state.
-#[derive(Clone, Debug)]
-pub struct Controller {
+/// The controller state. The network lives in storage the caller owns
+/// (a `static` on the MCU, a `Box` on a desktop) and is loaded into it in
+/// place, so the controller itself is small and never copies the network.
+#[derive(Debug)]
+pub struct Controller<'n> {
     config: Config,
-    net: Option<Net>,
+    net: Option<&'n mut Net>,
     tau: [f32; 3],
     est: Estimate,
     dvl_age: f32,
@@ -200,16 +202,52 @@ fn finite3(v: &[f32; 3]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
-/// `R(φ,θ,ψ)·v` (body → NED).
-pub fn body_to_ned(att: &[f32; 3], v: &[f32; 3]) -> [f32; 3] {
-    let (sf, cf) = (libm::sinf(att[0]), libm::cosf(att[0]));
-    let (st, ct) = (libm::sinf(att[1]), libm::cosf(att[1]));
-    let (sp, cp) = (libm::sinf(att[2]), libm::cosf(att[2]));
-    let r = [
+/// `sin x` and `cos x` in `f32` for |x| ≤ 2π: Cody–Waite reduction to
+/// [−π/4, π/4] and minimax polynomials, max error ≈ 1 ulp (test
+/// `sincos_accuracy`). Written here because `libm::sinf` computes in `f64`,
+/// which a Cortex-M4F (single-precision FPU) emulates in software (~10× the
+/// instructions), and `micromath`'s ≈1e-3 error is too coarse for dead
+/// reckoning.
+pub fn sincosf(x: f32) -> (f32, f32) {
+    if !x.is_finite() {
+        return (f32::NAN, f32::NAN);
+    }
+    const FRAC_2_PI: f32 = core::f32::consts::FRAC_2_PI;
+    // π/2 split in three parts so that k·(π/2) is exact for |k| < 2^8.
+    const P1: f32 = 1.570_312_5;
+    const P2: f32 = 4.837_513e-4;
+    const P3: f32 = 7.549_79e-8;
+    let k = libm::roundf(x * FRAC_2_PI);
+    let r = ((x - k * P1) - k * P2) - k * P3;
+    let r2 = r * r;
+    // sin and cos on [−π/4, π/4] (Taylor/minimax, error < 1e-7 there).
+    let s = r + r
+        * r2
+        * (-1.666_666_6e-1 + r2 * (8.333_331e-3 + r2 * (-1.980_741e-4 + r2 * 2.601_903e-6)));
+    let c =
+        1.0 - 0.5 * r2 + r2 * r2 * (4.166_664_6e-2 + r2 * (-1.388_731_6e-3 + r2 * 2.443_315_7e-5));
+    match (k as i32) & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+/// The rotation `R(φ,θ,ψ)` (body → NED), row major.
+pub fn rotation(att: &[f32; 3]) -> [[f32; 3]; 3] {
+    let (sf, cf) = sincosf(att[0]);
+    let (st, ct) = sincosf(att[1]);
+    let (sp, cp) = sincosf(att[2]);
+    [
         [cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
         [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
         [-st, ct * sf, ct * cf],
-    ];
+    ]
+}
+
+/// `R·v`.
+pub fn rotate(r: &[[f32; 3]; 3], v: &[f32; 3]) -> [f32; 3] {
     [
         r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2],
         r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2],
@@ -217,16 +255,8 @@ pub fn body_to_ned(att: &[f32; 3], v: &[f32; 3]) -> [f32; 3] {
     ]
 }
 
-/// `Rᵀ·v` (NED → body).
-pub fn ned_to_body(att: &[f32; 3], v: &[f32; 3]) -> [f32; 3] {
-    let (sf, cf) = (libm::sinf(att[0]), libm::cosf(att[0]));
-    let (st, ct) = (libm::sinf(att[1]), libm::cosf(att[1]));
-    let (sp, cp) = (libm::sinf(att[2]), libm::cosf(att[2]));
-    let r = [
-        [cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
-        [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
-        [-st, ct * sf, ct * cf],
-    ];
+/// `Rᵀ·v`.
+pub fn rotate_t(r: &[[f32; 3]; 3], v: &[f32; 3]) -> [f32; 3] {
     [
         r[0][0] * v[0] + r[1][0] * v[1] + r[2][0] * v[2],
         r[0][1] * v[0] + r[1][1] * v[1] + r[2][1] * v[2],
@@ -234,15 +264,26 @@ pub fn ned_to_body(att: &[f32; 3], v: &[f32; 3]) -> [f32; 3] {
     ]
 }
 
-impl Controller {
-    /// A controller with the model file `model` (e.g. `include_bytes!`).
-    /// An invalid or unsuitable model is not an error: the controller runs
+/// `R(φ,θ,ψ)·v` (body → NED).
+pub fn body_to_ned(att: &[f32; 3], v: &[f32; 3]) -> [f32; 3] {
+    rotate(&rotation(att), v)
+}
+
+/// `Rᵀ·v` (NED → body).
+pub fn ned_to_body(att: &[f32; 3], v: &[f32; 3]) -> [f32; 3] {
+    rotate_t(&rotation(att), v)
+}
+
+impl<'n> Controller<'n> {
+    /// A controller with the model file `model` (e.g. `include_bytes!`),
+    /// loaded into `storage` (start it as [`Net::placeholder()`]). An
+    /// invalid or unsuitable model is not an error: the controller runs
     /// without network aiding and reports [`flags::MODEL_INVALID`].
-    pub fn new(config: Config, model: &[u8]) -> Controller {
-        let net = match dynnet::load::<2, 16, 160, 1>(model) {
-            Ok(m) if m.network.n_inputs() == 3 && m.network.n_outputs() == 6 => Some(m.network),
-            _ => None,
-        };
+    pub fn new(config: Config, storage: &'n mut Net, model: &[u8]) -> Controller<'n> {
+        let ok = dynnet::load_into(model, storage).is_ok()
+            && storage.n_inputs() == 3
+            && storage.n_outputs() == 6;
+        let net = if ok { Some(storage) } else { None };
         Controller {
             config,
             net,
@@ -259,6 +300,11 @@ impl Controller {
     /// Whether a valid model is loaded.
     pub fn has_model(&self) -> bool {
         self.net.is_some()
+    }
+
+    /// The loaded network, if any.
+    pub fn network_mut(&mut self) -> Option<&mut Net> {
+        self.net.as_deref_mut()
     }
 
     /// Sets the dead-reckoned position (e.g. from a USBL or GPS fix).
@@ -365,11 +411,12 @@ impl Controller {
             self.est.nu[3..6].copy_from_slice(&a.rates);
         }
         let att = self.est.attitude;
+        let rot = rotation(&att);
         let tau = self.shape(sticks, &mut fl);
         // The network's water-relative prediction.
         let mut net_nu = [0.0f32; 6];
         let mut have_net = false;
-        if let Some(net) = self.net.as_mut() {
+        if let Some(net) = self.net.as_deref_mut() {
             if !self.started {
                 let _ = net.reset_to_rest(&tau, &mut net_nu);
             }
@@ -392,7 +439,7 @@ impl Controller {
         }
         self.started = true;
         // Linear velocity.
-        let cur_b = ned_to_body(&att, &self.est.current);
+        let cur_b = rotate_t(&rot, &self.est.current);
         let lin = match dvl {
             Some(v) => {
                 if have_net {
@@ -440,7 +487,7 @@ impl Controller {
         };
         self.est.nu = [lin[0], lin[1], lin[2], rates[0], rates[1], rates[2]];
         // Dead reckoning.
-        let v_ned = body_to_ned(&att, &lin);
+        let v_ned = rotate(&rot, &lin);
         for i in 0..3 {
             self.est.position[i] += c.dt * v_ned[i];
         }
@@ -465,7 +512,8 @@ mod tests {
     fn stick_shaping_deadband_expo_saturation_and_rate_limit() {
         let mut cfg = Config::ZAK110;
         cfg.rate_limit = 100.0; // effectively off
-        let mut c = Controller::new(cfg, MODEL);
+        let mut st = Net::placeholder();
+        let mut c = Controller::new(cfg, &mut st, MODEL);
         let s = |x: f32| Sticks {
             surge: x,
             heave: -x,
@@ -489,7 +537,8 @@ mod tests {
         assert_eq!(o.tau[0], 0.0);
         assert!(o.flags & flags::STICK_REJECTED != 0);
         // Rate limit: 2 full-scale/s at 10 Hz → 92 N per tick for τ_X.
-        let mut c = Controller::new(Config::ZAK110, MODEL);
+        let mut st = Net::placeholder();
+        let mut c = Controller::new(Config::ZAK110, &mut st, MODEL);
         let o = c.tick(&s(1.0), &Sensors::default());
         assert!((o.tau[0] - 92.0).abs() < 1e-3 && o.flags & flags::TAU_LIMITED != 0);
         // Expo: half stick gives less than half thrust.
@@ -497,9 +546,26 @@ mod tests {
         cfg.expo = 1.0;
         cfg.deadband = 0.0;
         cfg.rate_limit = 100.0;
-        let mut c = Controller::new(cfg, MODEL);
+        let mut st = Net::placeholder();
+        let mut c = Controller::new(cfg, &mut st, MODEL);
         let o = c.tick(&s(0.5), &Sensors::default());
         assert!((o.tau[0] - 0.125 * 460.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn sincos_accuracy() {
+        let mut worst: f64 = 0.0;
+        for i in -700_000..=700_000 {
+            let x = i as f32 * 9e-6;
+            let (s, c) = sincosf(x);
+            let xd = x as f64;
+            worst = worst
+                .max((s as f64 - xd.sin()).abs())
+                .max((c as f64 - xd.cos()).abs());
+        }
+        std::println!("sincosf max abs error {worst:e}");
+        assert!(worst < 3e-7, "{worst}");
+        assert!(sincosf(f32::NAN).0.is_nan());
     }
 
     #[test]
@@ -508,7 +574,8 @@ mod tests {
         bad[100] ^= 0x55;
         let mut cfg = Config::ZAK110;
         cfg.rate_limit = 100.0;
-        let mut c = Controller::new(cfg, &bad);
+        let mut st = Net::placeholder();
+        let mut c = Controller::new(cfg, &mut st, &bad);
         assert!(!c.has_model());
         let o = c.tick(
             &Sticks {
@@ -521,7 +588,64 @@ mod tests {
         assert!(o.flags & flags::MODEL_INVALID != 0);
         assert_eq!(o.tau[0], 460.0);
         assert!(o.estimate.nu.iter().all(|v| v.is_finite()));
-        let c = Controller::new(cfg, &[]);
+        let mut st2 = Net::placeholder();
+        let c = Controller::new(cfg, &mut st2, &[]);
         assert!(!c.has_model());
+    }
+}
+
+/// The self-test input sequence that the MCU image runs and that the host
+/// test replays through the same code to compare outputs bit for bit:
+/// operator-like sticks, DVL at 5 Hz with a dropout, AHRS, depth, and a few
+/// injected bad readings. Pure `f32`/`libm` arithmetic, so it is the same on
+/// every target.
+pub mod selftest {
+    use super::{Ahrs, Sensors, Sticks};
+
+    /// Ticks in the sequence (60 s at 10 Hz).
+    pub const TICKS: usize = 600;
+    /// DVL dropout, ticks `[start, end)`.
+    pub const DROPOUT: (usize, usize) = (250, 400);
+
+    /// Inputs of tick `k`.
+    pub fn inputs(k: usize) -> (Sticks, Sensors) {
+        let t = k as f32 * 0.1;
+        let step = |period: usize, levels: &[f32]| levels[(k / period) % levels.len()];
+        let sticks = Sticks {
+            surge: step(53, &[0.0, 0.8, 0.8, 0.3, -0.4, 0.9]),
+            heave: step(71, &[0.0, 0.5, -0.3, 0.0]),
+            yaw: step(37, &[0.0, 0.0, 0.6, 0.0, -0.5, 0.0]),
+        };
+        let u = 0.9 * libm::sinf(0.05 * t) + 0.2;
+        let v = 0.1 * libm::sinf(0.13 * t);
+        let w = 0.2 * libm::cosf(0.07 * t);
+        let in_drop = k >= DROPOUT.0 && k < DROPOUT.1;
+        let mut dvl = (k.is_multiple_of(2) && !in_drop).then_some([u, v, w]);
+        if k == 120 {
+            dvl = Some([f32::NAN, 0.0, 0.0]);
+        }
+        let mut ahrs = Ahrs {
+            attitude: [
+                0.02 * libm::sinf(0.3 * t),
+                -0.03 * libm::cosf(0.2 * t),
+                0.01 * t,
+            ],
+            rates: [0.0, 0.0, 0.01],
+        };
+        if k == 121 {
+            ahrs.attitude[0] = f32::INFINITY;
+        }
+        let mut depth = 20.0 + 0.05 * t;
+        if k == 122 {
+            depth = 1e9;
+        }
+        (
+            sticks,
+            Sensors {
+                dvl,
+                ahrs: Some(ahrs),
+                depth: Some(depth),
+            },
+        )
     }
 }

@@ -1,0 +1,186 @@
+//! The Cortex-M4F firmware image: boots, validates the model baked in with
+//! `include_bytes!`, runs `onboard::Controller::tick()` over the self-test
+//! input sequence (`onboard::selftest`, with a DVL dropout and injected bad
+//! readings), prints every tick's outputs as exact `f32` bit patterns over
+//! semihosting, reports the stack high-water mark, and exits through
+//! semihosting (status 0 on success, 1 on a model error).
+//!
+//! Marker functions around one network step (`bench_net_begin` /
+//! `bench_net_end`) and one full tick (`bench_tick_begin` / `bench_tick_end`)
+//! let `shared/tools/qemu-insn` count the instructions in between.
+//!
+//! On the host this crate compiles to an empty program, so that
+//! `cargo clippy --workspace` works; the image is built with
+//! `cargo build -p mcu --release --target thumbv7em-none-eabihf`.
+#![cfg_attr(target_os = "none", no_std, no_main)]
+
+#[cfg(not(target_os = "none"))]
+fn main() {
+    eprintln!(
+        "mcu is a firmware image: cargo build -p mcu --release --target thumbv7em-none-eabihf"
+    );
+}
+
+#[cfg(target_os = "none")]
+mod image {
+    // Stack painting reads and writes raw memory between the linker's
+    // symbols: the only unsafe code in the project, confined here.
+    #![allow(unsafe_code)]
+
+    use core::fmt::Write as _;
+    use core::panic::PanicInfo;
+    use cortex_m_rt::entry;
+    use cortex_m_semihosting::{debug, hio};
+    use onboard::{selftest, Config, Controller};
+
+    static MODEL: &[u8] = include_bytes!(env!("MCU_MODEL_PATH"));
+    const PAINT: u32 = 0xC0DE_5A5A;
+
+    static mut MARK: u32 = 0;
+
+    #[inline(never)]
+    #[no_mangle]
+    pub extern "C" fn bench_net_begin() {
+        unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), 0x1111_0001) }
+    }
+    #[inline(never)]
+    #[no_mangle]
+    pub extern "C" fn bench_net_end() {
+        unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), 0x2222_0002) }
+    }
+    #[inline(never)]
+    #[no_mangle]
+    pub extern "C" fn bench_tick_begin() {
+        unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), 0x3333_0003) }
+    }
+    #[inline(never)]
+    #[no_mangle]
+    pub extern "C" fn bench_tick_end() {
+        unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), 0x4444_0004) }
+    }
+
+    extern "C" {
+        static mut __sheap: u32; // end of .bss/.data (cortex-m-rt)
+        static _stack_start: u32; // top of RAM
+    }
+
+    /// Paints the free stack below the current stack pointer.
+    #[inline(never)]
+    fn paint_stack() {
+        let bottom = core::ptr::addr_of_mut!(__sheap) as usize;
+        let sp = cortex_m::register::msp::read() as usize - 64;
+        let mut p = (bottom + 3) & !3;
+        while p < sp {
+            unsafe { core::ptr::write_volatile(p as *mut u32, PAINT) };
+            p += 4;
+        }
+    }
+
+    /// Bytes of stack ever used (from the top of RAM to the lowest
+    /// overwritten word).
+    fn stack_used() -> usize {
+        let bottom = (core::ptr::addr_of_mut!(__sheap) as usize + 3) & !3;
+        let top = core::ptr::addr_of!(_stack_start) as usize;
+        let mut p = bottom;
+        while p < top && unsafe { core::ptr::read_volatile(p as *const u32) } == PAINT {
+            p += 4;
+        }
+        top - p
+    }
+
+    fn exit(ok: bool) -> ! {
+        debug::exit(if ok {
+            debug::EXIT_SUCCESS
+        } else {
+            debug::EXIT_FAILURE
+        });
+        #[allow(clippy::empty_loop)]
+        loop {}
+    }
+
+    #[entry]
+    fn main() -> ! {
+        paint_stack();
+        let Ok(mut out) = hio::hstdout() else {
+            exit(false)
+        };
+        // The network lives in a static and is loaded into it in place.
+        let Some(storage) = cortex_m::singleton!(: onboard::Net = onboard::Net::placeholder())
+        else {
+            exit(false)
+        };
+        // Validate the model at boot.
+        if let Err(e) = dynnet::load_into(MODEL, storage) {
+            let _ = writeln!(out, "MODEL INVALID: {e}");
+            exit(false);
+        }
+        let mut ctl = Controller::new(Config::ZAK110, storage, MODEL);
+        let Some(net) = ctl.network_mut() else {
+            let _ = writeln!(
+                out,
+                "MODEL INVALID for the controller (needs 3 inputs, 6 outputs)"
+            );
+            exit(false);
+        };
+        let _ = writeln!(
+            out,
+            "BOOT model {} bytes, {} params",
+            MODEL.len(),
+            net.param_count()
+        );
+        // One network step between markers (then back to rest for the run).
+        let mut y = [0.0f32; 6];
+        let _ = net.reset_to_rest(&[0.0; 3], &mut y);
+        let x = core::hint::black_box([230.0f32, -60.0, 40.0]);
+        bench_net_begin();
+        let r = net.step(&x, &mut y);
+        bench_net_end();
+        let _ = writeln!(
+            out,
+            "NET {:08x} {:08x} {}",
+            y[0].to_bits(),
+            y[5].to_bits(),
+            r.is_ok()
+        );
+        let _ = net.reset_to_rest(&[0.0; 3], &mut y);
+        for k in 0..selftest::TICKS {
+            let (sticks, sensors) = selftest::inputs(k);
+            let o = if k == 10 {
+                bench_tick_begin();
+                let o = ctl.tick(&sticks, &sensors);
+                bench_tick_end();
+                o
+            } else {
+                ctl.tick(&sticks, &sensors)
+            };
+            let e = &o.estimate;
+            let _ = writeln!(
+                out,
+                "T {k} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x} {:04x}",
+                o.tau[0].to_bits(),
+                o.tau[1].to_bits(),
+                o.tau[2].to_bits(),
+                e.nu[0].to_bits(),
+                e.nu[1].to_bits(),
+                e.nu[2].to_bits(),
+                e.nu[5].to_bits(),
+                e.position[0].to_bits(),
+                e.position[1].to_bits(),
+                e.position[2].to_bits(),
+                e.current[0].to_bits(),
+                o.flags
+            );
+        }
+        let _ = writeln!(out, "STACK {}", stack_used());
+        let _ = writeln!(out, "DONE");
+        exit(true)
+    }
+
+    #[panic_handler]
+    fn panic(info: &PanicInfo) -> ! {
+        if let Ok(mut out) = hio::hstdout() {
+            let _ = writeln!(out, "PANIC at {:?}", info.location().map(|l| l.line()));
+        }
+        exit(false)
+    }
+}

@@ -1,0 +1,126 @@
+//! The Cortex-M4F image under QEMU computes exactly what `onboard` computes
+//! on the host: every tick's τ, velocity, position, current estimate and
+//! flags are compared bit for bit.
+//!
+//! Needs `qemu-system-arm` (`.ci/run` installs it); without it the test
+//! prints a visible SKIPPED line and passes.
+
+use onboard::{selftest, Config, Controller, Net};
+use std::path::PathBuf;
+use std::process::Command;
+
+fn workspace() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+#[test]
+fn mcu_image_matches_the_host_bit_for_bit() {
+    if Command::new("qemu-system-arm")
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        eprintln!("SKIPPED mcu_image_matches_the_host_bit_for_bit: qemu-system-arm is not installed (apt-get install qemu-system-arm)");
+        return;
+    }
+    let ws = workspace();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let st = Command::new(cargo)
+        .current_dir(&ws)
+        .args([
+            "build",
+            "-p",
+            "mcu",
+            "--profile",
+            "mcu",
+            "--target",
+            "thumbv7em-none-eabihf",
+        ])
+        .status()
+        .expect("cargo");
+    assert!(
+        st.success(),
+        "building the MCU image failed (is the thumbv7em-none-eabihf target installed?)"
+    );
+    let elf = ws.join("target/thumbv7em-none-eabihf/mcu/mcu");
+    let out = Command::new("timeout")
+        .arg("120")
+        .args([
+            "qemu-system-arm",
+            "-machine",
+            "mps2-an386",
+            "-cpu",
+            "cortex-m4",
+            "-nographic",
+        ])
+        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+        .arg(&elf)
+        .output()
+        .expect("qemu");
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "the image did not exit with 0: {:?}\n{text}",
+        out.status
+    );
+    assert!(text.contains("DONE"), "{text}");
+    let mcu: Vec<Vec<u32>> = text
+        .lines()
+        .filter_map(|l| l.strip_prefix("T "))
+        .map(|l| {
+            l.split_whitespace()
+                .skip(1)
+                .map(|h| u32::from_str_radix(h, 16).unwrap())
+                .collect()
+        })
+        .collect();
+    assert_eq!(mcu.len(), selftest::TICKS);
+
+    let model = std::fs::read(ws.join("firmware-sim/models/zak110.rvnt")).unwrap();
+    let mut storage = Box::new(Net::placeholder());
+    let mut ctl = Controller::new(Config::ZAK110, &mut storage, &model);
+    assert!(ctl.has_model());
+    let mut stale = 0;
+    for (k, m) in mcu.iter().enumerate() {
+        let (s, sensors) = selftest::inputs(k);
+        let o = ctl.tick(&s, &sensors);
+        let e = &o.estimate;
+        let host = [
+            o.tau[0].to_bits(),
+            o.tau[1].to_bits(),
+            o.tau[2].to_bits(),
+            e.nu[0].to_bits(),
+            e.nu[1].to_bits(),
+            e.nu[2].to_bits(),
+            e.nu[5].to_bits(),
+            e.position[0].to_bits(),
+            e.position[1].to_bits(),
+            e.position[2].to_bits(),
+            e.current[0].to_bits(),
+            o.flags as u32,
+        ];
+        assert_eq!(&host[..], &m[..], "tick {k}: host and MCU differ");
+        if o.flags & onboard::flags::DVL_STALE != 0 {
+            stale += 1;
+        }
+    }
+    assert!(
+        stale > 100,
+        "the sequence has a DVL dropout ({stale} stale ticks)"
+    );
+    let stack: usize = text
+        .lines()
+        .find_map(|l| l.strip_prefix("STACK "))
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    println!(
+        "mcu: {} ticks identical to the host; stack high-water {stack} B",
+        mcu.len()
+    );
+    assert!(stack < 32 * 1024);
+}
