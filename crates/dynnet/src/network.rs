@@ -641,10 +641,10 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             y.copy_from_slice(&self.last_out[..n_out]);
             return Err(StepError::NonFiniteInput);
         }
-        let mut a = [T::zero(); N];
-        let mut b = [T::zero(); N];
-        self.normalise(x, &mut a);
-        tr.inputs(&a[..self.n_inputs]);
+        // Two layer buffers used alternately (no copying between layers).
+        let mut bufs = [[T::zero(); N]; 2];
+        self.normalise(x, &mut bufs[0]);
+        tr.inputs(&bufs[0][..self.n_inputs]);
         let mut m = self.n_inputs;
         let mut woff = 0;
         let mut outs = [T::zero(); S];
@@ -652,6 +652,8 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             let s = self.shapes[l];
             let n = s.width as usize;
             let ns = s.sections();
+            let (lo, hi) = bufs.split_at_mut(1);
+            let (a, b) = if l % 2 == 0 { (&lo[0], &mut hi[0]) } else { (&hi[0], &mut lo[0]) };
             let inputs = &a[..m];
             let act = s.activation;
             let neurons = self.w[woff..woff + n * m]
@@ -679,8 +681,8 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             }
             woff += n * m;
             m = n;
-            core::mem::swap(&mut a, &mut b);
         }
+        let a = &bufs[self.n_layers % 2];
         for i in 0..n_out {
             let v = a[i] * self.out_std[i] + self.out_mean[i];
             self.last_out[i] = v;
