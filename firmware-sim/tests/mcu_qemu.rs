@@ -87,21 +87,7 @@ fn mcu_image_matches_the_host_bit_for_bit() {
     for (k, m) in mcu.iter().enumerate() {
         let (s, sensors) = selftest::inputs(k);
         let o = ctl.tick(&s, &sensors);
-        let e = &o.estimate;
-        let host = [
-            o.tau[0].to_bits(),
-            o.tau[1].to_bits(),
-            o.tau[2].to_bits(),
-            e.nu[0].to_bits(),
-            e.nu[1].to_bits(),
-            e.nu[2].to_bits(),
-            e.nu[5].to_bits(),
-            e.position[0].to_bits(),
-            e.position[1].to_bits(),
-            e.position[2].to_bits(),
-            e.current[0].to_bits(),
-            o.flags as u32,
-        ];
+        let host = selftest::record(&o);
         assert_eq!(&host[..], &m[..], "tick {k}: host and MCU differ");
         if o.flags & onboard::flags::DVL_STALE != 0 {
             stale += 1;

@@ -3,7 +3,7 @@
 
 use crate::arx::Arx;
 use crate::data::read_table;
-use crate::pipeline::{fit, load_sequences, rmse, CurrentMode};
+use crate::pipeline::{load_sequences, CurrentMode};
 use crate::train::{Norm, Sequence};
 use anyhow::{anyhow, bail, Context, Result};
 use dynnet::HostNetwork;
@@ -98,20 +98,7 @@ pub fn load_model(path: &Path) -> Result<LoadedModel> {
     })
 }
 
-/// Free run from rest over `x` (physical units).
-pub fn run_free(net: &mut HostNetwork<f64>, x: &[Vec<f64>]) -> Vec<Vec<f64>> {
-    let mut y = vec![0.0; net.n_outputs()];
-    if x.is_empty() {
-        return vec![];
-    }
-    let _ = net.reset_to_rest(&x[0], &mut y);
-    x.iter()
-        .map(|xk| {
-            let _ = net.step(xk, &mut y);
-            y.clone()
-        })
-        .collect()
-}
+pub use crate::train::run_free;
 
 /// Dead reckoning: NED positions from body linear velocities and attitude
 /// (trapezoidal rule on `ṗ = R(Θ)·v`), starting at `p0`.
@@ -167,12 +154,8 @@ pub struct Evaluation {
 }
 
 fn metrics(seqs: &[Sequence], preds: &[Vec<Vec<f64>>], n: usize) -> Metrics {
-    let y: Vec<Vec<f64>> = seqs.iter().flat_map(|s| s.y.clone()).collect();
-    let yh: Vec<Vec<f64>> = preds.iter().flat_map(|p| p.clone()).collect();
-    Metrics {
-        fit: (0..n).map(|o| fit(&y, &yh, o)).collect(),
-        rmse: (0..n).map(|o| rmse(&y, &yh, o)).collect(),
-    }
+    let (fit, rmse) = crate::pipeline::scores(seqs, preds, n);
+    Metrics { fit, rmse }
 }
 
 fn unit(name: &str) -> &'static str {

@@ -13,6 +13,22 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
+/// Free run from rest over `x` (physical units): the filters start at the
+/// steady state of the first input, then one step per sample.
+pub fn run_free(net: &mut HostNetwork<f64>, x: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    let mut y = vec![0.0; net.n_outputs()];
+    if x.is_empty() {
+        return vec![];
+    }
+    let _ = net.reset_to_rest(&x[0], &mut y);
+    x.iter()
+        .map(|xk| {
+            let _ = net.step(xk, &mut y);
+            y.clone()
+        })
+        .collect()
+}
+
 /// One training sequence in physical units: inputs and target outputs per
 /// sample.
 #[derive(Clone, Debug)]
@@ -319,16 +335,7 @@ impl Problem {
     /// Free-run outputs (physical units) of the network with runtime
     /// parameters `p` over inputs `x`, from rest.
     pub fn simulate(&self, p: &[f64], x: &[Vec<f64>]) -> Vec<Vec<f64>> {
-        let mut net = self.network(p);
-        let n_out = net.n_outputs();
-        let mut y = vec![0.0; n_out];
-        let _ = net.reset_to_rest(&x[0], &mut y);
-        x.iter()
-            .map(|xk| {
-                let _ = net.step(xk, &mut y);
-                y.clone()
-            })
-            .collect()
+        run_free(&mut self.network(p), x)
     }
 
     fn total_samples(&self) -> f64 {

@@ -653,7 +653,11 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             let n = s.width as usize;
             let ns = s.sections();
             let (lo, hi) = bufs.split_at_mut(1);
-            let (a, b) = if l % 2 == 0 { (&lo[0], &mut hi[0]) } else { (&hi[0], &mut lo[0]) };
+            let (a, b) = if l % 2 == 0 {
+                (&lo[0], &mut hi[0])
+            } else {
+                (&hi[0], &mut lo[0])
+            };
             let inputs = &a[..m];
             let act = s.activation;
             let neurons = self.w[woff..woff + n * m]

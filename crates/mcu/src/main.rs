@@ -153,23 +153,12 @@ mod image {
             } else {
                 ctl.tick(&sticks, &sensors)
             };
-            let e = &o.estimate;
-            let _ = writeln!(
-                out,
-                "T {k} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x} {:04x}",
-                o.tau[0].to_bits(),
-                o.tau[1].to_bits(),
-                o.tau[2].to_bits(),
-                e.nu[0].to_bits(),
-                e.nu[1].to_bits(),
-                e.nu[2].to_bits(),
-                e.nu[5].to_bits(),
-                e.position[0].to_bits(),
-                e.position[1].to_bits(),
-                e.position[2].to_bits(),
-                e.current[0].to_bits(),
-                o.flags
-            );
+            let r = selftest::record(&o);
+            let _ = write!(out, "T {k}");
+            for v in &r[..11] {
+                let _ = write!(out, " {v:08x}");
+            }
+            let _ = writeln!(out, " {:04x}", r[11]);
         }
         let _ = writeln!(out, "STACK {}", stack_used());
         let _ = writeln!(out, "DONE");

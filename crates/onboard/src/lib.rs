@@ -607,6 +607,27 @@ pub mod selftest {
     /// DVL dropout, ticks `[start, end)`.
     pub const DROPOUT: (usize, usize) = (250, 400);
 
+    /// The values of an [`Output`](super::Output) that the MCU prints and
+    /// the host compares: τ, u v w r, position, current north, flags — as
+    /// exact `f32` bit patterns.
+    pub fn record(o: &super::Output) -> [u32; 12] {
+        let e = &o.estimate;
+        [
+            o.tau[0].to_bits(),
+            o.tau[1].to_bits(),
+            o.tau[2].to_bits(),
+            e.nu[0].to_bits(),
+            e.nu[1].to_bits(),
+            e.nu[2].to_bits(),
+            e.nu[5].to_bits(),
+            e.position[0].to_bits(),
+            e.position[1].to_bits(),
+            e.position[2].to_bits(),
+            e.current[0].to_bits(),
+            o.flags as u32,
+        ]
+    }
+
     /// Inputs of tick `k`.
     pub fn inputs(k: usize) -> (Sticks, Sensors) {
         let t = k as f32 * 0.1;
