@@ -665,23 +665,45 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
                 .zip(self.sec[l].iter().zip(self.st[l].iter_mut()))
                 .zip(self.bias[l].iter().zip(self.slope[l].iter()))
                 .zip(b.iter_mut());
-            for (j, (((row, (sec, st)), (&c, &g)), out)) in neurons.enumerate() {
-                let mut phi = c;
-                for (w, x) in row.iter().zip(inputs) {
-                    phi = phi + *w * *x;
-                }
-                let mut u = phi;
-                for (q, (sq, sst)) in sec[..ns].iter().zip(st[..ns].iter_mut()).enumerate() {
-                    u = sq.step(sst, u);
-                    if R::ACTIVE {
+            if R::ACTIVE {
+                for (j, (((row, (sec, st)), (&c, &g)), out)) in neurons.enumerate() {
+                    let mut phi = c;
+                    for (w, x) in row.iter().zip(inputs) {
+                        phi = phi + *w * *x;
+                    }
+                    let mut u = phi;
+                    for (q, (sq, sst)) in sec[..ns].iter().zip(st[..ns].iter_mut()).enumerate() {
+                        u = sq.step(sst, u);
                         outs[q] = u;
                     }
-                }
-                let y = act.apply(g * u);
-                if R::ACTIVE {
+                    let y = act.apply(g * u);
                     tr.neuron(l, j, phi, &outs[..ns], y);
+                    *out = y;
                 }
-                *out = y;
+            } else {
+                // Weighted sums and filters first, then the activation over
+                // the whole layer with the match outside the loop.
+                for (((row, (sec, st)), (&c, &g)), out) in neurons {
+                    let mut u = c;
+                    for (w, x) in row.iter().zip(inputs) {
+                        u = u + *w * *x;
+                    }
+                    for (sq, sst) in sec[..ns].iter().zip(st[..ns].iter_mut()) {
+                        u = sq.step(sst, u);
+                    }
+                    *out = g * u;
+                }
+                let layer = &mut b[..n];
+                match act {
+                    Activation::Linear => {}
+                    Activation::Tanh => layer.iter_mut().for_each(|v| *v = v.tanh()),
+                    Activation::FastTanh => layer
+                        .iter_mut()
+                        .for_each(|v| *v = crate::activation::fast_tanh(*v)),
+                    Activation::Logistic => layer
+                        .iter_mut()
+                        .for_each(|v| *v = Activation::Logistic.apply(*v)),
+                }
             }
             woff += n * m;
             m = n;
