@@ -116,6 +116,8 @@ fn draw_panels<DB: DrawingBackend>(
             .map_err(|e| format!("{e:?}"))?;
         let mut mesh = chart.configure_mesh();
         mesh.y_desc(p.label.as_str())
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.2}"))
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 16))
             .light_line_style(WHITE.mix(0.0));
@@ -312,6 +314,14 @@ fn draw_mse<DB: DrawingBackend>(
         .configure_mesh()
         .x_desc("iteration")
         .y_desc("J = ½·MSE (normalised)")
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| {
+            if *v >= 0.01 {
+                format!("{v:.2}")
+            } else {
+                format!("{v:.1e}")
+            }
+        })
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
         .draw()
