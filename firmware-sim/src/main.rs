@@ -1,6 +1,6 @@
 //! `rovnet-sim`: run the onboard controller against the simulated vehicle.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::Parser;
 use firmware_sim::scenario::Scenario;
 use firmware_sim::sim::{format_summary, run, write_log, RunOptions, Scripted, StickSource};
@@ -90,7 +90,7 @@ fn main_() -> Result<()> {
             &mut pad
         }
         #[cfg(not(feature = "joystick"))]
-        bail!("this rovnet-sim was built without gamepad support: cargo build --release -p firmware-sim --features joystick (needs libudev-dev)");
+        anyhow::bail!("this rovnet-sim was built without gamepad support: cargo build --release -p firmware-sim --features joystick (needs libudev-dev)");
     } else {
         &mut scripted
     };

@@ -110,3 +110,58 @@ fn mcu_image_matches_the_host_bit_for_bit() {
     );
     assert!(stack < 32 * 1024);
 }
+
+#[test]
+fn mcu_image_with_a_corrupted_model_reports_it_and_exits_non_zero() {
+    if Command::new("qemu-system-arm")
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        eprintln!("SKIPPED mcu_image_with_a_corrupted_model_reports_it_and_exits_non_zero: qemu-system-arm is not installed");
+        return;
+    }
+    let ws = workspace();
+    let mut bytes = std::fs::read(ws.join("firmware-sim/models/zak110.rvnt")).unwrap();
+    let n = bytes.len();
+    bytes[n / 2] ^= 0x20;
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.rvnt");
+    std::fs::write(&bad, &bytes).unwrap();
+    let target = ws.join("target/mcu-corrupt-model");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let st = Command::new(cargo)
+        .current_dir(&ws)
+        .env("MCU_MODEL", &bad)
+        .env("CARGO_TARGET_DIR", &target)
+        .args([
+            "build",
+            "-q",
+            "-p",
+            "mcu",
+            "--profile",
+            "mcu",
+            "--target",
+            "thumbv7em-none-eabihf",
+        ])
+        .status()
+        .expect("cargo");
+    assert!(st.success());
+    let out = Command::new("timeout")
+        .arg("60")
+        .args([
+            "qemu-system-arm",
+            "-machine",
+            "mps2-an386",
+            "-cpu",
+            "cortex-m4",
+            "-nographic",
+        ])
+        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+        .arg(target.join("thumbv7em-none-eabihf/mcu/mcu"))
+        .output()
+        .expect("qemu");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{text}");
+    assert!(text.contains("MODEL INVALID: CRC mismatch"), "{text}");
+}
