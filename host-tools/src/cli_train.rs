@@ -383,6 +383,11 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
         "validation": { "fit": o.fit_net, "rmse": o.rmse_net, "arx_fit": o.fit_arx, "arx_rmse": o.rmse_arx, "outputs": a.outputs },
     });
     crate::atomic::write_bytes(&report, serde_json::to_string_pretty(&json)?.as_bytes())?;
+    if a.val.is_empty() {
+        println!("(no --val given: the scores below are on the training data)");
+    } else {
+        println!("validation data, free run from rest:");
+    }
     println!("{}", table(&a.outputs, &o));
     println!("wrote {} and {}", a.out.display(), report.display());
     Ok(())

@@ -504,6 +504,9 @@ pub fn evaluate_cmd(a: &EvalArgs) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(&ev)?);
     } else {
+        if ev.arx.is_some() && a.arx_data.is_empty() {
+            println!("(ARX fitted on the evaluated data itself: an optimistic baseline; give --arx-data for a fair one)");
+        }
         println!("{}", table(&ev));
         for f in &ev.figures {
             println!("figure: {}", f.display());

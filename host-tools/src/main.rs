@@ -6,7 +6,12 @@ use clap::{Parser, Subcommand};
 /// rovnet — system identification of underwater vehicles with dynamic
 /// neural networks, small enough to fly on the vehicle's controller.
 #[derive(Debug, Parser)]
-#[command(name = "rovnet", version, about, long_about = None)]
+#[command(
+    name = "rovnet",
+    version,
+    about,
+    after_help = "Start with `rovnet demo`: it simulates the paper's vehicle, trains the network,\nevaluates it against ARX and writes the model, figures and a report into ./rovnet-demo.\n`rovnet <COMMAND> --help` explains each command."
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -14,13 +19,9 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Simulate a vehicle (6-DOF Fossen model with currents) and write CSV.
     Simulate(host_tools::cli_sim::SimulateArgs),
-    /// Identify a dynamic neural network from CSV logs with BFGS.
     Train(host_tools::cli_train::TrainArgs),
-    /// Evaluate a model on logs: free-run FIT/RMSE vs ARX, figures, report.
     Evaluate(host_tools::eval::EvalArgs),
-    /// The whole job end to end on zak110: simulate, train, evaluate vs ARX.
     Demo(host_tools::cli_train::DemoArgs),
 }
 
