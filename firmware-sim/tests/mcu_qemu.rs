@@ -2,12 +2,32 @@
 //! on the host: every tick's τ, velocity, position, current estimate and
 //! flags are compared bit for bit.
 //!
-//! Needs `qemu-system-arm` (`.ci/run` installs it); without it the test
-//! prints a visible SKIPPED line and passes.
+//! Needs `qemu-system-arm` and the thumbv7em-none-eabihf target (`.ci/run`
+//! installs both); without them the tests print a visible SKIPPED line.
 
 use onboard::{selftest, Config, Controller, Net};
 use std::path::PathBuf;
 use std::process::Command;
+
+/// Why the MCU tests cannot run here, if they cannot.
+fn missing_tools() -> Option<&'static str> {
+    if Command::new("qemu-system-arm")
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        return Some("qemu-system-arm is not installed (apt-get install qemu-system-arm)");
+    }
+    let sysroot = Command::new("rustc")
+        .args(["--print", "sysroot"])
+        .output()
+        .ok()?;
+    let root = PathBuf::from(String::from_utf8_lossy(&sysroot.stdout).trim());
+    if !root.join("lib/rustlib/thumbv7em-none-eabihf").exists() {
+        return Some("the thumbv7em-none-eabihf target is not installed (rustup target add thumbv7em-none-eabihf)");
+    }
+    None
+}
 
 fn workspace() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -18,12 +38,8 @@ fn workspace() -> PathBuf {
 
 #[test]
 fn mcu_image_matches_the_host_bit_for_bit() {
-    if Command::new("qemu-system-arm")
-        .arg("--version")
-        .output()
-        .is_err()
-    {
-        eprintln!("SKIPPED mcu_image_matches_the_host_bit_for_bit: qemu-system-arm is not installed (apt-get install qemu-system-arm)");
+    if let Some(why) = missing_tools() {
+        eprintln!("SKIPPED mcu_image_matches_the_host_bit_for_bit: {why}");
         return;
     }
     let ws = workspace();
@@ -113,12 +129,8 @@ fn mcu_image_matches_the_host_bit_for_bit() {
 
 #[test]
 fn mcu_image_with_a_corrupted_model_reports_it_and_exits_non_zero() {
-    if Command::new("qemu-system-arm")
-        .arg("--version")
-        .output()
-        .is_err()
-    {
-        eprintln!("SKIPPED mcu_image_with_a_corrupted_model_reports_it_and_exits_non_zero: qemu-system-arm is not installed");
+    if let Some(why) = missing_tools() {
+        eprintln!("SKIPPED mcu_image_with_a_corrupted_model_reports_it_and_exits_non_zero: {why}");
         return;
     }
     let ws = workspace();
