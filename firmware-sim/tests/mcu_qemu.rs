@@ -29,6 +29,13 @@ fn missing_tools() -> Option<&'static str> {
     None
 }
 
+/// Says so on the real stderr (not the test harness's captured one), so the
+/// skip is visible in a normal `cargo test` run.
+fn skipped(test: &str, why: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "SKIPPED {test}: {why}");
+}
+
 fn workspace() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .parent()
@@ -39,7 +46,7 @@ fn workspace() -> PathBuf {
 #[test]
 fn mcu_image_matches_the_host_bit_for_bit() {
     if let Some(why) = missing_tools() {
-        eprintln!("SKIPPED mcu_image_matches_the_host_bit_for_bit: {why}");
+        skipped("mcu_image_matches_the_host_bit_for_bit", why);
         return;
     }
     let ws = workspace();
@@ -130,7 +137,10 @@ fn mcu_image_matches_the_host_bit_for_bit() {
 #[test]
 fn mcu_image_with_a_corrupted_model_reports_it_and_exits_non_zero() {
     if let Some(why) = missing_tools() {
-        eprintln!("SKIPPED mcu_image_with_a_corrupted_model_reports_it_and_exits_non_zero: {why}");
+        skipped(
+            "mcu_image_with_a_corrupted_model_reports_it_and_exits_non_zero",
+            why,
+        );
         return;
     }
     let ws = workspace();
