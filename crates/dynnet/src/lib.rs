@@ -43,14 +43,18 @@ pub mod filter;
 pub mod model;
 pub mod network;
 pub mod real;
+pub mod statespace;
 
 pub use activation::{fast_tanh, Activation, FAST_TANH_MAX_ERROR};
 pub use filter::{Section, SectionState, POLE_RADIUS};
-pub use model::{load, load_into, LoadError, Model, ModelMeta, MAGIC, VERSION};
+pub use model::{
+    load, load_into, load_state_space, LoadError, Model, ModelMeta, StateSpaceModel, MAGIC, VERSION,
+};
 pub use network::{
     param_count, LayerShape, NetError, Network, NoTrace, StepError, Tracer, INPUT_CLAMP,
 };
 pub use real::Real;
+pub use statespace::{state_space_param_count, StateSpace, STATE_SIGMAS};
 
 /// Capacity of the reference network of the controller: 3 inputs → 16 tanh
 /// → 6 linear, filter order 2 (`L = 2`, `N = 16`, `W = 160`, `S = 1`).

@@ -13,13 +13,13 @@
 //! |---|---|---|
 //! | `magic` | `[u8; 4]` | `b"RVNT"` |
 //! | `version` | `u16` | format version, [`VERSION`] |
-//! | `kind` | `u8` | 0 = dynamic feedforward network (paper §3) |
+//! | `kind` | `u8` | 0 = dynamic feedforward network (paper §3), 1 = state-space model |
 //! | `sample_time` | `f32` | s, > 0 |
 //! | `n_inputs` | `u8` | network inputs |
-//! | `layers` | bytes | 3 bytes per layer: width, filter order, activation code (0 tanh, 1 logistic, 2 linear, 3 fast tanh) |
+//! | `layers` | bytes | kind 0: 3 bytes per layer: width, filter order, activation code (0 tanh, 1 logistic, 2 linear, 3 fast tanh); kind 1: `nx, nu, h, n_out` |
 //! | `input_names` | str | comma-separated, one per input |
 //! | `output_names` | str | comma-separated, one per output |
-//! | `params` | bytes | the runtime parameters as `f32` little-endian, in the layout of [`Network::from_flat`](crate::Network::from_flat) |
+//! | `params` | bytes | the runtime parameters as `f32` little-endian, in the layout of [`Network::from_flat`](crate::Network::from_flat) (kind 0) or [`StateSpace::from_flat`](crate::StateSpace::from_flat) (kind 1) |
 //! | `metadata` | str | free text (the trainer writes JSON: data hashes, flags, seed, costs) |
 //!
 //! The loader checks, in order: length, magic, version (a newer one is
@@ -29,6 +29,7 @@
 //! `include_bytes!`) and allocates nothing.
 
 use crate::network::{param_count, LayerShape, NetError, Network};
+use crate::statespace::StateSpace;
 use crate::Activation;
 use serde::{Deserialize, Serialize};
 
@@ -38,6 +39,8 @@ pub const MAGIC: [u8; 4] = *b"RVNT";
 pub const VERSION: u16 = 1;
 /// `kind` of the paper's dynamic feedforward network.
 pub const KIND_DYNAMIC: u8 = 0;
+/// `kind` of the recurrent neural state-space model.
+pub const KIND_STATE_SPACE: u8 = 1;
 
 static CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
@@ -74,6 +77,14 @@ pub enum LoadError {
     BadCrc,
     /// The message does not decode (cut short, or fields malformed).
     Malformed,
+    /// A known model kind, but not the one asked for (e.g. a state-space
+    /// file given to the feedforward loader).
+    WrongKind {
+        /// The file's kind.
+        found: u8,
+        /// The kind the caller loads.
+        expected: u8,
+    },
     /// A model kind this build does not know.
     UnknownKind {
         /// The file's kind code.
@@ -111,6 +122,12 @@ impl core::fmt::Display for LoadError {
             LoadError::BadCrc => write!(f, "CRC mismatch: the file is corrupted"),
             LoadError::Malformed => write!(f, "the file's structure is malformed or cut short"),
             LoadError::UnknownKind { kind } => write!(f, "unknown model kind {kind}"),
+            LoadError::WrongKind { found, expected } => {
+                write!(
+                    f,
+                    "the file holds model kind {found}, expected kind {expected}"
+                )
+            }
             LoadError::UnknownActivation { layer } => {
                 write!(f, "layer {layer}: unknown activation")
             }
@@ -149,6 +166,102 @@ fn count_names(s: &str) -> usize {
     }
 }
 
+/// Length, magic, version, CRC and message structure: the checks every
+/// kind of model shares.
+fn decode(bytes: &[u8]) -> Result<Wire<'_>, LoadError> {
+    if bytes.len() < 4 + 1 + 4 {
+        return Err(if bytes.len() >= 4 && bytes[..4] != MAGIC {
+            LoadError::BadMagic
+        } else {
+            LoadError::Truncated
+        });
+    }
+    if bytes[..4] != MAGIC {
+        return Err(LoadError::BadMagic);
+    }
+    let (version, _) =
+        postcard::take_from_bytes::<u16>(&bytes[4..]).map_err(|_| LoadError::Truncated)?;
+    if version != VERSION {
+        return Err(LoadError::UnsupportedVersion { found: version });
+    }
+    // Check the CRC over the whole message first, so that any corruption is
+    // reported as such (postcard checks it again while decoding).
+    let n = bytes.len() - 4;
+    let stored = u32::from_le_bytes([bytes[n], bytes[n + 1], bytes[n + 2], bytes[n + 3]]);
+    if CRC.checksum(&bytes[..n]) != stored {
+        return Err(LoadError::BadCrc);
+    }
+    let wire: Wire<'_> = match postcard::from_bytes_crc32(bytes, CRC.digest()) {
+        Ok(w) => w,
+        Err(postcard::Error::DeserializeBadCrc) => return Err(LoadError::BadCrc),
+        Err(_) => return Err(LoadError::Malformed),
+    };
+    Ok(wire)
+}
+
+fn wrong_kind(found: u8, expected: u8) -> LoadError {
+    if found == KIND_DYNAMIC || found == KIND_STATE_SPACE {
+        LoadError::WrongKind { found, expected }
+    } else {
+        LoadError::UnknownKind { kind: found }
+    }
+}
+
+/// A loaded state-space model and what the file says about it.
+#[derive(Clone, Debug)]
+pub struct StateSpaceModel<'a, const NX: usize, const NU: usize, const H: usize> {
+    /// The model, state at its mean.
+    pub model: StateSpace<f32, NX, NU, H>,
+    /// Sample time, s (also the model's Δt).
+    pub sample_time: f32,
+    /// Comma-separated input names.
+    pub input_names: &'a str,
+    /// Comma-separated output names.
+    pub output_names: &'a str,
+    /// Free-text training metadata.
+    pub metadata: &'a str,
+}
+
+/// Validates and loads a state-space model file (kind 1): `layers` holds
+/// `[nx, nu, h, n_out]`, `params` the layout of [`StateSpace::from_flat`].
+pub fn load_state_space<const NX: usize, const NU: usize, const H: usize>(
+    bytes: &[u8],
+) -> Result<StateSpaceModel<'_, NX, NU, H>, LoadError> {
+    let wire = decode(bytes)?;
+    if wire.kind != KIND_STATE_SPACE {
+        return Err(wrong_kind(wire.kind, KIND_STATE_SPACE));
+    }
+    if !(wire.sample_time > 0.0) || !wire.sample_time.is_finite() {
+        return Err(LoadError::BadSampleTime);
+    }
+    let [nx, nu, h, n_out] = match wire.layers {
+        [a, b, c, d] => [*a as usize, *b as usize, *c as usize, *d as usize],
+        _ => return Err(LoadError::Malformed),
+    };
+    if wire.n_inputs as usize != nu
+        || count_names(wire.input_names) != nu
+        || count_names(wire.output_names) != n_out
+    {
+        return Err(LoadError::NameCount);
+    }
+    let count = crate::statespace::state_space_param_count(nx, nu, h);
+    if wire.params.len() != 4 * count {
+        return Err(LoadError::ParamBytes);
+    }
+    let values = wire
+        .params
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
+    let model = StateSpace::from_flat_iter(nx, nu, h, n_out, wire.sample_time, values, count)?;
+    Ok(StateSpaceModel {
+        model,
+        sample_time: wire.sample_time,
+        input_names: wire.input_names,
+        output_names: wire.output_names,
+        metadata: wire.metadata,
+    })
+}
+
 /// What a model file says besides the network (borrowed from the file).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ModelMeta<'a> {
@@ -185,35 +298,9 @@ pub fn load_into<'a, const L: usize, const N: usize, const W: usize, const S: us
     bytes: &'a [u8],
     network: &mut Network<f32, L, N, W, S>,
 ) -> Result<ModelMeta<'a>, LoadError> {
-    if bytes.len() < 4 + 1 + 4 {
-        return Err(if bytes.len() >= 4 && bytes[..4] != MAGIC {
-            LoadError::BadMagic
-        } else {
-            LoadError::Truncated
-        });
-    }
-    if bytes[..4] != MAGIC {
-        return Err(LoadError::BadMagic);
-    }
-    let (version, _) =
-        postcard::take_from_bytes::<u16>(&bytes[4..]).map_err(|_| LoadError::Truncated)?;
-    if version != VERSION {
-        return Err(LoadError::UnsupportedVersion { found: version });
-    }
-    // Check the CRC over the whole message first, so that any corruption is
-    // reported as such (postcard checks it again while decoding).
-    let n = bytes.len() - 4;
-    let stored = u32::from_le_bytes([bytes[n], bytes[n + 1], bytes[n + 2], bytes[n + 3]]);
-    if CRC.checksum(&bytes[..n]) != stored {
-        return Err(LoadError::BadCrc);
-    }
-    let wire: Wire<'_> = match postcard::from_bytes_crc32(bytes, CRC.digest()) {
-        Ok(w) => w,
-        Err(postcard::Error::DeserializeBadCrc) => return Err(LoadError::BadCrc),
-        Err(_) => return Err(LoadError::Malformed),
-    };
+    let wire = decode(bytes)?;
     if wire.kind != KIND_DYNAMIC {
-        return Err(LoadError::UnknownKind { kind: wire.kind });
+        return Err(wrong_kind(wire.kind, KIND_DYNAMIC));
     }
     if !(wire.sample_time > 0.0) || !wire.sample_time.is_finite() {
         return Err(LoadError::BadSampleTime);
@@ -316,6 +403,49 @@ pub mod write {
         pub metadata: String,
     }
 
+    /// Encodes a state-space model (kind 1) from its shape and runtime
+    /// parameters (rounded to `f32`).
+    pub fn state_space_to_bytes(
+        nx: usize,
+        nu: usize,
+        h: usize,
+        n_out: usize,
+        params: &[f64],
+        info: &ModelInfo,
+    ) -> Vec<u8> {
+        let layers = [nx as u8, nu as u8, h as u8, n_out as u8];
+        encode(KIND_STATE_SPACE, nu, &layers, params, info)
+    }
+
+    fn encode(
+        kind: u8,
+        n_inputs: usize,
+        layers: &[u8],
+        params: &[f64],
+        info: &ModelInfo,
+    ) -> Vec<u8> {
+        let mut pbytes = Vec::with_capacity(4 * params.len());
+        for p in params {
+            pbytes.extend_from_slice(&(*p as f32).to_le_bytes());
+        }
+        let input_names = info.input_names.join(",");
+        let output_names = info.output_names.join(",");
+        let wire = Wire {
+            magic: MAGIC,
+            version: VERSION,
+            kind,
+            sample_time: info.sample_time,
+            n_inputs: n_inputs as u8,
+            layers,
+            input_names: &input_names,
+            output_names: &output_names,
+            params: &pbytes,
+            metadata: &info.metadata,
+        };
+        // Serialising into a Vec cannot fail for this struct.
+        postcard::to_stdvec_crc32(&wire, CRC.digest()).unwrap_or_default()
+    }
+
     /// Encodes a model from its shape and runtime parameters (rounded to
     /// `f32`). The result loads with [`load`] into any network whose
     /// capacity fits the shape.
@@ -329,25 +459,6 @@ pub mod write {
         for s in shapes {
             layers.extend_from_slice(&[s.width, s.order, s.activation as u8]);
         }
-        let mut pbytes = Vec::with_capacity(4 * params.len());
-        for p in params {
-            pbytes.extend_from_slice(&(*p as f32).to_le_bytes());
-        }
-        let input_names = info.input_names.join(",");
-        let output_names = info.output_names.join(",");
-        let wire = Wire {
-            magic: MAGIC,
-            version: VERSION,
-            kind: KIND_DYNAMIC,
-            sample_time: info.sample_time,
-            n_inputs: n_inputs as u8,
-            layers: &layers,
-            input_names: &input_names,
-            output_names: &output_names,
-            params: &pbytes,
-            metadata: &info.metadata,
-        };
-        // Serialising into a Vec cannot fail for this struct.
-        postcard::to_stdvec_crc32(&wire, CRC.digest()).unwrap_or_default()
+        encode(KIND_DYNAMIC, n_inputs, &layers, params, info)
     }
 }

@@ -1,0 +1,330 @@
+//! The recurrent neural state-space model (issue #8): the physical state
+//! `x` (e.g. `[u v w p q r φ θ]`) is the memory, and one tanh layer gives
+//! its increment:
+//!
+//! ```text
+//! x̂ = (x − μ_x)/σ_x,   û = clamp((u − μ_u)/σ_u)
+//! x(k+1) = x(k) + Δt · S ⊙ (W₂ · tanh(W₁ · [x̂; û] + b₁) + b₂)
+//! y(k)   = x(k)[..n_out]            (the velocity part)
+//! ```
+//!
+//! Because the state is the velocity itself, an estimator can start it from
+//! a DVL fix ([`StateSpace::set_state`]) and correct it at every fix. Same
+//! guarantees as [`Network`](crate::Network): no allocation, generic
+//! `f32`/`f64`, non-finite inputs rejected, and the state is kept within
+//! `μ_x ± STATE_SIGMAS·σ_x`, so it can never diverge to infinity.
+
+use crate::network::{NetError, StepError, INPUT_CLAMP, PARAM_LIMIT, SCALE_LIMIT};
+use crate::real::Real;
+
+/// The state is clamped to `μ_x ± STATE_SIGMAS·σ_x`.
+pub const STATE_SIGMAS: f64 = 100.0;
+
+/// Number of runtime parameters of a state-space model.
+pub const fn state_space_param_count(nx: usize, nu: usize, h: usize) -> usize {
+    3 * nx + 2 * nu + h * (nx + nu) + h + nx * h + nx
+}
+
+/// A state-space model with capacities `NX` states, `NU` inputs and `H`
+/// hidden neurons.
+#[derive(Clone, Debug)]
+pub struct StateSpace<T, const NX: usize, const NU: usize, const H: usize> {
+    nx: usize,
+    nu: usize,
+    h: usize,
+    n_out: usize,
+    dt: T,
+    x_mean: [T; NX],
+    x_std: [T; NX],
+    x_inv: [T; NX],
+    u_mean: [T; NU],
+    u_std: [T; NU],
+    u_inv: [T; NU],
+    scale: [T; NX],
+    w1x: [[T; NX]; H],
+    w1u: [[T; NU]; H],
+    b1: [T; H],
+    w2: [[T; H]; NX],
+    b2: [T; NX],
+    x: [T; NX],
+}
+
+impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX, NU, H> {
+    /// Builds a model from its runtime parameters, in this order:
+    /// `μ_x σ_x` (nx each), `μ_u σ_u` (nu each), `S` (nx), `W₁` (h rows of
+    /// nx + nu: the state part then the input part), `b₁` (h), `W₂` (nx rows
+    /// of h), `b₂` (nx). The state starts at `μ_x`.
+    pub fn from_flat(
+        nx: usize,
+        nu: usize,
+        h: usize,
+        n_out: usize,
+        dt: T,
+        p: &[T],
+    ) -> Result<Self, NetError> {
+        Self::from_flat_iter(nx, nu, h, n_out, dt, p.iter().copied(), p.len())
+    }
+
+    /// [`StateSpace::from_flat`] from an iterator of `len` parameters
+    /// (validated in a first pass, so nothing is buffered).
+    pub fn from_flat_iter<I: Iterator<Item = T> + Clone>(
+        nx: usize,
+        nu: usize,
+        h: usize,
+        n_out: usize,
+        dt: T,
+        p: I,
+        len: usize,
+    ) -> Result<Self, NetError> {
+        if nx == 0 || nx > NX {
+            return Err(NetError::LayerWidth {
+                layer: 0,
+                got: nx,
+                capacity: NX,
+            });
+        }
+        if nu == 0 || nu > NU {
+            return Err(NetError::InputCount {
+                got: nu,
+                capacity: NU,
+            });
+        }
+        if h == 0 || h > H {
+            return Err(NetError::LayerWidth {
+                layer: 1,
+                got: h,
+                capacity: H,
+            });
+        }
+        if n_out == 0 || n_out > nx {
+            return Err(NetError::LayerWidth {
+                layer: 2,
+                got: n_out,
+                capacity: nx,
+            });
+        }
+        let expected = state_space_param_count(nx, nu, h);
+        if len != expected {
+            return Err(NetError::ParamCount { expected, got: len });
+        }
+        if !dt.is_finite() || !(dt > T::zero()) {
+            return Err(NetError::BadScale { index: usize::MAX });
+        }
+        let n_norm = 2 * nx + 2 * nu + nx;
+        for (i, v) in p.clone().enumerate() {
+            if !v.is_finite() {
+                return Err(NetError::NonFinite { index: i });
+            }
+            let limit = if i < n_norm { SCALE_LIMIT } else { PARAM_LIMIT };
+            if v.abs().to_f64() > limit {
+                return Err(NetError::OutOfRange { index: i });
+            }
+        }
+        let z = T::zero();
+        let mut m = StateSpace {
+            nx,
+            nu,
+            h,
+            n_out,
+            dt,
+            x_mean: [z; NX],
+            x_std: [T::one(); NX],
+            x_inv: [T::one(); NX],
+            u_mean: [z; NU],
+            u_std: [T::one(); NU],
+            u_inv: [T::one(); NU],
+            scale: [z; NX],
+            w1x: [[z; NX]; H],
+            w1u: [[z; NU]; H],
+            b1: [z; H],
+            w2: [[z; H]; NX],
+            b2: [z; NX],
+            x: [z; NX],
+        };
+        let mut it = p;
+        let mut take = || it.next().unwrap_or_else(T::zero);
+        for i in 0..nx {
+            m.x_mean[i] = take();
+        }
+        for i in 0..nx {
+            let s = take();
+            if !(s.to_f64() >= 1.0 / SCALE_LIMIT) {
+                return Err(NetError::BadScale { index: nx + i });
+            }
+            m.x_std[i] = s;
+            m.x_inv[i] = T::one() / s;
+        }
+        for i in 0..nu {
+            m.u_mean[i] = take();
+        }
+        for i in 0..nu {
+            let s = take();
+            if !(s.to_f64() >= 1.0 / SCALE_LIMIT) {
+                return Err(NetError::BadScale {
+                    index: 2 * nx + nu + i,
+                });
+            }
+            m.u_std[i] = s;
+            m.u_inv[i] = T::one() / s;
+        }
+        for i in 0..nx {
+            m.scale[i] = take();
+        }
+        for j in 0..h {
+            for i in 0..nx {
+                m.w1x[j][i] = take();
+            }
+            for i in 0..nu {
+                m.w1u[j][i] = take();
+            }
+        }
+        for j in 0..h {
+            m.b1[j] = take();
+        }
+        for i in 0..nx {
+            for j in 0..h {
+                m.w2[i][j] = take();
+            }
+        }
+        for i in 0..nx {
+            m.b2[i] = take();
+        }
+        m.x[..nx].copy_from_slice(&m.x_mean[..nx]);
+        Ok(m)
+    }
+
+    /// Writes the runtime parameters in the [`StateSpace::from_flat`] layout;
+    /// returns how many, or `None` if `out` is too short.
+    pub fn to_flat(&self, out: &mut [T]) -> Option<usize> {
+        let (nx, nu, h) = (self.nx, self.nu, self.h);
+        let count = state_space_param_count(nx, nu, h);
+        if out.len() < count {
+            return None;
+        }
+        let mut k = 0;
+        let mut put = |v: T| {
+            out[k] = v;
+            k += 1;
+        };
+        self.x_mean[..nx].iter().for_each(|v| put(*v));
+        self.x_std[..nx].iter().for_each(|v| put(*v));
+        self.u_mean[..nu].iter().for_each(|v| put(*v));
+        self.u_std[..nu].iter().for_each(|v| put(*v));
+        self.scale[..nx].iter().for_each(|v| put(*v));
+        for j in 0..h {
+            self.w1x[j][..nx].iter().for_each(|v| put(*v));
+            self.w1u[j][..nu].iter().for_each(|v| put(*v));
+        }
+        self.b1[..h].iter().for_each(|v| put(*v));
+        for i in 0..nx {
+            self.w2[i][..h].iter().for_each(|v| put(*v));
+        }
+        self.b2[..nx].iter().for_each(|v| put(*v));
+        Some(count)
+    }
+
+    /// Number of states, inputs, hidden neurons, outputs.
+    pub fn shape(&self) -> (usize, usize, usize, usize) {
+        (self.nx, self.nu, self.h, self.n_out)
+    }
+
+    /// The state now (physical units).
+    pub fn state(&self) -> &[T] {
+        &self.x[..self.nx]
+    }
+
+    fn clamp_state(&mut self) {
+        let s = T::of(STATE_SIGMAS);
+        for i in 0..self.nx {
+            let (lo, hi) = (
+                self.x_mean[i] - s * self.x_std[i],
+                self.x_mean[i] + s * self.x_std[i],
+            );
+            let v = self.x[i];
+            self.x[i] = if v > hi {
+                hi
+            } else if v < lo {
+                lo
+            } else {
+                v
+            };
+        }
+    }
+
+    /// Starts the model from a measured state (e.g. a DVL fix). A
+    /// non-finite value is rejected and the state is left unchanged.
+    pub fn set_state(&mut self, x0: &[T]) -> Result<(), StepError> {
+        if x0.len() != self.nx {
+            return Err(StepError::Shape);
+        }
+        if x0.iter().any(|v| !v.is_finite()) {
+            return Err(StepError::NonFiniteInput);
+        }
+        self.x[..self.nx].copy_from_slice(x0);
+        self.clamp_state();
+        Ok(())
+    }
+
+    /// Overwrites the first `v.len()` states (the velocities), keeping the
+    /// rest (e.g. roll and pitch): how an estimator corrects at a fix.
+    pub fn set_velocities(&mut self, v: &[T]) -> Result<(), StepError> {
+        if v.len() > self.nx {
+            return Err(StepError::Shape);
+        }
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(StepError::NonFiniteInput);
+        }
+        self.x[..v.len()].copy_from_slice(v);
+        self.clamp_state();
+        Ok(())
+    }
+
+    /// One step: writes `y = x(k)[..n_out]`, then advances to `x(k+1)` with
+    /// the input `u(k)`. A non-finite input is rejected (state unchanged,
+    /// `y` still the current output).
+    pub fn step(&mut self, u: &[T], y: &mut [T]) -> Result<(), StepError> {
+        if u.len() != self.nu || y.len() != self.n_out {
+            return Err(StepError::Shape);
+        }
+        y.copy_from_slice(&self.x[..self.n_out]);
+        if u.iter().any(|v| !v.is_finite()) {
+            return Err(StepError::NonFiniteInput);
+        }
+        let c = T::of(INPUT_CLAMP);
+        let mut xn = [T::zero(); NX];
+        let mut un = [T::zero(); NU];
+        for i in 0..self.nx {
+            xn[i] = (self.x[i] - self.x_mean[i]) * self.x_inv[i];
+        }
+        for i in 0..self.nu {
+            let v = (u[i] - self.u_mean[i]) * self.u_inv[i];
+            un[i] = if v > c {
+                c
+            } else if v < -c {
+                -c
+            } else {
+                v
+            };
+        }
+        let mut hid = [T::zero(); H];
+        for j in 0..self.h {
+            let mut a = self.b1[j];
+            for (w, x) in self.w1x[j][..self.nx].iter().zip(&xn[..self.nx]) {
+                a = a + *w * *x;
+            }
+            for (w, x) in self.w1u[j][..self.nu].iter().zip(&un[..self.nu]) {
+                a = a + *w * *x;
+            }
+            hid[j] = a.tanh();
+        }
+        for i in 0..self.nx {
+            let mut d = self.b2[i];
+            for (w, x) in self.w2[i][..self.h].iter().zip(&hid[..self.h]) {
+                d = d + *w * *x;
+            }
+            self.x[i] = self.x[i] + self.dt * self.scale[i] * d;
+        }
+        self.clamp_state();
+        Ok(())
+    }
+}

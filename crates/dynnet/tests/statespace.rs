@@ -1,0 +1,233 @@
+//! The state-space model kind: step semantics, f32 vs f64, boundedness,
+//! model file round trip and rejections.
+
+mod common;
+use common::*;
+use dynnet::model::write::{state_space_to_bytes, to_bytes, ModelInfo};
+use dynnet::{
+    load, load_state_space, state_space_param_count, LoadError, NetError, StateSpace, StepError,
+};
+
+const NX: usize = 8;
+const NU: usize = 3;
+const H: usize = 24;
+
+/// A "trained-like" model: each state feeds back on itself through its own
+/// hidden neuron with a negative gain (a contraction), plus small random
+/// couplings and input gains.
+fn params(rng: &mut Lcg, h: usize) -> Vec<f64> {
+    let (nx, nu) = (NX, NU);
+    let mut p = vec![];
+    for _ in 0..nx {
+        p.push(0.1 * rng.sym());
+    }
+    for _ in 0..nx {
+        p.push(0.2 + 0.3 * rng.uniform());
+    }
+    p.extend([0.0, 0.0, 0.0]);
+    p.extend([200.0, 150.0, 60.0]);
+    for _ in 0..nx {
+        p.push(2.0 + rng.uniform()); // S
+    }
+    for j in 0..h {
+        for i in 0..nx {
+            p.push(if i == j { 1.0 } else { 0.05 * rng.sym() });
+        }
+        for _ in 0..nu {
+            p.push(0.5 * rng.sym());
+        }
+    }
+    for _ in 0..h {
+        p.push(0.05 * rng.sym());
+    }
+    for i in 0..nx {
+        for j in 0..h {
+            p.push(if i == j { -1.0 } else { 0.1 * rng.sym() });
+        }
+    }
+    for _ in 0..nx {
+        p.push(0.01 * rng.sym());
+    }
+    assert_eq!(p.len(), state_space_param_count(nx, nu, h));
+    p
+}
+
+fn info() -> ModelInfo {
+    ModelInfo {
+        sample_time: 0.1,
+        input_names: vec!["tau_x".into(), "tau_z".into(), "tau_n".into()],
+        output_names: ["u", "v", "w", "p", "q", "r"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+        metadata: "{}".into(),
+    }
+}
+
+#[test]
+fn one_step_by_hand() {
+    // nx = 1, nu = 1, h = 1: x' = x + dt·S·(w2·tanh(w1x·x̂ + w1u·û + b1) + b2)
+    let p = [0.5, 2.0, 1.0, 4.0, 3.0, 0.7, -0.4, 0.1, 1.5, -0.2];
+    let mut m = StateSpace::<f64, 2, 2, 2>::from_flat(1, 1, 1, 1, 0.1, &p).unwrap();
+    m.set_state(&[1.5]).unwrap();
+    let mut y = [0.0];
+    m.step(&[5.0], &mut y).unwrap();
+    assert_eq!(y[0], 1.5, "y(k) is x(k)");
+    let (xn, un): (f64, f64) = ((1.5 - 0.5) / 2.0, (5.0 - 1.0) / 4.0);
+    let want = 1.5 + 0.1 * 3.0 * (1.5 * (0.7 * xn - 0.4 * un + 0.1).tanh() - 0.2);
+    assert!(
+        (m.state()[0] - want).abs() < 1e-15,
+        "{} vs {want}",
+        m.state()[0]
+    );
+}
+
+#[test]
+fn f32_agrees_with_f64_and_non_finite_inputs_are_rejected() {
+    let mut rng = Lcg(11);
+    let p = params(&mut rng, H);
+    let p32: Vec<f32> = p.iter().map(|v| *v as f32).collect();
+    let p64: Vec<f64> = p32.iter().map(|v| *v as f64).collect();
+    let mut a = StateSpace::<f32, NX, NU, H>::from_flat(NX, NU, H, 6, 0.1, &p32).unwrap();
+    let mut b = StateSpace::<f64, NX, NU, H>::from_flat(NX, NU, H, 6, 0.1, &p64).unwrap();
+    let input = operator_input(&mut rng, 10_000, [460.0, 300.0, 120.0]);
+    let (mut y32, mut y64) = ([0.0f32; 6], [0.0f64; 6]);
+    let (mut lo, mut hi, mut worst) = ([f64::MAX; 6], [f64::MIN; 6], [0.0f64; 6]);
+    for (k, x) in input.iter().enumerate() {
+        if k % 997 == 5 {
+            let before = a.state().to_vec();
+            assert_eq!(
+                a.step(&[f32::NAN, 0.0, 0.0], &mut y32),
+                Err(StepError::NonFiniteInput)
+            );
+            assert_eq!(a.state(), &before[..], "a rejected sample leaves the state");
+        }
+        a.step(&[x[0] as f32, x[1] as f32, x[2] as f32], &mut y32)
+            .unwrap();
+        b.step(x, &mut y64).unwrap();
+        for i in 0..6 {
+            lo[i] = lo[i].min(y64[i]);
+            hi[i] = hi[i].max(y64[i]);
+            worst[i] = worst[i].max((y32[i] as f64 - y64[i]).abs());
+        }
+    }
+    for i in 0..6 {
+        let range = hi[i] - lo[i];
+        assert!(range > 1e-3, "state {i} should move");
+        assert!(
+            worst[i] <= 1e-4 * range,
+            "state {i}: {} of range",
+            worst[i] / range
+        );
+    }
+}
+
+#[test]
+fn any_loadable_model_stays_bounded() {
+    let mut rng = Lcg(3);
+    for _ in 0..10 {
+        let p: Vec<f64> = params(&mut rng, 8)
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                if i >= 3 * NX + 2 * NU {
+                    1e6 * rng.sym()
+                } else {
+                    *v
+                }
+            })
+            .collect();
+        let mut m = StateSpace::<f64, NX, NU, 8>::from_flat(NX, NU, 8, 6, 0.1, &p).unwrap();
+        let mut y = [0.0; 6];
+        for k in 0..100_000 {
+            let s = if k % 200 < 100 { 1.0 } else { -1.0 };
+            m.step(&[460.0 * s, 300.0, -120.0 * s], &mut y).unwrap();
+        }
+        assert!(m
+            .state()
+            .iter()
+            .all(|v| v.is_finite() && v.abs() <= 1.0 + 100.0 * 0.5));
+    }
+}
+
+#[test]
+fn set_velocities_keeps_the_attitude_states() {
+    let mut rng = Lcg(5);
+    let p = params(&mut rng, H);
+    let mut m = StateSpace::<f64, NX, NU, H>::from_flat(NX, NU, H, 6, 0.1, &p).unwrap();
+    m.set_state(&[0.1, 0.2, 0.3, 0.0, 0.0, 0.1, 0.05, -0.02])
+        .unwrap();
+    m.set_velocities(&[1.0, 0.0, 0.5, 0.0, 0.0, 0.2]).unwrap();
+    assert_eq!(m.state(), &[1.0, 0.0, 0.5, 0.0, 0.0, 0.2, 0.05, -0.02]);
+    assert_eq!(m.set_state(&[f64::NAN; 8]), Err(StepError::NonFiniteInput));
+    assert_eq!(m.state()[0], 1.0);
+}
+
+#[test]
+fn model_file_round_trip_and_rejections() {
+    let mut rng = Lcg(7);
+    let p = params(&mut rng, H);
+    let bytes = state_space_to_bytes(NX, NU, H, 6, &p, &info());
+    let m = load_state_space::<NX, NU, H>(&bytes).unwrap();
+    assert_eq!(m.model.shape(), (NX, NU, H, 6));
+    let mut flat = vec![0.0f32; p.len()];
+    assert_eq!(m.model.to_flat(&mut flat), Some(p.len()));
+    for (a, b) in flat.iter().zip(&p) {
+        assert_eq!(a.to_bits(), (*b as f32).to_bits());
+    }
+    let again = state_space_to_bytes(
+        NX,
+        NU,
+        H,
+        6,
+        &flat.iter().map(|v| *v as f64).collect::<Vec<_>>(),
+        &info(),
+    );
+    assert_eq!(again, bytes);
+    // The other loader refuses it by kind, and vice versa.
+    assert_eq!(
+        load::<2, 16, 160, 1>(&bytes).map(|_| ()).unwrap_err(),
+        LoadError::WrongKind {
+            found: 1,
+            expected: 0
+        }
+    );
+    let ff = to_bytes(
+        3,
+        &reference_shape(),
+        &random_params(&mut rng, 3, &reference_shape(), 1.0, true),
+        &info(),
+    );
+    assert_eq!(
+        load_state_space::<NX, NU, H>(&ff).map(|_| ()).unwrap_err(),
+        LoadError::WrongKind {
+            found: 0,
+            expected: 1
+        }
+    );
+    // Corruption, capacity, NaN.
+    let mut b = bytes.clone();
+    b[bytes.len() / 2] ^= 4;
+    assert_eq!(
+        load_state_space::<NX, NU, H>(&b).map(|_| ()).unwrap_err(),
+        LoadError::BadCrc
+    );
+    assert!(matches!(
+        load_state_space::<NX, NU, 16>(&bytes)
+            .map(|_| ())
+            .unwrap_err(),
+        LoadError::Network(NetError::LayerWidth {
+            got: 24,
+            capacity: 16,
+            ..
+        })
+    ));
+    let mut pn = p.clone();
+    pn[40] = f64::NAN;
+    assert_eq!(
+        load_state_space::<NX, NU, H>(&state_space_to_bytes(NX, NU, H, 6, &pn, &info()))
+            .map(|_| ())
+            .unwrap_err(),
+        LoadError::Network(NetError::NonFinite { index: 40 })
+    );
+}
