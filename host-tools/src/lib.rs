@@ -14,5 +14,6 @@ pub mod figures;
 pub mod pipeline;
 pub mod progress;
 pub mod simulate;
+pub mod ss_train;
 pub mod train;
 pub mod vehicle_file;

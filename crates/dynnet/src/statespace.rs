@@ -283,6 +283,13 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
     /// the input `u(k)`. A non-finite input is rejected (state unchanged,
     /// `y` still the current output).
     pub fn step(&mut self, u: &[T], y: &mut [T]) -> Result<(), StepError> {
+        let mut hid = [T::zero(); H];
+        self.step_hidden(u, y, &mut hid)
+    }
+
+    /// [`StateSpace::step`] that also reports the hidden activations
+    /// `tanh(W₁·[x̂; û] + b₁)` (the trainer's back-propagation needs them).
+    pub fn step_hidden(&mut self, u: &[T], y: &mut [T], hid: &mut [T; H]) -> Result<(), StepError> {
         if u.len() != self.nu || y.len() != self.n_out {
             return Err(StepError::Shape);
         }
@@ -306,7 +313,6 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
                 v
             };
         }
-        let mut hid = [T::zero(); H];
         for j in 0..self.h {
             let mut a = self.b1[j];
             for (w, x) in self.w1x[j][..self.nx].iter().zip(&xn[..self.nx]) {
