@@ -58,6 +58,15 @@ pub struct TrainArgs {
     /// separate sequences (default 5·DT).
     #[arg(long, value_name = "S", requires = "resample")]
     pub max_gap: Option<f64>,
+    /// Model family: `network` (the paper's dynamic network) or
+    /// `statespace` (recurrent state-space model x(k+1) = x(k) + Δt·S⊙MLP;
+    /// its state is the outputs plus roll and pitch; uses the first
+    /// --hidden width, --iters split over the --windows stages).
+    #[arg(long, value_parser = ["network", "statespace"], default_value = "network")]
+    pub model: String,
+    /// State-space training windows in seconds, growing (0 = whole sequence).
+    #[arg(long, value_delimiter = ',', default_value = "6,30,0")]
+    pub windows: Vec<f64>,
     /// Architecture and solver.
     #[command(flatten)]
     pub net: NetArgs,
@@ -331,6 +340,9 @@ fn hash_file(path: &Path) -> String {
 
 /// Runs `rovnet train`.
 pub fn train_cmd(a: &TrainArgs) -> Result<()> {
+    if a.model == "statespace" {
+        return train_state_space(a);
+    }
     let resample = match a.resample {
         Some(dt) if !(dt > 0.0) || !dt.is_finite() => bail!("--resample must be > 0 s (got {dt})"),
         Some(dt) => Some(Resample {
@@ -638,5 +650,119 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         data_dir.display(),
         start.elapsed().as_secs_f64()
     );
+    Ok(())
+}
+
+/// `rovnet train --model statespace`.
+fn train_state_space(a: &TrainArgs) -> Result<()> {
+    use crate::ss_train::{StateProblem, StateSequence};
+    if a.current == CurrentMode::Input {
+        bail!("--model statespace learns the water-relative velocity: use --current relative or ignore");
+    }
+    let dir = a
+        .out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        bail!(
+            "cannot write {}: directory {} does not exist",
+            a.out.display(),
+            dir.display()
+        );
+    }
+    let mut states = a.outputs.clone();
+    for extra in ["phi", "theta"] {
+        if !states.iter().any(|s| s == extra) {
+            states.push(extra.to_string());
+        }
+    }
+    if states.len() > 8 || a.inputs.len() > 8 {
+        bail!("the state-space model holds at most 8 states and 8 inputs");
+    }
+    let h = a.net.hidden.first().copied().unwrap_or(32) as usize;
+    if h == 0 || h > 64 {
+        bail!("--hidden must be 1..=64 for the state-space model");
+    }
+    let to_ss = |s: Vec<Sequence>| {
+        s.into_iter()
+            .map(|q| StateSequence { u: q.x, x: q.y })
+            .collect::<Vec<_>>()
+    };
+    let (train_seqs, dt) = load_sequences(&a.data, &a.inputs, &states, a.current, None)?;
+    let val_seqs = if a.val.is_empty() {
+        vec![]
+    } else {
+        load_sequences(&a.val, &a.inputs, &states, a.current, None)?.0
+    };
+    let mut pr = StateProblem::new(to_ss(train_seqs), h, a.outputs.len(), dt, 60);
+    let windows: Vec<f64> = a
+        .windows
+        .iter()
+        .map(|w| if *w <= 0.0 { 1e9 } else { *w })
+        .collect();
+    eprintln!(
+        "training a state-space model: {} states, {} hidden, {} parameters, windows {:?} s",
+        states.len(),
+        h,
+        pr.n_params(),
+        a.windows
+    );
+    let start = std::time::Instant::now();
+    let per_stage = (a.net.iters / windows.len().max(1)).max(1);
+    let (theta, costs) =
+        crate::ss_train::train(&mut pr, &windows, per_stage, a.net.seed, a.net.time_limit);
+    eprintln!(
+        "BFGS: {} iterations in {:.1} s, final cost {:.6}",
+        costs.len(),
+        start.elapsed().as_secs_f64(),
+        costs.last().copied().unwrap_or(f64::NAN)
+    );
+    let meta = serde_json::json!({
+        "kind": "statespace", "states": states, "current": a.current, "hidden": h, "windows": a.windows,
+        "seed": a.net.seed, "bfgs_iterations": costs.len(), "final_cost": costs.last().copied().unwrap_or(f64::NAN),
+        "data": a.data.iter().map(|p| serde_json::json!({"file": p.display().to_string(), "fnv64": hash_file(p)})).collect::<Vec<_>>(),
+    });
+    let info = dynnet::model::write::ModelInfo {
+        sample_time: dt as f32,
+        input_names: a.inputs.clone(),
+        output_names: a.outputs.clone(),
+        metadata: meta.to_string(),
+    };
+    let bytes = dynnet::model::write::state_space_to_bytes(
+        states.len(),
+        a.inputs.len(),
+        h,
+        a.outputs.len(),
+        &pr.runtime(&theta),
+        &info,
+    );
+    dynnet::load_state_space::<8, 8, 64>(&bytes)
+        .map_err(|e| anyhow::anyhow!("internal error: the model does not validate: {e}"))?;
+    crate::atomic::write_bytes(&a.out, &bytes)?;
+    let mut report = serde_json::json!({"training": {"kind": "statespace", "n_params": pr.n_params(), "iterations": costs.len(), "cost": costs, "seconds": start.elapsed().as_secs_f64()}});
+    if !val_seqs.is_empty() {
+        let ev = crate::eval::evaluate(&crate::eval::EvalArgs {
+            model: a.out.clone(),
+            data: a.val.clone(),
+            baseline: None,
+            arx_data: vec![],
+            plots: None,
+            report: None,
+            train_report: None,
+            json: true,
+        })?;
+        println!(
+            "validation data, free run from the first measured state:\n{}",
+            crate::eval::table(&ev)
+        );
+        report["validation"] = serde_json::json!({"outputs": ev.outputs, "fit": ev.network.fit, "rmse": ev.network.rmse});
+    }
+    let rp = a
+        .report
+        .clone()
+        .unwrap_or_else(|| a.out.with_extension("json"));
+    crate::atomic::write_bytes(&rp, serde_json::to_string_pretty(&report)?.as_bytes())?;
+    println!("wrote {} and {}", a.out.display(), rp.display());
     Ok(())
 }

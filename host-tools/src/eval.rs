@@ -51,8 +51,8 @@ pub struct EvalArgs {
 /// A model file loaded for evaluation (in f64).
 #[derive(Debug)]
 pub struct LoadedModel {
-    /// The network.
-    pub net: Box<HostNetwork<f64>>,
+    /// The network (paper) or the state-space model.
+    pub kind: Kind,
     /// Sample time, s.
     pub sample_time: f64,
     /// Input names.
@@ -65,12 +65,56 @@ pub struct LoadedModel {
     pub current: CurrentMode,
 }
 
+/// The two model families.
+#[derive(Debug)]
+pub enum Kind {
+    /// The paper's dynamic feedforward network, run from rest.
+    Network(Box<HostNetwork<f64>>),
+    /// The recurrent state-space model, started from the measured state;
+    /// the names of all its states (outputs first).
+    StateSpace(Box<crate::ss_train::HostStateSpace>, Vec<String>),
+}
+
+impl LoadedModel {
+    /// Names of the columns the model needs as targets / initial state.
+    pub fn state_names(&self) -> Vec<String> {
+        match &self.kind {
+            Kind::Network(_) => self.outputs.clone(),
+            Kind::StateSpace(_, names) => names.clone(),
+        }
+    }
+
+    /// Free run over a sequence (inputs `x`, measured states `y`, columns as
+    /// [`LoadedModel::state_names`]): the network from rest, the
+    /// state-space model from the first measured state. Returns the outputs.
+    pub fn run(&mut self, x: &[Vec<f64>], y: &[Vec<f64>]) -> Vec<Vec<f64>> {
+        match &mut self.kind {
+            Kind::Network(net) => run_free(net, x),
+            Kind::StateSpace(m, _) => {
+                let n_out = m.shape().3;
+                let _ = m.set_state(&y[0]);
+                let mut out = vec![0.0; n_out];
+                x.iter()
+                    .map(|u| {
+                        let _ = m.step(u, &mut out);
+                        out.clone()
+                    })
+                    .collect()
+            }
+        }
+    }
+}
+
 /// Loads and validates a model file.
 pub fn load_model(path: &Path) -> Result<LoadedModel> {
     let bytes =
         std::fs::read(path).with_context(|| format!("cannot read model {}", path.display()))?;
-    let m = dynnet::load::<4, 64, 8192, 2>(&bytes)
-        .map_err(|e| anyhow!("{}: invalid model file: {e}", path.display()))?;
+    let m = match dynnet::load::<4, 64, 8192, 2>(&bytes) {
+        Err(dynnet::LoadError::WrongKind { found: 1, .. }) => {
+            return load_state_space(path, &bytes)
+        }
+        r => r.map_err(|e| anyhow!("{}: invalid model file: {e}", path.display()))?,
+    };
     let mut flat = vec![0.0f32; m.network.param_count()];
     m.network.to_flat(&mut flat);
     let flat64: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
@@ -81,20 +125,62 @@ pub fn load_model(path: &Path) -> Result<LoadedModel> {
     let metadata: serde_json::Value =
         serde_json::from_str(m.metadata).unwrap_or(serde_json::Value::Null);
     let inputs: Vec<String> = m.input_names.split(',').map(String::from).collect();
-    let current = if inputs.iter().any(|n| n == "current_bx") {
-        CurrentMode::Input
-    } else if metadata["current"] == "relative" {
-        CurrentMode::Relative
-    } else {
-        CurrentMode::Ignore
-    };
+    let current = current_mode(&inputs, &metadata);
     Ok(LoadedModel {
-        net,
+        kind: Kind::Network(net),
         sample_time: m.sample_time as f64,
         inputs,
         outputs: m.output_names.split(',').map(String::from).collect(),
         metadata,
         current,
+    })
+}
+
+fn current_mode(inputs: &[String], metadata: &serde_json::Value) -> CurrentMode {
+    if inputs.iter().any(|n| n == "current_bx") {
+        CurrentMode::Input
+    } else if metadata["current"] == "relative" {
+        CurrentMode::Relative
+    } else {
+        CurrentMode::Ignore
+    }
+}
+
+fn load_state_space(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
+    let m = dynnet::load_state_space::<8, 8, 64>(bytes)
+        .map_err(|e| anyhow!("{}: invalid model file: {e}", path.display()))?;
+    let (nx, nu, h, n_out) = m.model.shape();
+    let mut flat = vec![0.0f32; dynnet::state_space_param_count(nx, nu, h)];
+    m.model.to_flat(&mut flat);
+    let flat64: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
+    let model =
+        crate::ss_train::HostStateSpace::from_flat(nx, nu, h, n_out, m.sample_time as f64, &flat64)
+            .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let metadata: serde_json::Value =
+        serde_json::from_str(m.metadata).unwrap_or(serde_json::Value::Null);
+    let inputs: Vec<String> = m.input_names.split(',').map(String::from).collect();
+    let outputs: Vec<String> = m.output_names.split(',').map(String::from).collect();
+    let states: Vec<String> = metadata["states"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|v| v.as_str().map(String::from))
+                .collect()
+        })
+        .filter(|v: &Vec<String>| v.len() == nx)
+        .ok_or_else(|| {
+            anyhow!(
+                "{}: the metadata lacks the {nx} state names",
+                path.display()
+            )
+        })?;
+    Ok(LoadedModel {
+        kind: Kind::StateSpace(Box::new(model), states),
+        sample_time: m.sample_time as f64,
+        current: current_mode(&inputs, &metadata),
+        inputs,
+        outputs,
+        metadata,
     })
 }
 
@@ -177,7 +263,23 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
         .filter(|n| !n.starts_with("current_b"))
         .cloned()
         .collect();
-    let (seqs, dt) = load_sequences(&a.data, &plain_inputs, &model.outputs, model.current, None)?;
+    let (full, dt) = load_sequences(
+        &a.data,
+        &plain_inputs,
+        &model.state_names(),
+        model.current,
+        None,
+    )?;
+    let n_out = model.outputs.len();
+    // Targets are the outputs (the leading states).
+    let seqs: Vec<Sequence> = full
+        .iter()
+        .map(|s| Sequence {
+            name: s.name.clone(),
+            x: s.x.clone(),
+            y: s.y.iter().map(|r| r[..n_out].to_vec()).collect(),
+        })
+        .collect();
     if (dt - model.sample_time).abs() > 1e-4 * model.sample_time {
         bail!(
             "the data's sample time {dt} s differs from the model's {} s (resample the data, or train a model at this rate)",
@@ -185,10 +287,7 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
         );
     }
     let n_out = model.outputs.len();
-    let preds: Vec<Vec<Vec<f64>>> = seqs
-        .iter()
-        .map(|s| run_free(&mut model.net, &s.x))
-        .collect();
+    let preds: Vec<Vec<Vec<f64>>> = full.iter().map(|s| model.run(&s.x, &s.y)).collect();
     let network = metrics(&seqs, &preds, n_out);
     let want_arx = a.baseline.is_some() || !a.arx_data.is_empty();
     let arx = if want_arx {
@@ -428,12 +527,20 @@ fn write_report(path: &Path, a: &EvalArgs, model: &LoadedModel, ev: &Evaluation)
         .parent()
         .filter(|d| !d.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let shapes: Vec<String> = model
-        .net
-        .shapes()
-        .iter()
-        .map(|s| format!("{} × order {} {:?}", s.width, s.order, s.activation))
-        .collect();
+    let shapes: Vec<String> = match &model.kind {
+        Kind::Network(net) => net
+            .shapes()
+            .iter()
+            .map(|s| format!("{} × order {} {:?}", s.width, s.order, s.activation))
+            .collect(),
+        Kind::StateSpace(m, names) => {
+            let (nx, _, h, _) = m.shape();
+            vec![format!(
+                "state-space model: {nx} states ({}), {h} tanh hidden",
+                names.join(" ")
+            )]
+        }
+    };
     let pngs: Vec<String> = ev
         .figures
         .iter()

@@ -2,7 +2,7 @@
 
 use dynnet::{Activation, LayerShape};
 use host_tools::data::write_csv;
-use host_tools::eval::{dead_reckon, load_model, run_free};
+use host_tools::eval::{dead_reckon, load_model};
 use std::path::Path;
 use std::process::Command;
 
@@ -101,7 +101,7 @@ fn a_model_that_is_the_teacher_scores_100_and_a_constant_scores_0() {
     write_model(&model, &teacher_params());
     let mut m = load_model(&model).unwrap();
     let x = inputs(1500);
-    let y = run_free(&mut m.net, &x);
+    let y = m.run(&x, &[]);
     let data = d.path().join("data.csv");
     write_data(&data, &x, &y);
     let j = json_of(&[
@@ -202,7 +202,7 @@ fn bad_inputs_give_clear_errors() {
     write_model(&model, &teacher_params());
     let mut m = load_model(&model).unwrap();
     let x = inputs(100);
-    let y = run_free(&mut m.net, &x);
+    let y = m.run(&x, &[]);
     let data = d.path().join("data.csv");
     write_data(&data, &x, &y);
     let run = |args: &[&str]| {

@@ -215,3 +215,67 @@ fn irregular_logs_are_an_error_unless_resampled() {
     assert!(json["training"]["n_params"].as_u64().unwrap() > 0);
     assert!(String::from_utf8_lossy(&o.stderr).contains("on 2 sequences"));
 }
+
+#[test]
+fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
+    let d = tempfile::tempdir().unwrap();
+    let data = demo_data(d.path());
+    let out = d.path().join("ss.rvnt");
+    let o = rovnet()
+        .args([
+            "train",
+            "--model",
+            "statespace",
+            "--hidden",
+            "8",
+            "--iters",
+            "60",
+            "--windows",
+            "6,0",
+            "--data",
+        ])
+        .arg(data.join("train_operator.csv"))
+        .arg("--data")
+        .arg(data.join("train_multisine.csv"))
+        .arg("--val")
+        .arg(data.join("val_operator.csv"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(&out).unwrap();
+    let m = dynnet::load_state_space::<8, 8, 64>(&bytes).expect("a state-space model file");
+    assert_eq!(m.model.shape(), (8, 3, 8, 6));
+    assert!(matches!(
+        dynnet::load::<2, 16, 160, 1>(&bytes),
+        Err(dynnet::LoadError::WrongKind {
+            found: 1,
+            expected: 0
+        })
+    ));
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.with_extension("json")).unwrap()).unwrap();
+    let cost = json["training"]["cost"].as_array().unwrap();
+    assert!(
+        cost.last().unwrap().as_f64().unwrap() < 0.5 * cost[0].as_f64().unwrap(),
+        "training must reduce the cost"
+    );
+    let o = rovnet()
+        .args(["evaluate", "--json", "--model"])
+        .arg(&out)
+        .arg("--data")
+        .arg(data.join("test_operator.csv"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ev: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let fits: Vec<f64> = ev["network"]["fit"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(fits.len(), 6);
+    assert!(fits[0] > 50.0, "surge FIT {fits:?}");
+}
