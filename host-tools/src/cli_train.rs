@@ -338,6 +338,30 @@ fn hash_file(path: &Path) -> String {
     format!("{h:016x}")
 }
 
+/// Fails early if `out` cannot be written (its directory is missing).
+fn check_out_dir(out: &Path) -> Result<()> {
+    let dir = out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        bail!(
+            "cannot write {}: directory {} does not exist",
+            out.display(),
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
+/// The data files and their content hashes, for a model's metadata.
+fn data_meta(paths: &[PathBuf]) -> Vec<serde_json::Value> {
+    paths
+        .iter()
+        .map(|p| serde_json::json!({"file": p.display().to_string(), "fnv64": hash_file(p)}))
+        .collect()
+}
+
 /// Runs `rovnet train`.
 pub fn train_cmd(a: &TrainArgs) -> Result<()> {
     if a.model == "statespace" {
@@ -361,25 +385,14 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
         bail!("validation sample time {dtv} s differs from training {dt} s");
     }
     // Check the output path before spending minutes training.
-    let dir = a
-        .out
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    if !dir.is_dir() {
-        bail!(
-            "cannot write {}: directory {} does not exist",
-            a.out.display(),
-            dir.display()
-        );
-    }
+    check_out_dir(&a.out)?;
     let test: Vec<Sequence> = if val_seqs.is_empty() {
         train_seqs.clone()
     } else {
         val_seqs.clone()
     };
     let meta = serde_json::json!({
-        "data": a.data.iter().map(|p| serde_json::json!({"file": p.display().to_string(), "fnv64": hash_file(p)})).collect::<Vec<_>>(),
+        "data": data_meta(&a.data),
         "current": a.current,
         "hidden": a.net.hidden, "order": a.net.order, "output_order": a.net.output_order,
     });
@@ -659,18 +672,7 @@ fn train_state_space(a: &TrainArgs) -> Result<()> {
     if a.current == CurrentMode::Input {
         bail!("--model statespace learns the water-relative velocity: use --current relative or ignore");
     }
-    let dir = a
-        .out
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    if !dir.is_dir() {
-        bail!(
-            "cannot write {}: directory {} does not exist",
-            a.out.display(),
-            dir.display()
-        );
-    }
+    check_out_dir(&a.out)?;
     let mut states = a.outputs.clone();
     for extra in ["phi", "theta"] {
         if !states.iter().any(|s| s == extra) {
@@ -721,7 +723,7 @@ fn train_state_space(a: &TrainArgs) -> Result<()> {
     let meta = serde_json::json!({
         "kind": "statespace", "states": states, "current": a.current, "hidden": h, "windows": a.windows,
         "seed": a.net.seed, "bfgs_iterations": costs.len(), "final_cost": costs.last().copied().unwrap_or(f64::NAN),
-        "data": a.data.iter().map(|p| serde_json::json!({"file": p.display().to_string(), "fnv64": hash_file(p)})).collect::<Vec<_>>(),
+        "data": data_meta(&a.data),
     });
     let info = dynnet::model::write::ModelInfo {
         sample_time: dt as f32,
