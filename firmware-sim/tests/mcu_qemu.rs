@@ -36,6 +36,45 @@ fn skipped(test: &str, why: &str) {
     let _ = writeln!(std::io::stderr(), "SKIPPED {test}: {why}");
 }
 
+/// Builds the image with `cargo build -p mcu --profile mcu --target
+/// thumbv7em-none-eabihf` and the given environment.
+fn build_image(ws: &std::path::Path, env: &[(&str, &std::ffi::OsStr)]) -> std::process::ExitStatus {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let mut c = Command::new(cargo);
+    c.current_dir(ws).args([
+        "build",
+        "-q",
+        "-p",
+        "mcu",
+        "--profile",
+        "mcu",
+        "--target",
+        "thumbv7em-none-eabihf",
+    ]);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.status().expect("cargo")
+}
+
+/// Boots an image under QEMU's mps2-an386 with semihosting, inside `timeout`.
+fn run_qemu(elf: &std::path::Path, seconds: u32) -> std::process::Output {
+    Command::new("timeout")
+        .arg(seconds.to_string())
+        .args([
+            "qemu-system-arm",
+            "-machine",
+            "mps2-an386",
+            "-cpu",
+            "cortex-m4",
+            "-nographic",
+        ])
+        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+        .arg(elf)
+        .output()
+        .expect("qemu")
+}
+
 fn workspace() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .parent()
@@ -50,39 +89,13 @@ fn mcu_image_matches_the_host_bit_for_bit() {
         return;
     }
     let ws = workspace();
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let st = Command::new(cargo)
-        .current_dir(&ws)
-        .args([
-            "build",
-            "-p",
-            "mcu",
-            "--profile",
-            "mcu",
-            "--target",
-            "thumbv7em-none-eabihf",
-        ])
-        .status()
-        .expect("cargo");
+    let st = build_image(&ws, &[]);
     assert!(
         st.success(),
         "building the MCU image failed (is the thumbv7em-none-eabihf target installed?)"
     );
     let elf = ws.join("target/thumbv7em-none-eabihf/mcu/mcu");
-    let out = Command::new("timeout")
-        .arg("120")
-        .args([
-            "qemu-system-arm",
-            "-machine",
-            "mps2-an386",
-            "-cpu",
-            "cortex-m4",
-            "-nographic",
-        ])
-        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
-        .arg(&elf)
-        .output()
-        .expect("qemu");
+    let out = run_qemu(&elf, 120);
     let text = String::from_utf8_lossy(&out.stdout).to_string();
     assert!(
         out.status.success(),
@@ -151,38 +164,15 @@ fn mcu_image_with_a_corrupted_model_reports_it_and_exits_non_zero() {
     let bad = dir.path().join("bad.rvnt");
     std::fs::write(&bad, &bytes).unwrap();
     let target = ws.join("target/mcu-corrupt-model");
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let st = Command::new(cargo)
-        .current_dir(&ws)
-        .env("MCU_MODEL", &bad)
-        .env("CARGO_TARGET_DIR", &target)
-        .args([
-            "build",
-            "-q",
-            "-p",
-            "mcu",
-            "--profile",
-            "mcu",
-            "--target",
-            "thumbv7em-none-eabihf",
-        ])
-        .status()
-        .expect("cargo");
+    let st = build_image(
+        &ws,
+        &[
+            ("MCU_MODEL", bad.as_os_str()),
+            ("CARGO_TARGET_DIR", target.as_os_str()),
+        ],
+    );
     assert!(st.success());
-    let out = Command::new("timeout")
-        .arg("60")
-        .args([
-            "qemu-system-arm",
-            "-machine",
-            "mps2-an386",
-            "-cpu",
-            "cortex-m4",
-            "-nographic",
-        ])
-        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
-        .arg(target.join("thumbv7em-none-eabihf/mcu/mcu"))
-        .output()
-        .expect("qemu");
+    let out = run_qemu(&target.join("thumbv7em-none-eabihf/mcu/mcu"), 60);
     let text = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(1), "{text}");
     assert!(text.contains("MODEL INVALID: CRC mismatch"), "{text}");

@@ -7,11 +7,11 @@ use crate::data::{write_csv, ALL_COLUMNS};
 use crate::excitation::{generate, Excitation};
 use crate::pipeline::TrainOptions;
 use crate::pipeline::{
-    load_sequences, problem, scores, train, write_model, CurrentMode, Resample, TrainReport,
+    load_sequences, scores, train, write_model, CurrentMode, Resample, TrainReport,
 };
 use crate::progress::Progress;
 use crate::simulate::{run, CurrentSpec, InputRow, SimConfig};
-use crate::train::{Arch, Norm, Sequence};
+use crate::train::{Arch, Norm, Problem, Sequence};
 use anyhow::{bail, Context, Result};
 use dynnet::{Activation, LayerShape};
 use std::path::{Path, PathBuf};
@@ -258,11 +258,21 @@ fn fit_and_score(
     let arch = net.arch(n_in, outputs.len())?;
     let norm = Norm::from_data(&train_seqs);
     let arx = Arx::fit(&train_seqs, &norm, 2, 2);
-    let pr = problem(arch.clone(), norm.clone(), train_seqs, net.burn_in);
+    let pr = Problem {
+        arch: arch.clone(),
+        norm: norm.clone(),
+        seqs: train_seqs,
+        burn_in: net.burn_in,
+    };
     let val = if val_seqs.is_empty() {
         None
     } else {
-        Some(problem(arch, norm, val_seqs, net.burn_in))
+        Some(Problem {
+            arch,
+            norm,
+            seqs: val_seqs,
+            burn_in: net.burn_in,
+        })
     };
     eprintln!(
         "training {} parameters on {} sequences ({} samples)",

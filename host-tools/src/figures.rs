@@ -69,6 +69,26 @@ fn atomic<F: FnOnce(&Path) -> Result<(), String>>(path: &Path, draw: F) -> Resul
     })
 }
 
+/// Draws one figure twice, as `stem.png` and `stem.svg`, each written
+/// atomically. (A macro because the drawing code is generic over the
+/// backend, which a closure cannot be.)
+macro_rules! png_and_svg {
+    ($stem:expr, |$root:ident| $draw:expr) => {{
+        init_font();
+        let png = $stem.with_extension("png");
+        let svg = $stem.with_extension("svg");
+        atomic(&png, |p| {
+            let $root = BitMapBackend::new(p, SIZE).into_drawing_area();
+            $draw
+        })?;
+        atomic(&svg, |p| {
+            let $root = SVGBackend::new(p, SIZE).into_drawing_area();
+            $draw
+        })?;
+        Ok(vec![png, svg])
+    }};
+}
+
 fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in vals.filter(|v| v.is_finite()) {
@@ -160,28 +180,7 @@ fn draw_panels<DB: DrawingBackend>(
 
 /// Writes `stem.png` and `stem.svg` of stacked time panels.
 pub fn time_panels(stem: &Path, title: &str, t: &[f64], panels: &[Panel]) -> Result<Vec<PathBuf>> {
-    init_font();
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
-    atomic(&png, |p| {
-        draw_panels(
-            BitMapBackend::new(p, SIZE).into_drawing_area(),
-            title,
-            t,
-            panels,
-            true,
-        )
-    })?;
-    atomic(&svg, |p| {
-        draw_panels(
-            SVGBackend::new(p, SIZE).into_drawing_area(),
-            title,
-            t,
-            panels,
-            true,
-        )
-    })?;
-    Ok(vec![png, svg])
+    png_and_svg!(stem, |root| draw_panels(root, title, t, panels, true))
 }
 
 fn draw_trajectory<DB: DrawingBackend>(
@@ -260,24 +259,7 @@ fn draw_trajectory<DB: DrawingBackend>(
 
 /// Fig. 7: `stem.png`/`.svg`, positions as NED `[x y z]`.
 pub fn trajectory(stem: &Path, measured: &[[f64; 3]], model: &[[f64; 3]]) -> Result<Vec<PathBuf>> {
-    init_font();
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
-    atomic(&png, |p| {
-        draw_trajectory(
-            BitMapBackend::new(p, SIZE).into_drawing_area(),
-            measured,
-            model,
-        )
-    })?;
-    atomic(&svg, |p| {
-        draw_trajectory(
-            SVGBackend::new(p, SIZE).into_drawing_area(),
-            measured,
-            model,
-        )
-    })?;
-    Ok(vec![png, svg])
+    png_and_svg!(stem, |root| draw_trajectory(root, measured, model))
 }
 
 fn draw_mse<DB: DrawingBackend>(
@@ -354,14 +336,5 @@ fn draw_mse<DB: DrawingBackend>(
 
 /// Fig. 11: `stem.png`/`.svg`.
 pub fn mse(stem: &Path, train: &[f64], val: &[f64]) -> Result<Vec<PathBuf>> {
-    init_font();
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
-    atomic(&png, |p| {
-        draw_mse(BitMapBackend::new(p, SIZE).into_drawing_area(), train, val)
-    })?;
-    atomic(&svg, |p| {
-        draw_mse(SVGBackend::new(p, SIZE).into_drawing_area(), train, val)
-    })?;
-    Ok(vec![png, svg])
+    png_and_svg!(stem, |root| draw_mse(root, train, val))
 }

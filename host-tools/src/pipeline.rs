@@ -5,7 +5,7 @@ use crate::bfgs::{Method, Settings, State, Stop};
 
 use crate::data::{read_table, CURRENT_COLUMNS};
 use crate::progress::Progress;
-use crate::train::{Arch, Norm, Problem, Sequence};
+use crate::train::{Problem, Sequence};
 use anyhow::{bail, Result};
 use std::path::Path;
 
@@ -464,20 +464,10 @@ pub fn write_model(
     crate::atomic::write_bytes(path, &bytes)
 }
 
-/// Builds the problem for an architecture.
-pub fn problem(arch: Arch, norm: Norm, seqs: Vec<Sequence>, burn_in: usize) -> Problem {
-    Problem {
-        arch,
-        norm,
-        seqs,
-        burn_in,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::train::Arch;
+    use crate::train::{Arch, Norm};
 
     #[test]
     fn resampling_holds_inputs_interpolates_states_and_splits_gaps() {

@@ -7,15 +7,7 @@ use dynnet::{load, Activation, LayerShape, LoadError, NetError, RefNetwork};
 use proptest::prelude::*;
 
 fn info() -> ModelInfo {
-    ModelInfo {
-        sample_time: 0.1,
-        input_names: vec!["tau_x".into(), "tau_z".into(), "tau_n".into()],
-        output_names: ["u", "v", "w", "p", "q", "r"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
-        metadata: "{\"note\":\"test fixture\"}".into(),
-    }
+    model_info("{\"note\":\"test fixture\"}")
 }
 
 /// The deterministic reference model (also the committed fixture).

@@ -53,15 +53,7 @@ fn params(rng: &mut Lcg, h: usize) -> Vec<f64> {
 }
 
 fn info() -> ModelInfo {
-    ModelInfo {
-        sample_time: 0.1,
-        input_names: vec!["tau_x".into(), "tau_z".into(), "tau_n".into()],
-        output_names: ["u", "v", "w", "p", "q", "r"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
-        metadata: "{}".into(),
-    }
+    model_info("{}")
 }
 
 #[test]

@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 use dynnet::filter::{stable_pair, stable_single};
+use dynnet::model::write::ModelInfo;
 use dynnet::{Activation, LayerShape};
 
 pub struct Lcg(pub u64);
@@ -123,4 +124,18 @@ pub fn operator_input(rng: &mut Lcg, n: usize, scale: [f64; 3]) -> Vec<[f64; 3]>
         out.push(level);
     }
     out
+}
+
+/// The names and sample time of a zak110 model (3 thrust inputs, 6
+/// velocities, 10 Hz) with the given metadata.
+pub fn model_info(metadata: &str) -> ModelInfo {
+    ModelInfo {
+        sample_time: 0.1,
+        input_names: vec!["tau_x".into(), "tau_z".into(), "tau_n".into()],
+        output_names: ["u", "v", "w", "p", "q", "r"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+        metadata: metadata.into(),
+    }
 }
