@@ -57,7 +57,7 @@ pub const LOG_COLUMNS: &[&str] = &[
 ];
 
 /// Errors at the end of one dropout, horizontal, m.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct DropoutResult {
     /// Window, s.
     pub window: [f64; 2],
@@ -70,7 +70,7 @@ pub struct DropoutResult {
 }
 
 /// The run's summary.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct Summary {
     /// Ticks run.
     pub ticks: usize,

@@ -117,27 +117,33 @@ impl Arx {
         }
     }
 
-    /// Free-run simulation (physical units) from the first measured output.
-    pub fn simulate(&self, x: &[Vec<f64>], y0: &[f64]) -> Vec<Vec<f64>> {
+    fn norm_u(&self, x: &[Vec<f64>]) -> Vec<Vec<f64>> {
         let nm = &self.norm;
-        let u: Vec<Vec<f64>> = x
-            .iter()
+        x.iter()
             .map(|r| {
                 r.iter()
                     .enumerate()
                     .map(|(i, v)| (v - nm.in_mean[i]) / nm.in_std[i])
                     .collect()
             })
-            .collect();
-        let mut yh: Vec<Vec<f64>> = Vec::with_capacity(x.len());
-        yh.push(
-            y0.iter()
-                .enumerate()
-                .map(|(i, v)| (v - nm.out_mean[i]) / nm.out_std[i])
-                .collect(),
-        );
-        for k in 1..x.len() {
-            let r = regressor(self.na, self.nb, &yh, &u, k);
+            .collect()
+    }
+
+    fn norm_y(&self, y: &[f64]) -> Vec<f64> {
+        let nm = &self.norm;
+        y.iter()
+            .enumerate()
+            .map(|(i, v)| (v - nm.out_mean[i]) / nm.out_std[i])
+            .collect()
+    }
+
+    /// Runs the recursion from `k0 + 1` to `end` on the normalised history
+    /// `yh` (which holds samples `..=k0`); returns samples `k0..end` in
+    /// physical units.
+    fn run(&self, u: &[Vec<f64>], mut yh: Vec<Vec<f64>>, k0: usize, end: usize) -> Vec<Vec<f64>> {
+        let nm = &self.norm;
+        for k in k0 + 1..end {
+            let r = regressor(self.na, self.nb, &yh, u, k);
             let next: Vec<f64> = self
                 .theta
                 .iter()
@@ -151,7 +157,8 @@ impl Arx {
                 .collect();
             yh.push(next);
         }
-        yh.iter()
+        yh[k0..end]
+            .iter()
             .map(|r| {
                 r.iter()
                     .enumerate()
@@ -159,5 +166,22 @@ impl Arx {
                     .collect()
             })
             .collect()
+    }
+
+    /// Free-run simulation (physical units) from the first measured output.
+    pub fn simulate(&self, x: &[Vec<f64>], y0: &[f64]) -> Vec<Vec<f64>> {
+        if x.is_empty() {
+            return vec![];
+        }
+        self.run(&self.norm_u(x), vec![self.norm_y(y0)], 0, x.len())
+    }
+
+    /// Outputs over `k0..end` predicted from the measured outputs up to
+    /// `k0` (and the measured inputs): a horizon-(end − k0) prediction.
+    pub fn predict(&self, x: &[Vec<f64>], y: &[Vec<f64>], k0: usize, end: usize) -> Vec<Vec<f64>> {
+        let lo = k0.saturating_sub(self.na.max(self.nb));
+        let u = self.norm_u(&x[lo..end]);
+        let yh: Vec<Vec<f64>> = y[lo..=k0].iter().map(|r| self.norm_y(r)).collect();
+        self.run(&u, yh, k0 - lo, end - lo)
     }
 }

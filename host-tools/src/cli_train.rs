@@ -61,7 +61,7 @@ pub struct TrainArgs {
     /// Model family: `network` (the paper's dynamic network) or
     /// `statespace` (recurrent state-space model x(k+1) = x(k) + Δt·S⊙MLP;
     /// its state is the outputs plus roll and pitch; uses the first
-    /// --hidden width, --iters split over the --windows stages).
+    /// one --hidden width, --iters per --windows stage).
     #[arg(long, value_parser = ["network", "statespace"], default_value = "network")]
     pub model: String,
     /// State-space training windows in seconds, growing (0 = whole sequence).
@@ -75,8 +75,9 @@ pub struct TrainArgs {
 /// Architecture and solver options.
 #[derive(Debug, Clone, clap::Args)]
 pub struct NetArgs {
-    /// Hidden layer widths, e.g. 16 or 16,8.
-    #[arg(long, value_delimiter = ',', default_value = "16")]
+    /// Hidden layer widths, e.g. 16 or 16,8 (default 16; the state-space
+    /// model: one width, default 32).
+    #[arg(long, value_delimiter = ',')]
     pub hidden: Vec<u8>,
     /// Filter order of the hidden neurons.
     #[arg(long, default_value_t = 2)]
@@ -93,12 +94,14 @@ pub struct NetArgs {
     /// Samples at the start of each sequence excluded from the cost.
     #[arg(long, default_value_t = 0)]
     pub burn_in: usize,
-    /// BFGS iteration cap.
-    #[arg(long, default_value_t = 300)]
-    pub iters: usize,
-    /// Wall-clock limit, s.
-    #[arg(long, default_value_t = 120.0)]
-    pub time_limit: f64,
+    /// BFGS iteration cap (default 300; the state-space model: per window
+    /// stage, default 500).
+    #[arg(long)]
+    pub iters: Option<usize>,
+    /// Wall-clock limit, s (default 120; the state-space model 300, shared
+    /// by its window stages).
+    #[arg(long)]
+    pub time_limit: Option<f64>,
     /// Scale V(0) by sᵀr/rᵀr after the first step (the textbook start)
     /// instead of the paper's V(0) = I. On the zak110 demo data the paper's
     /// start reached the same cost in about half the iterations (3 seeds).
@@ -107,9 +110,10 @@ pub struct NetArgs {
     /// Seed of the initialisation.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Stop after this many iterations without a better validation cost.
-    #[arg(long, default_value_t = 40)]
-    pub patience: usize,
+    /// Stop after this many iterations without a better validation cost
+    /// (default 40; the state-space model: 100, in its last stage).
+    #[arg(long)]
+    pub patience: Option<usize>,
     /// Use L-BFGS with this many correction pairs instead of dense BFGS
     /// (for large networks: O(m·P) instead of O(P²) per iteration).
     #[arg(long, value_name = "M")]
@@ -126,6 +130,9 @@ pub struct NetArgs {
     /// Continue from --checkpoint (same data and options required).
     #[arg(long, requires = "checkpoint")]
     pub resume: bool,
+    /// Set for the state-space family (its defaults differ).
+    #[arg(skip)]
+    pub state_space: bool,
 }
 
 /// Hidden activation choice.
@@ -140,6 +147,35 @@ pub enum Act {
 }
 
 impl NetArgs {
+    /// Hidden widths, with the family's default.
+    pub fn hidden(&self) -> Vec<u8> {
+        if !self.hidden.is_empty() {
+            self.hidden.clone()
+        } else if self.state_space {
+            vec![32]
+        } else {
+            vec![16]
+        }
+    }
+
+    /// Iteration cap (per stage for the state-space model).
+    pub fn iters(&self) -> usize {
+        self.iters
+            .unwrap_or(if self.state_space { 500 } else { 300 })
+    }
+
+    /// Wall-clock limit, s.
+    pub fn time_limit(&self) -> f64 {
+        self.time_limit
+            .unwrap_or(if self.state_space { 300.0 } else { 120.0 })
+    }
+
+    /// Early-stop patience.
+    pub fn patience(&self) -> usize {
+        self.patience
+            .unwrap_or(if self.state_space { 100 } else { 40 })
+    }
+
     fn arch(&self, n_inputs: usize, n_outputs: usize) -> Result<Arch> {
         let act = match self.activation {
             Act::Tanh => Activation::Tanh,
@@ -147,7 +183,7 @@ impl NetArgs {
             Act::FastTanh => Activation::FastTanh,
         };
         let mut shapes: Vec<LayerShape> = self
-            .hidden
+            .hidden()
             .iter()
             .map(|&w| LayerShape {
                 width: w,
@@ -171,14 +207,20 @@ impl NetArgs {
 
     fn settings(&self) -> Settings {
         Settings {
-            max_iters: self.iters,
-            time_limit: self.time_limit,
+            max_iters: self.iters(),
+            time_limit: self.time_limit(),
             scaled_start: self.scaled_start,
             ..Default::default()
         }
     }
 
     fn options(&self, arch: &Arch, seqs: &[Sequence]) -> TrainOptions {
+        self.options_for(&format!("{arch:?}"), seqs)
+    }
+
+    /// Options with a fingerprint of the data, `model` (a description of
+    /// the architecture) and the options that change the iterates.
+    fn options_for(&self, model: &str, seqs: &[Sequence]) -> TrainOptions {
         // FNV-1a over the data bits, the architecture and the options that
         // change the iterates: a checkpoint only resumes the same problem.
         let mut h: u64 = 0xcbf29ce484222325;
@@ -196,7 +238,7 @@ impl NetArgs {
             }
         }
         eat(format!(
-            "{arch:?}{}{:?}{}{}{}",
+            "{model}{}{:?}{}{}{}",
             self.seed, self.lbfgs, self.scaled_start, self.burn_in, self.restarts
         )
         .as_bytes());
@@ -204,7 +246,7 @@ impl NetArgs {
             settings: self.settings(),
             method: self.lbfgs.map(Method::Lbfgs).unwrap_or(Method::Bfgs),
             seed: self.seed,
-            patience: self.patience,
+            patience: self.patience(),
             restarts: self.restarts.max(1),
             checkpoint: self.checkpoint.clone(),
             checkpoint_every: self.checkpoint_every,
@@ -256,6 +298,7 @@ fn fit_and_score(
 ) -> Result<Outcome> {
     let n_in = train_seqs[0].x[0].len();
     let arch = net.arch(n_in, outputs.len())?;
+    let ranges = data_ranges(&train_seqs, inputs.len(), outputs.len());
     let norm = Norm::from_data(&train_seqs);
     let arx = Arx::fit(&train_seqs, &norm, 2, 2);
     let pr = Problem {
@@ -280,7 +323,7 @@ fn fit_and_score(
         pr.seqs.len(),
         pr.seqs.iter().map(|s| s.x.len()).sum::<usize>()
     );
-    let mut progress = Progress::new((net.iters * net.restarts.max(1)) as u64, "train");
+    let mut progress = Progress::new((net.iters() * net.restarts.max(1)) as u64, "train");
     let opts = net.options(&pr.arch, &pr.seqs);
     let (theta, report) = train(&pr, val.as_ref(), &opts, &mut progress)?;
     eprintln!(
@@ -299,6 +342,7 @@ fn fit_and_score(
         .collect();
     let (fit_arx, rmse_arx) = scores(test_seqs, &arx_preds, outputs.len());
     let mut meta = metadata;
+    merge(&mut meta, ranges);
     meta["bfgs_iterations"] = report.iterations.into();
     meta["final_cost"] = report.cost.last().copied().unwrap_or(f64::NAN).into();
     meta["seed"] = net.seed.into();
@@ -364,6 +408,35 @@ fn check_out_dir(out: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Each input's (min, max) and each output's largest magnitude in the
+/// training data, for the model's metadata (the evaluator's boundedness
+/// check holds the inputs at these extremes).
+fn data_ranges(seqs: &[Sequence], n_in: usize, n_out: usize) -> serde_json::Value {
+    let mut lo = vec![f64::INFINITY; n_in];
+    let mut hi = vec![f64::NEG_INFINITY; n_in];
+    let mut absmax = vec![0.0f64; n_out];
+    for s in seqs {
+        for (x, y) in s.x.iter().zip(&s.y) {
+            for i in 0..n_in {
+                lo[i] = lo[i].min(x[i]);
+                hi[i] = hi[i].max(x[i]);
+            }
+            for i in 0..n_out {
+                absmax[i] = absmax[i].max(y[i].abs());
+            }
+        }
+    }
+    let range: Vec<[f64; 2]> = lo.iter().zip(&hi).map(|(a, b)| [*a, *b]).collect();
+    serde_json::json!({"input_range": range, "output_absmax": absmax})
+}
+
+/// Adds the fields of `extra` (an object) to `meta`.
+fn merge(meta: &mut serde_json::Value, extra: serde_json::Value) {
+    if let (Some(m), serde_json::Value::Object(e)) = (meta.as_object_mut(), extra) {
+        m.extend(e);
+    }
+}
+
 /// The data files and their content hashes, for a model's metadata.
 fn data_meta(paths: &[PathBuf]) -> Vec<serde_json::Value> {
     paths
@@ -372,19 +445,23 @@ fn data_meta(paths: &[PathBuf]) -> Vec<serde_json::Value> {
         .collect()
 }
 
-/// Runs `rovnet train`.
-pub fn train_cmd(a: &TrainArgs) -> Result<()> {
-    if a.model == "statespace" {
-        return train_state_space(a);
-    }
-    let resample = match a.resample {
+fn resample_of(a: &TrainArgs) -> Result<Option<Resample>> {
+    Ok(match a.resample {
         Some(dt) if !(dt > 0.0) || !dt.is_finite() => bail!("--resample must be > 0 s (got {dt})"),
         Some(dt) => Some(Resample {
             dt,
             max_gap: a.max_gap.unwrap_or(5.0 * dt),
         }),
         None => None,
-    };
+    })
+}
+
+/// Runs `rovnet train`.
+pub fn train_cmd(a: &TrainArgs) -> Result<()> {
+    if a.model == "statespace" {
+        return train_state_space(a);
+    }
+    let resample = resample_of(a)?;
     let (train_seqs, dt) = load_sequences(&a.data, &a.inputs, &a.outputs, a.current, resample)?;
     let (val_seqs, dtv) = if a.val.is_empty() {
         (vec![], dt)
@@ -404,7 +481,7 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
     let meta = serde_json::json!({
         "data": data_meta(&a.data),
         "current": a.current,
-        "hidden": a.net.hidden, "order": a.net.order, "output_order": a.net.output_order,
+        "hidden": a.net.hidden(), "order": a.net.order, "output_order": a.net.output_order,
     });
     let o = fit_and_score(
         &a.net, &a.inputs, &a.outputs, train_seqs, val_seqs, &test, dt, &a.out, meta,
@@ -582,16 +659,17 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         activation: Act::FastTanh,
         no_bias: false,
         burn_in: 0,
-        iters: if a.quick { 15 } else { 400 },
-        time_limit: if a.quick { 30.0 } else { 120.0 },
+        iters: Some(if a.quick { 15 } else { 400 }),
+        time_limit: Some(if a.quick { 30.0 } else { 120.0 }),
         scaled_start: false,
         seed: 1,
-        patience: 60,
+        patience: Some(60),
         lbfgs: None,
         restarts: 1,
         checkpoint: None,
         checkpoint_every: 10,
         resume: false,
+        state_space: false,
     };
     let model = a.out.join("model.rvnt");
     let meta = serde_json::json!({"demo": true, "vehicle": "zak110", "current": "relative", "quick": a.quick});
@@ -604,19 +682,48 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         &train_json,
         serde_json::to_string_pretty(&training)?.as_bytes(),
     )?;
+    // The second model family: the recurrent state-space model.
     eprintln!(
-        "[{:5.1} s] evaluating on the test maneuvers, drawing figures",
+        "[{:5.1} s] training the state-space model",
+        start.elapsed().as_secs_f64()
+    );
+    let ss_net = NetArgs {
+        hidden: vec![32],
+        iters: Some(if a.quick { 8 } else { 500 }),
+        time_limit: Some(if a.quick { 30.0 } else { 300.0 }),
+        patience: Some(100),
+        activation: Act::Tanh,
+        state_space: true,
+        ..net.clone()
+    };
+    let ss_model = a.out.join("ss_model.rvnt");
+    let ss_report = fit_state_space(
+        &ss_net,
+        &[6.0, 30.0, 0.0],
+        &inputs,
+        &outputs,
+        mode,
+        None,
+        &tr,
+        &va,
+        &ss_model,
+        serde_json::json!({"demo": true, "vehicle": "zak110", "quick": a.quick}),
+    )?;
+    crate::atomic::write_bytes(
+        &ss_model.with_extension("json"),
+        serde_json::to_string_pretty(&serde_json::json!({"training": ss_report}))?.as_bytes(),
+    )?;
+    eprintln!(
+        "[{:5.1} s] evaluating both models and ARX on the test maneuvers (free run, 10 s and 60 s horizons, 30-min boundedness), drawing figures",
         start.elapsed().as_secs_f64()
     );
     let eval_args = crate::eval::EvalArgs {
-        model: model.clone(),
-        data: te.clone(),
         baseline: Some("arx".into()),
         arx_data: tr.clone(),
         plots: Some(a.out.join("figures")),
         report: Some(a.out.join("report.html")),
         train_report: Some(train_json.clone()),
-        json: false,
+        ..crate::eval::EvalArgs::new(vec![model.clone(), ss_model.clone()], te.clone())
     };
     let ev = crate::eval::evaluate(&eval_args)?;
     // The firmware in the loop: the lawn-mower scenario with this model.
@@ -650,14 +757,10 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         sc.name, sim_text
     );
     crate::atomic::write_bytes(&report_path, html.replace("</body>", &section).as_bytes())?;
-    let arx = ev.arx.clone().unwrap_or(crate::eval::Metrics {
-        fit: vec![],
-        rmse: vec![],
-    });
     let json = serde_json::json!({
-        "training": o.report,
-        "test": {"outputs": ev.outputs, "fit": ev.network.fit, "rmse": ev.network.rmse, "arx_fit": arx.fit, "arx_rmse": arx.rmse},
-        "figures": ev.figures,
+        "training": {"network": o.report, "statespace": ss_report},
+        "test": ev,
+        "firmware_sim": sim,
     });
     crate::atomic::write_bytes(
         &a.out.join("report.json"),
@@ -666,8 +769,9 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     println!("\n{}", crate::eval::table(&ev));
     print!("{sim_text}");
     println!(
-        "model:   {}\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
+        "models:  {} (paper's network), {} (state-space)\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
         model.display(),
+        ss_model.display(),
         a.out.join("report.html").display(),
         a.out.join("figures").display(),
         data_dir.display(),
@@ -676,105 +780,176 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     Ok(())
 }
 
-/// `rovnet train --model statespace`.
-fn train_state_space(a: &TrainArgs) -> Result<()> {
-    use crate::ss_train::{StateProblem, StateSequence};
-    if a.current == CurrentMode::Input {
-        bail!("--model statespace learns the water-relative velocity: use --current relative or ignore");
-    }
-    check_out_dir(&a.out)?;
-    let mut states = a.outputs.clone();
+/// The states of a state-space model: the outputs, then roll and pitch
+/// (which drive the restoring moments) unless already outputs.
+fn state_names(outputs: &[String]) -> Vec<String> {
+    let mut states = outputs.to_vec();
     for extra in ["phi", "theta"] {
         if !states.iter().any(|s| s == extra) {
             states.push(extra.to_string());
         }
     }
-    if states.len() > 8 || a.inputs.len() > 8 {
-        bail!("the state-space model holds at most 8 states and 8 inputs");
+    states
+}
+
+/// Trains a state-space model on `train` (selected on `val`) and writes it
+/// to `out`; returns the training report.
+fn fit_state_space(
+    net: &NetArgs,
+    windows_s: &[f64],
+    inputs: &[String],
+    outputs: &[String],
+    current: CurrentMode,
+    resample: Option<Resample>,
+    train: &[PathBuf],
+    val: &[PathBuf],
+    out: &Path,
+    metadata: serde_json::Value,
+) -> Result<TrainReport> {
+    use crate::ss_train::{StateProblem, StateSequence};
+    if current == CurrentMode::Input {
+        bail!("--model statespace learns the water-relative velocity: use --current relative or ignore");
     }
-    let h = a.net.hidden.first().copied().unwrap_or(32) as usize;
-    if h == 0 || h > 64 {
-        bail!("--hidden must be 1..=64 for the state-space model");
+    let states = state_names(outputs);
+    if states.len() > 8 || inputs.len() > 8 {
+        bail!(
+            "the state-space model holds at most 8 states and 8 inputs (got {} states: {}, and {} inputs)",
+            states.len(),
+            states.join(","),
+            inputs.len()
+        );
     }
-    let to_ss = |s: Vec<Sequence>| {
-        s.into_iter()
-            .map(|q| StateSequence { u: q.x, x: q.y })
+    let hidden = net.hidden();
+    if hidden.len() != 1 || hidden[0] == 0 || hidden[0] > 64 {
+        bail!(
+            "--hidden for the state-space model is one width in 1..=64 (got {:?})",
+            hidden
+        );
+    }
+    let h = hidden[0] as usize;
+    if windows_s.is_empty() || windows_s.iter().any(|w| !w.is_finite() || *w < 0.0) {
+        bail!("--windows must be seconds ≥ 0 (0 = the whole sequence), e.g. 6,30,0");
+    }
+    let to_ss = |s: &[Sequence]| {
+        s.iter()
+            .map(|q| StateSequence {
+                u: q.x.clone(),
+                x: q.y.clone(),
+            })
             .collect::<Vec<_>>()
     };
-    let (train_seqs, dt) = load_sequences(&a.data, &a.inputs, &states, a.current, None)?;
-    let val_seqs = if a.val.is_empty() {
+    let (train_seqs, dt) = load_sequences(train, inputs, &states, current, resample)?;
+    let val_seqs = if val.is_empty() {
         vec![]
     } else {
-        load_sequences(&a.val, &a.inputs, &states, a.current, None)?.0
+        let (v, dtv) = load_sequences(val, inputs, &states, current, resample)?;
+        if (dtv - dt).abs() > 1e-6 * dt {
+            bail!("validation sample time {dtv} s differs from training {dt} s");
+        }
+        v
     };
-    let mut pr = StateProblem::new(to_ss(train_seqs), h, a.outputs.len(), dt, 60);
-    let windows: Vec<f64> = a
-        .windows
+    let ranges = data_ranges(&train_seqs, inputs.len(), outputs.len());
+    let mut pr = StateProblem::new(to_ss(&train_seqs), h, outputs.len(), dt, 60);
+    let val_pr = (!val_seqs.is_empty()).then(|| {
+        let mut v = StateProblem::new(to_ss(&val_seqs), h, outputs.len(), dt, usize::MAX / 4);
+        v.fixed = pr.fixed.clone(); // the training normalisation
+        v
+    });
+    let windows: Vec<f64> = windows_s
         .iter()
         .map(|w| if *w <= 0.0 { 1e9 } else { *w })
         .collect();
     eprintln!(
-        "training a state-space model: {} states, {} hidden, {} parameters, windows {:?} s",
+        "training a state-space model: {} states ({}), {h} hidden, {} parameters, windows {} s, on {} sequences ({} samples)",
         states.len(),
-        h,
+        states.join(" "),
         pr.n_params(),
-        a.windows
+        windows_s
+            .iter()
+            .map(|w| if *w <= 0.0 { "whole".to_string() } else { w.to_string() })
+            .collect::<Vec<_>>()
+            .join(" → "),
+        train_seqs.len(),
+        train_seqs.iter().map(|s| s.x.len()).sum::<usize>()
     );
-    let start = std::time::Instant::now();
-    let per_stage = (a.net.iters / windows.len().max(1)).max(1);
-    let (theta, costs) =
-        crate::ss_train::train(&mut pr, &windows, per_stage, a.net.seed, a.net.time_limit);
+    let opts = net.options_for(
+        &format!("statespace h{h} states {states:?} windows {windows:?} dt {dt}"),
+        &[train_seqs, val_seqs].concat(),
+    );
+    let mut progress = Progress::new(
+        (net.iters() * windows.len() * net.restarts.max(1)) as u64,
+        "train",
+    );
+    let (theta, report) =
+        crate::ss_train::train(&mut pr, val_pr.as_ref(), &windows, &opts, &mut progress)?;
     eprintln!(
-        "BFGS: {} iterations in {:.1} s, final cost {:.6}",
-        costs.len(),
-        start.elapsed().as_secs_f64(),
-        costs.last().copied().unwrap_or(f64::NAN)
+        "BFGS: {} iterations in {:.1} s, stopped on {:?}, final cost {:.6}",
+        report.iterations,
+        report.seconds,
+        report.stop,
+        report.cost.last().copied().unwrap_or(f64::NAN)
     );
-    let meta = serde_json::json!({
-        "kind": "statespace", "states": states, "current": a.current, "hidden": h, "windows": a.windows,
-        "seed": a.net.seed, "bfgs_iterations": costs.len(), "final_cost": costs.last().copied().unwrap_or(f64::NAN),
-        "data": data_meta(&a.data),
-    });
+    let mut meta = metadata;
+    merge(&mut meta, ranges);
+    meta["kind"] = "statespace".into();
+    meta["states"] = serde_json::json!(states);
+    meta["current"] = serde_json::json!(current);
+    meta["hidden"] = h.into();
+    meta["windows"] = serde_json::json!(windows_s);
+    meta["seed"] = report.seed.into();
+    meta["bfgs_iterations"] = report.iterations.into();
+    meta["final_cost"] = report.cost.last().copied().unwrap_or(f64::NAN).into();
     let info = dynnet::model::write::ModelInfo {
         sample_time: dt as f32,
-        input_names: a.inputs.clone(),
-        output_names: a.outputs.clone(),
+        input_names: inputs.to_vec(),
+        output_names: outputs.to_vec(),
         metadata: meta.to_string(),
     };
     let bytes = dynnet::model::write::state_space_to_bytes(
         states.len(),
-        a.inputs.len(),
+        inputs.len(),
         h,
-        a.outputs.len(),
+        outputs.len(),
         &pr.runtime(&theta),
         &info,
     );
+    // Never write what the controller could not load.
     dynnet::load_state_space::<8, 8, 64>(&bytes)
         .map_err(|e| anyhow::anyhow!("internal error: the model does not validate: {e}"))?;
-    crate::atomic::write_bytes(&a.out, &bytes)?;
-    let mut report = serde_json::json!({"training": {"kind": "statespace", "n_params": pr.n_params(), "iterations": costs.len(), "cost": costs, "seconds": start.elapsed().as_secs_f64()}});
-    if !val_seqs.is_empty() {
+    crate::atomic::write_bytes(out, &bytes)?;
+    Ok(report)
+}
+
+/// `rovnet train --model statespace`.
+fn train_state_space(a: &TrainArgs) -> Result<()> {
+    check_out_dir(&a.out)?;
+    let mut net = a.net.clone();
+    net.state_space = true;
+    let resample = resample_of(a)?;
+    let meta = serde_json::json!({ "data": data_meta(&a.data) });
+    let report = fit_state_space(
+        &net, &a.windows, &a.inputs, &a.outputs, a.current, resample, &a.data, &a.val, &a.out,
+        meta,
+    )?;
+    let mut json = serde_json::json!({ "training": report });
+    if !a.val.is_empty() {
         let ev = crate::eval::evaluate(&crate::eval::EvalArgs {
-            model: a.out.clone(),
-            data: a.val.clone(),
-            baseline: None,
-            arx_data: vec![],
-            plots: None,
-            report: None,
-            train_report: None,
             json: true,
+            ..crate::eval::EvalArgs::new(vec![a.out.clone()], a.val.clone())
         })?;
         println!(
-            "validation data, free run from the first measured state:\n{}",
+            "validation data:\n{}",
             crate::eval::table(&ev)
         );
-        report["validation"] = serde_json::json!({"outputs": ev.outputs, "fit": ev.network.fit, "rmse": ev.network.rmse});
+        json["validation"] = serde_json::to_value(&ev)?;
+    } else {
+        println!("(no --val given: no validation scores)");
     }
     let rp = a
         .report
         .clone()
         .unwrap_or_else(|| a.out.with_extension("json"));
-    crate::atomic::write_bytes(&rp, serde_json::to_string_pretty(&report)?.as_bytes())?;
+    crate::atomic::write_bytes(&rp, serde_json::to_string_pretty(&json)?.as_bytes())?;
     println!("wrote {} and {}", a.out.display(), rp.display());
     Ok(())
 }

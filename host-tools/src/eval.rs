@@ -9,20 +9,33 @@ use anyhow::{anyhow, bail, Context, Result};
 use dynnet::HostNetwork;
 use std::path::{Path, PathBuf};
 
-/// Evaluate a model file on CSV logs.
+/// Evaluate model files on CSV logs, side by side.
 ///
-/// Runs the network freely from rest over each file (never fed measured
-/// states) and prints RMSE and FIT % per output, with an ARX baseline.
+/// Each model is scored per output (RMSE, FIT %) in two ways:
+///
+/// * free run over each whole file: the paper's network from rest, the
+///   state-space model from the first measured state (neither is ever fed
+///   measured states afterwards);
+/// * horizon-H predictions: the file is cut into windows of H s, each
+///   predicted from its start — the state-space model from the measured
+///   state there, the paper's network (whose filter states have no physical
+///   meaning and cannot be set from a measurement) from rest after a burn-in
+///   on the preceding --burn-in s of inputs, ARX from the measured past
+///   outputs.
+///
+/// With --arx-data (or --baseline arx), a linear ARX model is scored too.
+/// Each model's 30-minute free run at zero and full ± input is checked for
+/// boundedness.
 ///
 /// Example:
 ///
-///   rovnet evaluate --model model.rvnt --data test.csv --arx-data train.csv --plots figs --report report.html
+///   rovnet evaluate --model net.rvnt --model ss.rvnt --data test.csv --arx-data train.csv --report report.html
 #[derive(Debug, Clone, clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct EvalArgs {
-    /// Model file written by `rovnet train`.
-    #[arg(long)]
-    pub model: PathBuf,
+    /// Model file(s) written by `rovnet train` (either kind; repeat to compare).
+    #[arg(long, required = true)]
+    pub model: Vec<PathBuf>,
     /// Data files to evaluate on.
     #[arg(long, required = true)]
     pub data: Vec<PathBuf>,
@@ -33,14 +46,22 @@ pub struct EvalArgs {
     /// Training data for the ARX baseline (implies --baseline arx).
     #[arg(long)]
     pub arx_data: Vec<PathBuf>,
+    /// Prediction horizons, s (windows of this length, each predicted from
+    /// its start).
+    #[arg(long, value_delimiter = ',', default_value = "10,60")]
+    pub horizons: Vec<f64>,
+    /// Seconds of preceding inputs the paper's network runs on (from rest)
+    /// before each horizon window, to initialise its filter states.
+    #[arg(long, default_value_t = 60.0)]
+    pub burn_in: f64,
     /// Write the paper's figures (PNG and SVG) into this directory.
     #[arg(long)]
     pub plots: Option<PathBuf>,
     /// Write a report (.html, or markdown otherwise) referencing the figures.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Training report (JSON from `rovnet train`) for Fig. 11; default:
-    /// the model path with .json, if it exists.
+    /// Training report (JSON from `rovnet train`) of the first model for
+    /// Fig. 11; default: each model's path with .json, if it exists.
     #[arg(long)]
     pub train_report: Option<PathBuf>,
     /// Print the metrics as JSON instead of a table.
@@ -48,11 +69,31 @@ pub struct EvalArgs {
     pub json: bool,
 }
 
+impl EvalArgs {
+    /// Free run and the default horizons of `models` on `data`, nothing else.
+    pub fn new(models: Vec<PathBuf>, data: Vec<PathBuf>) -> EvalArgs {
+        EvalArgs {
+            model: models,
+            data,
+            baseline: None,
+            arx_data: vec![],
+            horizons: vec![10.0, 60.0],
+            burn_in: 60.0,
+            plots: None,
+            report: None,
+            train_report: None,
+            json: false,
+        }
+    }
+}
+
 /// A model file loaded for evaluation (in f64).
 #[derive(Debug)]
 pub struct LoadedModel {
     /// The network (paper) or the state-space model.
     pub kind: Kind,
+    /// Parameters in the file.
+    pub params: usize,
     /// Sample time, s.
     pub sample_time: f64,
     /// Input names.
@@ -84,17 +125,45 @@ impl LoadedModel {
         }
     }
 
+    /// `"network"` or `"statespace"`.
+    pub fn kind_name(&self) -> &'static str {
+        match &self.kind {
+            Kind::Network(_) => "network",
+            Kind::StateSpace(..) => "statespace",
+        }
+    }
+
     /// Free run over a sequence (inputs `x`, measured states `y`, columns as
     /// [`LoadedModel::state_names`]): the network from rest, the
     /// state-space model from the first measured state. Returns the outputs.
     pub fn run(&mut self, x: &[Vec<f64>], y: &[Vec<f64>]) -> Vec<Vec<f64>> {
+        self.predict(x, y, 0, x.len(), 0)
+    }
+
+    /// Outputs over samples `k0..end`, predicted from `k0`: the state-space
+    /// model from the measured state `y[k0]`; the network from rest after
+    /// running on the `burn_in` inputs before `k0` (fewer at the start).
+    pub fn predict(
+        &mut self,
+        x: &[Vec<f64>],
+        y: &[Vec<f64>],
+        k0: usize,
+        end: usize,
+        burn_in: usize,
+    ) -> Vec<Vec<f64>> {
         match &mut self.kind {
-            Kind::Network(net) => run_free(net, x),
+            Kind::Network(net) => {
+                let b = k0.saturating_sub(burn_in);
+                let mut out = run_free(net, &x[b..end]);
+                out.drain(..k0 - b);
+                out
+            }
             Kind::StateSpace(m, _) => {
                 let n_out = m.shape().3;
-                let _ = m.set_state(&y[0]);
+                let _ = m.set_state(&y[k0]);
                 let mut out = vec![0.0; n_out];
-                x.iter()
+                x[k0..end]
+                    .iter()
                     .map(|u| {
                         let _ = m.step(u, &mut out);
                         out.clone()
@@ -102,6 +171,43 @@ impl LoadedModel {
                     .collect()
             }
         }
+    }
+
+    /// Output after `steps` steps of the constant input `u` from rest
+    /// (velocities zero; the state-space model's other states zero too),
+    /// every output's largest magnitude, and the spread of the last 10 %.
+    pub fn hold(&mut self, u: &[f64], steps: usize) -> (Vec<f64>, Vec<f64>) {
+        let n_out = self.outputs.len();
+        let mut y = vec![0.0; n_out];
+        let mut max_abs = vec![0.0f64; n_out];
+        let (mut lo, mut hi) = (vec![f64::INFINITY; n_out], vec![f64::NEG_INFINITY; n_out]);
+        let tail = steps - steps / 10;
+        let zero = vec![0.0; u.len()];
+        match &mut self.kind {
+            Kind::Network(net) => {
+                let _ = net.reset_to_rest(&zero, &mut y);
+            }
+            Kind::StateSpace(m, _) => {
+                let nx = m.shape().0;
+                let _ = m.set_state(&vec![0.0; nx]);
+            }
+        }
+        for k in 0..steps {
+            let ok = match &mut self.kind {
+                Kind::Network(net) => net.step(u, &mut y).is_ok(),
+                Kind::StateSpace(m, _) => m.step(u, &mut y).is_ok(),
+            };
+            for i in 0..n_out {
+                let v = if ok && y[i].is_finite() { y[i] } else { f64::INFINITY };
+                max_abs[i] = max_abs[i].max(v.abs());
+                if k >= tail {
+                    lo[i] = lo[i].min(v);
+                    hi[i] = hi[i].max(v);
+                }
+            }
+        }
+        let spread = (0..n_out).map(|i| hi[i] - lo[i]).collect();
+        (max_abs, spread)
     }
 }
 
@@ -118,6 +224,7 @@ pub fn load_model(path: &Path) -> Result<LoadedModel> {
     let mut flat = vec![0.0f32; m.network.param_count()];
     m.network.to_flat(&mut flat);
     let flat64: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
+    let params = flat.len();
     let net = Box::new(
         HostNetwork::<f64>::from_flat(m.network.n_inputs(), m.network.shapes(), &flat64)
             .map_err(|e| anyhow!("{}: {e}", path.display()))?,
@@ -128,6 +235,7 @@ pub fn load_model(path: &Path) -> Result<LoadedModel> {
     let current = current_mode(&inputs, &metadata);
     Ok(LoadedModel {
         kind: Kind::Network(net),
+        params,
         sample_time: m.sample_time as f64,
         inputs,
         outputs: m.output_names.split(',').map(String::from).collect(),
@@ -176,6 +284,7 @@ fn load_state_space(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
         })?;
     Ok(LoadedModel {
         kind: Kind::StateSpace(Box::new(model), states),
+        params: flat.len(),
         sample_time: m.sample_time as f64,
         current: current_mode(&inputs, &metadata),
         inputs,
@@ -226,17 +335,84 @@ pub struct Metrics {
     pub rmse: Vec<f64>,
 }
 
+/// Metrics of horizon-H predictions.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct HorizonMetrics {
+    /// H, s.
+    pub seconds: f64,
+    /// FIT and RMSE per output over all windows.
+    #[serde(flatten)]
+    pub metrics: Metrics,
+}
+
+/// One case of the boundedness check.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct HoldCase {
+    /// `zero`, `full+` or `full-`.
+    pub case: String,
+    /// The constant input.
+    pub input: Vec<f64>,
+    /// Largest |output| over the run, per output.
+    pub max_abs: Vec<f64>,
+    /// max − min over the last 10 % of the run, per output.
+    pub final_spread: Vec<f64>,
+}
+
+/// The boundedness check: 30 minutes of free run at zero, full positive
+/// and full negative input; bounded when every output stays finite and
+/// within `bound` (3× the largest |output| of the reference data).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Stability {
+    /// Length of each run, s.
+    pub seconds: f64,
+    /// Per output.
+    pub bound: Vec<f64>,
+    /// The three runs.
+    pub cases: Vec<HoldCase>,
+    /// All runs bounded.
+    pub bounded: bool,
+}
+
+/// One model's scores.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ModelEval {
+    /// `network`, `statespace` or `ARX` (with the file stem when two
+    /// models share a kind).
+    pub label: String,
+    /// `network`, `statespace` or `arx`.
+    pub kind: String,
+    /// Model file (none for ARX).
+    pub file: Option<PathBuf>,
+    /// Parameters.
+    pub params: usize,
+    /// Free run of each whole sequence.
+    pub free: Metrics,
+    /// Horizon-H predictions, per H.
+    pub horizon: Vec<HorizonMetrics>,
+    /// Boundedness check (trained models only).
+    pub stability: Option<Stability>,
+}
+
 /// What an evaluation produced.
 #[derive(Debug, serde::Serialize)]
 pub struct Evaluation {
     /// Output names.
     pub outputs: Vec<String>,
-    /// The network.
-    pub network: Metrics,
-    /// The ARX baseline, if asked for.
-    pub arx: Option<Metrics>,
+    /// Horizons, s.
+    pub horizons: Vec<f64>,
+    /// Burn-in of the paper's network before each horizon window, s.
+    pub burn_in: f64,
+    /// The models (ARX last, if asked for).
+    pub models: Vec<ModelEval>,
     /// Figure files written.
     pub figures: Vec<PathBuf>,
+}
+
+impl Evaluation {
+    /// The model with this label.
+    pub fn model(&self, label: &str) -> Option<&ModelEval> {
+        self.models.iter().find(|m| m.label == label)
+    }
 }
 
 fn metrics(seqs: &[Sequence], preds: &[Vec<Vec<f64>>], n: usize) -> Metrics {
@@ -254,84 +430,296 @@ fn unit(name: &str) -> &'static str {
     }
 }
 
-/// Runs an evaluation.
-pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
-    let mut model = load_model(&a.model)?;
-    let plain_inputs: Vec<String> = model
-        .inputs
+/// Window starts `0, hs, 2·hs, …` of a sequence of length `n`.
+fn window_starts(n: usize, hs: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..n)
+        .step_by(hs.max(1))
+        .map(move |k| (k, (k + hs.max(1)).min(n)))
+}
+
+/// Horizon-H predictions of `predict(k0, end)` over all windows of all
+/// sequences, scored against the targets.
+fn horizon_metrics(
+    seqs: &[Sequence],
+    n_out: usize,
+    h_s: f64,
+    dt: f64,
+    mut predict: impl FnMut(usize, usize, usize) -> Vec<Vec<f64>>,
+) -> HorizonMetrics {
+    let hs = ((h_s / dt).round() as usize).max(1);
+    let preds: Vec<Vec<Vec<f64>>> = seqs
         .iter()
-        .filter(|n| !n.starts_with("current_b"))
-        .cloned()
-        .collect();
-    let (full, dt) = load_sequences(
-        &a.data,
-        &plain_inputs,
-        &model.state_names(),
-        model.current,
-        None,
-    )?;
-    let n_out = model.outputs.len();
-    // Targets are the outputs (the leading states).
-    let seqs: Vec<Sequence> = full
-        .iter()
-        .map(|s| Sequence {
-            name: s.name.clone(),
-            x: s.x.clone(),
-            y: s.y.iter().map(|r| r[..n_out].to_vec()).collect(),
+        .enumerate()
+        .map(|(i, s)| {
+            window_starts(s.x.len(), hs)
+                .flat_map(|(k0, end)| predict(i, k0, end))
+                .collect()
         })
         .collect();
-    if (dt - model.sample_time).abs() > 1e-4 * model.sample_time {
-        bail!(
-            "the data's sample time {dt} s differs from the model's {} s (resample the data, or train a model at this rate)",
-            model.sample_time
-        );
+    HorizonMetrics {
+        seconds: h_s,
+        metrics: metrics(seqs, &preds, n_out),
     }
-    let n_out = model.outputs.len();
-    let preds: Vec<Vec<Vec<f64>>> = full.iter().map(|s| model.run(&s.x, &s.y)).collect();
-    let network = metrics(&seqs, &preds, n_out);
+}
+
+/// The model's 30-minute runs at zero and full ± input. `range` gives each
+/// input's (min, max) (inputs named `current_b*` are held at 0); `absmax`
+/// each output's largest magnitude in the reference data.
+pub fn stability(
+    model: &mut LoadedModel,
+    range: &[(f64, f64)],
+    absmax: &[f64],
+    seconds: f64,
+) -> Stability {
+    let steps = ((seconds / model.sample_time).round() as usize).max(10);
+    let names = model.inputs.clone();
+    let level = |f: &dyn Fn(f64, f64) -> f64| -> Vec<f64> {
+        names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| {
+                if n.starts_with("current_b") {
+                    0.0
+                } else {
+                    range.get(i).map(|r| f(r.0, r.1)).unwrap_or(0.0)
+                }
+            })
+            .collect()
+    };
+    let bound: Vec<f64> = absmax.iter().map(|a| 3.0 * a.max(1e-3)).collect();
+    let mut cases = vec![];
+    for (name, u) in [
+        ("zero", level(&|_, _| 0.0)),
+        ("full+", level(&|_, hi| hi)),
+        ("full-", level(&|lo, _| lo)),
+    ] {
+        let (max_abs, final_spread) = model.hold(&u, steps);
+        cases.push(HoldCase {
+            case: name.into(),
+            input: u,
+            max_abs,
+            final_spread,
+        });
+    }
+    let bounded = cases.iter().all(|c| {
+        c.max_abs
+            .iter()
+            .zip(&bound)
+            .all(|(m, b)| m.is_finite() && m <= b)
+    });
+    Stability {
+        // steps·dt, to the millisecond (dt comes from an f32 field).
+        seconds: (steps as f64 * model.sample_time * 1e3).round() / 1e3,
+        bound,
+        cases,
+        bounded,
+    }
+}
+
+/// Per-column (min, max) and largest magnitude over sequences.
+fn ranges(rows: impl Iterator<Item = Vec<f64>>) -> (Vec<(f64, f64)>, Vec<f64>) {
+    let mut r: Vec<(f64, f64)> = vec![];
+    for row in rows {
+        if r.is_empty() {
+            r = vec![(f64::INFINITY, f64::NEG_INFINITY); row.len()];
+        }
+        for (i, v) in row.iter().enumerate() {
+            r[i] = (r[i].0.min(*v), r[i].1.max(*v));
+        }
+    }
+    let absmax = r.iter().map(|(a, b)| a.abs().max(b.abs())).collect();
+    (r, absmax)
+}
+
+/// Runs an evaluation.
+pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
+    if a.model.is_empty() {
+        bail!("no --model given");
+    }
+    if a.horizons.iter().any(|h| !(*h > 0.0) || !h.is_finite()) {
+        bail!("--horizons must be seconds > 0 (got {:?})", a.horizons);
+    }
+    if !(a.burn_in >= 0.0) || !a.burn_in.is_finite() {
+        bail!("--burn-in must be seconds ≥ 0 (got {})", a.burn_in);
+    }
+    let mut models: Vec<LoadedModel> = a
+        .model
+        .iter()
+        .map(|p| load_model(p))
+        .collect::<Result<_>>()?;
+    let first = &models[0];
+    for (m, p) in models.iter().zip(&a.model).skip(1) {
+        if m.outputs != first.outputs || m.sample_time != first.sample_time {
+            bail!(
+                "{}: outputs {} at {} s differ from {}'s {} at {} s: only models of the same outputs and rate compare",
+                p.display(),
+                m.outputs.join(","),
+                m.sample_time,
+                a.model[0].display(),
+                first.outputs.join(","),
+                first.sample_time
+            );
+        }
+    }
+    let outputs = first.outputs.clone();
+    let n_out = outputs.len();
+    let mut evals = vec![];
+    let mut all_preds = vec![];
+    let mut target_seqs: Option<Vec<Sequence>> = None;
+    let mut dt = first.sample_time;
+    let mut plain_inputs = vec![];
+    let mut current = first.current;
+    for (mi, model) in models.iter_mut().enumerate() {
+        plain_inputs = model
+            .inputs
+            .iter()
+            .filter(|n| !n.starts_with("current_b"))
+            .cloned()
+            .collect();
+        current = model.current;
+        let (full, d) = load_sequences(
+            &a.data,
+            &plain_inputs,
+            &model.state_names(),
+            model.current,
+            None,
+        )?;
+        dt = d;
+        if (dt - model.sample_time).abs() > 1e-4 * model.sample_time {
+            bail!(
+                "the data's sample time {dt} s differs from the model's {} s (resample the data, or train a model at this rate)",
+                model.sample_time
+            );
+        }
+        // Targets are the outputs (the leading states).
+        let seqs: Vec<Sequence> = full
+            .iter()
+            .map(|s| Sequence {
+                name: s.name.clone(),
+                x: s.x.clone(),
+                y: s.y.iter().map(|r| r[..n_out].to_vec()).collect(),
+            })
+            .collect();
+        let preds: Vec<Vec<Vec<f64>>> = full.iter().map(|s| model.run(&s.x, &s.y)).collect();
+        let burn = (a.burn_in / dt).round() as usize;
+        let horizon = a
+            .horizons
+            .iter()
+            .map(|&h| {
+                horizon_metrics(&seqs, n_out, h, dt, |i, k0, end| {
+                    model.predict(&full[i].x, &full[i].y, k0, end, burn)
+                })
+            })
+            .collect();
+        // Boundedness: the training data's ranges when the file has them.
+        let meta_range: Option<Vec<(f64, f64)>> = model.metadata["input_range"]
+            .as_array()
+            .map(|v| {
+                v.iter()
+                    .filter_map(|r| Some((r[0].as_f64()?, r[1].as_f64()?)))
+                    .collect()
+            });
+        let meta_abs: Option<Vec<f64>> = model.metadata["output_absmax"]
+            .as_array()
+            .map(|v| v.iter().filter_map(|x| x.as_f64()).collect());
+        let (data_range, _) = ranges(full.iter().flat_map(|s| s.x.clone()));
+        let (_, data_abs) = ranges(seqs.iter().flat_map(|s| s.y.clone()));
+        let range = meta_range
+            .filter(|r| r.len() == plain_inputs.len())
+            .unwrap_or(data_range);
+        let absmax = meta_abs.filter(|v| v.len() == n_out).unwrap_or(data_abs);
+        let stab = stability(model, &range, &absmax, 1800.0);
+        let kind = model.kind_name();
+        let dup = a.model.len() > 1
+            && models_of_kind(&a.model, mi, kind, &evals);
+        let label = if dup {
+            format!(
+                "{kind}:{}",
+                a.model[mi].file_stem().unwrap_or_default().to_string_lossy()
+            )
+        } else {
+            kind.to_string()
+        };
+        evals.push(ModelEval {
+            label,
+            kind: kind.to_string(),
+            file: Some(a.model[mi].clone()),
+            params: model.params,
+            free: metrics(&seqs, &preds, n_out),
+            horizon,
+            stability: Some(stab),
+        });
+        all_preds.push(preds);
+        target_seqs.get_or_insert(seqs);
+    }
+    let seqs = target_seqs.unwrap_or_default();
     let want_arx = a.baseline.is_some() || !a.arx_data.is_empty();
-    let arx = if want_arx {
+    if want_arx {
         let fit_on = if a.arx_data.is_empty() {
             seqs.clone()
         } else {
-            load_sequences(
-                &a.arx_data,
-                &plain_inputs,
-                &model.outputs,
-                model.current,
-                None,
-            )?
-            .0
+            load_sequences(&a.arx_data, &plain_inputs, &outputs, current, None)?.0
         };
         let arx = Arx::fit(&fit_on, &Norm::from_data(&fit_on), 2, 2);
         let ap: Vec<Vec<Vec<f64>>> = seqs.iter().map(|s| arx.simulate(&s.x, &s.y[0])).collect();
-        Some(metrics(&seqs, &ap, n_out))
-    } else {
-        None
-    };
+        let horizon = a
+            .horizons
+            .iter()
+            .map(|&h| {
+                horizon_metrics(&seqs, n_out, h, dt, |i, k0, end| {
+                    arx.predict(&seqs[i].x, &seqs[i].y, k0, end)
+                })
+            })
+            .collect();
+        evals.push(ModelEval {
+            label: "ARX".into(),
+            kind: "arx".into(),
+            file: None,
+            params: arx.theta.iter().map(|t| t.len()).sum(),
+            free: metrics(&seqs, &ap, n_out),
+            horizon,
+            stability: None,
+        });
+    }
     let mut figures = vec![];
     if let Some(dir) = &a.plots {
         std::fs::create_dir_all(dir)
             .map_err(|e| anyhow!("cannot create plot directory {}: {e}", dir.display()))?;
-        figures = draw_figures(dir, &a.data[0], &seqs[0], &preds[0], &model, a)?;
+        let preds0: Vec<(String, &[Vec<f64>])> = evals
+            .iter()
+            .zip(&all_preds)
+            .map(|(e, p)| (e.label.clone(), p[0].as_slice()))
+            .collect();
+        figures = draw_figures(dir, &a.data[0], &seqs[0], &preds0, &models[0], a)?;
     }
     let ev = Evaluation {
-        outputs: model.outputs.clone(),
-        network,
-        arx,
+        outputs,
+        horizons: a.horizons.clone(),
+        burn_in: a.burn_in,
+        models: evals,
         figures,
     };
     if let Some(report) = &a.report {
-        write_report(report, a, &model, &ev)?;
+        write_report(report, a, &models, &ev)?;
     }
     Ok(ev)
+}
+
+/// Whether another model of `kind` is among `paths` (so labels need the
+/// file stem to tell them apart).
+fn models_of_kind(paths: &[PathBuf], me: usize, kind: &str, done: &[ModelEval]) -> bool {
+    let earlier = done.iter().any(|e| e.kind == kind);
+    let later = paths[me + 1..]
+        .iter()
+        .any(|p| load_model(p).is_ok_and(|m| m.kind_name() == kind));
+    earlier || later
 }
 
 fn draw_figures(
     dir: &Path,
     file: &Path,
     seq: &Sequence,
-    pred: &[Vec<f64>],
+    preds: &[(String, &[Vec<f64>])],
     model: &LoadedModel,
     a: &EvalArgs,
 ) -> Result<Vec<PathBuf>> {
@@ -354,7 +742,7 @@ fn draw_figures(
                 unit(n)
             ),
             measured: v,
-            model: None,
+            models: vec![],
         })
         .collect();
     if !panels.is_empty() {
@@ -365,8 +753,8 @@ fn draw_figures(
             &panels,
         )?);
     }
-    // Fig. 9 and 10: velocities, measured vs network.
-    let series: Vec<(String, Vec<f64>, Vec<f64>)> = model
+    // Fig. 9 and 10: velocities, measured vs the models (free run).
+    let series: Vec<(String, Vec<f64>, Vec<(String, Vec<f64>)>)> = model
         .outputs
         .iter()
         .enumerate()
@@ -374,7 +762,10 @@ fn draw_figures(
             (
                 n.clone(),
                 seq.y.iter().map(|r| r[i]).collect(),
-                pred.iter().map(|r| r[i]).collect(),
+                preds
+                    .iter()
+                    .map(|(l, p)| (l.clone(), p.iter().map(|r| r[i]).collect()))
+                    .collect(),
             )
         })
         .collect();
@@ -382,12 +773,12 @@ fn draw_figures(
         (
             "fig9_linear_velocities",
             ["u", "v", "w"],
-            "Fig. 9 — linear velocities",
+            "Fig. 9 — linear velocities (free run)",
         ),
         (
             "fig10_angular_velocities",
             ["p", "q", "r"],
-            "Fig. 10 — angular velocities",
+            "Fig. 10 — angular velocities (free run)",
         ),
     ] {
         let panels: Vec<crate::figures::Panel> = series
@@ -400,7 +791,7 @@ fn draw_figures(
                     format!("{n} [{}]", unit(n))
                 },
                 measured: m,
-                model: Some(p),
+                models: p.iter().map(|(l, v)| (l.clone(), v.as_slice())).collect(),
             })
             .collect();
         if !panels.is_empty() {
@@ -412,7 +803,7 @@ fn draw_figures(
             )?);
         }
     }
-    // Fig. 7: trajectory, dead-reckoned from the network's velocities with
+    // Fig. 7: trajectory, dead-reckoned from each model's velocities with
     // the measured attitude (and the measured current for ν_r models).
     let idx = |n: &str| model.outputs.iter().position(|o| o == n);
     if let (
@@ -441,77 +832,143 @@ fn draw_figures(
             (Some(n), Some(e), Some(d)) if rel => Some((n, e, d)),
             _ => None,
         };
-        let v: Vec<[f64; 3]> = (0..t.len())
-            .map(|k| {
-                let mut b = [pred[k][iu], pred[k][iv], pred[k][iw]];
-                if let Some((n, e, d)) = &cur {
-                    let c = dynamics::kinematics::ned_to_body(
-                        att[k][0],
-                        att[k][1],
-                        att[k][2],
-                        &[n[k], e[k], d[k]],
-                    );
-                    for i in 0..3 {
-                        b[i] += c[i];
-                    }
-                }
-                b
+        let measured: Vec<[f64; 3]> = (0..t.len()).map(|k| [x[k], y[k], z[k]]).collect();
+        let tracks: Vec<(String, Vec<[f64; 3]>)> = preds
+            .iter()
+            .map(|(label, pred)| {
+                let v: Vec<[f64; 3]> = (0..t.len())
+                    .map(|k| {
+                        let mut b = [pred[k][iu], pred[k][iv], pred[k][iw]];
+                        if let Some((n, e, d)) = &cur {
+                            let c = dynamics::kinematics::ned_to_body(
+                                att[k][0],
+                                att[k][1],
+                                att[k][2],
+                                &[n[k], e[k], d[k]],
+                            );
+                            for i in 0..3 {
+                                b[i] += c[i];
+                            }
+                        }
+                        b
+                    })
+                    .collect();
+                (label.clone(), dead_reckon(&t, measured[0], &att, &v))
             })
             .collect();
-        let measured: Vec<[f64; 3]> = (0..t.len()).map(|k| [x[k], y[k], z[k]]).collect();
-        let dr = dead_reckon(&t, measured[0], &att, &v);
         out.extend(crate::figures::trajectory(
             &dir.join("fig7_trajectory"),
             &measured,
-            &dr,
+            &tracks,
         )?);
     }
-    // Fig. 11: training history.
-    let tr = a
-        .train_report
-        .clone()
-        .unwrap_or_else(|| a.model.with_extension("json"));
-    if let Ok(bytes) = std::fs::read(&tr) {
-        if let Ok(j) = serde_json::from_slice::<serde_json::Value>(&bytes) {
-            let get = |k: &str| -> Vec<f64> {
-                j["training"][k]
-                    .as_array()
-                    .map(|v| v.iter().filter_map(|x| x.as_f64()).collect())
-                    .unwrap_or_default()
+    // Fig. 11: training history of each model.
+    for (i, mpath) in a.model.iter().enumerate() {
+        let tr = match (&a.train_report, i) {
+            (Some(p), 0) => p.clone(),
+            _ => mpath.with_extension("json"),
+        };
+        let Ok(bytes) = std::fs::read(&tr) else {
+            continue;
+        };
+        let Ok(j) = serde_json::from_slice::<serde_json::Value>(&bytes) else {
+            continue;
+        };
+        let get = |k: &str| -> Vec<f64> {
+            j["training"][k]
+                .as_array()
+                .map(|v| v.iter().filter_map(|x| x.as_f64()).collect())
+                .unwrap_or_default()
+        };
+        let (c, v) = (get("cost"), get("val_cost"));
+        if !c.is_empty() {
+            let stem = if i == 0 {
+                "fig11_mse".to_string()
+            } else {
+                format!("fig11_mse_{}", preds.get(i).map(|p| p.0.replace(':', "_")).unwrap_or_default())
             };
-            let (c, v) = (get("cost"), get("val_cost"));
-            if !c.is_empty() {
-                out.extend(crate::figures::mse(&dir.join("fig11_mse"), &c, &v)?);
-            }
+            out.extend(crate::figures::mse(&dir.join(stem), &c, &v)?);
         }
     }
     Ok(out)
 }
 
-/// The metrics as a markdown table.
+/// The metrics as markdown: FIT % of the free run and of each horizon per
+/// model, then the free-run RMSE.
 pub fn table(ev: &Evaluation) -> String {
-    let mut s = String::from("| output | network RMSE | network FIT % |");
-    if ev.arx.is_some() {
-        s += " ARX RMSE | ARX FIT % |";
-    }
-    s += "\n|---|---|---|";
-    if ev.arx.is_some() {
-        s += "---|---|";
-    }
-    s += "\n";
-    for (i, n) in ev.outputs.iter().enumerate() {
-        s += &format!(
-            "| {n} | {:.4} {} | {:.1} |",
-            ev.network.rmse[i],
-            unit(n),
-            ev.network.fit[i]
-        );
-        if let Some(a) = &ev.arx {
-            s += &format!(" {:.4} {} | {:.1} |", a.rmse[i], unit(n), a.fit[i]);
+    let mut cols: Vec<String> = vec![];
+    for m in &ev.models {
+        cols.push(format!("{} free", m.label));
+        for h in &m.horizon {
+            cols.push(format!("{} {} s", m.label, h.seconds));
         }
-        s += "\n";
+    }
+    let mut s = format!(
+        "FIT % (free run; horizon-H windows)\n\n| output | {} |\n|---|{}\n",
+        cols.join(" | "),
+        "---|".repeat(cols.len())
+    );
+    for (i, n) in ev.outputs.iter().enumerate() {
+        let mut cells = vec![];
+        for m in &ev.models {
+            cells.push(format!("{:.1}", m.free.fit[i]));
+            for h in &m.horizon {
+                cells.push(format!("{:.1}", h.metrics.fit[i]));
+            }
+        }
+        s += &format!("| {n} | {} |\n", cells.join(" | "));
+    }
+    s += &format!(
+        "\nRMSE (free run)\n\n| output | {} |\n|---|{}\n",
+        ev.models
+            .iter()
+            .map(|m| m.label.as_str())
+            .collect::<Vec<_>>()
+            .join(" | "),
+        "---|".repeat(ev.models.len())
+    );
+    for (i, n) in ev.outputs.iter().enumerate() {
+        let cells: Vec<String> = ev
+            .models
+            .iter()
+            .map(|m| format!("{:.4} {}", m.free.rmse[i], unit(n)))
+            .collect();
+        s += &format!("| {n} | {} |\n", cells.join(" | "));
+    }
+    s += "\n| model | parameters | 30-min hold at 0 / full± input |\n|---|---|---|\n";
+    for m in &ev.models {
+        let st = match &m.stability {
+            Some(st) => stability_text(st, &ev.outputs),
+            None => "—".into(),
+        };
+        s += &format!("| {} | {} | {st} |\n", m.label, m.params);
     }
     s
+}
+
+fn stability_text(st: &Stability, outputs: &[String]) -> String {
+    let worst = st
+        .cases
+        .iter()
+        .flat_map(|c| {
+            c.max_abs
+                .iter()
+                .zip(&st.bound)
+                .enumerate()
+                .map(move |(i, (m, b))| (m / b, i, c.case.as_str()))
+        })
+        .max_by(|a, b| a.0.total_cmp(&b.0));
+    match worst {
+        Some((r, i, case)) => format!(
+            "{} (largest: {} at {case} = {:.0} % of its bound {:.3} {})",
+            if st.bounded { "bounded" } else { "NOT bounded" },
+            outputs[i],
+            100.0 * r,
+            st.bound[i],
+            unit(&outputs[i])
+        ),
+        None => "—".into(),
+    }
 }
 
 fn rel_path(from_dir: &Path, file: &Path) -> String {
@@ -522,25 +979,72 @@ fn rel_path(from_dir: &Path, file: &Path) -> String {
         .unwrap_or(f.display().to_string())
 }
 
-fn write_report(path: &Path, a: &EvalArgs, model: &LoadedModel, ev: &Evaluation) -> Result<()> {
+fn describe(model: &LoadedModel) -> String {
+    match &model.kind {
+        Kind::Network(net) => format!(
+            "paper's dynamic network: {} inputs → {}",
+            model.inputs.len(),
+            net.shapes()
+                .iter()
+                .map(|s| format!("{} × order {} {:?}", s.width, s.order, s.activation))
+                .collect::<Vec<_>>()
+                .join(" → ")
+        ),
+        Kind::StateSpace(m, names) => {
+            let (nx, nu, h, _) = m.shape();
+            format!(
+                "state-space model: {nx} states ({}), {nu} inputs, {h} tanh hidden",
+                names.join(" ")
+            )
+        }
+    }
+}
+
+/// Markdown table → HTML table (the report shows the same numbers).
+fn md_table_to_html(md: &str) -> String {
+    let mut out = String::new();
+    let mut in_table = false;
+    for line in md.lines() {
+        if line.starts_with("|---") {
+            continue;
+        }
+        if let Some(body) = line.strip_prefix('|') {
+            if !in_table {
+                out += "<table>\n";
+                in_table = true;
+            }
+            let cells: Vec<&str> = body.trim_end_matches('|').split('|').map(str::trim).collect();
+            out += "<tr>";
+            for c in cells {
+                out += &format!("<td>{c}</td>");
+            }
+            out += "</tr>\n";
+        } else {
+            if in_table {
+                out += "</table>\n";
+                in_table = false;
+            }
+            if !line.trim().is_empty() {
+                out += &format!("<h3>{line}</h3>\n");
+            }
+        }
+    }
+    if in_table {
+        out += "</table>\n";
+    }
+    out
+}
+
+fn write_report(
+    path: &Path,
+    a: &EvalArgs,
+    models: &[LoadedModel],
+    ev: &Evaluation,
+) -> Result<()> {
     let dir = path
         .parent()
         .filter(|d| !d.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let shapes: Vec<String> = match &model.kind {
-        Kind::Network(net) => net
-            .shapes()
-            .iter()
-            .map(|s| format!("{} × order {} {:?}", s.width, s.order, s.activation))
-            .collect(),
-        Kind::StateSpace(m, names) => {
-            let (nx, _, h, _) = m.shape();
-            vec![format!(
-                "state-space model: {nx} states ({}), {h} tanh hidden",
-                names.join(" ")
-            )]
-        }
-    };
     let pngs: Vec<String> = ev
         .figures
         .iter()
@@ -548,58 +1052,41 @@ fn write_report(path: &Path, a: &EvalArgs, model: &LoadedModel, ev: &Evaluation)
         .map(|f| rel_path(dir, f))
         .collect();
     let data: Vec<String> = a.data.iter().map(|p| p.display().to_string()).collect();
+    let first = &models[0];
+    let model_lines: Vec<String> = models
+        .iter()
+        .zip(&ev.models)
+        .zip(&a.model)
+        .map(|((m, e), p)| format!("{} (<code>{}</code>): {}, {} parameters", e.label, p.display(), describe(m), m.params))
+        .collect();
+    let method = format!(
+        "Free run: the paper's network from rest, the state-space model from the first measured state, ARX from the first measured output; none sees measured states afterwards. \
+         Horizon H: each file is cut into windows of H s, each predicted from its start — the state-space model from the measured state there, ARX from the measured past outputs, \
+         the paper's network from rest after a burn-in on the preceding {} s of inputs (its filter states have no physical meaning and cannot be set from a measurement). \
+         Boundedness: 30 minutes of free run from rest at zero, full positive and full negative input (each input at the training data's extreme), bounded when every output stays finite and within 3× the largest |output| of the training data. \
+         FIT = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖). Sample time {} s; current: {:?}.",
+        a.burn_in, first.sample_time, first.current
+    );
     let html = path.extension().is_some_and(|e| e == "html" || e == "htm");
+    let tab = table(ev);
     let body = if html {
-        let mut rows = String::new();
-        for (i, n) in ev.outputs.iter().enumerate() {
-            rows += &format!(
-                "<tr><td>{n}</td><td>{:.4} {}</td><td>{:.1}</td>",
-                ev.network.rmse[i],
-                unit(n),
-                ev.network.fit[i]
-            );
-            if let Some(x) = &ev.arx {
-                rows += &format!(
-                    "<td>{:.4} {}</td><td>{:.1}</td>",
-                    x.rmse[i],
-                    unit(n),
-                    x.fit[i]
-                );
-            }
-            rows += "</tr>\n";
-        }
-        let arx_head = if ev.arx.is_some() {
-            "<th>ARX RMSE</th><th>ARX FIT %</th>"
-        } else {
-            ""
-        };
         let figs: String = pngs.iter().map(|p| format!("<figure><img src=\"{p}\" width=\"900\"><figcaption>{p}</figcaption></figure>\n")).collect();
         format!(
             "<!doctype html><html><head><meta charset=\"utf-8\"><title>rovnet report</title>\
-             <style>body{{font-family:sans-serif;max-width:1000px;margin:2em auto}}table{{border-collapse:collapse}}td,th{{border:1px solid #999;padding:4px 10px;text-align:right}}</style></head><body>\n\
-             <h1>rovnet evaluation</h1>\n<p>Model <code>{}</code>: {} inputs ({}) → {} → outputs {}; sample time {} s; current: {:?}.</p>\n\
-             <p>Data (free run from rest): {}</p>\n<table><tr><th>output</th><th>network RMSE</th><th>network FIT %</th>{arx_head}</tr>\n{rows}</table>\n\
-             <p>FIT = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖). Measured in black, network in blue.</p>\n{figs}</body></html>\n",
-            a.model.display(),
-            model.inputs.len(),
-            model.inputs.join(", "),
-            shapes.join(" → "),
-            model.outputs.join(", "),
-            model.sample_time,
-            model.current,
+             <style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto}}table{{border-collapse:collapse}}td,th{{border:1px solid #999;padding:4px 10px;text-align:right}}</style></head><body>\n\
+             <h1>rovnet evaluation</h1>\n<ul>{}</ul>\n<p>Outputs {}; data: {}</p>\n{}\n<p>{method}</p>\n<p>Measured in black; models in blue, orange, green (in the order above).</p>\n{figs}</body></html>\n",
+            model_lines.iter().map(|l| format!("<li>{l}</li>")).collect::<String>(),
+            first.outputs.join(", "),
             data.join(", "),
+            md_table_to_html(&tab),
         )
     } else {
         let figs: String = pngs.iter().map(|p| format!("![{p}]({p})\n\n")).collect();
         format!(
-            "# rovnet evaluation\n\nModel `{}`: {} → outputs {}; sample time {} s; current: {:?}.\n\nData (free run from rest): {}\n\n{}\nFIT = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖). Measured in black, network in blue.\n\n{figs}",
-            a.model.display(),
-            shapes.join(" → "),
-            model.outputs.join(", "),
-            model.sample_time,
-            model.current,
+            "# rovnet evaluation\n\n{}\n\nOutputs {}; data: {}\n\n{tab}\n{method}\n\n{figs}",
+            model_lines.iter().map(|l| format!("- {}", l.replace("<code>", "`").replace("</code>", "`"))).collect::<Vec<_>>().join("\n"),
+            first.outputs.join(", "),
             data.join(", "),
-            table(ev)
         )
     };
     crate::atomic::write_bytes(path, body.as_bytes())
@@ -611,7 +1098,7 @@ pub fn evaluate_cmd(a: &EvalArgs) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(&ev)?);
     } else {
-        if ev.arx.is_some() && a.arx_data.is_empty() {
+        if ev.models.iter().any(|m| m.kind == "arx") && a.arx_data.is_empty() {
             println!("(ARX fitted on the evaluated data itself: an optimistic baseline; give --arx-data for a fair one)");
         }
         println!("{}", table(&ev));

@@ -16,6 +16,8 @@ fn init_font() {
 }
 
 const MODEL: RGBColor = RGBColor(0, 80, 220);
+/// Colours of the model series, in order (blue, orange-red, green).
+const MODELS: [RGBColor; 3] = [MODEL, RGBColor(220, 70, 0), RGBColor(0, 150, 70)];
 const SIZE: (u32, u32) = (1000, 750);
 
 /// One panel of a time plot.
@@ -25,8 +27,8 @@ pub struct Panel<'a> {
     pub label: String,
     /// Measured series.
     pub measured: &'a [f64],
-    /// Model series, if any.
-    pub model: Option<&'a [f64]>,
+    /// Model series with their legend labels (none, one or several).
+    pub models: Vec<(String, &'a [f64])>,
 }
 
 fn err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> anyhow::Error + '_ {
@@ -126,7 +128,7 @@ fn draw_panels<DB: DrawingBackend>(
             p.measured
                 .iter()
                 .copied()
-                .chain(p.model.into_iter().flatten().copied()),
+                .chain(p.models.iter().flat_map(|m| m.1.iter().copied())),
         );
         let mut chart = ChartBuilder::on(area)
             .margin(8)
@@ -153,17 +155,18 @@ fn draw_panels<DB: DrawingBackend>(
             .map_err(|e| format!("{e:?}"))?
             .label("measured")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-        if let Some(m) = p.model {
+        for (k, (name, m)) in p.models.iter().enumerate() {
+            let c = MODELS[k % MODELS.len()];
             chart
                 .draw_series(LineSeries::new(
                     t.iter().copied().zip(m.iter().copied()),
-                    MODEL.stroke_width(2),
+                    c.stroke_width(2),
                 ))
                 .map_err(|e| format!("{e:?}"))?
-                .label("network")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], MODEL.stroke_width(2))
-                });
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        }
+        if !p.models.is_empty() {
             if legend && i == 0 {
                 chart
                     .configure_series_labels()
@@ -186,11 +189,11 @@ pub fn time_panels(stem: &Path, title: &str, t: &[f64], panels: &[Panel]) -> Res
 fn draw_trajectory<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     measured: &[[f64; 3]],
-    model: &[[f64; 3]],
+    models: &[(String, Vec<[f64; 3]>)],
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
     // Axes: x = east, y = up (−depth), z = north.
-    let all = measured.iter().chain(model);
+    let all = measured.iter().chain(models.iter().flat_map(|m| m.1.iter()));
     let (mut e0, mut e1) = range(all.clone().map(|p| p[1]));
     let (u0, u1) = range(all.clone().map(|p| -p[2]));
     let (mut n0, mut n1) = range(all.map(|p| p[0]));
@@ -205,7 +208,7 @@ fn draw_trajectory<DB: DrawingBackend>(
     );
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            "Fig. 7 — trajectory: measured vs dead-reckoned from the network",
+            "Fig. 7 — trajectory: measured vs dead-reckoned from the model",
             ("sans-serif", 24),
         )
         .margin(20)
@@ -233,14 +236,17 @@ fn draw_trajectory<DB: DrawingBackend>(
         .map_err(|e| format!("{e:?}"))?
         .label("measured")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-    chart
-        .draw_series(LineSeries::new(
-            model.iter().map(|p| (p[1], -p[2], p[0])),
-            MODEL.stroke_width(2),
-        ))
-        .map_err(|e| format!("{e:?}"))?
-        .label("network (dead reckoning)")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], MODEL.stroke_width(2)));
+    for (k, (name, model)) in models.iter().enumerate() {
+        let c = MODELS[k % MODELS.len()];
+        chart
+            .draw_series(LineSeries::new(
+                model.iter().map(|p| (p[1], -p[2], p[0])),
+                c.stroke_width(2),
+            ))
+            .map_err(|e| format!("{e:?}"))?
+            .label(format!("{name} (dead reckoning)"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.8))
@@ -258,8 +264,12 @@ fn draw_trajectory<DB: DrawingBackend>(
 }
 
 /// Fig. 7: `stem.png`/`.svg`, positions as NED `[x y z]`.
-pub fn trajectory(stem: &Path, measured: &[[f64; 3]], model: &[[f64; 3]]) -> Result<Vec<PathBuf>> {
-    png_and_svg!(stem, |root| draw_trajectory(root, measured, model))
+pub fn trajectory(
+    stem: &Path,
+    measured: &[[f64; 3]],
+    models: &[(String, Vec<[f64; 3]>)],
+) -> Result<Vec<PathBuf>> {
+    png_and_svg!(stem, |root| draw_trajectory(root, measured, models))
 }
 
 fn draw_mse<DB: DrawingBackend>(

@@ -11,6 +11,7 @@
 use dynnet::StateSpace;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use crate::bfgs::{State, Stop};
 use rayon::prelude::*;
 
 /// Host capacity: up to 8 states, 8 inputs, 64 hidden neurons.
@@ -190,10 +191,31 @@ impl StateProblem {
 
     fn cost_grad_impl(&self, theta: &[f64], grad: bool) -> (f64, Vec<f64>) {
         let total = self.total();
-        let parts: Vec<(f64, Vec<f64>)> = self
+        // One task per window (not per sequence): balanced on any core
+        // count, and deterministic (summed in a fixed order).
+        let tasks: Vec<(usize, usize, usize)> = self
             .seqs
-            .par_iter()
-            .map(|s| self.seq(theta, s, total, grad))
+            .iter()
+            .enumerate()
+            .flat_map(|(i, s)| {
+                self.windows(s.x.len())
+                    .into_iter()
+                    .map(move |(a, b)| (i, a, b))
+            })
+            .collect();
+        let chunk = tasks.len().div_ceil(8).max(1);
+        let parts: Vec<(f64, Vec<f64>)> = tasks
+            .par_chunks(chunk)
+            .map(|ts| {
+                let mut model = self.model(theta);
+                let mut g = vec![0.0; if grad { theta.len() } else { 0 }];
+                let mut buf = Buffers::default();
+                let mut sse = 0.0;
+                for &(i, a, b) in ts {
+                    sse += self.window(theta, &mut model, &self.seqs[i], a, b, total, &mut g, &mut buf);
+                }
+                (sse, g)
+            })
             .collect();
         let mut g = vec![0.0; if grad { theta.len() } else { 0 }];
         let mut j = 0.0;
@@ -206,7 +228,20 @@ impl StateProblem {
         (0.5 * j / total, g)
     }
 
-    fn seq(&self, theta: &[f64], s: &StateSequence, total: f64, grad: bool) -> (f64, Vec<f64>) {
+    /// Free run over samples `a..b` of `s` from the measured `x(a)`: adds
+    /// the window's gradient to `g` (if non-empty), returns its squared
+    /// normalised error.
+    fn window(
+        &self,
+        theta: &[f64],
+        model: &mut HostStateSpace,
+        s: &StateSequence,
+        a: usize,
+        b: usize,
+        total: f64,
+        g: &mut [f64],
+        buf: &mut Buffers,
+    ) -> f64 {
         let (nx, nu, h) = (self.nx, self.nu, self.h);
         let xs = &self.fixed[nx..2 * nx];
         let xm = &self.fixed[..nx];
@@ -216,78 +251,84 @@ impl StateProblem {
         let (o_w1, o_b1) = (0, h * (nx + nu));
         let o_w2 = o_b1 + h;
         let o_b2 = o_w2 + nx * h;
-        let mut model = self.model(theta);
-        let mut y = vec![0.0; self.n_out];
+        let len = b - a;
+        let mut y = [0.0; 8];
         let mut hid = [0.0f64; 64];
-        let mut sse = 0.0;
-        let mut g = vec![0.0; if grad { theta.len() } else { 0 }];
-        for (a, b) in self.windows(s.x.len()) {
-            let len = b - a;
-            let _ = model.set_state(&s.x[a]);
-            let mut states = Vec::with_capacity(len);
-            let mut hids = Vec::with_capacity(len);
-            for k in a..b {
-                states.push(model.state().to_vec());
-                if k + 1 < b {
-                    let _ = model.step_hidden(&s.u[k], &mut y, &mut hid);
-                    hids.push(hid[..h].to_vec());
-                }
-            }
-            for (i, k) in (a + 1..b).enumerate() {
-                for q in 0..nx {
-                    let e = (states[i + 1][q] - s.x[k][q]) / xs[q];
-                    sse += e * e;
-                }
-            }
-            if !grad {
-                continue;
-            }
-            // Back-propagation through time over the window.
-            let mut lam = vec![0.0; nx];
-            for i in (0..len - 1).rev() {
-                // Adjoint of x̂(i+1): its own error plus what flows back.
-                let k = a + i + 1;
-                for q in 0..nx {
-                    lam[q] += (states[i + 1][q] - s.x[k][q]) / (xs[q] * xs[q] * total);
-                }
-                let hk = &hids[i];
-                let xn: Vec<f64> = (0..nx).map(|q| (states[i][q] - xm[q]) / xs[q]).collect();
-                let un: Vec<f64> = (0..nu)
-                    .map(|q| ((s.u[a + i][q] - um[q]) / us[q]).clamp(-1e3, 1e3))
-                    .collect();
-                let dd: Vec<f64> = (0..nx).map(|q| self.dt * sc[q] * lam[q]).collect();
-                let mut da = vec![0.0; h];
-                for q in 0..nx {
-                    g[o_b2 + q] += dd[q];
-                    for j in 0..h {
-                        g[o_w2 + q * h + j] += dd[q] * hk[j];
-                        da[j] += theta[o_w2 + q * h + j] * dd[q];
-                    }
-                }
-                for j in 0..h {
-                    da[j] *= 1.0 - hk[j] * hk[j];
-                    g[o_b1 + j] += da[j];
-                    let row = o_w1 + j * (nx + nu);
-                    for q in 0..nx {
-                        g[row + q] += da[j] * xn[q];
-                    }
-                    for q in 0..nu {
-                        g[row + nx + q] += da[j] * un[q];
-                    }
-                }
-                // x̂(i+1) = x̂(i) + …: pass the adjoint to x̂(i).
-                let mut back = lam.clone();
-                for j in 0..h {
-                    let row = o_w1 + j * (nx + nu);
-                    for q in 0..nx {
-                        back[q] += theta[row + q] * da[j] / xs[q];
-                    }
-                }
-                lam = back;
+        let _ = model.set_state(&s.x[a]);
+        let states = &mut buf.states;
+        let hids = &mut buf.hids;
+        states.clear();
+        hids.clear();
+        for k in a..b {
+            states.extend_from_slice(model.state());
+            if k + 1 < b {
+                let _ = model.step_hidden(&s.u[k], &mut y[..self.n_out], &mut hid);
+                hids.extend_from_slice(&hid[..h]);
             }
         }
-        (sse, g)
+        let mut sse = 0.0;
+        for (i, k) in (a + 1..b).enumerate() {
+            for q in 0..nx {
+                let e = (states[(i + 1) * nx + q] - s.x[k][q]) / xs[q];
+                sse += e * e;
+            }
+        }
+        if g.is_empty() {
+            return sse;
+        }
+        // Back-propagation through time over the window.
+        let mut lam = [0.0f64; 8];
+        let mut xn = [0.0f64; 8];
+        let mut un = [0.0f64; 8];
+        let mut dd = [0.0f64; 8];
+        let mut da = [0.0f64; 64];
+        for i in (0..len - 1).rev() {
+            // Adjoint of x̂(i+1): its own error plus what flows back.
+            let k = a + i + 1;
+            for q in 0..nx {
+                lam[q] += (states[(i + 1) * nx + q] - s.x[k][q]) / (xs[q] * xs[q] * total);
+            }
+            let hk = &hids[i * h..(i + 1) * h];
+            for q in 0..nx {
+                xn[q] = (states[i * nx + q] - xm[q]) / xs[q];
+                dd[q] = self.dt * sc[q] * lam[q];
+            }
+            for q in 0..nu {
+                un[q] = ((s.u[a + i][q] - um[q]) / us[q]).clamp(-1e3, 1e3);
+            }
+            da[..h].fill(0.0);
+            for q in 0..nx {
+                g[o_b2 + q] += dd[q];
+                let w2 = &theta[o_w2 + q * h..o_w2 + (q + 1) * h];
+                let g2 = &mut g[o_w2 + q * h..o_w2 + (q + 1) * h];
+                for j in 0..h {
+                    g2[j] += dd[q] * hk[j];
+                    da[j] += w2[j] * dd[q];
+                }
+            }
+            // x̂(i+1) = x̂(i) + …: the adjoint passes to x̂(i) unchanged
+            // plus the path through the hidden layer.
+            for j in 0..h {
+                da[j] *= 1.0 - hk[j] * hk[j];
+                g[o_b1 + j] += da[j];
+                let row = o_w1 + j * (nx + nu);
+                for q in 0..nx {
+                    g[row + q] += da[j] * xn[q];
+                    lam[q] += theta[row + q] * da[j] / xs[q];
+                }
+                for q in 0..nu {
+                    g[row + nx + q] += da[j] * un[q];
+                }
+            }
+        }
+        sse
     }
+}
+
+#[derive(Default)]
+struct Buffers {
+    states: Vec<f64>,
+    hids: Vec<f64>,
 }
 
 #[cfg(test)]
@@ -346,37 +387,240 @@ mod tests {
     }
 }
 
+/// One seeded run of the window schedule (checkpointed as a whole).
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+struct SsRun {
+    seed: u64,
+    /// Index into the window schedule.
+    stage: usize,
+    state: State,
+    costs: Vec<f64>,
+    vals: Vec<f64>,
+    best_val: f64,
+    best_theta: Vec<f64>,
+    since_best: usize,
+    stop: Option<Stop>,
+    /// Seconds spent in this run before a resume.
+    seconds: f64,
+}
+
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+struct SsCheckpoint {
+    format: u32,
+    kind: String,
+    fingerprint: String,
+    finished: Vec<SsRun>,
+    current: Option<SsRun>,
+}
+
+/// Window length in samples of a stage given in seconds (≥ 1e9 s: the
+/// whole sequence).
+fn stage_window(pr: &StateProblem, seconds: f64) -> usize {
+    if seconds >= 1e9 {
+        usize::MAX / 4
+    } else {
+        ((seconds / pr.dt).round() as usize).max(2)
+    }
+}
+
 /// Trains with BFGS over a growing window schedule (e.g. 6 s → 30 s →
-/// whole sequence): each stage starts from the previous stage's result.
-/// Returns θ and the cost per iteration.
+/// whole sequence): each stage starts from the previous stage's result and
+/// runs up to `o.settings.max_iters` iterations (or its share of the time
+/// limit). With validation data, the parameters of the best validation cost
+/// (free run of the whole validation sequences from their first measured
+/// state) are kept, and `o.patience` stops the last stage early. Seeded
+/// restarts, checkpoints, resume and Ctrl-C as for the paper's network
+/// ([`crate::pipeline::train`]).
 pub fn train(
     pr: &mut StateProblem,
+    val: Option<&StateProblem>,
     windows_s: &[f64],
-    iters_per_stage: usize,
-    seed: u64,
-    time_limit: f64,
-) -> (Vec<f64>, Vec<f64>) {
-    use crate::bfgs::{Method, Settings, State};
+    o: &crate::pipeline::TrainOptions,
+    progress: &mut crate::progress::Progress,
+) -> anyhow::Result<(Vec<f64>, crate::pipeline::TrainReport)> {
+    use anyhow::{anyhow, bail};
+    use std::sync::atomic::Ordering;
     let start = std::time::Instant::now();
-    let mut theta = pr.init(seed);
-    let mut costs = vec![];
-    for &w in windows_s {
-        pr.window = ((w / pr.dt).round() as usize).max(2);
-        let s = Settings {
-            max_iters: iters_per_stage,
-            ..Default::default()
+    let stages = windows_s.len().max(1);
+    let windows: Vec<f64> = if windows_s.is_empty() {
+        vec![1e9]
+    } else {
+        windows_s.to_vec()
+    };
+    let restarts = o.restarts.max(1);
+    let mut ck = SsCheckpoint {
+        format: 1,
+        kind: "statespace".into(),
+        fingerprint: o.fingerprint.clone(),
+        finished: vec![],
+        current: None,
+    };
+    if o.resume {
+        let path = o
+            .checkpoint
+            .as_ref()
+            .ok_or_else(|| anyhow!("--resume needs --checkpoint FILE"))?;
+        let bytes = std::fs::read(path)
+            .map_err(|e| anyhow!("cannot read checkpoint {}: {e}", path.display()))?;
+        let c: SsCheckpoint = serde_json::from_slice(&bytes).map_err(|e| {
+            anyhow!(
+                "{}: not a rovnet state-space checkpoint: {e}",
+                path.display()
+            )
+        })?;
+        if c.fingerprint != o.fingerprint {
+            bail!(
+                "{}: the checkpoint is of another problem (data, model or options differ)",
+                path.display()
+            );
+        }
+        progress.println(&format!(
+            "resuming from {}: restart {}, stage {}, iteration {}",
+            path.display(),
+            c.finished.len() + 1,
+            c.current.as_ref().map(|r| r.stage + 1).unwrap_or(1),
+            c.current.as_ref().map(|r| r.state.iter).unwrap_or(0)
+        ));
+        ck = c;
+    }
+    let save = |ck: &SsCheckpoint| -> anyhow::Result<()> {
+        if let Some(path) = &o.checkpoint {
+            crate::atomic::write_bytes(path, &serde_json::to_vec(ck)?)?;
+        }
+        Ok(())
+    };
+    let per_run = o.settings.time_limit / restarts as f64;
+    let iters_total = (o.settings.max_iters * stages * restarts) as u64;
+    let mut interrupted = false;
+    while ck.finished.len() < restarts && !interrupted {
+        let r = ck.finished.len();
+        let mut run = match ck.current.take() {
+            Some(run) => run,
+            None => {
+                let seed = o.seed + r as u64;
+                pr.window = stage_window(pr, windows[0]);
+                let theta0 = pr.init(seed);
+                let state = State::new(&mut |t: &[f64]| pr.cost_grad(t), theta0.clone(), o.method);
+                SsRun {
+                    seed,
+                    stage: 0,
+                    state,
+                    costs: vec![],
+                    vals: vec![],
+                    best_val: f64::INFINITY,
+                    best_theta: theta0,
+                    since_best: 0,
+                    stop: None,
+                    seconds: 0.0,
+                }
+            }
         };
-        let mut f = |t: &[f64]| pr.cost_grad(t);
-        let mut st = State::new(&mut f, theta.clone(), Method::Bfgs);
-        while start.elapsed().as_secs_f64() < time_limit {
-            if st.step(&mut f, &s).is_some() {
+        let run_start = std::time::Instant::now();
+        let base = run.seconds;
+        let elapsed = || base + run_start.elapsed().as_secs_f64();
+        loop {
+            pr.window = stage_window(pr, windows[run.stage]);
+            let last = run.stage + 1 == stages;
+            let deadline = per_run * (run.stage + 1) as f64 / stages as f64;
+            let out_of_time = elapsed() > deadline;
+            let stop = if out_of_time {
+                Some(Stop::Time)
+            } else {
+                run.state.step(&mut |t: &[f64]| pr.cost_grad(t), &o.settings)
+            };
+            if let Some(stop) = stop {
+                if last {
+                    run.stop = Some(stop);
+                    break;
+                }
+                // Next stage: longer windows, from this stage's result.
+                run.stage += 1;
+                pr.window = stage_window(pr, windows[run.stage]);
+                let x = run.state.x.clone();
+                run.state = State::new(&mut |t: &[f64]| pr.cost_grad(t), x, o.method);
+                run.since_best = 0;
+                continue;
+            }
+            run.costs.push(run.state.f);
+            let vc = val.map(|v| v.cost(&run.state.x)).unwrap_or(run.state.f);
+            run.vals.push(vc);
+            // Without validation data, only whole-sequence costs compare.
+            let comparable = val.is_some() || last;
+            if comparable && vc < run.best_val {
+                run.best_val = vc;
+                run.best_theta = run.state.x.clone();
+                run.since_best = 0;
+            } else if last {
+                run.since_best += 1;
+            }
+            let it = run.state.iter;
+            progress.set(
+                ((r * stages + run.stage) * o.settings.max_iters + it) as u64,
+                &format!(
+                    "restart {}/{restarts} stage {}/{stages} ({} s windows) iter {it} cost {:.5} val {vc:.5}",
+                    r + 1,
+                    run.stage + 1,
+                    if windows[run.stage] >= 1e9 { "whole".to_string() } else { format!("{}", windows[run.stage]) },
+                    run.state.f
+                ),
+            );
+            if last && run.since_best >= o.patience {
+                run.stop = Some(Stop::Observer);
                 break;
             }
-            costs.push(st.f);
+            if o.stop_flag
+                .as_ref()
+                .is_some_and(|s| s.load(Ordering::SeqCst))
+            {
+                run.stop = Some(Stop::Observer);
+                interrupted = true;
+                break;
+            }
+            if o.checkpoint.is_some() && it % o.checkpoint_every.max(1) == 0 {
+                run.seconds = elapsed();
+                ck.current = Some(run);
+                save(&ck)?;
+                run = ck.current.take().unwrap_or_else(|| unreachable!());
+            }
         }
-        theta = st.x.clone();
+        if !run.best_val.is_finite() {
+            // No comparable iterate (e.g. interrupted in an early stage).
+            run.best_theta = run.state.x.clone();
+            run.best_val = val.map(|v| v.cost(&run.state.x)).unwrap_or(run.state.f);
+        }
+        run.seconds = elapsed();
+        ck.finished.push(run);
+        if !interrupted {
+            save(&ck)?;
+        }
     }
-    (theta, costs)
+    progress.set(iters_total, "done");
+    progress.finish();
+    if interrupted {
+        progress.println("interrupted: writing the best model so far");
+    }
+    let (best_i, best) = ck
+        .finished
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.best_val.total_cmp(&b.1.best_val))
+        .ok_or_else(|| anyhow!("no training run finished"))?;
+    let report = crate::pipeline::TrainReport {
+        n_params: pr.n_params(),
+        iterations: best.costs.len(),
+        stop: best.stop.unwrap_or(Stop::Observer),
+        cost: best.costs.clone(),
+        val_cost: if val.is_some() {
+            best.vals.clone()
+        } else {
+            vec![]
+        },
+        seconds: start.elapsed().as_secs_f64(),
+        seed: best.seed,
+        restart: best_i,
+        restart_val_costs: ck.finished.iter().map(|r| r.best_val).collect(),
+    };
+    Ok((best.best_theta.clone(), report))
 }
 
 #[cfg(test)]
@@ -414,15 +658,49 @@ mod experiment {
             "train_prbs.csv",
         ]));
         let test_s = to_ss(load(&["test_operator.csv", "test_multisine.csv"]));
-        let mut pr = StateProblem::new(train_s, 32, 6, 0.1, 60);
+        let env = |k: &str, d: f64| {
+            std::env::var(k)
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(d)
+        };
+        let windows: Vec<f64> = std::env::var("SS_WINDOWS")
+            .unwrap_or("6,30,1e9".into())
+            .split(',')
+            .map(|v| v.parse().unwrap())
+            .collect();
+        let mut pr = StateProblem::new(train_s, env("SS_H", 32.0) as usize, 6, 0.1, 60);
         let t0 = std::time::Instant::now();
-        let (theta, costs) = train(&mut pr, &[6.0, 30.0, 1e9], 150, 1, 240.0);
+        let o = crate::pipeline::TrainOptions {
+            settings: crate::bfgs::Settings {
+                max_iters: env("SS_ITERS", 150.0) as usize,
+                time_limit: env("SS_TIME", 240.0),
+                ..Default::default()
+            },
+            method: crate::bfgs::Method::Bfgs,
+            seed: env("SS_SEED", 1.0) as u64,
+            patience: usize::MAX,
+            restarts: 1,
+            checkpoint: None,
+            checkpoint_every: 10,
+            resume: false,
+            fingerprint: String::new(),
+            stop_flag: None,
+        };
+        let (theta, rep) = train(
+            &mut pr,
+            None,
+            &windows,
+            &o,
+            &mut crate::progress::Progress::hidden(),
+        )
+        .unwrap();
         println!(
             "{} params, {} iterations, {:.1} s, final cost {:e}",
             pr.n_params(),
-            costs.len(),
+            rep.iterations,
             t0.elapsed().as_secs_f64(),
-            costs.last().unwrap()
+            rep.cost.last().unwrap()
         );
         let mut m = pr.model(&theta);
         let mut fits = vec![];

@@ -69,10 +69,25 @@ fn demo_quick_produces_model_report_and_data() {
     assert!(svg9.contains("network") && svg9.contains("measured"));
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
-    let fits = json["test"]["fit"].as_array().unwrap();
+    let models = json["test"]["models"].as_array().unwrap();
+    let labels: Vec<&str> = models.iter().map(|m| m["label"].as_str().unwrap()).collect();
+    assert_eq!(labels, ["network", "statespace", "ARX"]);
+    let fits = models[0]["free"]["fit"].as_array().unwrap();
     assert_eq!(fits.len(), 6);
+    for m in models {
+        let h: Vec<f64> = m["horizon"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|h| h["seconds"].as_f64().unwrap())
+            .collect();
+        assert_eq!(h, [10.0, 60.0]);
+    }
+    assert!(svg9.contains("statespace"), "both models in Fig. 9");
+    assert!(out.join("ss_model.rvnt").exists() && out.join("ss_model.json").exists());
+    assert!(report.contains("statespace 60 s") && report.contains("30-min hold"));
     // Even the quick run learns surge: the cost fell.
-    let cost = json["training"]["cost"].as_array().unwrap();
+    let cost = json["training"]["network"]["cost"].as_array().unwrap();
     assert!(cost.last().unwrap().as_f64().unwrap() < 0.8 * cost[0].as_f64().unwrap());
     assert!(fits[0].as_f64().unwrap() > 30.0, "surge FIT {fits:?}");
 

@@ -112,8 +112,8 @@ fn a_model_that_is_the_teacher_scores_100_and_a_constant_scores_0() {
         data.to_str().unwrap(),
     ]);
     for i in 0..6 {
-        assert_eq!(j["network"]["fit"][i].as_f64().unwrap(), 100.0, "{j}");
-        assert_eq!(j["network"]["rmse"][i].as_f64().unwrap(), 0.0);
+        assert_eq!(j["models"][0]["free"]["fit"][i].as_f64().unwrap(), 100.0, "{j}");
+        assert_eq!(j["models"][0]["free"]["rmse"][i].as_f64().unwrap(), 0.0);
     }
     // Constant predictor: output layer silenced, output mean = data mean.
     let mut p = teacher_params();
@@ -137,10 +137,10 @@ fn a_model_that_is_the_teacher_scores_100_and_a_constant_scores_0() {
         "arx",
     ]);
     for i in 0..6 {
-        let f = j["network"]["fit"][i].as_f64().unwrap();
+        let f = j["models"][0]["free"]["fit"][i].as_f64().unwrap();
         assert!(f.abs() < 1e-4, "constant predictor FIT {f}");
     }
-    assert!(j["arx"]["fit"][0].as_f64().is_some());
+    assert!(j["models"][1]["free"]["fit"][0].as_f64().is_some());
 }
 
 #[test]

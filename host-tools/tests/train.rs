@@ -21,10 +21,10 @@ fn demo_data(dir: &Path) -> PathBuf {
     out.join("data")
 }
 
-fn train_args(data: &Path, out: &Path, iters: &str) -> Command {
+fn train_args_with(data: &Path, out: &Path, iters: &str, extra: &[&str]) -> Command {
     let mut c = rovnet();
+    c.args(extra);
     c.args([
-        "train",
         "--iters",
         iters,
         "--hidden",
@@ -47,10 +47,20 @@ fn train_args(data: &Path, out: &Path, iters: &str) -> Command {
 fn same_seed_gives_a_byte_identical_model_whatever_the_thread_count() {
     let d = tempfile::tempdir().unwrap();
     let data = demo_data(d.path());
+    for family in [NETWORK, STATE_SPACE] {
+        same_seed(d.path(), &data, family);
+    }
+}
+
+/// Extra arguments of each model family (the trainer's first argument).
+const NETWORK: &[&str] = &["train"];
+const STATE_SPACE: &[&str] = &["train", "--model", "statespace", "--windows", "6,0"];
+
+fn same_seed(dir: &Path, data: &Path, family: &[&str]) {
     let mut models = vec![];
     for (i, threads) in ["2", "2", "1"].iter().enumerate() {
-        let m = d.path().join(format!("m{i}.rvnt"));
-        let o = train_args(&data, &m, "15")
+        let m = dir.join(format!("m{i}.rvnt"));
+        let o = train_args_with(data, &m, "15", family)
             .env("RAYON_NUM_THREADS", threads)
             .output()
             .unwrap();
@@ -65,13 +75,19 @@ fn same_seed_gives_a_byte_identical_model_whatever_the_thread_count() {
 fn resume_after_sigkill_ends_at_the_uninterrupted_model() {
     let d = tempfile::tempdir().unwrap();
     let data = demo_data(d.path());
-    let full = d.path().join("full.rvnt");
-    let o = train_args(&data, &full, "80").output().unwrap();
+    resume(d.path(), &data, STATE_SPACE, "40");
+    resume(d.path(), &data, NETWORK, "80");
+}
+
+fn resume(dir: &Path, data: &Path, family: &[&str], iters: &str) {
+    let full = dir.join("full.rvnt");
+    let o = train_args_with(data, &full, iters, family).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
-    let ck = d.path().join("ck.json");
-    let part = d.path().join("part.rvnt");
-    let mut child = train_args(&data, &part, "80")
+    let ck = dir.join("ck.json");
+    let _ = std::fs::remove_file(&ck);
+    let part = dir.join("part.rvnt");
+    let mut child = train_args_with(data, &part, iters, family)
         .args(["--checkpoint-every", "3", "--checkpoint"])
         .arg(&ck)
         .stderr(std::process::Stdio::null())
@@ -86,7 +102,7 @@ fn resume_after_sigkill_ends_at_the_uninterrupted_model() {
     assert!(ck.exists(), "no checkpoint was written");
     let killed_early = !status.success();
     assert!(killed_early, "the run finished before it could be killed");
-    let o = train_args(&data, &part, "80")
+    let o = train_args_with(data, &part, iters, family)
         .args(["--resume", "--checkpoint"])
         .arg(&ck)
         .output()
@@ -96,8 +112,11 @@ fn resume_after_sigkill_ends_at_the_uninterrupted_model() {
     assert_eq!(
         std::fs::read(&full).unwrap(),
         std::fs::read(&part).unwrap(),
-        "resumed run must end at the same model"
+        "{family:?}: resumed run must end at the same model"
     );
+    if family != NETWORK {
+        return;
+    }
 
     // A checkpoint of another problem is refused.
     let o = rovnet()
@@ -114,7 +133,7 @@ fn resume_after_sigkill_ends_at_the_uninterrupted_model() {
         .arg("--data")
         .arg(data.join("train_operator.csv"))
         .arg("--out")
-        .arg(d.path().join("other.rvnt"))
+        .arg(dir.join("other.rvnt"))
         .output()
         .unwrap();
     assert!(!o.status.success());
@@ -131,29 +150,71 @@ fn zak110_identification_beats_arx_and_meets_the_fit_targets() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
-    let fit: Vec<f64> = json["test"]["fit"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
-    let arx: Vec<f64> = json["test"]["arx_fit"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
-    println!("network FIT {fit:?}\nARX FIT {arx:?}");
-    // u v w p q r
+    let models = json["test"]["models"].as_array().unwrap();
+    let get = |label: &str| {
+        models
+            .iter()
+            .find(|m| m["label"] == label)
+            .unwrap_or_else(|| panic!("no {label} in {models:?}"))
+    };
+    let fits = |m: &serde_json::Value, which: &str| -> Vec<f64> {
+        let v = if which == "free" {
+            &m["free"]["fit"]
+        } else {
+            &m["horizon"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|h| h["seconds"].as_f64() == Some(60.0))
+                .unwrap()["fit"]
+        };
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let (net, ss, arx) = (get("network"), get("statespace"), get("ARX"));
+    let fit = fits(net, "free");
+    let arx_fit = fits(arx, "free");
+    println!("network FIT {fit:?}\nARX FIT {arx_fit:?}");
+    // The paper's network. u v w p q r
     let min = [85.0, 45.0, 85.0, f64::NEG_INFINITY, 45.0, 60.0];
     for i in 0..6 {
         assert!(fit[i] >= min[i], "output {i}: FIT {} < {}", fit[i], min[i]);
         assert!(
-            fit[i] > arx[i],
+            fit[i] > arx_fit[i],
             "output {i}: network {} does not beat ARX {}",
             fit[i],
-            arx[i]
+            arx_fit[i]
         );
+    }
+    // The state-space model (#8): beats both on every output, in free run
+    // and at the 60 s horizon, and meets its own targets.
+    for which in ["free", "60"] {
+        let (s, n, a) = (fits(ss, which), fits(net, which), fits(arx, which));
+        println!("{which}: statespace {s:?}\n  network {n:?}\n  ARX {a:?}");
+        for i in 0..6 {
+            assert!(
+                s[i] > n[i] && s[i] > a[i],
+                "{which}, output {i}: state-space {} vs network {} / ARX {}",
+                s[i],
+                n[i],
+                a[i]
+            );
+        }
+    }
+    let s = fits(ss, "free");
+    let min = [90.0, 60.0, 90.0, f64::NEG_INFINITY, 60.0, 75.0];
+    for i in 0..6 {
+        assert!(s[i] >= min[i], "state-space output {i}: FIT {} < {}", s[i], min[i]);
+    }
+    // Both trained models stay bounded for 30 min at zero and full ± thrust.
+    for m in [net, ss] {
+        let st = &m["stability"];
+        assert_eq!(st["seconds"].as_f64(), Some(1800.0));
+        assert_eq!(st["cases"].as_array().unwrap().len(), 3);
+        assert_eq!(st["bounded"], true, "{}: {st}", m["label"]);
     }
 }
 
@@ -270,7 +331,7 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let ev: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let fits: Vec<f64> = ev["network"]["fit"]
+    let fits: Vec<f64> = ev["models"][0]["free"]["fit"]
         .as_array()
         .unwrap()
         .iter()
