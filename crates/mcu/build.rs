@@ -22,6 +22,14 @@ fn main() {
     let model = fs::canonicalize(&model).unwrap_or(model);
     println!("cargo:rustc-env=MCU_MODEL_PATH={}", model.display());
     println!("cargo:rerun-if-changed={}", model.display());
+    // The state-space model (MCU_SS_MODEL, default the demo's).
+    println!("cargo:rerun-if-env-changed=MCU_SS_MODEL");
+    let ss = env::var("MCU_SS_MODEL")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| manifest.join("../../firmware-sim/models/zak110_ss.rvnt"));
+    let ss = fs::canonicalize(&ss).unwrap_or(ss);
+    println!("cargo:rustc-env=MCU_SS_MODEL_PATH={}", ss.display());
+    println!("cargo:rerun-if-changed={}", ss.display());
     if env::var("TARGET")
         .map(|t| t.starts_with("thumb"))
         .unwrap_or(false)

@@ -5,7 +5,7 @@ use onboard::{Ahrs, Config, Controller, Sensors, Sticks};
 
 fn bench(c: &mut Criterion) {
     let model = include_bytes!("../models/zak110.rvnt");
-    let mut storage = Box::new(onboard::Net::placeholder());
+    let mut storage = Box::new(onboard::ModelStorage::placeholder());
     let mut ctl = Controller::new(Config::ZAK110, &mut storage, model);
     assert!(ctl.has_model());
     let mut k = 0u32;

@@ -73,9 +73,15 @@ fn main_() -> Result<()> {
         None => vec![],
     };
     if let Some(p) = &model_path {
-        if let Err(e) = dynnet::load::<2, 16, 160, 1>(&model) {
+        let check = match dynnet::load::<2, 16, 160, 1>(&model) {
+            Err(dynnet::LoadError::WrongKind { found: 1, .. }) => {
+                dynnet::load_state_space::<8, 4, 32>(&model).map(|_| ())
+            }
+            r => r.map(|_| ()),
+        };
+        if let Err(e) = check {
             eprintln!(
-                "warning: {}: {e}; the controller runs without network aiding (flag MODEL_INVALID)",
+                "warning: {}: {e}; the controller runs without model aiding (flag MODEL_INVALID)",
                 p.display()
             );
         }

@@ -74,6 +74,8 @@ pub struct DropoutResult {
 pub struct Summary {
     /// Ticks run.
     pub ticks: usize,
+    /// The model the estimator flies: `network`, `statespace` or `none`.
+    pub model: &'static str,
     /// Velocity RMSE (u v w, all ticks) for network / hold / zero, m/s.
     pub vel_rmse: [f64; 3],
     /// Velocity RMSE during dropouts for network / hold / zero, m/s.
@@ -127,8 +129,13 @@ pub fn run(
     let mut cfg = Config::ZAK110;
     cfg.dt = DT as f32;
     cfg.tau_max = [tmax[0] as f32, tmax[2] as f32, tmax[5] as f32];
-    let mut storage = Box::new(onboard::Net::placeholder());
+    let mut storage = Box::new(onboard::ModelStorage::placeholder());
     let mut ctl = Controller::new(cfg, &mut storage, model);
+    let model_kind = match ctl.model_kind() {
+        onboard::ModelKind::Network => "network",
+        onboard::ModelKind::StateSpace => "statespace",
+        onboard::ModelKind::None => "none",
+    };
     let mut plant = Plant::new(vehicle);
     plant.state.eta[2] = sc.initial_depth;
     ctl.set_position([0.0, 0.0, sc.initial_depth as f32]);
@@ -368,6 +375,7 @@ pub fn run(
     };
     let summary = Summary {
         ticks,
+        model: model_kind,
         vel_rmse: [rm(0, 0), rm(1, 0), rm(2, 0)],
         vel_rmse_dropout: [rm(0, 1), rm(1, 1), rm(2, 1)],
         dropouts,
@@ -388,22 +396,25 @@ pub fn run(
 
 /// The summary as text.
 pub fn format_summary(name: &str, s: &Summary) -> String {
-    let mut o = format!("scenario {name}: {} ticks\n", s.ticks);
+    let mut o = format!(
+        "scenario {name}: {} ticks; model-aided estimator: {}\n",
+        s.ticks, s.model
+    );
     o += &format!(
-        "velocity RMSE (u,v,w) all ticks:   network {:.4}  hold-last {:.4}  zero {:.4} m/s\n",
+        "velocity RMSE (u,v,w) all ticks:   model {:.4}  hold-last {:.4}  zero {:.4} m/s\n",
         s.vel_rmse[0], s.vel_rmse[1], s.vel_rmse[2]
     );
     if s.dropouts.is_empty() {
         o += "no DVL dropout\n";
     } else {
         o += &format!(
-            "velocity RMSE during dropouts:     network {:.4}  hold-last {:.4}  zero {:.4} m/s\n",
+            "velocity RMSE during dropouts:     model {:.4}  hold-last {:.4}  zero {:.4} m/s\n",
             s.vel_rmse_dropout[0], s.vel_rmse_dropout[1], s.vel_rmse_dropout[2]
         );
     }
     for d in &s.dropouts {
         o += &format!(
-            "dropout {:.0}–{:.0} s: horizontal position error at its end: network {:.2} m, hold-last {:.2} m, zero {:.2} m (hold/network = {:.1}×)\n",
+            "dropout {:.0}–{:.0} s: horizontal position error at its end: model {:.2} m, hold-last {:.2} m, zero {:.2} m (hold/model = {:.1}×)\n",
             d.window[0],
             d.window[1],
             d.network,
@@ -413,7 +424,7 @@ pub fn format_summary(name: &str, s: &Summary) -> String {
         );
     }
     o += &format!(
-        "position error at the end: network {:.2} m, hold-last {:.2} m, zero {:.2} m\n",
+        "position error at the end: model {:.2} m, hold-last {:.2} m, zero {:.2} m\n",
         s.final_error[0], s.final_error[1], s.final_error[2]
     );
     o += &format!(

@@ -81,6 +81,33 @@ fn lawnmower_dropout_network_beats_hold_last_velocity_threefold() {
 }
 
 #[test]
+fn state_space_model_resets_at_fixes_and_tracks_velocity_through_the_dropout_better_than_the_network() {
+    let sc = scenario("lawnmower");
+    let ss = include_bytes!("../models/zak110_ss.rvnt");
+    let (_, s) = run(&sc, ss, &mut Scripted(&sc), &RunOptions::default()).unwrap();
+    assert_eq!(s.model, "statespace");
+    let (_, n) = run(&sc, MODEL, &mut Scripted(&sc), &RunOptions::default()).unwrap();
+    assert_eq!(n.model, "network");
+    let (d, dn) = (s.dropouts[0], n.dropouts[0]);
+    println!(
+        "lawnmower dropout: state-space {:.2} m, network {:.2} m, hold-last {:.2} m; velocity RMSE in dropouts {:.4} vs {:.4} m/s",
+        d.network, dn.network, d.hold, s.vel_rmse_dropout[0], n.vel_rmse_dropout[0]
+    );
+    assert!(d.network * 3.0 <= d.hold, "{d:?}");
+    // Its velocity through the dropout is better than the network's; the
+    // position error at the dropout's end is dominated by the current
+    // estimate's error (≈ 0.015 m/s × 60 s for both), so it is only
+    // required to beat hold-last.
+    assert!(
+        s.vel_rmse_dropout[0] < n.vel_rmse_dropout[0],
+        "velocity RMSE in the dropout: state-space {} vs network {}",
+        s.vel_rmse_dropout[0],
+        n.vel_rmse_dropout[0]
+    );
+    assert_eq!(s.flag_counts[0], 0, "MODEL_INVALID never set");
+}
+
+#[test]
 fn injected_faults_are_rejected_flagged_and_recovered_from() {
     use onboard::flags::*;
     let mut sc = scenario("operator");

@@ -5,7 +5,7 @@
 //! Needs `qemu-system-arm` and the thumbv7em-none-eabihf target (`.ci/run`
 //! installs both); without them the tests print a visible SKIPPED line.
 
-use onboard::{selftest, Config, Controller, Net};
+use onboard::{selftest, Config, Controller};
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -103,36 +103,37 @@ fn mcu_image_matches_the_host_bit_for_bit() {
         out.status
     );
     assert!(text.contains("DONE"), "{text}");
-    let mcu: Vec<Vec<u32>> = text
-        .lines()
-        .filter_map(|l| l.strip_prefix("T "))
-        .map(|l| {
-            l.split_whitespace()
-                .skip(1)
-                .map(|h| u32::from_str_radix(h, 16).unwrap())
-                .collect()
-        })
-        .collect();
-    assert_eq!(mcu.len(), selftest::TICKS);
-
-    let model = std::fs::read(ws.join("firmware-sim/models/zak110.rvnt")).unwrap();
-    let mut storage = Box::new(Net::placeholder());
-    let mut ctl = Controller::new(Config::ZAK110, &mut storage, &model);
-    assert!(ctl.has_model());
-    let mut stale = 0;
-    for (k, m) in mcu.iter().enumerate() {
-        let (s, sensors) = selftest::inputs(k);
-        let o = ctl.tick(&s, &sensors);
-        let host = selftest::record(&o);
-        assert_eq!(&host[..], &m[..], "tick {k}: host and MCU differ");
-        if o.flags & onboard::flags::DVL_STALE != 0 {
-            stale += 1;
+    for (tag, file) in [("T ", "zak110.rvnt"), ("S ", "zak110_ss.rvnt")] {
+        let mcu: Vec<Vec<u32>> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix(tag))
+            .map(|l| {
+                l.split_whitespace()
+                    .skip(1)
+                    .map(|h| u32::from_str_radix(h, 16).unwrap())
+                    .collect()
+            })
+            .collect();
+        assert_eq!(mcu.len(), selftest::TICKS, "{file}");
+        let model = std::fs::read(ws.join("firmware-sim/models").join(file)).unwrap();
+        let mut storage = Box::new(onboard::ModelStorage::placeholder());
+        let mut ctl = Controller::new(Config::ZAK110, &mut storage, &model);
+        assert!(ctl.has_model(), "{file}");
+        let mut stale = 0;
+        for (k, m) in mcu.iter().enumerate() {
+            let (s, sensors) = selftest::inputs(k);
+            let o = ctl.tick(&s, &sensors);
+            let host = selftest::record(&o);
+            assert_eq!(&host[..], &m[..], "{file}, tick {k}: host and MCU differ");
+            if o.flags & onboard::flags::DVL_STALE != 0 {
+                stale += 1;
+            }
         }
+        assert!(
+            stale > 100,
+            "the sequence has a DVL dropout ({stale} stale ticks)"
+        );
     }
-    assert!(
-        stale > 100,
-        "the sequence has a DVL dropout ({stale} stale ticks)"
-    );
     let stack: usize = text
         .lines()
         .find_map(|l| l.strip_prefix("STACK "))
@@ -141,8 +142,8 @@ fn mcu_image_matches_the_host_bit_for_bit() {
         .parse()
         .unwrap();
     println!(
-        "mcu: {} ticks identical to the host; stack high-water {stack} B",
-        mcu.len()
+        "mcu: {} ticks of each model identical to the host; stack high-water {stack} B",
+        selftest::TICKS
     );
     assert!(stack < 32 * 1024);
 }

@@ -95,7 +95,7 @@ pub struct NetArgs {
     #[arg(long, default_value_t = 0)]
     pub burn_in: usize,
     /// BFGS iteration cap (default 300; the state-space model: per window
-    /// stage, default 500).
+    /// stage, default 800).
     #[arg(long)]
     pub iters: Option<usize>,
     /// Wall-clock limit, s (default 120; the state-space model 300, shared
@@ -161,7 +161,7 @@ impl NetArgs {
     /// Iteration cap (per stage for the state-space model).
     pub fn iters(&self) -> usize {
         self.iters
-            .unwrap_or(if self.state_space { 500 } else { 300 })
+            .unwrap_or(if self.state_space { 800 } else { 300 })
     }
 
     /// Wall-clock limit, s.
@@ -689,7 +689,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     );
     let ss_net = NetArgs {
         hidden: vec![32],
-        iters: Some(if a.quick { 8 } else { 500 }),
+        iters: Some(if a.quick { 8 } else { 800 }),
         time_limit: Some(if a.quick { 30.0 } else { 300.0 }),
         patience: Some(100),
         activation: Act::Tanh,
@@ -726,7 +726,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         ..crate::eval::EvalArgs::new(vec![model.clone(), ss_model.clone()], te.clone())
     };
     let ev = crate::eval::evaluate(&eval_args)?;
-    // The firmware in the loop: the lawn-mower scenario with this model.
+    // The firmware in the loop: the lawn-mower scenario with each model.
     eprintln!(
         "[{:5.1} s] running the onboard controller in the loop (firmware-sim, lawnmower scenario)",
         start.elapsed().as_secs_f64()
@@ -740,27 +740,37 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     if a.quick {
         sc.duration = sc.duration.min(240.0);
     }
-    let model_bytes = std::fs::read(&model)?;
-    let (rows, sim) = firmware_sim::sim::run(
-        &sc,
-        &model_bytes,
-        &mut firmware_sim::sim::Scripted(&sc),
-        &Default::default(),
-    )?;
-    let sim_log = a.out.join("sim_lawnmower.csv");
-    firmware_sim::sim::write_log(&sim_log, &rows)?;
-    let sim_text = firmware_sim::sim::format_summary(&sc.name, &sim);
+    // Both models fly the same scenario; the logs are sim_lawnmower.csv
+    // (network) and sim_lawnmower_ss.csv (state-space).
+    let mut sims = vec![];
+    let mut sim_text = String::new();
+    for (path, log) in [
+        (&model, "sim_lawnmower.csv"),
+        (&ss_model, "sim_lawnmower_ss.csv"),
+    ] {
+        let bytes = std::fs::read(path)?;
+        let (rows, sim) = firmware_sim::sim::run(
+            &sc,
+            &bytes,
+            &mut firmware_sim::sim::Scripted(&sc),
+            &Default::default(),
+        )?;
+        firmware_sim::sim::write_log(&a.out.join(log), &rows)?;
+        sim_text += &firmware_sim::sim::format_summary(&sc.name, &sim);
+        sim_text += &format!("log: {log}\n\n");
+        sims.push(sim);
+    }
     let report_path = a.out.join("report.html");
     let html = std::fs::read_to_string(&report_path)?;
     let section = format!(
-        "<h2>Firmware in the loop (rovnet-sim, {} scenario)</h2>\n<pre>{}</pre>\n<p>Log: <code>sim_lawnmower.csv</code></p>\n</body>",
+        "<h2>Firmware in the loop (rovnet-sim, {} scenario, each model)</h2>\n<pre>{}</pre>\n</body>",
         sc.name, sim_text
     );
     crate::atomic::write_bytes(&report_path, html.replace("</body>", &section).as_bytes())?;
     let json = serde_json::json!({
         "training": {"network": o.report, "statespace": ss_report},
         "test": ev,
-        "firmware_sim": sim,
+        "firmware_sim": sims,
     });
     crate::atomic::write_bytes(
         &a.out.join("report.json"),
@@ -928,8 +938,7 @@ fn train_state_space(a: &TrainArgs) -> Result<()> {
     let resample = resample_of(a)?;
     let meta = serde_json::json!({ "data": data_meta(&a.data) });
     let report = fit_state_space(
-        &net, &a.windows, &a.inputs, &a.outputs, a.current, resample, &a.data, &a.val, &a.out,
-        meta,
+        &net, &a.windows, &a.inputs, &a.outputs, a.current, resample, &a.data, &a.val, &a.out, meta,
     )?;
     let mut json = serde_json::json!({ "training": report });
     if !a.val.is_empty() {
@@ -937,10 +946,7 @@ fn train_state_space(a: &TrainArgs) -> Result<()> {
             json: true,
             ..crate::eval::EvalArgs::new(vec![a.out.clone()], a.val.clone())
         })?;
-        println!(
-            "validation data:\n{}",
-            crate::eval::table(&ev)
-        );
+        println!("validation data:\n{}", crate::eval::table(&ev));
         json["validation"] = serde_json::to_value(&ev)?;
     } else {
         println!("(no --val given: no validation scores)");

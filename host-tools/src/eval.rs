@@ -198,7 +198,11 @@ impl LoadedModel {
                 Kind::StateSpace(m, _) => m.step(u, &mut y).is_ok(),
             };
             for i in 0..n_out {
-                let v = if ok && y[i].is_finite() { y[i] } else { f64::INFINITY };
+                let v = if ok && y[i].is_finite() {
+                    y[i]
+                } else {
+                    f64::INFINITY
+                };
                 max_abs[i] = max_abs[i].max(v.abs());
                 if k >= tail {
                     lo[i] = lo[i].min(v);
@@ -612,9 +616,8 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
             })
             .collect();
         // Boundedness: the training data's ranges when the file has them.
-        let meta_range: Option<Vec<(f64, f64)>> = model.metadata["input_range"]
-            .as_array()
-            .map(|v| {
+        let meta_range: Option<Vec<(f64, f64)>> =
+            model.metadata["input_range"].as_array().map(|v| {
                 v.iter()
                     .filter_map(|r| Some((r[0].as_f64()?, r[1].as_f64()?)))
                     .collect()
@@ -630,12 +633,14 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
         let absmax = meta_abs.filter(|v| v.len() == n_out).unwrap_or(data_abs);
         let stab = stability(model, &range, &absmax, 1800.0);
         let kind = model.kind_name();
-        let dup = a.model.len() > 1
-            && models_of_kind(&a.model, mi, kind, &evals);
+        let dup = a.model.len() > 1 && models_of_kind(&a.model, mi, kind, &evals);
         let label = if dup {
             format!(
                 "{kind}:{}",
-                a.model[mi].file_stem().unwrap_or_default().to_string_lossy()
+                a.model[mi]
+                    .file_stem()
+                    .unwrap_or_default()
+                    .to_string_lossy()
             )
         } else {
             kind.to_string()
@@ -754,7 +759,8 @@ fn draw_figures(
         )?);
     }
     // Fig. 9 and 10: velocities, measured vs the models (free run).
-    let series: Vec<(String, Vec<f64>, Vec<(String, Vec<f64>)>)> = model
+    type Series = (String, Vec<f64>, Vec<(String, Vec<f64>)>);
+    let series: Vec<Series> = model
         .outputs
         .iter()
         .enumerate()
@@ -885,7 +891,13 @@ fn draw_figures(
             let stem = if i == 0 {
                 "fig11_mse".to_string()
             } else {
-                format!("fig11_mse_{}", preds.get(i).map(|p| p.0.replace(':', "_")).unwrap_or_default())
+                format!(
+                    "fig11_mse_{}",
+                    preds
+                        .get(i)
+                        .map(|p| p.0.replace(':', "_"))
+                        .unwrap_or_default()
+                )
             };
             out.extend(crate::figures::mse(&dir.join(stem), &c, &v)?);
         }
@@ -1013,7 +1025,11 @@ fn md_table_to_html(md: &str) -> String {
                 out += "<table>\n";
                 in_table = true;
             }
-            let cells: Vec<&str> = body.trim_end_matches('|').split('|').map(str::trim).collect();
+            let cells: Vec<&str> = body
+                .trim_end_matches('|')
+                .split('|')
+                .map(str::trim)
+                .collect();
             out += "<tr>";
             for c in cells {
                 out += &format!("<td>{c}</td>");
@@ -1035,12 +1051,7 @@ fn md_table_to_html(md: &str) -> String {
     out
 }
 
-fn write_report(
-    path: &Path,
-    a: &EvalArgs,
-    models: &[LoadedModel],
-    ev: &Evaluation,
-) -> Result<()> {
+fn write_report(path: &Path, a: &EvalArgs, models: &[LoadedModel], ev: &Evaluation) -> Result<()> {
     let dir = path
         .parent()
         .filter(|d| !d.as_os_str().is_empty())
@@ -1057,7 +1068,15 @@ fn write_report(
         .iter()
         .zip(&ev.models)
         .zip(&a.model)
-        .map(|((m, e), p)| format!("{} (<code>{}</code>): {}, {} parameters", e.label, p.display(), describe(m), m.params))
+        .map(|((m, e), p)| {
+            format!(
+                "{} (<code>{}</code>): {}, {} parameters",
+                e.label,
+                p.display(),
+                describe(m),
+                m.params
+            )
+        })
         .collect();
     let method = format!(
         "Free run: the paper's network from rest, the state-space model from the first measured state, ARX from the first measured output; none sees measured states afterwards. \
@@ -1084,7 +1103,11 @@ fn write_report(
         let figs: String = pngs.iter().map(|p| format!("![{p}]({p})\n\n")).collect();
         format!(
             "# rovnet evaluation\n\n{}\n\nOutputs {}; data: {}\n\n{tab}\n{method}\n\n{figs}",
-            model_lines.iter().map(|l| format!("- {}", l.replace("<code>", "`").replace("</code>", "`"))).collect::<Vec<_>>().join("\n"),
+            model_lines
+                .iter()
+                .map(|l| format!("- {}", l.replace("<code>", "`").replace("</code>", "`")))
+                .collect::<Vec<_>>()
+                .join("\n"),
             first.outputs.join(", "),
             data.join(", "),
         )

@@ -164,18 +164,18 @@ fn draw_panels<DB: DrawingBackend>(
                 ))
                 .map_err(|e| format!("{e:?}"))?
                 .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
         }
-        if !p.models.is_empty() {
-            if legend && i == 0 {
-                chart
-                    .configure_series_labels()
-                    .background_style(WHITE.mix(0.8))
-                    .border_style(BLACK)
-                    .label_font(("sans-serif", 14))
-                    .draw()
-                    .map_err(|e| format!("{e:?}"))?;
-            }
+        if !p.models.is_empty() && legend && i == 0 {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 14))
+                .draw()
+                .map_err(|e| format!("{e:?}"))?;
         }
     }
     root.present().map_err(|e| format!("{e:?}"))
@@ -193,7 +193,9 @@ fn draw_trajectory<DB: DrawingBackend>(
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
     // Axes: x = east, y = up (−depth), z = north.
-    let all = measured.iter().chain(models.iter().flat_map(|m| m.1.iter()));
+    let all = measured
+        .iter()
+        .chain(models.iter().flat_map(|m| m.1.iter()));
     let (mut e0, mut e1) = range(all.clone().map(|p| p[1]));
     let (u0, u1) = range(all.clone().map(|p| -p[2]));
     let (mut n0, mut n1) = range(all.map(|p| p[0]));

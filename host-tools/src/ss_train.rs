@@ -8,10 +8,10 @@
 //! normalisation and the per-state scale `S` (the standard deviation of the
 //! one-step change per second, from the training data) are fixed.
 
+use crate::bfgs::{State, Stop};
 use dynnet::StateSpace;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use crate::bfgs::{State, Stop};
 use rayon::prelude::*;
 
 /// Host capacity: up to 8 states, 8 inputs, 64 hidden neurons.
@@ -212,7 +212,16 @@ impl StateProblem {
                 let mut buf = Buffers::default();
                 let mut sse = 0.0;
                 for &(i, a, b) in ts {
-                    sse += self.window(theta, &mut model, &self.seqs[i], a, b, total, &mut g, &mut buf);
+                    sse += self.window(
+                        theta,
+                        &mut model,
+                        &self.seqs[i],
+                        a,
+                        b,
+                        total,
+                        &mut g,
+                        &mut buf,
+                    );
                 }
                 (sse, g)
             })
@@ -526,7 +535,8 @@ pub fn train(
             let stop = if out_of_time {
                 Some(Stop::Time)
             } else {
-                run.state.step(&mut |t: &[f64]| pr.cost_grad(t), &o.settings)
+                run.state
+                    .step(&mut |t: &[f64]| pr.cost_grad(t), &o.settings)
             };
             if let Some(stop) = stop {
                 if last {
@@ -557,10 +567,14 @@ pub fn train(
             progress.set(
                 ((r * stages + run.stage) * o.settings.max_iters + it) as u64,
                 &format!(
-                    "restart {}/{restarts} stage {}/{stages} ({} s windows) iter {it} cost {:.5} val {vc:.5}",
+                    "restart {}/{restarts} stage {}/{stages} ({} windows) iter {it} cost {:.5} val {vc:.5}",
                     r + 1,
                     run.stage + 1,
-                    if windows[run.stage] >= 1e9 { "whole".to_string() } else { format!("{}", windows[run.stage]) },
+                    if windows[run.stage] >= 1e9 {
+                        "whole-sequence".to_string()
+                    } else {
+                        format!("{} s", windows[run.stage])
+                    },
                     run.state.f
                 ),
             );

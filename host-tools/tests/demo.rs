@@ -34,7 +34,7 @@ fn demo_quick_produces_model_report_and_data() {
         report.contains("Firmware in the loop") && report.contains("hold-last"),
         "sim summary in the report"
     );
-    assert!(out.join("sim_lawnmower.csv").exists());
+    assert!(out.join("sim_lawnmower.csv").exists() && out.join("sim_lawnmower_ss.csv").exists());
     // Every figure exists, is a valid, non-trivial PNG/SVG, and the report shows each PNG.
     for fig in [
         "fig7_trajectory",
@@ -70,7 +70,10 @@ fn demo_quick_produces_model_report_and_data() {
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     let models = json["test"]["models"].as_array().unwrap();
-    let labels: Vec<&str> = models.iter().map(|m| m["label"].as_str().unwrap()).collect();
+    let labels: Vec<&str> = models
+        .iter()
+        .map(|m| m["label"].as_str().unwrap())
+        .collect();
     assert_eq!(labels, ["network", "statespace", "ARX"]);
     let fits = models[0]["free"]["fit"].as_array().unwrap();
     assert_eq!(fits.len(), 6);

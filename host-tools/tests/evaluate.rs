@@ -112,7 +112,11 @@ fn a_model_that_is_the_teacher_scores_100_and_a_constant_scores_0() {
         data.to_str().unwrap(),
     ]);
     for i in 0..6 {
-        assert_eq!(j["models"][0]["free"]["fit"][i].as_f64().unwrap(), 100.0, "{j}");
+        assert_eq!(
+            j["models"][0]["free"]["fit"][i].as_f64().unwrap(),
+            100.0,
+            "{j}"
+        );
         assert_eq!(j["models"][0]["free"]["rmse"][i].as_f64().unwrap(), 0.0);
     }
     // Constant predictor: output layer silenced, output mean = data mean.

@@ -81,7 +81,9 @@ fn resume_after_sigkill_ends_at_the_uninterrupted_model() {
 
 fn resume(dir: &Path, data: &Path, family: &[&str], iters: &str) {
     let full = dir.join("full.rvnt");
-    let o = train_args_with(data, &full, iters, family).output().unwrap();
+    let o = train_args_with(data, &full, iters, family)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
     let ck = dir.join("ck.json");
@@ -207,7 +209,24 @@ fn zak110_identification_beats_arx_and_meets_the_fit_targets() {
     let s = fits(ss, "free");
     let min = [90.0, 60.0, 90.0, f64::NEG_INFINITY, 60.0, 75.0];
     for i in 0..6 {
-        assert!(s[i] >= min[i], "state-space output {i}: FIT {} < {}", s[i], min[i]);
+        assert!(
+            s[i] >= min[i],
+            "state-space output {i}: FIT {} < {}",
+            s[i],
+            min[i]
+        );
+    }
+    // The demo is deterministic: the models the firmware tests and the MCU
+    // image fly are exactly what it trains.
+    let ws = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    for (made, fixture) in [
+        ("model.rvnt", "firmware-sim/models/zak110.rvnt"),
+        ("ss_model.rvnt", "firmware-sim/models/zak110_ss.rvnt"),
+    ] {
+        assert!(
+            std::fs::read(out.join(made)).unwrap() == std::fs::read(ws.join(fixture)).unwrap(),
+            "{fixture} is not what `rovnet demo` trains: copy {made} from a demo run"
+        );
     }
     // Both trained models stay bounded for 30 min at zero and full ± thrust.
     for m in [net, ss] {

@@ -1,5 +1,7 @@
 //! Host-side cost of one reference-network step (3 → 16 tanh → 6 linear,
-//! order 2) in f32 and f64, and of each activation.
+//! order 2) in f32 and f64, of each activation, and of one step of the
+//! trained zak110 state-space model (8 states, 3 inputs, 32 tanh) in f32
+//! and f64 — the paper's demo network (3 → 16 fast tanh → 6) beside it.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use dynnet::{load, Activation, LayerShape, RefNetwork};
@@ -48,6 +50,43 @@ fn bench(c: &mut Criterion) {
             k = k.wrapping_add(1);
             let x = [(k % 200) as f32 * 2.0, 50.0, -20.0];
             nf.step(black_box(&x), &mut y32).unwrap();
+            black_box(y32[0])
+        })
+    });
+    // The two trained zak110 models that the firmware flies.
+    let ss_bytes = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
+    let mut ss32 = dynnet::load_state_space::<8, 4, 32>(ss_bytes)
+        .unwrap()
+        .model;
+    let (nx, nu, h, n_out) = ss32.shape();
+    let mut flat = vec![0.0f32; dynnet::state_space_param_count(nx, nu, h)];
+    ss32.to_flat(&mut flat).unwrap();
+    let f64s: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
+    let mut ss64 =
+        dynnet::StateSpace::<f64, 8, 4, 32>::from_flat(nx, nu, h, n_out, 0.1, &f64s).unwrap();
+    c.bench_function("zak110 state-space step f32", |b| {
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            let x = [(k % 200) as f32 * 2.0, 50.0, -20.0];
+            ss32.step(black_box(&x), &mut y32).unwrap();
+            black_box(y32[0])
+        })
+    });
+    c.bench_function("zak110 state-space step f64", |b| {
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            let x = [(k % 200) as f64 * 2.0, 50.0, -20.0];
+            ss64.step(black_box(&x), &mut y64).unwrap();
+            black_box(y64[0])
+        })
+    });
+    let demo = include_bytes!("../../../firmware-sim/models/zak110.rvnt");
+    let mut dn = load::<2, 16, 160, 1>(demo).unwrap().network;
+    c.bench_function("zak110 demo network step f32", |b| {
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            let x = [(k % 200) as f32 * 2.0, 50.0, -20.0];
+            dn.step(black_box(&x), &mut y32).unwrap();
             black_box(y32[0])
         })
     });

@@ -42,7 +42,7 @@ impl Activation {
     #[inline(always)]
     pub fn apply<T: Real>(self, x: T) -> T {
         match self {
-            Activation::Tanh => x.tanh(),
+            Activation::Tanh => x.tanh_libm(),
             Activation::Logistic => T::one() / (T::one() + (-x).exp()),
             Activation::Linear => x,
             Activation::FastTanh => fast_tanh(x),

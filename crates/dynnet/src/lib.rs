@@ -48,7 +48,8 @@ pub mod statespace;
 pub use activation::{fast_tanh, Activation, FAST_TANH_MAX_ERROR};
 pub use filter::{Section, SectionState, POLE_RADIUS};
 pub use model::{
-    load, load_into, load_state_space, LoadError, Model, ModelMeta, StateSpaceModel, MAGIC, VERSION,
+    load, load_into, load_state_space, load_state_space_into, LoadError, Model, ModelMeta,
+    StateSpaceModel, MAGIC, VERSION,
 };
 pub use network::{
     param_count, LayerShape, NetError, Network, NoTrace, StepError, Tracer, INPUT_CLAMP,

@@ -227,6 +227,23 @@ pub struct StateSpaceModel<'a, const NX: usize, const NU: usize, const H: usize>
 pub fn load_state_space<const NX: usize, const NU: usize, const H: usize>(
     bytes: &[u8],
 ) -> Result<StateSpaceModel<'_, NX, NU, H>, LoadError> {
+    let mut model = StateSpace::placeholder();
+    let meta = load_state_space_into(bytes, &mut model)?;
+    Ok(StateSpaceModel {
+        model,
+        sample_time: meta.sample_time,
+        input_names: meta.input_names,
+        output_names: meta.output_names,
+        metadata: meta.metadata,
+    })
+}
+
+/// [`load_state_space`] into existing storage, in place (no second copy
+/// on the stack, for an MCU). On error `model` is unchanged.
+pub fn load_state_space_into<'a, const NX: usize, const NU: usize, const H: usize>(
+    bytes: &'a [u8],
+    model: &mut StateSpace<f32, NX, NU, H>,
+) -> Result<ModelMeta<'a>, LoadError> {
     let wire = decode(bytes)?;
     if wire.kind != KIND_STATE_SPACE {
         return Err(wrong_kind(wire.kind, KIND_STATE_SPACE));
@@ -252,9 +269,8 @@ pub fn load_state_space<const NX: usize, const NU: usize, const H: usize>(
         .params
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
-    let model = StateSpace::from_flat_iter(nx, nu, h, n_out, wire.sample_time, values, count)?;
-    Ok(StateSpaceModel {
-        model,
+    model.assign_from_flat_iter(nx, nu, h, n_out, wire.sample_time, values, count)?;
+    Ok(ModelMeta {
         sample_time: wire.sample_time,
         input_names: wire.input_names,
         output_names: wire.output_names,

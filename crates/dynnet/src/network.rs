@@ -696,7 +696,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
                 let layer = &mut b[..n];
                 match act {
                     Activation::Linear => {}
-                    Activation::Tanh => layer.iter_mut().for_each(|v| *v = v.tanh()),
+                    Activation::Tanh => layer.iter_mut().for_each(|v| *v = v.tanh_libm()),
                     Activation::FastTanh => layer
                         .iter_mut()
                         .for_each(|v| *v = crate::activation::fast_tanh(*v)),

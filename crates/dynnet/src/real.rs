@@ -9,6 +9,10 @@ pub trait Real: num_traits::Float + Default + Debug + Send + Sync + 'static {
     fn of(x: f64) -> Self;
     /// To `f64`.
     fn to_f64(self) -> f64;
+    /// `tanh` through `libm` always: `num_traits`' `tanh` is the platform's
+    /// when another crate enables `std`, and the controller must compute
+    /// the same bits on the desktop and on the MCU.
+    fn tanh_libm(self) -> Self;
 }
 
 impl Real for f32 {
@@ -20,6 +24,10 @@ impl Real for f32 {
     fn to_f64(self) -> f64 {
         self as f64
     }
+    #[inline(always)]
+    fn tanh_libm(self) -> Self {
+        libm::tanhf(self)
+    }
 }
 
 impl Real for f64 {
@@ -30,5 +38,9 @@ impl Real for f64 {
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self
+    }
+    #[inline(always)]
+    fn tanh_libm(self) -> Self {
+        libm::tanh(self)
     }
 }

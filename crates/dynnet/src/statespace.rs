@@ -76,6 +76,52 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
         p: I,
         len: usize,
     ) -> Result<Self, NetError> {
+        let mut m = Self::placeholder();
+        m.assign_from_flat_iter(nx, nu, h, n_out, dt, p, len)?;
+        Ok(m)
+    }
+
+    /// A valid, trivial model (1 state, 1 input, 1 hidden neuron, zero
+    /// weights): the starting value of storage that
+    /// [`StateSpace::assign_from_flat_iter`] or
+    /// [`crate::load_state_space_into`] fills in place.
+    pub fn placeholder() -> Self {
+        let z = T::zero();
+        StateSpace {
+            nx: 1,
+            nu: 1,
+            h: 1,
+            n_out: 1,
+            dt: T::one(),
+            x_mean: [z; NX],
+            x_std: [T::one(); NX],
+            x_inv: [T::one(); NX],
+            u_mean: [z; NU],
+            u_std: [T::one(); NU],
+            u_inv: [T::one(); NU],
+            scale: [z; NX],
+            w1x: [[z; NX]; H],
+            w1u: [[z; NU]; H],
+            b1: [z; H],
+            w2: [[z; H]; NX],
+            b2: [z; NX],
+            x: [z; NX],
+        }
+    }
+
+    /// Validates `len` parameters (first pass) and, if they are valid,
+    /// overwrites this model with them in place (second pass); on error the
+    /// model is unchanged. The state starts at `μ_x`.
+    pub fn assign_from_flat_iter<I: Iterator<Item = T> + Clone>(
+        &mut self,
+        nx: usize,
+        nu: usize,
+        h: usize,
+        n_out: usize,
+        dt: T,
+        p: I,
+        len: usize,
+    ) -> Result<(), NetError> {
         if nx == 0 || nx > NX {
             return Err(NetError::LayerWidth {
                 layer: 0,
@@ -119,28 +165,17 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
             if v.abs().to_f64() > limit {
                 return Err(NetError::OutOfRange { index: i });
             }
+            let is_std = (nx..2 * nx).contains(&i) || (2 * nx + nu..2 * nx + 2 * nu).contains(&i);
+            if is_std && !(v.to_f64() >= 1.0 / SCALE_LIMIT) {
+                return Err(NetError::BadScale { index: i });
+            }
         }
-        let z = T::zero();
-        let mut m = StateSpace {
-            nx,
-            nu,
-            h,
-            n_out,
-            dt,
-            x_mean: [z; NX],
-            x_std: [T::one(); NX],
-            x_inv: [T::one(); NX],
-            u_mean: [z; NU],
-            u_std: [T::one(); NU],
-            u_inv: [T::one(); NU],
-            scale: [z; NX],
-            w1x: [[z; NX]; H],
-            w1u: [[z; NU]; H],
-            b1: [z; H],
-            w2: [[z; H]; NX],
-            b2: [z; NX],
-            x: [z; NX],
-        };
+        let m = self;
+        m.nx = nx;
+        m.nu = nu;
+        m.h = h;
+        m.n_out = n_out;
+        m.dt = dt;
         let mut it = p;
         let mut take = || it.next().unwrap_or_else(T::zero);
         for i in 0..nx {
@@ -148,9 +183,6 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
         }
         for i in 0..nx {
             let s = take();
-            if !(s.to_f64() >= 1.0 / SCALE_LIMIT) {
-                return Err(NetError::BadScale { index: nx + i });
-            }
             m.x_std[i] = s;
             m.x_inv[i] = T::one() / s;
         }
@@ -159,11 +191,6 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
         }
         for i in 0..nu {
             let s = take();
-            if !(s.to_f64() >= 1.0 / SCALE_LIMIT) {
-                return Err(NetError::BadScale {
-                    index: 2 * nx + nu + i,
-                });
-            }
             m.u_std[i] = s;
             m.u_inv[i] = T::one() / s;
         }
@@ -189,8 +216,9 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
         for i in 0..nx {
             m.b2[i] = take();
         }
-        m.x[..nx].copy_from_slice(&m.x_mean[..nx]);
-        Ok(m)
+        let (mean, x) = (m.x_mean, &mut m.x);
+        x[..nx].copy_from_slice(&mean[..nx]);
+        Ok(())
     }
 
     /// Writes the runtime parameters in the [`StateSpace::from_flat`] layout;
@@ -234,14 +262,21 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
     }
 
     fn clamp_state(&mut self) {
+        let mut x = self.x;
+        self.clamp(&mut x);
+        self.x = x;
+    }
+
+    /// Keeps `x` within `μ_x ± STATE_SIGMAS·σ_x`.
+    fn clamp(&self, x: &mut [T; NX]) {
         let s = T::of(STATE_SIGMAS);
         for i in 0..self.nx {
             let (lo, hi) = (
                 self.x_mean[i] - s * self.x_std[i],
                 self.x_mean[i] + s * self.x_std[i],
             );
-            let v = self.x[i];
-            self.x[i] = if v > hi {
+            let v = x[i];
+            x[i] = if v > hi {
                 hi
             } else if v < lo {
                 lo
@@ -249,6 +284,41 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
                 v
             };
         }
+    }
+
+    /// Sample time Δt, s.
+    pub fn dt(&self) -> T {
+        self.dt
+    }
+
+    /// The state clamped as the model keeps its own (for a caller-owned
+    /// state, see [`StateSpace::step_state`]); non-finite values become
+    /// `μ_x`.
+    pub fn sanitise(&self, x: &mut [T; NX]) {
+        for i in 0..self.nx {
+            if !x[i].is_finite() {
+                x[i] = self.x_mean[i];
+            }
+        }
+        self.clamp(x);
+    }
+
+    /// [`StateSpace::step`] on a state the caller owns (the model's own
+    /// state is untouched): one set of weights can propagate several states,
+    /// e.g. an open-loop and a DVL-corrected one. `x` is kept bounded like
+    /// the model's own state.
+    pub fn step_state(&self, x: &mut [T; NX], u: &[T], y: &mut [T]) -> Result<(), StepError> {
+        let mut hid = [T::zero(); H];
+        if u.len() != self.nu || y.len() != self.n_out {
+            return Err(StepError::Shape);
+        }
+        self.sanitise(x);
+        y.copy_from_slice(&x[..self.n_out]);
+        if u.iter().any(|v| !v.is_finite()) {
+            return Err(StepError::NonFiniteInput);
+        }
+        self.advance(x, u, &mut hid);
+        Ok(())
     }
 
     /// Starts the model from a measured state (e.g. a DVL fix). A
@@ -261,6 +331,20 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
             return Err(StepError::NonFiniteInput);
         }
         self.x[..self.nx].copy_from_slice(x0);
+        self.clamp_state();
+        Ok(())
+    }
+
+    /// Overwrites state `i` (e.g. roll from the AHRS). A non-finite value or
+    /// an index past the states is rejected and the state left unchanged.
+    pub fn set_state_at(&mut self, i: usize, v: T) -> Result<(), StepError> {
+        if i >= self.nx {
+            return Err(StepError::Shape);
+        }
+        if !v.is_finite() {
+            return Err(StepError::NonFiniteInput);
+        }
+        self.x[i] = v;
         self.clamp_state();
         Ok(())
     }
@@ -297,11 +381,21 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
         if u.iter().any(|v| !v.is_finite()) {
             return Err(StepError::NonFiniteInput);
         }
+        let mut x = self.x;
+        self.advance(&mut x, u, hid);
+        self.x = x;
+        Ok(())
+    }
+
+    /// `x ← clamp(x + Δt·S⊙(W₂·tanh(W₁·[x̂; û] + b₁) + b₂))` for a finite
+    /// input `u` of the right length.
+    #[inline(always)]
+    fn advance(&self, x: &mut [T; NX], u: &[T], hid: &mut [T; H]) {
         let c = T::of(INPUT_CLAMP);
         let mut xn = [T::zero(); NX];
         let mut un = [T::zero(); NU];
         for i in 0..self.nx {
-            xn[i] = (self.x[i] - self.x_mean[i]) * self.x_inv[i];
+            xn[i] = (x[i] - self.x_mean[i]) * self.x_inv[i];
         }
         for i in 0..self.nu {
             let v = (u[i] - self.u_mean[i]) * self.u_inv[i];
@@ -315,22 +409,21 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
         }
         for j in 0..self.h {
             let mut a = self.b1[j];
-            for (w, x) in self.w1x[j][..self.nx].iter().zip(&xn[..self.nx]) {
-                a = a + *w * *x;
+            for (w, v) in self.w1x[j][..self.nx].iter().zip(&xn[..self.nx]) {
+                a = a + *w * *v;
             }
-            for (w, x) in self.w1u[j][..self.nu].iter().zip(&un[..self.nu]) {
-                a = a + *w * *x;
+            for (w, v) in self.w1u[j][..self.nu].iter().zip(&un[..self.nu]) {
+                a = a + *w * *v;
             }
-            hid[j] = a.tanh();
+            hid[j] = a.tanh_libm();
         }
         for i in 0..self.nx {
             let mut d = self.b2[i];
-            for (w, x) in self.w2[i][..self.h].iter().zip(&hid[..self.h]) {
-                d = d + *w * *x;
+            for (w, v) in self.w2[i][..self.h].iter().zip(&hid[..self.h]) {
+                d = d + *w * *v;
             }
-            self.x[i] = self.x[i] + self.dt * self.scale[i] * d;
+            x[i] = x[i] + self.dt * self.scale[i] * d;
         }
-        self.clamp_state();
-        Ok(())
+        self.clamp(x);
     }
 }

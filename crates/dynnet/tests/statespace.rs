@@ -223,3 +223,91 @@ fn model_file_round_trip_and_rejections() {
         LoadError::Network(NetError::NonFinite { index: 40 })
     );
 }
+
+/// The state-space model `rovnet demo` trains on zak110 (the firmware's
+/// fixture; a test in host-tools checks it is exactly the demo's).
+const TRAINED: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
+
+fn trained_f64(m: &StateSpace<f32, 8, 4, 32>) -> StateSpace<f64, 8, 4, 32> {
+    let (nx, nu, h, n_out) = m.shape();
+    let mut flat = vec![0.0f32; state_space_param_count(nx, nu, h)];
+    m.to_flat(&mut flat).unwrap();
+    let p: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
+    StateSpace::from_flat(nx, nu, h, n_out, m.dt() as f64, &p).unwrap()
+}
+
+#[test]
+fn trained_model_f32_agrees_with_f64_over_10000_steps() {
+    let mut a = load_state_space::<8, 4, 32>(TRAINED).unwrap().model;
+    let mut b = trained_f64(&a);
+    assert_eq!(a.shape(), (8, 3, 32, 6));
+    a.set_state(&[0.0; 8]).unwrap();
+    b.set_state(&[0.0; 8]).unwrap();
+    let mut rng = Lcg(21);
+    let input = operator_input(&mut rng, 10_000, [460.0, 300.0, 120.0]);
+    let (mut y32, mut y64) = ([0.0f32; 6], [0.0f64; 6]);
+    let (mut lo, mut hi, mut worst) = ([f64::MAX; 6], [f64::MIN; 6], [0.0f64; 6]);
+    for x in &input {
+        a.step(&[x[0] as f32, x[1] as f32, x[2] as f32], &mut y32)
+            .unwrap();
+        b.step(x, &mut y64).unwrap();
+        for i in 0..6 {
+            lo[i] = lo[i].min(y64[i]);
+            hi[i] = hi[i].max(y64[i]);
+            worst[i] = worst[i].max((y32[i] as f64 - y64[i]).abs());
+        }
+    }
+    for i in 0..6 {
+        let range = hi[i] - lo[i];
+        println!(
+            "output {i}: range {range:.4}, worst |f32 − f64| {:.2e} ({:.1e} of range)",
+            worst[i],
+            worst[i] / range
+        );
+        assert!(range > 1e-2, "output {i} should move (range {range})");
+        assert!(
+            worst[i] <= 1e-4 * range,
+            "output {i}: {} of range",
+            worst[i] / range
+        );
+    }
+}
+
+#[test]
+fn trained_model_stays_bounded_for_30_minutes_at_zero_and_full_thrust() {
+    let mut m = load_state_space::<8, 4, 32>(TRAINED).unwrap().model;
+    let tau_max = [460.0f32, 300.0, 120.0];
+    // zak110 at full thrust: about 1.2 m/s surge; physically plausible
+    // bounds with a wide margin (the runtime clamp is at μ ± 100σ, far out).
+    let bound = [2.5f32, 2.5, 2.5, 2.0, 2.0, 2.0, 1.2, 1.2];
+    for (case, sign) in [("zero", 0.0f32), ("full+", 1.0), ("full-", -1.0)] {
+        m.set_state(&[0.0; 8]).unwrap();
+        let u = tau_max.map(|t| t * sign);
+        let mut y = [0.0f32; 6];
+        let steps = 18_000; // 30 min at 10 Hz
+        let mut tail_lo = [f32::MAX; 8];
+        let mut tail_hi = [f32::MIN; 8];
+        for k in 0..steps {
+            m.step(&u, &mut y).unwrap();
+            for (i, v) in m.state().iter().enumerate() {
+                assert!(
+                    v.is_finite() && v.abs() <= bound[i],
+                    "{case}: state {i} = {v} at step {k}"
+                );
+                if k >= steps - 600 {
+                    tail_lo[i] = tail_lo[i].min(*v);
+                    tail_hi[i] = tail_hi[i].max(*v);
+                }
+            }
+        }
+        println!("{case}: final state {:?}", m.state());
+        // It settles: the last minute moves little (no growing oscillation).
+        for i in 0..8 {
+            assert!(
+                tail_hi[i] - tail_lo[i] <= 0.05 * bound[i],
+                "{case}: state {i} still moves by {} in the last minute",
+                tail_hi[i] - tail_lo[i]
+            );
+        }
+    }
+}

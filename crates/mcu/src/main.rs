@@ -1,13 +1,17 @@
-//! The Cortex-M4F firmware image: boots, validates the model baked in with
-//! `include_bytes!`, runs `onboard::Controller::tick()` over the self-test
-//! input sequence (`onboard::selftest`, with a DVL dropout and injected bad
+//! The Cortex-M4F firmware image: boots, validates the two models baked in
+//! with `include_bytes!` (the paper's network and the state-space model),
+//! runs `onboard::Controller::tick()` with each over the self-test input
+//! sequence (`onboard::selftest`, with a DVL dropout and injected bad
 //! readings), prints every tick's outputs as exact `f32` bit patterns over
-//! semihosting, reports the stack high-water mark, and exits through
-//! semihosting (status 0 on success, 1 on a model error).
+//! semihosting (`T` lines for the network, `S` lines for the state-space
+//! model), reports the stack high-water mark, and exits through semihosting
+//! (status 0 on success, 1 on a model error).
 //!
 //! Marker functions around one network step (`bench_net_begin` /
-//! `bench_net_end`) and one full tick (`bench_tick_begin` / `bench_tick_end`)
-//! let `shared/tools/qemu-insn` count the instructions in between.
+//! `bench_net_end`), one state-space step (`bench_ss_begin` /
+//! `bench_ss_end`) and one full tick with each (`bench_tick_begin` /
+//! `bench_tick_end`, `bench_sstick_begin` / `bench_sstick_end`) let
+//! `shared/tools/qemu-insn` count the instructions in between.
 //!
 //! On the host this crate compiles to an empty program, so that
 //! `cargo clippy --workspace` works; the image is built with
@@ -34,6 +38,7 @@ mod image {
     use onboard::{selftest, Config, Controller};
 
     static MODEL: &[u8] = include_bytes!(env!("MCU_MODEL_PATH"));
+    static SS_MODEL: &[u8] = include_bytes!(env!("MCU_SS_MODEL_PATH"));
     const PAINT: u32 = 0xC0DE_5A5A;
 
     static mut MARK: u32 = 0;
@@ -57,6 +62,26 @@ mod image {
     #[no_mangle]
     pub extern "C" fn bench_tick_end() {
         unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), 0x4444_0004) }
+    }
+    #[inline(never)]
+    #[no_mangle]
+    pub extern "C" fn bench_ss_begin() {
+        unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), 0x5555_0005) }
+    }
+    #[inline(never)]
+    #[no_mangle]
+    pub extern "C" fn bench_ss_end() {
+        unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), 0x6666_0006) }
+    }
+    #[inline(never)]
+    #[no_mangle]
+    pub extern "C" fn bench_sstick_begin() {
+        unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), 0x7777_0007) }
+    }
+    #[inline(never)]
+    #[no_mangle]
+    pub extern "C" fn bench_sstick_end() {
+        unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), 0x8888_0008) }
     }
 
     extern "C" {
@@ -98,71 +123,136 @@ mod image {
         loop {}
     }
 
+    static mut STORAGE: core::mem::MaybeUninit<onboard::ModelStorage> =
+        core::mem::MaybeUninit::uninit();
+
+    /// The model storage, initialised field by field in place (building
+    /// the 5 KB placeholder as one value would put a copy on the stack).
+    fn storage() -> &'static mut onboard::ModelStorage {
+        use core::sync::atomic::{AtomicBool, Ordering};
+        static TAKEN: AtomicBool = AtomicBool::new(false);
+        if TAKEN.swap(true, Ordering::SeqCst) {
+            exit(false);
+        }
+        // SAFETY: called once (checked above); every field is written
+        // before the reference is made.
+        unsafe {
+            let p = core::ptr::addr_of_mut!(STORAGE).cast::<onboard::ModelStorage>();
+            core::ptr::addr_of_mut!((*p).network).write(onboard::Net::placeholder());
+            core::ptr::addr_of_mut!((*p).state_space).write(onboard::SsNet::placeholder());
+            &mut *p
+        }
+    }
+
     #[entry]
     fn main() -> ! {
         paint_stack();
         let Ok(mut out) = hio::hstdout() else {
             exit(false)
         };
-        // The network lives in a static and is loaded into it in place.
-        let Some(storage) = cortex_m::singleton!(: onboard::Net = onboard::Net::placeholder())
-        else {
-            exit(false)
-        };
-        // Validate the model at boot.
-        if let Err(e) = dynnet::load_into(MODEL, storage) {
+        // The models live in a static and are loaded into it in place.
+        let storage = storage();
+        // Validate the models at boot.
+        if let Err(e) = dynnet::load_into(MODEL, &mut storage.network) {
             let _ = writeln!(out, "MODEL INVALID: {e}");
             exit(false);
         }
-        let mut ctl = Controller::new(Config::ZAK110, storage, MODEL);
-        let Some(net) = ctl.network_mut() else {
+        if let Err(e) = dynnet::load_state_space_into(SS_MODEL, &mut storage.state_space) {
+            let _ = writeln!(out, "SS MODEL INVALID: {e}");
+            exit(false);
+        }
+        {
+            let mut ctl = Controller::new(Config::ZAK110, storage, MODEL);
+            let Some(net) = ctl.network_mut() else {
+                let _ = writeln!(
+                    out,
+                    "MODEL INVALID for the controller (needs 3 inputs, 6 outputs)"
+                );
+                exit(false);
+            };
             let _ = writeln!(
                 out,
-                "MODEL INVALID for the controller (needs 3 inputs, 6 outputs)"
+                "BOOT model {} bytes, {} params",
+                MODEL.len(),
+                net.param_count()
+            );
+            // One network step between markers (then back to rest for the run).
+            let mut y = [0.0f32; 6];
+            let _ = net.reset_to_rest(&[0.0; 3], &mut y);
+            let x = core::hint::black_box([230.0f32, -60.0, 40.0]);
+            bench_net_begin();
+            let r = net.step(&x, &mut y);
+            bench_net_end();
+            let _ = writeln!(
+                out,
+                "NET {:08x} {:08x} {}",
+                y[0].to_bits(),
+                y[5].to_bits(),
+                r.is_ok()
+            );
+            let _ = net.reset_to_rest(&[0.0; 3], &mut y);
+            run(&mut ctl, &mut out, "T", bench_tick_begin, bench_tick_end);
+        }
+        let mut ctl = Controller::new(Config::ZAK110, storage, SS_MODEL);
+        let Some(ss) = ctl.state_space_mut() else {
+            let _ = writeln!(
+                out,
+                "SS MODEL INVALID for the controller (needs tau_x,tau_z,tau_n -> u,v,w,p,q,r)"
             );
             exit(false);
         };
-        let _ = writeln!(
-            out,
-            "BOOT model {} bytes, {} params",
-            MODEL.len(),
-            net.param_count()
-        );
-        // One network step between markers (then back to rest for the run).
+        let _ = writeln!(out, "BOOT ss model {} bytes", SS_MODEL.len());
         let mut y = [0.0f32; 6];
-        let _ = net.reset_to_rest(&[0.0; 3], &mut y);
+        let _ = ss.set_state(&[0.0; 8][..ss.shape().0]);
         let x = core::hint::black_box([230.0f32, -60.0, 40.0]);
-        bench_net_begin();
-        let r = net.step(&x, &mut y);
-        bench_net_end();
+        bench_ss_begin();
+        let r = ss.step(&x, &mut y);
+        bench_ss_end();
         let _ = writeln!(
             out,
-            "NET {:08x} {:08x} {}",
-            y[0].to_bits(),
-            y[5].to_bits(),
+            "SS {:08x} {:08x} {}",
+            ss.state()[0].to_bits(),
+            ss.state()[5].to_bits(),
             r.is_ok()
         );
-        let _ = net.reset_to_rest(&[0.0; 3], &mut y);
+        run(
+            &mut ctl,
+            &mut out,
+            "S",
+            bench_sstick_begin,
+            bench_sstick_end,
+        );
+        let _ = writeln!(out, "STACK {}", stack_used());
+        let _ = writeln!(out, "DONE");
+        exit(true)
+    }
+
+    /// The self-test sequence through `ctl`, one `tag` line per tick; tick
+    /// 10 between the markers.
+    fn run(
+        ctl: &mut Controller,
+        out: &mut hio::HostStream,
+        tag: &str,
+        begin: extern "C" fn(),
+        end: extern "C" fn(),
+    ) {
         for k in 0..selftest::TICKS {
             let (sticks, sensors) = selftest::inputs(k);
             let o = if k == 10 {
-                bench_tick_begin();
+                begin();
                 let o = ctl.tick(&sticks, &sensors);
-                bench_tick_end();
+                end();
                 o
             } else {
                 ctl.tick(&sticks, &sensors)
             };
             let r = selftest::record(&o);
-            let _ = write!(out, "T {k}");
+            let _ = write!(out, "{tag} {k}");
             for v in &r[..11] {
                 let _ = write!(out, " {v:08x}");
             }
             let _ = writeln!(out, " {:04x}", r[11]);
         }
-        let _ = writeln!(out, "STACK {}", stack_used());
-        let _ = writeln!(out, "DONE");
-        exit(true)
     }
 
     #[panic_handler]

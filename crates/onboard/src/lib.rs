@@ -18,7 +18,17 @@
 //!   is updated: `ĉ ← ĉ + (dt/T_c)·(R·(v_dvl − ν̂_r) − ĉ)`;
 //! * when the DVL is stale (dropout), the estimate is `ν̂_r + Rᵀ·ĉ`.
 //!
-//! Angular rates and attitude come from the AHRS (the network's rates when
+//! With a **state-space** model (`rovnet train --model statespace`, whose
+//! state is the water-relative velocity itself, plus roll and pitch), the
+//! same model weights propagate two states: an open-loop one, driven by the
+//! thrust alone (it tracks the current exactly as the network does), and a
+//! corrected one that is reset to the DVL fix (`ν_r ← v_dvl − Rᵀ·ĉ`, or
+//! blended with [`Config::fix_gain`] < 1) at every fix, its rates and
+//! attitude set from the AHRS at every tick, and propagated by the model
+//! between fixes: during a dropout it carries the last fix forward with the
+//! vehicle's learned dynamics.
+//!
+//! Angular rates and attitude come from the AHRS (the model's rates when
 //! the AHRS is missing), depth from the pressure sensor. The NED position is
 //! dead-reckoned, `p ← p + dt·R(Θ)·v̂`, with `z` reset to the measured
 //! depth. Values that are non-finite or out of range are rejected (never
@@ -27,7 +37,7 @@
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
-use dynnet::RefNetwork;
+use dynnet::{RefNetwork, StateSpace};
 
 /// Stick deflections, each in [−1, 1].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -145,6 +155,9 @@ pub struct Config {
     pub heading_kp: f32,
     /// Heading-hold rate gain, N·m/(rad/s).
     pub heading_kd: f32,
+    /// State-space models only: weight of a DVL fix in the corrected
+    /// velocity state, in (0, 1] (1 = reset the state to the fix).
+    pub fix_gain: f32,
 }
 
 impl Config {
@@ -164,6 +177,7 @@ impl Config {
         heading_hold: true,
         heading_kp: 150.0,
         heading_kd: 150.0,
+        fix_gain: 1.0,
     };
 }
 
@@ -171,13 +185,60 @@ impl Config {
 /// network: 3 → 16 → 6, order ≤ 2).
 pub type Net = RefNetwork<f32>;
 
+/// The state-space model type the controller runs (capacity: 8 states,
+/// 4 inputs, 32 hidden neurons).
+pub type SsNet = StateSpace<f32, 8, 4, 32>;
+
+/// Storage for either kind of model, owned by the caller (a `static` on
+/// the MCU, a `Box` on a desktop); the model file is loaded into it in
+/// place.
+#[derive(Debug)]
+pub struct ModelStorage {
+    /// The paper's dynamic network.
+    pub network: Net,
+    /// The recurrent state-space model.
+    pub state_space: SsNet,
+}
+
+impl ModelStorage {
+    /// Empty storage (valid placeholder models).
+    pub fn placeholder() -> ModelStorage {
+        ModelStorage {
+            network: Net::placeholder(),
+            state_space: SsNet::placeholder(),
+        }
+    }
+}
+
+/// Which model the controller flies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum ModelKind {
+    /// No valid model: no aiding.
+    None,
+    /// The paper's dynamic network.
+    Network,
+    /// The recurrent state-space model.
+    StateSpace,
+}
+
+#[derive(Debug)]
+enum Model<'n> {
+    Network(&'n mut Net),
+    StateSpace(&'n mut SsNet),
+}
+
 /// The controller state. The network lives in storage the caller owns
 /// (a `static` on the MCU, a `Box` on a desktop) and is loaded into it in
 /// place, so the controller itself is small and never copies the network.
 #[derive(Debug)]
 pub struct Controller<'n> {
     config: Config,
-    net: Option<&'n mut Net>,
+    model: Option<Model<'n>>,
+    /// State-space models: the DVL-corrected state.
+    fused: [f32; 8],
+    /// State-space models: states 6 and 7 are roll and pitch.
+    attitude_states: bool,
     tau: [f32; 3],
     est: Estimate,
     dvl_age: f32,
@@ -275,18 +336,44 @@ pub fn ned_to_body(att: &[f32; 3], v: &[f32; 3]) -> [f32; 3] {
 }
 
 impl<'n> Controller<'n> {
-    /// A controller with the model file `model` (e.g. `include_bytes!`),
-    /// loaded into `storage` (start it as [`Net::placeholder()`]). An
-    /// invalid or unsuitable model is not an error: the controller runs
-    /// without network aiding and reports [`flags::MODEL_INVALID`].
-    pub fn new(config: Config, storage: &'n mut Net, model: &[u8]) -> Controller<'n> {
-        let ok = dynnet::load_into(model, storage).is_ok()
-            && storage.n_inputs() == 3
-            && storage.n_outputs() == 6;
-        let net = if ok { Some(storage) } else { None };
+    /// A controller with the model file `model` (e.g. `include_bytes!`) of
+    /// either kind, loaded into `storage` (start it as
+    /// [`ModelStorage::placeholder()`]). The model must map τ_X, τ_Z, τ_N to
+    /// u v w p q r (a state-space model: those states first, then
+    /// optionally φ θ). An invalid or unsuitable model is not an error: the
+    /// controller runs without aiding and reports [`flags::MODEL_INVALID`].
+    pub fn new(config: Config, storage: &'n mut ModelStorage, model: &[u8]) -> Controller<'n> {
+        const OUTPUTS: &str = "u,v,w,p,q,r";
+        let ModelStorage {
+            network,
+            state_space,
+        } = storage;
+        let mut attitude_states = false;
+        let model = match dynnet::load_into(model, network) {
+            Ok(_) if network.n_inputs() == 3 && network.n_outputs() == 6 => {
+                Some(Model::Network(network))
+            }
+            Err(dynnet::LoadError::WrongKind { .. }) => {
+                match dynnet::load_state_space_into(model, state_space) {
+                    Ok(meta) => {
+                        let (nx, nu, _, n_out) = state_space.shape();
+                        attitude_states = nx == 8;
+                        let ok = nu == 3
+                            && n_out == 6
+                            && meta.output_names == OUTPUTS
+                            && (nx == 6 || nx == 8);
+                        ok.then_some(Model::StateSpace(state_space))
+                    }
+                    Err(_) => None,
+                }
+            }
+            _ => None,
+        };
         Controller {
             config,
-            net,
+            model,
+            fused: [0.0; 8],
+            attitude_states,
             tau: [0.0; 3],
             est: Estimate::default(),
             dvl_age: f32::INFINITY,
@@ -299,12 +386,32 @@ impl<'n> Controller<'n> {
 
     /// Whether a valid model is loaded.
     pub fn has_model(&self) -> bool {
-        self.net.is_some()
+        self.model.is_some()
     }
 
-    /// The loaded network, if any.
+    /// Which model is loaded.
+    pub fn model_kind(&self) -> ModelKind {
+        match &self.model {
+            None => ModelKind::None,
+            Some(Model::Network(_)) => ModelKind::Network,
+            Some(Model::StateSpace(_)) => ModelKind::StateSpace,
+        }
+    }
+
+    /// The loaded network, if it is one.
     pub fn network_mut(&mut self) -> Option<&mut Net> {
-        self.net.as_deref_mut()
+        match &mut self.model {
+            Some(Model::Network(n)) => Some(n),
+            _ => None,
+        }
+    }
+
+    /// The loaded state-space model, if it is one.
+    pub fn state_space_mut(&mut self) -> Option<&mut SsNet> {
+        match &mut self.model {
+            Some(Model::StateSpace(m)) => Some(m),
+            _ => None,
+        }
     }
 
     /// Sets the dead-reckoned position (e.g. from a USBL or GPS fix).
@@ -413,38 +520,84 @@ impl<'n> Controller<'n> {
         let att = self.est.attitude;
         let rot = rotation(&att);
         let tau = self.shape(sticks, &mut fl);
-        // The network's water-relative prediction.
+        // The model's water-relative prediction: `net_nu` open loop (the
+        // network, or the state-space model driven by thrust alone), and
+        // for the state-space kind `fused_nu`, the state corrected at every
+        // fix and propagated between fixes.
         let mut net_nu = [0.0f32; 6];
+        let mut fused_nu: Option<[f32; 6]> = None;
         let mut have_net = false;
-        if let Some(net) = self.net.as_deref_mut() {
-            if !self.started {
-                let _ = net.reset_to_rest(&tau, &mut net_nu);
+        let lim = |i: usize| if i < 3 { c.max_speed } else { c.max_rate };
+        let started = self.started;
+        match self.model.as_mut() {
+            Some(Model::Network(net)) => {
+                if !started {
+                    let _ = net.reset_to_rest(&tau, &mut net_nu);
+                }
+                have_net = net.step(&tau, &mut net_nu).is_ok();
             }
-            if net.step(&tau, &mut net_nu).is_ok() {
-                have_net = true;
-                for i in 0..6 {
-                    let lim = if i < 3 { c.max_speed } else { c.max_rate };
-                    if !(libm::fabsf(net_nu[i]) <= lim) {
-                        fl |= flags::ESTIMATOR_SATURATED;
-                        net_nu[i] = if net_nu[i].is_finite() {
-                            net_nu[i].clamp(-lim, lim)
-                        } else {
-                            0.0
-                        };
+            Some(Model::StateSpace(m)) => {
+                if !started {
+                    let _ = m.set_state(&[0.0; 8][..m.shape().0]);
+                    self.fused = [0.0; 8];
+                }
+                let cur_b = rotate_t(&rot, &self.est.current);
+                let f = &mut self.fused;
+                if let Some(a) = ahrs {
+                    // Measured states: rates and attitude, in both.
+                    f[3..6].copy_from_slice(&a.rates);
+                    for i in 0..3 {
+                        let _ = m.set_state_at(3 + i, a.rates[i]);
+                    }
+                    if self.attitude_states {
+                        f[6] = a.attitude[0];
+                        f[7] = a.attitude[1];
+                        let _ = m.set_state_at(6, a.attitude[0]);
+                        let _ = m.set_state_at(7, a.attitude[1]);
                     }
                 }
+                if let Some(v) = dvl {
+                    let g = c.fix_gain.clamp(0.0, 1.0);
+                    for i in 0..3 {
+                        f[i] += g * ((v[i] - cur_b[i]) - f[i]);
+                    }
+                }
+                let mut y = [0.0f32; 6];
+                if m.step_state(f, &tau, &mut y).is_ok() {
+                    fused_nu = Some(y);
+                }
+                have_net = m.step(&tau, &mut net_nu).is_ok();
             }
-        } else {
-            fl |= flags::MODEL_INVALID;
+            None => fl |= flags::MODEL_INVALID,
+        }
+        if have_net {
+            for (i, v) in net_nu.iter_mut().enumerate() {
+                if !(libm::fabsf(*v) <= lim(i)) {
+                    fl |= flags::ESTIMATOR_SATURATED;
+                    *v = if v.is_finite() {
+                        v.clamp(-lim(i), lim(i))
+                    } else {
+                        0.0
+                    };
+                }
+            }
+        }
+        if let Some(y) = fused_nu.as_mut() {
+            for (i, v) in y.iter_mut().enumerate() {
+                if !(libm::fabsf(*v) <= lim(i)) {
+                    fl |= flags::ESTIMATOR_SATURATED;
+                    *v = v.clamp(-lim(i), lim(i));
+                }
+            }
         }
         self.started = true;
         // Linear velocity.
         let cur_b = rotate_t(&rot, &self.est.current);
-        let lin = match dvl {
-            Some(v) => {
+        let lin = match (dvl, fused_nu) {
+            (Some(v), _) => {
                 if have_net {
-                    // Track the current as the low-passed DVL − network
-                    // difference, in NED so that it survives turns.
+                    // Track the current as the low-passed DVL − open-loop
+                    // model difference, in NED so that it survives turns.
                     let diff = body_to_ned(
                         &att,
                         &[v[0] - net_nu[0], v[1] - net_nu[1], v[2] - net_nu[2]],
@@ -457,22 +610,25 @@ impl<'n> Controller<'n> {
                 }
                 v
             }
-            // Between fixes: the last fix carried forward by the network's
-            // predicted change.
-            None if self.dvl_age <= c.dvl_timeout && have_net => [
+            // State-space kind between fixes: the corrected state,
+            // propagated by the model from the last fix.
+            (None, Some(y)) => [y[0] + cur_b[0], y[1] + cur_b[1], y[2] + cur_b[2]],
+            // Network between fixes: the last fix carried forward by the
+            // network's predicted change.
+            (None, None) if self.dvl_age <= c.dvl_timeout && have_net => [
                 net_nu[0] + cur_b[0] + self.dvl_offset[0],
                 net_nu[1] + cur_b[1] + self.dvl_offset[1],
                 net_nu[2] + cur_b[2] + self.dvl_offset[2],
             ],
-            None if self.dvl_age <= c.dvl_timeout => {
+            (None, None) if self.dvl_age <= c.dvl_timeout => {
                 [self.est.nu[0], self.est.nu[1], self.est.nu[2]]
             }
-            None if have_net => [
+            (None, None) if have_net => [
                 net_nu[0] + cur_b[0],
                 net_nu[1] + cur_b[1],
                 net_nu[2] + cur_b[2],
             ],
-            None => [self.est.nu[0], self.est.nu[1], self.est.nu[2]],
+            (None, None) => [self.est.nu[0], self.est.nu[1], self.est.nu[2]],
         };
         if self.dvl_age > c.dvl_timeout {
             fl |= flags::DVL_STALE;
@@ -480,10 +636,11 @@ impl<'n> Controller<'n> {
         if self.ahrs_age > c.ahrs_timeout {
             fl |= flags::AHRS_STALE;
         }
-        let rates = match ahrs {
-            Some(a) => a.rates,
-            None if have_net => [net_nu[3], net_nu[4], net_nu[5]],
-            None => [self.est.nu[3], self.est.nu[4], self.est.nu[5]],
+        let rates = match (ahrs, fused_nu) {
+            (Some(a), _) => a.rates,
+            (None, Some(y)) => [y[3], y[4], y[5]],
+            (None, None) if have_net => [net_nu[3], net_nu[4], net_nu[5]],
+            (None, None) => [self.est.nu[3], self.est.nu[4], self.est.nu[5]],
         };
         self.est.nu = [lin[0], lin[1], lin[2], rates[0], rates[1], rates[2]];
         // Dead reckoning.
@@ -512,7 +669,7 @@ mod tests {
     fn stick_shaping_deadband_expo_saturation_and_rate_limit() {
         let mut cfg = Config::ZAK110;
         cfg.rate_limit = 100.0; // effectively off
-        let mut st = Net::placeholder();
+        let mut st = ModelStorage::placeholder();
         let mut c = Controller::new(cfg, &mut st, MODEL);
         let s = |x: f32| Sticks {
             surge: x,
@@ -537,7 +694,7 @@ mod tests {
         assert_eq!(o.tau[0], 0.0);
         assert!(o.flags & flags::STICK_REJECTED != 0);
         // Rate limit: 2 full-scale/s at 10 Hz → 92 N per tick for τ_X.
-        let mut st = Net::placeholder();
+        let mut st = ModelStorage::placeholder();
         let mut c = Controller::new(Config::ZAK110, &mut st, MODEL);
         let o = c.tick(&s(1.0), &Sensors::default());
         assert!((o.tau[0] - 92.0).abs() < 1e-3 && o.flags & flags::TAU_LIMITED != 0);
@@ -546,7 +703,7 @@ mod tests {
         cfg.expo = 1.0;
         cfg.deadband = 0.0;
         cfg.rate_limit = 100.0;
-        let mut st = Net::placeholder();
+        let mut st = ModelStorage::placeholder();
         let mut c = Controller::new(cfg, &mut st, MODEL);
         let o = c.tick(&s(0.5), &Sensors::default());
         assert!((o.tau[0] - 0.125 * 460.0).abs() < 1e-3);
@@ -574,7 +731,7 @@ mod tests {
         bad[100] ^= 0x55;
         let mut cfg = Config::ZAK110;
         cfg.rate_limit = 100.0;
-        let mut st = Net::placeholder();
+        let mut st = ModelStorage::placeholder();
         let mut c = Controller::new(cfg, &mut st, &bad);
         assert!(!c.has_model());
         let o = c.tick(
@@ -588,7 +745,7 @@ mod tests {
         assert!(o.flags & flags::MODEL_INVALID != 0);
         assert_eq!(o.tau[0], 460.0);
         assert!(o.estimate.nu.iter().all(|v| v.is_finite()));
-        let mut st2 = Net::placeholder();
+        let mut st2 = ModelStorage::placeholder();
         let c = Controller::new(cfg, &mut st2, &[]);
         assert!(!c.has_model());
     }
