@@ -81,7 +81,8 @@ fn lawnmower_dropout_network_beats_hold_last_velocity_threefold() {
 }
 
 #[test]
-fn state_space_model_resets_at_fixes_and_tracks_velocity_through_the_dropout_better_than_the_network() {
+fn state_space_model_resets_at_fixes_and_tracks_velocity_through_the_dropout_better_than_the_network(
+) {
     let sc = scenario("lawnmower");
     let ss = include_bytes!("../models/zak110_ss.rvnt");
     let (_, s) = run(&sc, ss, &mut Scripted(&sc), &RunOptions::default()).unwrap();

@@ -725,6 +725,100 @@ mod tests {
         assert!(sincosf(f32::NAN).0.is_nan());
     }
 
+    const SS_MODEL: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
+
+    fn sensors(dvl: Option<[f32; 3]>) -> Sensors {
+        Sensors {
+            dvl,
+            ahrs: Some(Ahrs {
+                attitude: [0.0, 0.0, 0.3],
+                rates: [0.0, 0.0, 0.0],
+            }),
+            depth: Some(5.0),
+        }
+    }
+
+    #[test]
+    fn state_space_model_is_reset_at_each_fix_and_propagated_between_fixes() {
+        let mut st = ModelStorage::placeholder();
+        let mut c = Controller::new(Config::ZAK110, &mut st, SS_MODEL);
+        assert_eq!(c.model_kind(), ModelKind::StateSpace);
+        assert!(c.network_mut().is_none() && c.state_space_mut().is_some());
+        let full = Sticks {
+            surge: 1.0,
+            heave: 0.0,
+            yaw: 0.0,
+        };
+        // Accelerate under DVL for 20 s: the estimate is the DVL.
+        let fix = [0.8f32, 0.0, 0.02];
+        let mut o = c.tick(&full, &sensors(Some(fix)));
+        for _ in 0..200 {
+            o = c.tick(&full, &sensors(Some(fix)));
+        }
+        assert_eq!(&o.estimate.nu[..3], &fix[..]);
+        // A fix, then no DVL: the first estimate starts from the fix (the
+        // state was reset to it) and moves with the model's dynamics
+        // (full thrust: faster), not held.
+        let fix2 = [0.5f32, 0.0, 0.0];
+        let att = [0.0f32, 0.0, 0.3];
+        let c_before = c.est.current;
+        let o = c.tick(&full, &sensors(Some(fix2)));
+        let c_after = c.est.current;
+        let a = c.tick(&full, &sensors(None)).estimate.nu;
+        // By hand: the corrected state was reset to the fix minus the
+        // current (in the body frame), then stepped once with this tick's τ.
+        let mut m = dynnet::load_state_space::<8, 4, 32>(SS_MODEL)
+            .unwrap()
+            .model;
+        let cb = ned_to_body(&att, &c_before);
+        m.set_state(&[
+            fix2[0] - cb[0],
+            fix2[1] - cb[1],
+            fix2[2] - cb[2],
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ])
+        .unwrap();
+        let mut y = [0.0f32; 6];
+        m.step(&o.tau, &mut y).unwrap();
+        m.step(&o.tau, &mut y).unwrap();
+        let ca = ned_to_body(&att, &c_after);
+        for i in 0..3 {
+            assert!(
+                (a[i] - (y[i] + ca[i])).abs() < 1e-6,
+                "axis {i}: estimate {} vs the model from the fix {}",
+                a[i],
+                y[i] + ca[i]
+            );
+        }
+        let mut b = a;
+        for _ in 0..20 {
+            b = c.tick(&full, &sensors(None)).estimate.nu;
+        }
+        assert!(
+            b[0] > a[0] + 0.05,
+            "full thrust accelerates: {} → {}",
+            a[0],
+            b[0]
+        );
+        assert!(b.iter().all(|v| v.is_finite()));
+        // Bad readings are rejected and never reach the state.
+        let o = c.tick(&full, &sensors(Some([f32::NAN, 0.0, 0.0])));
+        assert!(o.flags & flags::DVL_REJECTED != 0);
+        assert!(o.estimate.nu.iter().all(|v| v.is_finite()));
+        // A blend instead of a reset: the state moves only part way.
+        let mut cfg = Config::ZAK110;
+        cfg.fix_gain = 0.25;
+        let mut st2 = ModelStorage::placeholder();
+        let mut c2 = Controller::new(cfg, &mut st2, SS_MODEL);
+        let _ = c2.tick(&Sticks::default(), &sensors(Some([1.0, 0.0, 0.0])));
+        let u = c2.tick(&Sticks::default(), &sensors(None)).estimate.nu[0];
+        assert!((0.15..0.35).contains(&u), "blend 0.25 of a 1 m/s fix: {u}");
+    }
+
     #[test]
     fn corrupted_model_flags_and_sticks_still_work() {
         let mut bad = MODEL.to_vec();
