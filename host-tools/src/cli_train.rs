@@ -60,8 +60,8 @@ pub struct TrainArgs {
     pub max_gap: Option<f64>,
     /// Model family: `network` (the paper's dynamic network) or
     /// `statespace` (recurrent state-space model x(k+1) = x(k) + Δt·S⊙MLP;
-    /// its state is the outputs plus roll and pitch; uses the first
-    /// one --hidden width, --iters per --windows stage).
+    /// its state is the outputs plus roll and pitch; one or two --hidden
+    /// widths, --iters per --windows stage).
     #[arg(long, value_parser = ["network", "statespace"], default_value = "network")]
     pub model: String,
     /// State-space training windows in seconds, growing (0 = whole sequence).
@@ -76,7 +76,7 @@ pub struct TrainArgs {
 #[derive(Debug, Clone, clap::Args)]
 pub struct NetArgs {
     /// Hidden layer widths, e.g. 16 or 16,8 (default 16; the state-space
-    /// model: one width, default 32).
+    /// model: one or two tanh layers, e.g. 32 or 32,32, default 32).
     #[arg(long, value_delimiter = ',')]
     pub hidden: Vec<u8>,
     /// Filter order of the hidden neurons.
@@ -830,13 +830,17 @@ fn fit_state_space(
         );
     }
     let hidden = net.hidden();
-    if hidden.len() != 1 || hidden[0] == 0 || hidden[0] > 64 {
+    if hidden.is_empty() || hidden.len() > 2 || hidden.iter().any(|w| *w == 0 || *w > 64) {
         bail!(
-            "--hidden for the state-space model is one width in 1..=64 (got {:?})",
+            "--hidden for the state-space model is one or two widths in 1..=64, e.g. 32 or 32,32 (got {:?})",
             hidden
         );
     }
     let h = hidden[0] as usize;
+    let h2 = hidden.get(1).copied().unwrap_or(0) as usize;
+    if h2 > h {
+        bail!("--hidden {h},{h2}: the second layer may not be wider than the first");
+    }
     if windows_s.is_empty() || windows_s.iter().any(|w| !w.is_finite() || *w < 0.0) {
         bail!("--windows must be seconds ≥ 0 (0 = the whole sequence), e.g. 6,30,0");
     }
@@ -860,8 +864,10 @@ fn fit_state_space(
     };
     let ranges = data_ranges(&train_seqs, inputs.len(), outputs.len());
     let mut pr = StateProblem::new(to_ss(&train_seqs), h, outputs.len(), dt, 60);
+    pr.h2 = h2;
     let val_pr = (!val_seqs.is_empty()).then(|| {
         let mut v = StateProblem::new(to_ss(&val_seqs), h, outputs.len(), dt, usize::MAX / 4);
+        v.h2 = h2;
         v.fixed = pr.fixed.clone(); // the training normalisation
         v
     });
@@ -870,9 +876,10 @@ fn fit_state_space(
         .map(|w| if *w <= 0.0 { 1e9 } else { *w })
         .collect();
     eprintln!(
-        "training a state-space model: {} states ({}), {h} hidden, {} parameters, windows {} s, on {} sequences ({} samples)",
+        "training a state-space model: {} states ({}), hidden {}, {} parameters, windows {} s, on {} sequences ({} samples)",
         states.len(),
         states.join(" "),
+        hidden.iter().map(|w| w.to_string()).collect::<Vec<_>>().join("+"),
         pr.n_params(),
         windows_s
             .iter()
@@ -883,7 +890,7 @@ fn fit_state_space(
         train_seqs.iter().map(|s| s.x.len()).sum::<usize>()
     );
     let opts = net.options_for(
-        &format!("statespace h{h} states {states:?} windows {windows:?} dt {dt}"),
+        &format!("statespace h{h} h2 {h2} states {states:?} windows {windows:?} dt {dt}"),
         &[train_seqs, val_seqs].concat(),
     );
     let mut progress = Progress::new(
@@ -904,7 +911,7 @@ fn fit_state_space(
     meta["kind"] = "statespace".into();
     meta["states"] = serde_json::json!(states);
     meta["current"] = serde_json::json!(current);
-    meta["hidden"] = h.into();
+    meta["hidden"] = serde_json::json!(hidden);
     meta["windows"] = serde_json::json!(windows_s);
     meta["seed"] = report.seed.into();
     meta["bfgs_iterations"] = report.iterations.into();
@@ -915,16 +922,17 @@ fn fit_state_space(
         output_names: outputs.to_vec(),
         metadata: meta.to_string(),
     };
-    let bytes = dynnet::model::write::state_space_to_bytes(
+    let bytes = dynnet::model::write::state_space2_to_bytes(
         states.len(),
         inputs.len(),
         h,
+        h2,
         outputs.len(),
         &pr.runtime(&theta),
         &info,
     );
     // Never write what the controller could not load.
-    dynnet::load_state_space::<8, 8, 64>(&bytes)
+    dynnet::load_state_space::<8, 8, 64, 64>(&bytes)
         .map_err(|e| anyhow::anyhow!("internal error: the model does not validate: {e}"))?;
     crate::atomic::write_bytes(out, &bytes)?;
     Ok(report)

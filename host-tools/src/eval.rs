@@ -259,15 +259,23 @@ fn current_mode(inputs: &[String], metadata: &serde_json::Value) -> CurrentMode 
 }
 
 fn load_state_space(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
-    let m = dynnet::load_state_space::<8, 8, 64>(bytes)
+    let m = dynnet::load_state_space::<8, 8, 64, 64>(bytes)
         .map_err(|e| anyhow!("{}: invalid model file: {e}", path.display()))?;
     let (nx, nu, h, n_out) = m.model.shape();
-    let mut flat = vec![0.0f32; dynnet::state_space_param_count(nx, nu, h)];
+    let h2 = m.model.hidden2();
+    let mut flat = vec![0.0f32; m.model.param_count()];
     m.model.to_flat(&mut flat);
     let flat64: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
-    let model =
-        crate::ss_train::HostStateSpace::from_flat(nx, nu, h, n_out, m.sample_time as f64, &flat64)
-            .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let model = crate::ss_train::HostStateSpace::from_flat2(
+        nx,
+        nu,
+        h,
+        h2,
+        n_out,
+        m.sample_time as f64,
+        &flat64,
+    )
+    .map_err(|e| anyhow!("{}: {e}", path.display()))?;
     let metadata: serde_json::Value =
         serde_json::from_str(m.metadata).unwrap_or(serde_json::Value::Null);
     let inputs: Vec<String> = m.input_names.split(',').map(String::from).collect();
@@ -1004,8 +1012,12 @@ fn describe(model: &LoadedModel) -> String {
         ),
         Kind::StateSpace(m, names) => {
             let (nx, nu, h, _) = m.shape();
+            let hidden = match m.hidden2() {
+                0 => format!("{h} tanh hidden"),
+                h2 => format!("{h} + {h2} tanh hidden (two layers)"),
+            };
             format!(
-                "state-space model: {nx} states ({}), {nu} inputs, {h} tanh hidden",
+                "state-space model: {nx} states ({}), {nu} inputs, {hidden}",
                 names.join(" ")
             )
         }

@@ -15,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 /// Host capacity: up to 8 states, 8 inputs, 64 hidden neurons.
-pub type HostStateSpace = StateSpace<f64, 8, 8, 64>;
+pub type HostStateSpace = StateSpace<f64, 8, 8, 64, 64>;
 
 /// One sequence: inputs `u` and measured states `x` per sample.
 #[derive(Clone, Debug)]
@@ -33,8 +33,11 @@ pub struct StateProblem {
     pub nx: usize,
     /// Inputs.
     pub nu: usize,
-    /// Hidden neurons.
+    /// Hidden neurons (first layer).
     pub h: usize,
+    /// Neurons of the second hidden layer (0: one layer). Set before
+    /// [`StateProblem::init`].
+    pub h2: usize,
     /// Outputs.
     pub n_out: usize,
     /// Sample time, s.
@@ -96,6 +99,7 @@ impl StateProblem {
             nx,
             nu,
             h,
+            h2: 0,
             n_out,
             dt,
             fixed,
@@ -106,7 +110,16 @@ impl StateProblem {
 
     /// Trainable parameters.
     pub fn n_params(&self) -> usize {
-        self.h * (self.nx + self.nu) + self.h + self.nx * self.h + self.nx
+        dynnet::state_space_param_count2(self.nx, self.nu, self.h, self.h2) - self.fixed.len()
+    }
+
+    /// Width of the layer that feeds the output (h2, or h with one layer).
+    fn last(&self) -> usize {
+        if self.h2 == 0 {
+            self.h
+        } else {
+            self.h2
+        }
     }
 
     /// Seeded initial θ: `W₁ ~ N(0, 1/(nx+nu))`, small `W₂`.
@@ -122,8 +135,12 @@ impl StateProblem {
             t.push(normal() / fan);
         }
         t.extend(std::iter::repeat_n(0.0, self.h));
-        for _ in 0..self.nx * self.h {
-            t.push(0.1 * normal() / (self.h as f64).sqrt());
+        for _ in 0..self.h2 * self.h {
+            t.push(normal() / (self.h as f64).sqrt());
+        }
+        t.extend(std::iter::repeat_n(0.0, self.h2));
+        for _ in 0..self.nx * self.last() {
+            t.push(0.1 * normal() / (self.last() as f64).sqrt());
         }
         t.extend(std::iter::repeat_n(0.0, self.nx));
         t
@@ -139,10 +156,11 @@ impl StateProblem {
     /// The runtime model for θ.
     pub fn model(&self, theta: &[f64]) -> Box<HostStateSpace> {
         Box::new(
-            HostStateSpace::from_flat(
+            HostStateSpace::from_flat2(
                 self.nx,
                 self.nu,
                 self.h,
+                self.h2,
                 self.n_out,
                 self.dt,
                 &self.runtime(theta),
@@ -251,28 +269,36 @@ impl StateProblem {
         g: &mut [f64],
         buf: &mut Buffers,
     ) -> f64 {
-        let (nx, nu, h) = (self.nx, self.nu, self.h);
+        let (nx, nu, h, h2) = (self.nx, self.nu, self.h, self.h2);
+        let last = self.last();
         let xs = &self.fixed[nx..2 * nx];
         let xm = &self.fixed[..nx];
         let um = &self.fixed[2 * nx..2 * nx + nu];
         let us = &self.fixed[2 * nx + nu..2 * nx + 2 * nu];
         let sc = &self.fixed[2 * nx + 2 * nu..3 * nx + 2 * nu];
+        // θ = W₁ b₁ [W₁₂ b₁₂] W₂ b₂
         let (o_w1, o_b1) = (0, h * (nx + nu));
-        let o_w2 = o_b1 + h;
-        let o_b2 = o_w2 + nx * h;
+        let o_w12 = o_b1 + h;
+        let o_b12 = o_w12 + h2 * h;
+        let o_w2 = o_b12 + h2;
+        let o_b2 = o_w2 + nx * last;
         let len = b - a;
         let mut y = [0.0; 8];
         let mut hid = [0.0f64; 64];
+        let mut hid2 = [0.0f64; 64];
         let _ = model.set_state(&s.x[a]);
         let states = &mut buf.states;
         let hids = &mut buf.hids;
+        let hids2 = &mut buf.hids2;
         states.clear();
         hids.clear();
+        hids2.clear();
         for k in a..b {
             states.extend_from_slice(model.state());
             if k + 1 < b {
-                let _ = model.step_hidden(&s.u[k], &mut y[..self.n_out], &mut hid);
+                let _ = model.step_hidden(&s.u[k], &mut y[..self.n_out], &mut hid, &mut hid2);
                 hids.extend_from_slice(&hid[..h]);
+                hids2.extend_from_slice(&hid2[..h2]);
             }
         }
         let mut sse = 0.0;
@@ -291,6 +317,7 @@ impl StateProblem {
         let mut un = [0.0f64; 8];
         let mut dd = [0.0f64; 8];
         let mut da = [0.0f64; 64];
+        let mut dz = [0.0f64; 64];
         for i in (0..len - 1).rev() {
             // Adjoint of x̂(i+1): its own error plus what flows back.
             let k = a + i + 1;
@@ -298,6 +325,11 @@ impl StateProblem {
                 lam[q] += (states[(i + 1) * nx + q] - s.x[k][q]) / (xs[q] * xs[q] * total);
             }
             let hk = &hids[i * h..(i + 1) * h];
+            let zk = if h2 == 0 {
+                hk
+            } else {
+                &hids2[i * h2..(i + 1) * h2]
+            };
             for q in 0..nx {
                 xn[q] = (states[i * nx + q] - xm[q]) / xs[q];
                 dd[q] = self.dt * sc[q] * lam[q];
@@ -305,18 +337,34 @@ impl StateProblem {
             for q in 0..nu {
                 un[q] = ((s.u[a + i][q] - um[q]) / us[q]).clamp(-1e3, 1e3);
             }
-            da[..h].fill(0.0);
+            // Output layer: d = W₂·z + b₂.
+            dz[..last].fill(0.0);
             for q in 0..nx {
                 g[o_b2 + q] += dd[q];
-                let w2 = &theta[o_w2 + q * h..o_w2 + (q + 1) * h];
-                let g2 = &mut g[o_w2 + q * h..o_w2 + (q + 1) * h];
-                for j in 0..h {
-                    g2[j] += dd[q] * hk[j];
-                    da[j] += w2[j] * dd[q];
+                let w2 = &theta[o_w2 + q * last..o_w2 + (q + 1) * last];
+                let g2 = &mut g[o_w2 + q * last..o_w2 + (q + 1) * last];
+                for j in 0..last {
+                    g2[j] += dd[q] * zk[j];
+                    dz[j] += w2[j] * dd[q];
                 }
             }
-            // x̂(i+1) = x̂(i) + …: the adjoint passes to x̂(i) unchanged
-            // plus the path through the hidden layer.
+            // Second layer: z = tanh(W₁₂·h₁ + b₁₂), back to h₁.
+            if h2 == 0 {
+                da[..h].copy_from_slice(&dz[..h]);
+            } else {
+                da[..h].fill(0.0);
+                for j in 0..h2 {
+                    let d2 = dz[j] * (1.0 - zk[j] * zk[j]);
+                    g[o_b12 + j] += d2;
+                    let row = o_w12 + j * h;
+                    for m in 0..h {
+                        g[row + m] += d2 * hk[m];
+                        da[m] += theta[row + m] * d2;
+                    }
+                }
+            }
+            // First layer: h₁ = tanh(W₁·[x̂; û] + b₁). x̂(i+1) = x̂(i) + …:
+            // the adjoint passes to x̂(i) unchanged plus this path.
             for j in 0..h {
                 da[j] *= 1.0 - hk[j] * hk[j];
                 g[o_b1 + j] += da[j];
@@ -338,6 +386,7 @@ impl StateProblem {
 struct Buffers {
     states: Vec<f64>,
     hids: Vec<f64>,
+    hids2: Vec<f64>,
 }
 
 #[cfg(test)]
@@ -370,8 +419,9 @@ mod tests {
                 StateSequence { u, x }
             })
             .collect();
-        for window in [10, 35, 1000] {
-            let pr = StateProblem::new(seqs.clone(), 5, 2, 0.1, window);
+        for (window, h2) in [(10, 0), (35, 0), (1000, 0), (35, 4), (1000, 3)] {
+            let mut pr = StateProblem::new(seqs.clone(), 5, 2, 0.1, window);
+            pr.h2 = h2;
             let mut theta = pr.init(3);
             for t in theta.iter_mut() {
                 *t += rng.random_range(-0.2..0.2);
@@ -390,7 +440,7 @@ mod tests {
             }
             assert!(
                 worst <= 1e-6,
-                "window {window}: worst relative error {worst:e}"
+                "window {window}, h2 {h2}: worst relative error {worst:e}"
             );
         }
     }

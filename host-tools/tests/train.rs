@@ -325,7 +325,7 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let bytes = std::fs::read(&out).unwrap();
-    let m = dynnet::load_state_space::<8, 8, 64>(&bytes).expect("a state-space model file");
+    let m = dynnet::load_state_space::<8, 8, 64, 64>(&bytes).expect("a state-space model file");
     assert_eq!(m.model.shape(), (8, 3, 8, 6));
     assert!(matches!(
         dynnet::load::<2, 16, 160, 1>(&bytes),
@@ -358,4 +358,35 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
         .collect();
     assert_eq!(fits.len(), 6);
     assert!(fits[0] > 50.0, "surge FIT {fits:?}");
+
+    // Two hidden layers; and a clear error for three.
+    let two = d.path().join("ss2.rvnt");
+    let run = |hidden: &str, out: &Path| {
+        rovnet()
+            .args(["train", "--model", "statespace", "--hidden", hidden])
+            .args(["--iters", "10", "--windows", "6,0", "--data"])
+            .arg(data.join("train_operator.csv"))
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    let o = run("8,6", &two);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(&two).unwrap();
+    let m = dynnet::load_state_space::<8, 8, 64, 64>(&bytes).unwrap();
+    assert_eq!((m.model.shape().2, m.model.hidden2()), (8, 6));
+    let o = rovnet()
+        .args(["evaluate", "--model"])
+        .arg(&two)
+        .arg("--data")
+        .arg(data.join("test_operator.csv"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = run("8,8,8", &d.path().join("ss3.rvnt"));
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("one or two widths"), "{err}");
+    assert!(!d.path().join("ss3.rvnt").exists());
 }

@@ -55,7 +55,7 @@ fn bench(c: &mut Criterion) {
     });
     // The two trained zak110 models that the firmware flies.
     let ss_bytes = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
-    let mut ss32 = dynnet::load_state_space::<8, 4, 32>(ss_bytes)
+    let mut ss32 = dynnet::load_state_space::<8, 4, 32, 32>(ss_bytes)
         .unwrap()
         .model;
     let (nx, nu, h, n_out) = ss32.shape();
@@ -63,7 +63,7 @@ fn bench(c: &mut Criterion) {
     ss32.to_flat(&mut flat).unwrap();
     let f64s: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
     let mut ss64 =
-        dynnet::StateSpace::<f64, 8, 4, 32>::from_flat(nx, nu, h, n_out, 0.1, &f64s).unwrap();
+        dynnet::StateSpace::<f64, 8, 4, 32, 32>::from_flat(nx, nu, h, n_out, 0.1, &f64s).unwrap();
     c.bench_function("zak110 state-space step f32", |b| {
         b.iter(|| {
             k = k.wrapping_add(1);

@@ -209,9 +209,15 @@ fn wrong_kind(found: u8, expected: u8) -> LoadError {
 
 /// A loaded state-space model and what the file says about it.
 #[derive(Clone, Debug)]
-pub struct StateSpaceModel<'a, const NX: usize, const NU: usize, const H: usize> {
+pub struct StateSpaceModel<
+    'a,
+    const NX: usize,
+    const NU: usize,
+    const H: usize,
+    const H2: usize = 0,
+> {
     /// The model, state at its mean.
-    pub model: StateSpace<f32, NX, NU, H>,
+    pub model: StateSpace<f32, NX, NU, H, H2>,
     /// Sample time, s (also the model's Δt).
     pub sample_time: f32,
     /// Comma-separated input names.
@@ -223,10 +229,11 @@ pub struct StateSpaceModel<'a, const NX: usize, const NU: usize, const H: usize>
 }
 
 /// Validates and loads a state-space model file (kind 1): `layers` holds
-/// `[nx, nu, h, n_out]`, `params` the layout of [`StateSpace::from_flat`].
-pub fn load_state_space<const NX: usize, const NU: usize, const H: usize>(
+/// `[nx, nu, h, n_out]` (one hidden layer) or `[nx, nu, h, n_out, h2]`
+/// (two), `params` the layout of [`StateSpace::from_flat2`].
+pub fn load_state_space<const NX: usize, const NU: usize, const H: usize, const H2: usize>(
     bytes: &[u8],
-) -> Result<StateSpaceModel<'_, NX, NU, H>, LoadError> {
+) -> Result<StateSpaceModel<'_, NX, NU, H, H2>, LoadError> {
     let mut model = StateSpace::placeholder();
     let meta = load_state_space_into(bytes, &mut model)?;
     Ok(StateSpaceModel {
@@ -240,9 +247,15 @@ pub fn load_state_space<const NX: usize, const NU: usize, const H: usize>(
 
 /// [`load_state_space`] into existing storage, in place (no second copy
 /// on the stack, for an MCU). On error `model` is unchanged.
-pub fn load_state_space_into<'a, const NX: usize, const NU: usize, const H: usize>(
+pub fn load_state_space_into<
+    'a,
+    const NX: usize,
+    const NU: usize,
+    const H: usize,
+    const H2: usize,
+>(
     bytes: &'a [u8],
-    model: &mut StateSpace<f32, NX, NU, H>,
+    model: &mut StateSpace<f32, NX, NU, H, H2>,
 ) -> Result<ModelMeta<'a>, LoadError> {
     let wire = decode(bytes)?;
     if wire.kind != KIND_STATE_SPACE {
@@ -251,8 +264,15 @@ pub fn load_state_space_into<'a, const NX: usize, const NU: usize, const H: usiz
     if !(wire.sample_time > 0.0) || !wire.sample_time.is_finite() {
         return Err(LoadError::BadSampleTime);
     }
-    let [nx, nu, h, n_out] = match wire.layers {
-        [a, b, c, d] => [*a as usize, *b as usize, *c as usize, *d as usize],
+    let [nx, nu, h, n_out, h2] = match wire.layers {
+        [a, b, c, d] => [*a as usize, *b as usize, *c as usize, *d as usize, 0],
+        [a, b, c, d, e] if *e > 0 => [
+            *a as usize,
+            *b as usize,
+            *c as usize,
+            *d as usize,
+            *e as usize,
+        ],
         _ => return Err(LoadError::Malformed),
     };
     if wire.n_inputs as usize != nu
@@ -261,7 +281,7 @@ pub fn load_state_space_into<'a, const NX: usize, const NU: usize, const H: usiz
     {
         return Err(LoadError::NameCount);
     }
-    let count = crate::statespace::state_space_param_count(nx, nu, h);
+    let count = crate::statespace::state_space_param_count2(nx, nu, h, h2);
     if wire.params.len() != 4 * count {
         return Err(LoadError::ParamBytes);
     }
@@ -269,7 +289,7 @@ pub fn load_state_space_into<'a, const NX: usize, const NU: usize, const H: usiz
         .params
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
-    model.assign_from_flat_iter(nx, nu, h, n_out, wire.sample_time, values, count)?;
+    model.assign_from_flat_iter(nx, nu, h, h2, n_out, wire.sample_time, values, count)?;
     Ok(ModelMeta {
         sample_time: wire.sample_time,
         input_names: wire.input_names,
@@ -430,6 +450,25 @@ pub mod write {
         info: &ModelInfo,
     ) -> Vec<u8> {
         let layers = [nx as u8, nu as u8, h as u8, n_out as u8];
+        encode(KIND_STATE_SPACE, nu, &layers, params, info)
+    }
+
+    /// [`state_space_to_bytes`] with a second hidden layer of `h2` neurons
+    /// (`layers` = `[nx, nu, h, n_out, h2]`; `h2 = 0` writes the
+    /// one-layer form).
+    pub fn state_space2_to_bytes(
+        nx: usize,
+        nu: usize,
+        h: usize,
+        h2: usize,
+        n_out: usize,
+        params: &[f64],
+        info: &ModelInfo,
+    ) -> Vec<u8> {
+        if h2 == 0 {
+            return state_space_to_bytes(nx, nu, h, n_out, params, info);
+        }
+        let layers = [nx as u8, nu as u8, h as u8, n_out as u8, h2 as u8];
         encode(KIND_STATE_SPACE, nu, &layers, params, info)
     }
 

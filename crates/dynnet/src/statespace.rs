@@ -1,10 +1,12 @@
 //! The recurrent neural state-space model (issue #8): the physical state
-//! `x` (e.g. `[u v w p q r φ θ]`) is the memory, and one tanh layer gives
-//! its increment:
+//! `x` (e.g. `[u v w p q r φ θ]`) is the memory, and one or two tanh layers
+//! give its increment:
 //!
 //! ```text
 //! x̂ = (x − μ_x)/σ_x,   û = clamp((u − μ_u)/σ_u)
-//! x(k+1) = x(k) + Δt · S ⊙ (W₂ · tanh(W₁ · [x̂; û] + b₁) + b₂)
+//! z = tanh(W₁ · [x̂; û] + b₁)          (h neurons)
+//! z ← tanh(W₁₂ · z + b₁₂)              (second layer, h₂ neurons, optional)
+//! x(k+1) = x(k) + Δt · S ⊙ (W₂ · z + b₂)
 //! y(k)   = x(k)[..n_out]            (the velocity part)
 //! ```
 //!
@@ -20,18 +22,28 @@ use crate::real::Real;
 /// The state is clamped to `μ_x ± STATE_SIGMAS·σ_x`.
 pub const STATE_SIGMAS: f64 = 100.0;
 
-/// Number of runtime parameters of a state-space model.
+/// Number of runtime parameters of a state-space model with one hidden
+/// layer of `h` neurons.
 pub const fn state_space_param_count(nx: usize, nu: usize, h: usize) -> usize {
-    3 * nx + 2 * nu + h * (nx + nu) + h + nx * h + nx
+    state_space_param_count2(nx, nu, h, 0)
 }
 
-/// A state-space model with capacities `NX` states, `NU` inputs and `H`
-/// hidden neurons.
+/// Number of runtime parameters of a state-space model with hidden layers
+/// of `h` and `h2` neurons (`h2 = 0`: one layer).
+pub const fn state_space_param_count2(nx: usize, nu: usize, h: usize, h2: usize) -> usize {
+    let last = if h2 == 0 { h } else { h2 };
+    3 * nx + 2 * nu + h * (nx + nu) + h + h2 * h + h2 + nx * last + nx
+}
+
+/// A state-space model with capacities `NX` states, `NU` inputs, `H`
+/// neurons in the first hidden layer and `H2` in the optional second one
+/// (which must also fit in `H`; `H2 = 0`: one layer only).
 #[derive(Clone, Debug)]
-pub struct StateSpace<T, const NX: usize, const NU: usize, const H: usize> {
+pub struct StateSpace<T, const NX: usize, const NU: usize, const H: usize, const H2: usize = 0> {
     nx: usize,
     nu: usize,
     h: usize,
+    h2: usize,
     n_out: usize,
     dt: T,
     x_mean: [T; NX],
@@ -44,16 +56,20 @@ pub struct StateSpace<T, const NX: usize, const NU: usize, const H: usize> {
     w1x: [[T; NX]; H],
     w1u: [[T; NU]; H],
     b1: [T; H],
+    w12: [[T; H]; H2],
+    b12: [T; H2],
     w2: [[T; H]; NX],
     b2: [T; NX],
     x: [T; NX],
 }
 
-impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX, NU, H> {
-    /// Builds a model from its runtime parameters, in this order:
-    /// `μ_x σ_x` (nx each), `μ_u σ_u` (nu each), `S` (nx), `W₁` (h rows of
-    /// nx + nu: the state part then the input part), `b₁` (h), `W₂` (nx rows
-    /// of h), `b₂` (nx). The state starts at `μ_x`.
+impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
+    StateSpace<T, NX, NU, H, H2>
+{
+    /// Builds a one-hidden-layer model from its runtime parameters, in this
+    /// order: `μ_x σ_x` (nx each), `μ_u σ_u` (nu each), `S` (nx), `W₁` (h
+    /// rows of nx + nu: the state part then the input part), `b₁` (h), `W₂`
+    /// (nx rows of h), `b₂` (nx). The state starts at `μ_x`.
     pub fn from_flat(
         nx: usize,
         nu: usize,
@@ -62,22 +78,23 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
         dt: T,
         p: &[T],
     ) -> Result<Self, NetError> {
-        Self::from_flat_iter(nx, nu, h, n_out, dt, p.iter().copied(), p.len())
+        Self::from_flat2(nx, nu, h, 0, n_out, dt, p)
     }
 
-    /// [`StateSpace::from_flat`] from an iterator of `len` parameters
-    /// (validated in a first pass, so nothing is buffered).
-    pub fn from_flat_iter<I: Iterator<Item = T> + Clone>(
+    /// [`StateSpace::from_flat`] with a second hidden layer of `h2` neurons
+    /// (`h2 = 0`: none): after `b₁` come `W₁₂` (h2 rows of h) and `b₁₂`
+    /// (h2), and `W₂` has nx rows of h2.
+    pub fn from_flat2(
         nx: usize,
         nu: usize,
         h: usize,
+        h2: usize,
         n_out: usize,
         dt: T,
-        p: I,
-        len: usize,
+        p: &[T],
     ) -> Result<Self, NetError> {
         let mut m = Self::placeholder();
-        m.assign_from_flat_iter(nx, nu, h, n_out, dt, p, len)?;
+        m.assign_from_flat_iter(nx, nu, h, h2, n_out, dt, p.iter().copied(), p.len())?;
         Ok(m)
     }
 
@@ -91,6 +108,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
             nx: 1,
             nu: 1,
             h: 1,
+            h2: 0,
             n_out: 1,
             dt: T::one(),
             x_mean: [z; NX],
@@ -103,6 +121,8 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
             w1x: [[z; NX]; H],
             w1u: [[z; NU]; H],
             b1: [z; H],
+            w12: [[z; H]; H2],
+            b12: [z; H2],
             w2: [[z; H]; NX],
             b2: [z; NX],
             x: [z; NX],
@@ -117,6 +137,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
         nx: usize,
         nu: usize,
         h: usize,
+        h2: usize,
         n_out: usize,
         dt: T,
         p: I,
@@ -142,14 +163,21 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
                 capacity: H,
             });
         }
-        if n_out == 0 || n_out > nx {
+        if h2 > H2 || h2 > H {
             return Err(NetError::LayerWidth {
                 layer: 2,
+                got: h2,
+                capacity: H2.min(H),
+            });
+        }
+        if n_out == 0 || n_out > nx {
+            return Err(NetError::LayerWidth {
+                layer: 3,
                 got: n_out,
                 capacity: nx,
             });
         }
-        let expected = state_space_param_count(nx, nu, h);
+        let expected = state_space_param_count2(nx, nu, h, h2);
         if len != expected {
             return Err(NetError::ParamCount { expected, got: len });
         }
@@ -174,6 +202,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
         m.nx = nx;
         m.nu = nu;
         m.h = h;
+        m.h2 = h2;
         m.n_out = n_out;
         m.dt = dt;
         let mut it = p;
@@ -208,8 +237,17 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
         for j in 0..h {
             m.b1[j] = take();
         }
+        for j in 0..h2 {
+            for i in 0..h {
+                m.w12[j][i] = take();
+            }
+        }
+        for j in 0..h2 {
+            m.b12[j] = take();
+        }
+        let last = if h2 == 0 { h } else { h2 };
         for i in 0..nx {
-            for j in 0..h {
+            for j in 0..last {
                 m.w2[i][j] = take();
             }
         }
@@ -224,8 +262,8 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
     /// Writes the runtime parameters in the [`StateSpace::from_flat`] layout;
     /// returns how many, or `None` if `out` is too short.
     pub fn to_flat(&self, out: &mut [T]) -> Option<usize> {
-        let (nx, nu, h) = (self.nx, self.nu, self.h);
-        let count = state_space_param_count(nx, nu, h);
+        let (nx, nu, h, h2) = (self.nx, self.nu, self.h, self.h2);
+        let count = state_space_param_count2(nx, nu, h, h2);
         if out.len() < count {
             return None;
         }
@@ -244,14 +282,29 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
             self.w1u[j][..nu].iter().for_each(|v| put(*v));
         }
         self.b1[..h].iter().for_each(|v| put(*v));
+        for j in 0..h2 {
+            self.w12[j][..h].iter().for_each(|v| put(*v));
+        }
+        self.b12[..h2].iter().for_each(|v| put(*v));
+        let last = if h2 == 0 { h } else { h2 };
         for i in 0..nx {
-            self.w2[i][..h].iter().for_each(|v| put(*v));
+            self.w2[i][..last].iter().for_each(|v| put(*v));
         }
         self.b2[..nx].iter().for_each(|v| put(*v));
         Some(count)
     }
 
-    /// Number of states, inputs, hidden neurons, outputs.
+    /// Neurons of the second hidden layer (0: one layer).
+    pub fn hidden2(&self) -> usize {
+        self.h2
+    }
+
+    /// Runtime parameters (the [`StateSpace::to_flat`] length).
+    pub fn param_count(&self) -> usize {
+        state_space_param_count2(self.nx, self.nu, self.h, self.h2)
+    }
+
+    /// Number of states, inputs, neurons of the first hidden layer, outputs.
     pub fn shape(&self) -> (usize, usize, usize, usize) {
         (self.nx, self.nu, self.h, self.n_out)
     }
@@ -309,6 +362,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
     /// the model's own state.
     pub fn step_state(&self, x: &mut [T; NX], u: &[T], y: &mut [T]) -> Result<(), StepError> {
         let mut hid = [T::zero(); H];
+        let mut hid2 = [T::zero(); H2];
         if u.len() != self.nu || y.len() != self.n_out {
             return Err(StepError::Shape);
         }
@@ -317,7 +371,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
         if u.iter().any(|v| !v.is_finite()) {
             return Err(StepError::NonFiniteInput);
         }
-        self.advance(x, u, &mut hid);
+        self.advance(x, u, &mut hid, &mut hid2);
         Ok(())
     }
 
@@ -368,12 +422,20 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
     /// `y` still the current output).
     pub fn step(&mut self, u: &[T], y: &mut [T]) -> Result<(), StepError> {
         let mut hid = [T::zero(); H];
-        self.step_hidden(u, y, &mut hid)
+        let mut hid2 = [T::zero(); H2];
+        self.step_hidden(u, y, &mut hid, &mut hid2)
     }
 
-    /// [`StateSpace::step`] that also reports the hidden activations
-    /// `tanh(W₁·[x̂; û] + b₁)` (the trainer's back-propagation needs them).
-    pub fn step_hidden(&mut self, u: &[T], y: &mut [T], hid: &mut [T; H]) -> Result<(), StepError> {
+    /// [`StateSpace::step`] that also reports the hidden activations of
+    /// both layers (the trainer's back-propagation needs them; `hid2` is
+    /// untouched with one layer).
+    pub fn step_hidden(
+        &mut self,
+        u: &[T],
+        y: &mut [T],
+        hid: &mut [T; H],
+        hid2: &mut [T; H2],
+    ) -> Result<(), StepError> {
         if u.len() != self.nu || y.len() != self.n_out {
             return Err(StepError::Shape);
         }
@@ -382,7 +444,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
             return Err(StepError::NonFiniteInput);
         }
         let mut x = self.x;
-        self.advance(&mut x, u, hid);
+        self.advance(&mut x, u, hid, hid2);
         self.x = x;
         Ok(())
     }
@@ -390,7 +452,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
     /// `x ← clamp(x + Δt·S⊙(W₂·tanh(W₁·[x̂; û] + b₁) + b₂))` for a finite
     /// input `u` of the right length.
     #[inline(always)]
-    fn advance(&self, x: &mut [T; NX], u: &[T], hid: &mut [T; H]) {
+    fn advance(&self, x: &mut [T; NX], u: &[T], hid: &mut [T; H], hid2: &mut [T; H2]) {
         let c = T::of(INPUT_CLAMP);
         let mut xn = [T::zero(); NX];
         let mut un = [T::zero(); NU];
@@ -417,9 +479,21 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize> StateSpace<T, NX
             }
             hid[j] = a.tanh_libm();
         }
+        for j in 0..self.h2 {
+            let mut a = self.b12[j];
+            for (w, v) in self.w12[j][..self.h].iter().zip(&hid[..self.h]) {
+                a = a + *w * *v;
+            }
+            hid2[j] = a.tanh_libm();
+        }
+        let z: &[T] = if self.h2 == 0 {
+            &hid[..self.h]
+        } else {
+            &hid2[..self.h2]
+        };
         for i in 0..self.nx {
             let mut d = self.b2[i];
-            for (w, v) in self.w2[i][..self.h].iter().zip(&hid[..self.h]) {
+            for (w, v) in self.w2[i].iter().zip(z) {
                 d = d + *w * *v;
             }
             x[i] = x[i] + self.dt * self.scale[i] * d;

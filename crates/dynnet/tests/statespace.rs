@@ -5,7 +5,8 @@ mod common;
 use common::*;
 use dynnet::model::write::{state_space_to_bytes, to_bytes, ModelInfo};
 use dynnet::{
-    load, load_state_space, state_space_param_count, LoadError, NetError, StateSpace, StepError,
+    load, load_state_space, state_space_param_count, state_space_param_count2, LoadError, NetError,
+    StateSpace, StepError,
 };
 
 const NX: usize = 8;
@@ -156,11 +157,78 @@ fn set_velocities_keeps_the_attitude_states() {
 }
 
 #[test]
+fn two_hidden_layers_one_step_by_hand() {
+    // nx = nu = 1, h = 2, h2 = 1:
+    // z1 = tanh(W1·[x̂; û] + b1), z2 = tanh(W12·z1 + b12), x' = x + dt·S·(w2·z2 + b2)
+    let p = [
+        0.5, 2.0, 1.0, 4.0, 3.0, // μx σx μu σu S
+        0.7, -0.4, 0.3, 0.9, // W1 (2 rows of [x̂ û])
+        0.1, -0.2, // b1
+        1.1, -0.6, // W12 (1 row of 2)
+        0.05, // b12
+        1.5,  // W2
+        -0.2, // b2
+    ];
+    assert_eq!(p.len(), state_space_param_count2(1, 1, 2, 1));
+    let mut m = StateSpace::<f64, 2, 2, 2, 2>::from_flat2(1, 1, 2, 1, 1, 0.1, &p).unwrap();
+    assert_eq!(m.hidden2(), 1);
+    m.set_state(&[1.5]).unwrap();
+    let mut y = [0.0];
+    m.step(&[5.0], &mut y).unwrap();
+    let (xn, un): (f64, f64) = ((1.5 - 0.5) / 2.0, (5.0 - 1.0) / 4.0);
+    let z1 = [
+        (0.7 * xn - 0.4 * un + 0.1).tanh(),
+        (0.3 * xn + 0.9 * un - 0.2).tanh(),
+    ];
+    let z2 = (1.1 * z1[0] - 0.6 * z1[1] + 0.05).tanh();
+    let want = 1.5 + 0.1 * 3.0 * (1.5 * z2 - 0.2);
+    assert!(
+        (m.state()[0] - want).abs() < 1e-15,
+        "{} vs {want}",
+        m.state()[0]
+    );
+    // The file round trip keeps the second layer; a loader without room
+    // for it says so.
+    let one = ModelInfo {
+        input_names: vec!["tau_x".into()],
+        output_names: vec!["u".into()],
+        ..model_info("{}")
+    };
+    let bytes = dynnet::model::write::state_space2_to_bytes(1, 1, 2, 1, 1, &p, &one);
+    let back = load_state_space::<2, 2, 2, 2>(&bytes).unwrap().model;
+    assert_eq!(back.hidden2(), 1);
+    let mut flat = vec![0.0f32; p.len()];
+    assert_eq!(back.to_flat(&mut flat), Some(p.len()));
+    assert!(flat
+        .iter()
+        .zip(&p)
+        .all(|(a, b)| a.to_bits() == (*b as f32).to_bits()));
+    assert!(matches!(
+        load_state_space::<2, 2, 2, 0>(&bytes)
+            .map(|_| ())
+            .unwrap_err(),
+        LoadError::Network(NetError::LayerWidth {
+            got: 1,
+            capacity: 0,
+            ..
+        })
+    ));
+    // A truncated parameter block is rejected, not read past.
+    let short = dynnet::model::write::state_space2_to_bytes(1, 1, 2, 1, 1, &p[..p.len() - 1], &one);
+    assert_eq!(
+        load_state_space::<2, 2, 2, 2>(&short)
+            .map(|_| ())
+            .unwrap_err(),
+        LoadError::ParamBytes
+    );
+}
+
+#[test]
 fn model_file_round_trip_and_rejections() {
     let mut rng = Lcg(7);
     let p = params(&mut rng, H);
     let bytes = state_space_to_bytes(NX, NU, H, 6, &p, &info());
-    let m = load_state_space::<NX, NU, H>(&bytes).unwrap();
+    let m = load_state_space::<NX, NU, H, 0>(&bytes).unwrap();
     assert_eq!(m.model.shape(), (NX, NU, H, 6));
     let mut flat = vec![0.0f32; p.len()];
     assert_eq!(m.model.to_flat(&mut flat), Some(p.len()));
@@ -191,7 +259,9 @@ fn model_file_round_trip_and_rejections() {
         &info(),
     );
     assert_eq!(
-        load_state_space::<NX, NU, H>(&ff).map(|_| ()).unwrap_err(),
+        load_state_space::<NX, NU, H, 0>(&ff)
+            .map(|_| ())
+            .unwrap_err(),
         LoadError::WrongKind {
             found: 0,
             expected: 1
@@ -201,11 +271,13 @@ fn model_file_round_trip_and_rejections() {
     let mut b = bytes.clone();
     b[bytes.len() / 2] ^= 4;
     assert_eq!(
-        load_state_space::<NX, NU, H>(&b).map(|_| ()).unwrap_err(),
+        load_state_space::<NX, NU, H, 0>(&b)
+            .map(|_| ())
+            .unwrap_err(),
         LoadError::BadCrc
     );
     assert!(matches!(
-        load_state_space::<NX, NU, 16>(&bytes)
+        load_state_space::<NX, NU, 16, 0>(&bytes)
             .map(|_| ())
             .unwrap_err(),
         LoadError::Network(NetError::LayerWidth {
@@ -217,7 +289,7 @@ fn model_file_round_trip_and_rejections() {
     let mut pn = p.clone();
     pn[40] = f64::NAN;
     assert_eq!(
-        load_state_space::<NX, NU, H>(&state_space_to_bytes(NX, NU, H, 6, &pn, &info()))
+        load_state_space::<NX, NU, H, 0>(&state_space_to_bytes(NX, NU, H, 6, &pn, &info()))
             .map(|_| ())
             .unwrap_err(),
         LoadError::Network(NetError::NonFinite { index: 40 })
@@ -228,7 +300,7 @@ fn model_file_round_trip_and_rejections() {
 /// fixture; a test in host-tools checks it is exactly the demo's).
 const TRAINED: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
 
-fn trained_f64(m: &StateSpace<f32, 8, 4, 32>) -> StateSpace<f64, 8, 4, 32> {
+fn trained_f64(m: &StateSpace<f32, 8, 4, 32, 32>) -> StateSpace<f64, 8, 4, 32, 32> {
     let (nx, nu, h, n_out) = m.shape();
     let mut flat = vec![0.0f32; state_space_param_count(nx, nu, h)];
     m.to_flat(&mut flat).unwrap();
@@ -238,7 +310,7 @@ fn trained_f64(m: &StateSpace<f32, 8, 4, 32>) -> StateSpace<f64, 8, 4, 32> {
 
 #[test]
 fn trained_model_f32_agrees_with_f64_over_10000_steps() {
-    let mut a = load_state_space::<8, 4, 32>(TRAINED).unwrap().model;
+    let mut a = load_state_space::<8, 4, 32, 32>(TRAINED).unwrap().model;
     let mut b = trained_f64(&a);
     assert_eq!(a.shape(), (8, 3, 32, 6));
     a.set_state(&[0.0; 8]).unwrap();
@@ -275,7 +347,7 @@ fn trained_model_f32_agrees_with_f64_over_10000_steps() {
 
 #[test]
 fn trained_model_stays_bounded_for_30_minutes_at_zero_and_full_thrust() {
-    let mut m = load_state_space::<8, 4, 32>(TRAINED).unwrap().model;
+    let mut m = load_state_space::<8, 4, 32, 32>(TRAINED).unwrap().model;
     let tau_max = [460.0f32, 300.0, 120.0];
     // zak110 at full thrust: about 1.2 m/s surge; physically plausible
     // bounds with a wide margin (the runtime clamp is at μ ± 100σ, far out).

@@ -186,8 +186,8 @@ impl Config {
 pub type Net = RefNetwork<f32>;
 
 /// The state-space model type the controller runs (capacity: 8 states,
-/// 4 inputs, 32 hidden neurons).
-pub type SsNet = StateSpace<f32, 8, 4, 32>;
+/// 4 inputs, one or two hidden layers of up to 32 neurons).
+pub type SsNet = StateSpace<f32, 8, 4, 32, 32>;
 
 /// Storage for either kind of model, owned by the caller (a `static` on
 /// the MCU, a `Box` on a desktop); the model file is loaded into it in
@@ -767,7 +767,7 @@ mod tests {
         let a = c.tick(&full, &sensors(None)).estimate.nu;
         // By hand: the corrected state was reset to the fix minus the
         // current (in the body frame), then stepped once with this tick's τ.
-        let mut m = dynnet::load_state_space::<8, 4, 32>(SS_MODEL)
+        let mut m = dynnet::load_state_space::<8, 4, 32, 32>(SS_MODEL)
             .unwrap()
             .model;
         let cb = ned_to_body(&att, &c_before);
