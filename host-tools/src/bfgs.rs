@@ -413,6 +413,35 @@ mod tests {
     }
 
     #[test]
+    fn steps_into_non_finite_costs_are_rejected() {
+        // A quadratic with its minimum at 3 that is NaN beyond |x| > 4 (as a
+        // diverging free run is): from 0 the first trial step (α = 1 along
+        // −∇J = 6) lands at 6, in the NaN region; the search must shorten
+        // it, never accept a non-finite cost, and still converge.
+        let mut seen_nan = 0;
+        let f = |x: &[f64]| {
+            if x[0].abs() > 4.0 {
+                seen_nan += 1;
+                (f64::NAN, vec![f64::NAN])
+            } else {
+                ((x[0] - 3.0).powi(2), vec![2.0 * (x[0] - 3.0)])
+            }
+        };
+        let s = Settings {
+            scaled_start: false,
+            ..Default::default()
+        };
+        let mut costs = vec![];
+        let (x, fx, _, _) = minimize(f, vec![0.0], &s, |it| {
+            costs.push(it.cost);
+            true
+        });
+        assert!(seen_nan > 0, "the test must reach the NaN region");
+        assert!(costs.iter().all(|c| c.is_finite()), "{costs:?}");
+        assert!((x[0] - 3.0).abs() < 1e-6 && fx < 1e-10, "x = {x:?}");
+    }
+
+    #[test]
     fn minimises_extended_rosenbrock_in_100_dimensions() {
         let x0: Vec<f64> = (0..100)
             .map(|i| if i % 2 == 0 { -1.2 } else { 1.0 })

@@ -1,5 +1,6 @@
-//! The model loader never panics, and whatever it accepts is a valid,
-//! stable network whose steps stay finite. Each input is tried as is and
+//! The model loaders (both kinds) never panic, and whatever they accept
+//! is a valid model whose steps stay finite (the network's filters are
+//! stable; the state-space model's state is bounded). Each input is tried as is and
 //! with its trailing CRC-32 recomputed, so that mutations reach the decoder
 //! and the shape/finiteness/stability checks behind the CRC.
 #![no_main]
@@ -18,6 +19,22 @@ fn check(data: &[u8]) {
         for _ in 0..64 {
             net.step(&x[..n_in], &mut y[..n_out]).unwrap();
             assert!(y[..n_out].iter().all(|v| v.is_finite()));
+        }
+    }
+    if let Ok(m) = dynnet::load_state_space::<8, 4, 32, 32>(data) {
+        let mut ss = m.model;
+        let (nx, nu, _, n_out) = ss.shape();
+        let mut y = [0.0f32; 8];
+        let mut fused = [0.5f32; 8];
+        let u = [100.0f32, -50.0, 20.0, 1.0];
+        for k in 0..64 {
+            if k == 10 {
+                let _ = ss.set_state(&[1e30f32; 8][..nx]);
+            }
+            ss.step(&u[..nu], &mut y[..n_out]).unwrap();
+            assert!(y[..n_out].iter().all(|v| v.is_finite()));
+            ss.step_state(&mut fused, &u[..nu], &mut y[..n_out]).unwrap();
+            assert!(fused[..nx].iter().all(|v| v.is_finite()));
         }
     }
 }
