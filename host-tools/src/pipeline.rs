@@ -308,6 +308,50 @@ fn new_run<F: FnMut(&[f64]) -> (f64, Vec<f64>)>(
     }
 }
 
+/// What a checkpoint file holds besides the runs: the fingerprint of its
+/// problem.
+pub(crate) trait Fingerprinted {
+    /// The problem's fingerprint ([`TrainOptions::fingerprint`]).
+    fn fingerprint(&self) -> &str;
+}
+
+impl Fingerprinted for Checkpoint {
+    fn fingerprint(&self) -> &str {
+        &self.fingerprint
+    }
+}
+
+/// Reads `o.checkpoint` for `--resume` (a checkpoint of `what`), refusing
+/// one of another problem; returns it and its path.
+pub(crate) fn read_checkpoint<'o, C: serde::de::DeserializeOwned + Fingerprinted>(
+    o: &'o TrainOptions,
+    what: &str,
+) -> Result<(C, &'o Path)> {
+    let path = o
+        .checkpoint
+        .as_ref()
+        .ok_or_else(|| anyhow::anyhow!("--resume needs --checkpoint FILE"))?;
+    let bytes = std::fs::read(path)
+        .map_err(|e| anyhow::anyhow!("cannot read checkpoint {}: {e}", path.display()))?;
+    let c: C = serde_json::from_slice(&bytes)
+        .map_err(|e| anyhow::anyhow!("{}: not a {what} checkpoint: {e}", path.display()))?;
+    if c.fingerprint() != o.fingerprint {
+        bail!(
+            "{}: the checkpoint is of another problem (data, model or options differ)",
+            path.display()
+        );
+    }
+    Ok((c, path))
+}
+
+/// Writes the checkpoint to `o.checkpoint` (if set), atomically.
+pub(crate) fn save_checkpoint<C: serde::Serialize>(o: &TrainOptions, ck: &C) -> Result<()> {
+    if let Some(path) = &o.checkpoint {
+        crate::atomic::write_bytes(path, &serde_json::to_vec(ck)?)?;
+    }
+    Ok(())
+}
+
 /// Trains with BFGS (or L-BFGS), keeping the parameters of the best
 /// validation cost, over seeded restarts; checkpoints and resumes.
 pub fn train(
@@ -326,20 +370,7 @@ pub fn train(
         current: None,
     };
     if o.resume {
-        let path = o
-            .checkpoint
-            .as_ref()
-            .ok_or_else(|| anyhow::anyhow!("--resume needs --checkpoint FILE"))?;
-        let bytes = std::fs::read(path)
-            .map_err(|e| anyhow::anyhow!("cannot read checkpoint {}: {e}", path.display()))?;
-        let c: Checkpoint = serde_json::from_slice(&bytes)
-            .map_err(|e| anyhow::anyhow!("{}: not a rovnet checkpoint: {e}", path.display()))?;
-        if c.fingerprint != o.fingerprint {
-            bail!(
-                "{}: the checkpoint is of another problem (data, architecture or options differ)",
-                path.display()
-            );
-        }
+        let (c, path): (Checkpoint, _) = read_checkpoint(o, "rovnet")?;
         progress.println(&format!(
             "resuming from {}: restart {}, iteration {}",
             path.display(),
@@ -348,12 +379,7 @@ pub fn train(
         ));
         ck = c;
     }
-    let save = |ck: &Checkpoint| -> Result<()> {
-        if let Some(path) = &o.checkpoint {
-            crate::atomic::write_bytes(path, &serde_json::to_vec(ck)?)?;
-        }
-        Ok(())
-    };
+    let save = |ck: &Checkpoint| save_checkpoint(o, ck);
     let total_iters = (o.settings.max_iters * o.restarts.max(1)) as u64;
     let mut interrupted = false;
     while ck.finished.len() < o.restarts.max(1) && !interrupted {

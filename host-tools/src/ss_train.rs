@@ -472,6 +472,12 @@ struct SsCheckpoint {
     current: Option<SsRun>,
 }
 
+impl crate::pipeline::Fingerprinted for SsCheckpoint {
+    fn fingerprint(&self) -> &str {
+        &self.fingerprint
+    }
+}
+
 /// Window length in samples of a stage given in seconds (≥ 1e9 s: the
 /// whole sequence).
 fn stage_window(pr: &StateProblem, seconds: f64) -> usize {
@@ -497,7 +503,7 @@ pub fn train(
     o: &crate::pipeline::TrainOptions,
     progress: &mut crate::progress::Progress,
 ) -> anyhow::Result<(Vec<f64>, crate::pipeline::TrainReport)> {
-    use anyhow::{anyhow, bail};
+    use anyhow::anyhow;
     use std::sync::atomic::Ordering;
     let start = std::time::Instant::now();
     let stages = windows_s.len().max(1);
@@ -515,24 +521,8 @@ pub fn train(
         current: None,
     };
     if o.resume {
-        let path = o
-            .checkpoint
-            .as_ref()
-            .ok_or_else(|| anyhow!("--resume needs --checkpoint FILE"))?;
-        let bytes = std::fs::read(path)
-            .map_err(|e| anyhow!("cannot read checkpoint {}: {e}", path.display()))?;
-        let c: SsCheckpoint = serde_json::from_slice(&bytes).map_err(|e| {
-            anyhow!(
-                "{}: not a rovnet state-space checkpoint: {e}",
-                path.display()
-            )
-        })?;
-        if c.fingerprint != o.fingerprint {
-            bail!(
-                "{}: the checkpoint is of another problem (data, model or options differ)",
-                path.display()
-            );
-        }
+        let (c, path): (SsCheckpoint, _) =
+            crate::pipeline::read_checkpoint(o, "rovnet state-space")?;
         progress.println(&format!(
             "resuming from {}: restart {}, stage {}, iteration {}",
             path.display(),
@@ -542,12 +532,7 @@ pub fn train(
         ));
         ck = c;
     }
-    let save = |ck: &SsCheckpoint| -> anyhow::Result<()> {
-        if let Some(path) = &o.checkpoint {
-            crate::atomic::write_bytes(path, &serde_json::to_vec(ck)?)?;
-        }
-        Ok(())
-    };
+    let save = |ck: &SsCheckpoint| crate::pipeline::save_checkpoint(o, ck);
     let per_run = o.settings.time_limit / restarts as f64;
     let iters_total = (o.settings.max_iters * stages * restarts) as u64;
     let mut interrupted = false;

@@ -84,9 +84,8 @@ fn f32_agrees_with_f64_and_non_finite_inputs_are_rejected() {
     let mut a = StateSpace::<f32, NX, NU, H>::from_flat(NX, NU, H, 6, 0.1, &p32).unwrap();
     let mut b = StateSpace::<f64, NX, NU, H>::from_flat(NX, NU, H, 6, 0.1, &p64).unwrap();
     let input = operator_input(&mut rng, 10_000, [460.0, 300.0, 120.0]);
-    let (mut y32, mut y64) = ([0.0f32; 6], [0.0f64; 6]);
-    let (mut lo, mut hi, mut worst) = ([f64::MAX; 6], [f64::MIN; 6], [0.0f64; 6]);
-    for (k, x) in input.iter().enumerate() {
+    let mut y32 = [0.0f32; 6];
+    let r = f32_vs_f64(&mut a, &mut b, &input, |k, a| {
         if k % 997 == 5 {
             let before = a.state().to_vec();
             assert_eq!(
@@ -95,6 +94,30 @@ fn f32_agrees_with_f64_and_non_finite_inputs_are_rejected() {
             );
             assert_eq!(a.state(), &before[..], "a rejected sample leaves the state");
         }
+    });
+    for (i, (range, worst)) in r.iter().enumerate() {
+        assert!(*range > 1e-3, "state {i} should move");
+        assert!(
+            *worst <= 1e-4 * range,
+            "state {i}: {} of range",
+            worst / range
+        );
+    }
+}
+
+/// Runs the two models side by side over `input` (`before(k, f32 model)`
+/// runs before step k); per output, the f64 run's range and the largest
+/// |f32 − f64|.
+fn f32_vs_f64<const X: usize, const U: usize, const H: usize, const H2: usize>(
+    a: &mut StateSpace<f32, X, U, H, H2>,
+    b: &mut StateSpace<f64, X, U, H, H2>,
+    input: &[[f64; 3]],
+    mut before: impl FnMut(usize, &mut StateSpace<f32, X, U, H, H2>),
+) -> [(f64, f64); 6] {
+    let (mut y32, mut y64) = ([0.0f32; 6], [0.0f64; 6]);
+    let (mut lo, mut hi, mut worst) = ([f64::MAX; 6], [f64::MIN; 6], [0.0f64; 6]);
+    for (k, x) in input.iter().enumerate() {
+        before(k, a);
         a.step(&[x[0] as f32, x[1] as f32, x[2] as f32], &mut y32)
             .unwrap();
         b.step(x, &mut y64).unwrap();
@@ -104,15 +127,7 @@ fn f32_agrees_with_f64_and_non_finite_inputs_are_rejected() {
             worst[i] = worst[i].max((y32[i] as f64 - y64[i]).abs());
         }
     }
-    for i in 0..6 {
-        let range = hi[i] - lo[i];
-        assert!(range > 1e-3, "state {i} should move");
-        assert!(
-            worst[i] <= 1e-4 * range,
-            "state {i}: {} of range",
-            worst[i] / range
-        );
-    }
+    core::array::from_fn(|i| (hi[i] - lo[i], worst[i]))
 }
 
 #[test]
@@ -317,30 +332,17 @@ fn trained_model_f32_agrees_with_f64_over_10000_steps() {
     b.set_state(&[0.0; 8]).unwrap();
     let mut rng = Lcg(21);
     let input = operator_input(&mut rng, 10_000, [460.0, 300.0, 120.0]);
-    let (mut y32, mut y64) = ([0.0f32; 6], [0.0f64; 6]);
-    let (mut lo, mut hi, mut worst) = ([f64::MAX; 6], [f64::MIN; 6], [0.0f64; 6]);
-    for x in &input {
-        a.step(&[x[0] as f32, x[1] as f32, x[2] as f32], &mut y32)
-            .unwrap();
-        b.step(x, &mut y64).unwrap();
-        for i in 0..6 {
-            lo[i] = lo[i].min(y64[i]);
-            hi[i] = hi[i].max(y64[i]);
-            worst[i] = worst[i].max((y32[i] as f64 - y64[i]).abs());
-        }
-    }
-    for i in 0..6 {
-        let range = hi[i] - lo[i];
+    let r = f32_vs_f64(&mut a, &mut b, &input, |_, _| {});
+    for (i, (range, worst)) in r.iter().enumerate() {
         println!(
-            "output {i}: range {range:.4}, worst |f32 − f64| {:.2e} ({:.1e} of range)",
-            worst[i],
-            worst[i] / range
+            "output {i}: range {range:.4}, worst |f32 − f64| {worst:.2e} ({:.1e} of range)",
+            worst / range
         );
-        assert!(range > 1e-2, "output {i} should move (range {range})");
+        assert!(*range > 1e-2, "output {i} should move (range {range})");
         assert!(
-            worst[i] <= 1e-4 * range,
+            *worst <= 1e-4 * range,
             "output {i}: {} of range",
-            worst[i] / range
+            worst / range
         );
     }
 }
