@@ -566,10 +566,10 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
                 "{}: outputs {} at {} s differ from {}'s {} at {} s: only models of the same outputs and rate compare",
                 p.display(),
                 m.outputs.join(","),
-                m.sample_time,
+                m.sample_time as f32,
                 a.model[0].display(),
                 first.outputs.join(","),
-                first.sample_time
+                first.sample_time as f32
             );
         }
     }
