@@ -420,13 +420,6 @@ pub struct Evaluation {
     pub figures: Vec<PathBuf>,
 }
 
-impl Evaluation {
-    /// The model with this label.
-    pub fn model(&self, label: &str) -> Option<&ModelEval> {
-        self.models.iter().find(|m| m.label == label)
-    }
-}
-
 fn metrics(seqs: &[Sequence], preds: &[Vec<Vec<f64>>], n: usize) -> Metrics {
     let (fit, rmse) = crate::pipeline::scores(seqs, preds, n);
     Metrics { fit, rmse }
@@ -579,16 +572,19 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
     let mut all_preds = vec![];
     let mut target_seqs: Option<Vec<Sequence>> = None;
     let mut dt = first.sample_time;
-    let mut plain_inputs = vec![];
-    let mut current = first.current;
-    for (mi, model) in models.iter_mut().enumerate() {
-        plain_inputs = model
-            .inputs
+    let plain = |m: &LoadedModel| -> Vec<String> {
+        m.inputs
             .iter()
             .filter(|n| !n.starts_with("current_b"))
             .cloned()
-            .collect();
-        current = model.current;
+            .collect()
+    };
+    // ARX and the figures use the first model's inputs and targets.
+    let (arx_inputs, current) = (plain(first), first.current);
+    // A kind that appears twice is labelled with the file stems.
+    let kinds: Vec<&'static str> = models.iter().map(|m| m.kind_name()).collect();
+    for (mi, model) in models.iter_mut().enumerate() {
+        let plain_inputs = plain(model);
         let (full, d) = load_sequences(
             &a.data,
             &plain_inputs,
@@ -640,9 +636,8 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
             .unwrap_or(data_range);
         let absmax = meta_abs.filter(|v| v.len() == n_out).unwrap_or(data_abs);
         let stab = stability(model, &range, &absmax, 1800.0);
-        let kind = model.kind_name();
-        let dup = a.model.len() > 1 && models_of_kind(&a.model, mi, kind, &evals);
-        let label = if dup {
+        let kind = kinds[mi];
+        let label = if kinds.iter().filter(|k| **k == kind).count() > 1 {
             format!(
                 "{kind}:{}",
                 a.model[mi]
@@ -671,7 +666,7 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
         let fit_on = if a.arx_data.is_empty() {
             seqs.clone()
         } else {
-            load_sequences(&a.arx_data, &plain_inputs, &outputs, current, None)?.0
+            load_sequences(&a.arx_data, &arx_inputs, &outputs, current, None)?.0
         };
         let arx = Arx::fit(&fit_on, &Norm::from_data(&fit_on), 2, 2);
         let ap: Vec<Vec<Vec<f64>>> = seqs.iter().map(|s| arx.simulate(&s.x, &s.y[0])).collect();
@@ -716,16 +711,6 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
         write_report(report, a, &models, &ev)?;
     }
     Ok(ev)
-}
-
-/// Whether another model of `kind` is among `paths` (so labels need the
-/// file stem to tell them apart).
-fn models_of_kind(paths: &[PathBuf], me: usize, kind: &str, done: &[ModelEval]) -> bool {
-    let earlier = done.iter().any(|e| e.kind == kind);
-    let later = paths[me + 1..]
-        .iter()
-        .any(|p| load_model(p).is_ok_and(|m| m.kind_name() == kind));
-    earlier || later
 }
 
 fn draw_figures(

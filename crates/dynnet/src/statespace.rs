@@ -389,16 +389,17 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         Ok(())
     }
 
-    /// Overwrites state `i` (e.g. roll from the AHRS). A non-finite value or
-    /// an index past the states is rejected and the state left unchanged.
-    pub fn set_state_at(&mut self, i: usize, v: T) -> Result<(), StepError> {
-        if i >= self.nx {
+    /// Overwrites states `start..start + v.len()` (e.g. the rates and
+    /// attitude from the AHRS), keeping the others. A non-finite value or a
+    /// range past the states is rejected and the state left unchanged.
+    pub fn set_states(&mut self, start: usize, v: &[T]) -> Result<(), StepError> {
+        if start.checked_add(v.len()).is_none_or(|end| end > self.nx) {
             return Err(StepError::Shape);
         }
-        if !v.is_finite() {
+        if v.iter().any(|x| !x.is_finite()) {
             return Err(StepError::NonFiniteInput);
         }
-        self.x[i] = v;
+        self.x[start..start + v.len()].copy_from_slice(v);
         self.clamp_state();
         Ok(())
     }
@@ -406,15 +407,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     /// Overwrites the first `v.len()` states (the velocities), keeping the
     /// rest (e.g. roll and pitch): how an estimator corrects at a fix.
     pub fn set_velocities(&mut self, v: &[T]) -> Result<(), StepError> {
-        if v.len() > self.nx {
-            return Err(StepError::Shape);
-        }
-        if v.iter().any(|x| !x.is_finite()) {
-            return Err(StepError::NonFiniteInput);
-        }
-        self.x[..v.len()].copy_from_slice(v);
-        self.clamp_state();
-        Ok(())
+        self.set_states(0, v)
     }
 
     /// One step: writes `y = x(k)[..n_out]`, then advances to `x(k+1)` with

@@ -168,6 +168,9 @@ fn set_velocities_keeps_the_attitude_states() {
     m.set_velocities(&[1.0, 0.0, 0.5, 0.0, 0.0, 0.2]).unwrap();
     assert_eq!(m.state(), &[1.0, 0.0, 0.5, 0.0, 0.0, 0.2, 0.05, -0.02]);
     assert_eq!(m.set_state(&[f64::NAN; 8]), Err(StepError::NonFiniteInput));
+    m.set_states(6, &[0.1, 0.2]).unwrap();
+    assert_eq!(&m.state()[5..], &[0.2, 0.1, 0.2]);
+    assert_eq!(m.set_states(7, &[0.0, 0.0]), Err(StepError::Shape));
     assert_eq!(m.state()[0], 1.0);
 }
 

@@ -237,8 +237,6 @@ pub struct Controller<'n> {
     model: Option<Model<'n>>,
     /// State-space models: the DVL-corrected state.
     fused: [f32; 8],
-    /// State-space models: states 6 and 7 are roll and pitch.
-    attitude_states: bool,
     tau: [f32; 3],
     est: Estimate,
     dvl_age: f32,
@@ -348,7 +346,6 @@ impl<'n> Controller<'n> {
             network,
             state_space,
         } = storage;
-        let mut attitude_states = false;
         let model = match dynnet::load_into(model, network) {
             Ok(_) if network.n_inputs() == 3 && network.n_outputs() == 6 => {
                 Some(Model::Network(network))
@@ -357,7 +354,6 @@ impl<'n> Controller<'n> {
                 match dynnet::load_state_space_into(model, state_space) {
                     Ok(meta) => {
                         let (nx, nu, _, n_out) = state_space.shape();
-                        attitude_states = nx == 8;
                         let ok = nu == 3
                             && n_out == 6
                             && meta.output_names == OUTPUTS
@@ -373,7 +369,6 @@ impl<'n> Controller<'n> {
             config,
             model,
             fused: [0.0; 8],
-            attitude_states,
             tau: [0.0; 3],
             est: Estimate::default(),
             dvl_age: f32::INFINITY,
@@ -529,6 +524,9 @@ impl<'n> Controller<'n> {
         let mut have_net = false;
         let lim = |i: usize| if i < 3 { c.max_speed } else { c.max_rate };
         let started = self.started;
+        // The current estimate in the body frame (updated below, after
+        // the model has used it).
+        let cur_b = rotate_t(&rot, &self.est.current);
         match self.model.as_mut() {
             Some(Model::Network(net)) => {
                 if !started {
@@ -541,20 +539,15 @@ impl<'n> Controller<'n> {
                     let _ = m.set_state(&[0.0; 8][..m.shape().0]);
                     self.fused = [0.0; 8];
                 }
-                let cur_b = rotate_t(&rot, &self.est.current);
                 let f = &mut self.fused;
                 if let Some(a) = ahrs {
-                    // Measured states: rates and attitude, in both.
-                    f[3..6].copy_from_slice(&a.rates);
-                    for i in 0..3 {
-                        let _ = m.set_state_at(3 + i, a.rates[i]);
-                    }
-                    if self.attitude_states {
-                        f[6] = a.attitude[0];
-                        f[7] = a.attitude[1];
-                        let _ = m.set_state_at(6, a.attitude[0]);
-                        let _ = m.set_state_at(7, a.attitude[1]);
-                    }
+                    // Measured states, in both: rates, and roll and pitch
+                    // when the model has them (states 6 and 7 of 8).
+                    let n = if m.shape().0 == 8 { 5 } else { 3 };
+                    let r = a.rates;
+                    let meas = [r[0], r[1], r[2], a.attitude[0], a.attitude[1]];
+                    f[3..3 + n].copy_from_slice(&meas[..n]);
+                    let _ = m.set_states(3, &meas[..n]);
                 }
                 if let Some(v) = dvl {
                     let g = c.fix_gain.clamp(0.0, 1.0);
@@ -592,7 +585,6 @@ impl<'n> Controller<'n> {
         }
         self.started = true;
         // Linear velocity.
-        let cur_b = rotate_t(&rot, &self.est.current);
         let lin = match (dvl, fused_nu) {
             (Some(v), _) => {
                 if have_net {
