@@ -75,7 +75,7 @@ fn main_() -> Result<()> {
     if let Some(p) = &model_path {
         let check = match dynnet::load::<2, 16, 160, 1>(&model) {
             Err(dynnet::LoadError::WrongKind { found: 1, .. }) => {
-                dynnet::load_state_space::<8, 4, 32, 32>(&model).map(|_| ())
+                dynnet::load_state_space::<9, 4, 32, 32>(&model).map(|_| ())
             }
             r => r.map(|_| ()),
         };

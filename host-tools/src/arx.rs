@@ -1,5 +1,6 @@
 //! The "common method" baseline: a linear MIMO ARX model fitted by least
-//! squares, `y(k) = Σ_{m=1..na} A_m y(k−m) + Σ_{m=1..nb} B_m u(k−m) + c`,
+//! squares, `y(k) = Σ_{m=1..na} A_m y(k−m) + Σ_{m=nk..nk+nb−1} B_m u(k−m) + c`
+//! (`nk = 0`: a direct term), orders chosen on validation data,
 //! evaluated like the network: simulated freely from the first sample
 //! (an output-error evaluation of the equation-error fit).
 
@@ -12,109 +13,259 @@ pub struct Arx {
     pub na: usize,
     /// Input order.
     pub nb: usize,
-    /// Per output, coefficients over [past outputs (na·n_out), past inputs (nb·n_in), 1].
+    /// Input delay: the inputs used are `u(k−nk) … u(k−nk−nb+1)`; `nk = 0`
+    /// is a direct term.
+    pub nk: usize,
+    /// Per output, coefficients over [past outputs (na·n_out), inputs (nb·n_in), 1].
     pub theta: Vec<Vec<f64>>,
     norm: Norm,
 }
 
-fn regressor(na: usize, nb: usize, yh: &[Vec<f64>], u: &[Vec<f64>], k: usize) -> Vec<f64> {
-    let mut r = Vec::new();
+/// The orders ARX order selection tries: `na, nb ∈ 1..=4`, `nk ∈ {0, 1}`.
+pub fn order_grid() -> Vec<(usize, usize, usize)> {
+    let mut g = vec![];
+    for na in 1..=4 {
+        for nb in 1..=4 {
+            for nk in 0..=1 {
+                g.push((na, nb, nk));
+            }
+        }
+    }
+    g
+}
+
+fn regressor(
+    na: usize,
+    nb: usize,
+    nk: usize,
+    yh: &[Vec<f64>],
+    u: &[Vec<f64>],
+    k: usize,
+    r: &mut Vec<f64>,
+) {
+    r.clear();
     for m in 1..=na {
         r.extend_from_slice(&yh[k.saturating_sub(m)]);
     }
-    for m in 1..=nb {
+    for m in nk..nk + nb {
         r.extend_from_slice(&u[k.saturating_sub(m)]);
     }
     r.push(1.0);
-    r
 }
 
-fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
-    let n = b.len();
-    for c in 0..n {
-        let p = (c..n)
-            .max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))
-            .unwrap_or(c);
-        a.swap(c, p);
-        b.swap(c, p);
-        let d = a[c][c];
-        if d.abs() < 1e-300 {
+/// Least squares by Givens rotations, one row at a time: `R` (upper
+/// triangular, `dim × dim`) and `Qᵀ·b` (`dim × n_rhs`) are updated in
+/// place, so memory does not grow with the data and the conditioning is
+/// that of the regressors, not of their normal equations.
+struct GivensLs {
+    dim: usize,
+    r: Vec<f64>,
+    qtb: Vec<f64>,
+    n_rhs: usize,
+}
+
+impl GivensLs {
+    /// Starts from `√ridge·I` (a ridge of `ridge` on every coefficient).
+    fn new(dim: usize, n_rhs: usize, ridge: f64) -> GivensLs {
+        let mut r = vec![0.0; dim * dim];
+        for i in 0..dim {
+            r[i * dim + i] = ridge.sqrt();
+        }
+        GivensLs {
+            dim,
+            r,
+            qtb: vec![0.0; dim * n_rhs],
+            n_rhs,
+        }
+    }
+
+    fn add_row(&mut self, row: &mut [f64], rhs: &mut [f64]) {
+        let (d, m) = (self.dim, self.n_rhs);
+        for i in 0..d {
+            let x = row[i];
+            if x == 0.0 {
+                continue;
+            }
+            let rii = self.r[i * d + i];
+            let h = rii.hypot(x);
+            let (c, s) = (rii / h, x / h);
+            for j in i..d {
+                let a = self.r[i * d + j];
+                let b = row[j];
+                self.r[i * d + j] = c * a + s * b;
+                row[j] = -s * a + c * b;
+            }
+            for o in 0..m {
+                let a = self.qtb[i * m + o];
+                let b = rhs[o];
+                self.qtb[i * m + o] = c * a + s * b;
+                rhs[o] = -s * a + c * b;
+            }
+        }
+    }
+
+    /// Back substitution: the coefficients for each right-hand side.
+    fn solve(&self) -> Vec<Vec<f64>> {
+        let (d, m) = (self.dim, self.n_rhs);
+        (0..m)
+            .map(|o| {
+                let mut x = vec![0.0; d];
+                for i in (0..d).rev() {
+                    let s: f64 = (i + 1..d).map(|j| self.r[i * d + j] * x[j]).sum();
+                    let rii = self.r[i * d + i];
+                    x[i] = if rii.abs() > 1e-300 {
+                        (self.qtb[i * m + o] - s) / rii
+                    } else {
+                        0.0
+                    };
+                }
+                x
+            })
+            .collect()
+    }
+}
+
+/// Which orders were tried and which chosen, for the report.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct OrderSelection {
+    /// The chosen `(na, nb, nk)`.
+    pub chosen: (usize, usize, usize),
+    /// How: `fixed (--arx-orders)`, or the data it was chosen on.
+    pub how: String,
+    /// Validation cost (½·mean squared normalised free-run error) per
+    /// order tried.
+    pub tried: Vec<((usize, usize, usize), f64)>,
+}
+
+impl OrderSelection {
+    /// `ARX(na=2, nb=3, nk=0), chosen on validation data`.
+    pub fn describe(&self) -> String {
+        let (na, nb, nk) = self.chosen;
+        if self.tried.is_empty() {
+            format!("ARX(na={na}, nb={nb}, nk={nk}), {}", self.how)
+        } else {
+            format!(
+                "ARX(na={na}, nb={nb}, nk={nk}), chosen among {} orders (na, nb 1–4, nk 0–1) on {}",
+                self.tried.len(),
+                self.how
+            )
+        }
+    }
+}
+
+/// Free-run validation cost of an ARX model: ½·mean squared error in the
+/// normalised units of `norm`.
+fn free_run_cost(a: &Arx, seqs: &[Sequence], norm: &Norm) -> f64 {
+    let mut sse = 0.0;
+    let mut count = 0.0;
+    for s in seqs {
+        if s.x.len() < 2 {
             continue;
         }
-        for i in (c + 1)..n {
-            let f = a[i][c] / d;
-            for j in c..n {
-                a[i][j] -= f * a[c][j];
+        let p = a.simulate(&s.x, &s.y[0]);
+        for (yk, pk) in s.y.iter().zip(&p) {
+            for i in 0..yk.len() {
+                let e = (yk[i] - pk[i]) / norm.out_std[i];
+                sse += e * e;
+                count += 1.0;
             }
-            b[i] -= f * b[c];
         }
     }
-    let mut x = vec![0.0; n];
-    for i in (0..n).rev() {
-        let s: f64 = (i + 1..n).map(|j| a[i][j] * x[j]).sum();
-        x[i] = if a[i][i].abs() > 1e-300 {
-            (b[i] - s) / a[i][i]
-        } else {
-            0.0
-        };
+    if count > 0.0 && sse.is_finite() {
+        0.5 * sse / count
+    } else {
+        f64::INFINITY
     }
-    x
 }
 
 impl Arx {
-    /// Least-squares fit (with a tiny ridge) on the training sequences.
-    pub fn fit(seqs: &[Sequence], norm: &Norm, na: usize, nb: usize) -> Arx {
+    /// Least-squares fit (Givens QR, a tiny ridge) on the training sequences.
+    pub fn fit(seqs: &[Sequence], norm: &Norm, na: usize, nb: usize, nk: usize) -> Arx {
         let n_out = norm.out_mean.len();
-        let nu = |s: &Sequence| -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
-            let u =
-                s.x.iter()
-                    .map(|r| {
-                        r.iter()
-                            .enumerate()
-                            .map(|(i, v)| (v - norm.in_mean[i]) / norm.in_std[i])
-                            .collect()
-                    })
-                    .collect();
-            let y =
-                s.y.iter()
-                    .map(|r| {
-                        r.iter()
-                            .enumerate()
-                            .map(|(i, v)| (v - norm.out_mean[i]) / norm.out_std[i])
-                            .collect()
-                    })
-                    .collect();
-            (u, y)
-        };
-        let dim = na * n_out + nb * norm.in_mean.len() + 1;
-        let mut ata = vec![vec![0.0; dim]; dim];
-        let mut atb = vec![vec![0.0; dim]; n_out];
-        for s in seqs {
-            let (u, y) = nu(s);
-            for k in na.max(nb)..y.len() {
-                let r = regressor(na, nb, &y, &u, k);
-                for i in 0..dim {
-                    for j in 0..dim {
-                        ata[i][j] += r[i] * r[j];
-                    }
-                    for o in 0..n_out {
-                        atb[o][i] += r[i] * y[k][o];
-                    }
-                }
-            }
-        }
-        for i in 0..dim {
-            ata[i][i] += 1e-6;
-        }
-        let theta = (0..n_out)
-            .map(|o| solve(ata.clone(), atb[o].clone()))
-            .collect();
-        Arx {
+        let n_in = norm.in_mean.len();
+        let dim = na * n_out + nb * n_in + 1;
+        let mut ls = GivensLs::new(dim, n_out, 1e-6);
+        let mut arx = Arx {
             na,
             nb,
-            theta,
+            nk,
+            theta: vec![],
             norm: norm.clone(),
+        };
+        let mut r = Vec::with_capacity(dim);
+        for s in seqs {
+            let u = arx.norm_u(&s.x);
+            let y: Vec<Vec<f64>> = s.y.iter().map(|v| arx.norm_y(v)).collect();
+            for k in na.max(nb + nk)..y.len() {
+                regressor(na, nb, nk, &y, &u, k, &mut r);
+                let mut rhs = y[k].clone();
+                ls.add_row(&mut r, &mut rhs);
+            }
         }
+        arx.theta = ls.solve();
+        arx
+    }
+
+    /// Fits with the orders chosen on `val` (free-run simulation error of
+    /// every order in [`order_grid`]), or with `fixed` orders; the chosen
+    /// orders are refitted on `train`. Without `val`, the last training
+    /// sequence is held out for the choice (or, with one sequence, its last
+    /// 30 %).
+    pub fn select(
+        train: &[Sequence],
+        val: &[Sequence],
+        norm: &Norm,
+        fixed: Option<(usize, usize, usize)>,
+    ) -> (Arx, OrderSelection) {
+        if let Some((na, nb, nk)) = fixed {
+            return (
+                Arx::fit(train, norm, na, nb, nk),
+                OrderSelection {
+                    chosen: (na, nb, nk),
+                    how: "fixed (--arx-orders)".into(),
+                    tried: vec![],
+                },
+            );
+        }
+        let (fit_on, check_on, how): (Vec<Sequence>, Vec<Sequence>, String) = if !val.is_empty() {
+            (train.to_vec(), val.to_vec(), "validation data".into())
+        } else if train.len() >= 2 {
+            (
+                train[..train.len() - 1].to_vec(),
+                train[train.len() - 1..].to_vec(),
+                format!("held-out {}", train[train.len() - 1].name),
+            )
+        } else {
+            let s = &train[0];
+            let cut = (s.x.len() * 7 / 10).max(1);
+            let part = |a: usize, b: usize| Sequence {
+                name: s.name.clone(),
+                x: s.x[a..b].to_vec(),
+                y: s.y[a..b].to_vec(),
+            };
+            (
+                vec![part(0, cut)],
+                vec![part(cut, s.x.len())],
+                "the last 30 % of the training data".into(),
+            )
+        };
+        let tried: Vec<((usize, usize, usize), f64)> = order_grid()
+            .into_iter()
+            .map(|(na, nb, nk)| {
+                let a = Arx::fit(&fit_on, norm, na, nb, nk);
+                ((na, nb, nk), free_run_cost(&a, &check_on, norm))
+            })
+            .collect();
+        let chosen = tried
+            .iter()
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|t| t.0)
+            .unwrap_or((2, 2, 1));
+        let (na, nb, nk) = chosen;
+        (
+            Arx::fit(train, norm, na, nb, nk),
+            OrderSelection { chosen, how, tried },
+        )
     }
 
     fn norm_u(&self, x: &[Vec<f64>]) -> Vec<Vec<f64>> {
@@ -142,8 +293,9 @@ impl Arx {
     /// physical units.
     fn run(&self, u: &[Vec<f64>], mut yh: Vec<Vec<f64>>, k0: usize, end: usize) -> Vec<Vec<f64>> {
         let nm = &self.norm;
+        let mut r = vec![];
         for k in k0 + 1..end {
-            let r = regressor(self.na, self.nb, &yh, u, k);
+            regressor(self.na, self.nb, self.nk, &yh, u, k, &mut r);
             let next: Vec<f64> = self
                 .theta
                 .iter()
@@ -179,9 +331,26 @@ impl Arx {
     /// Outputs over `k0..end` predicted from the measured outputs up to
     /// `k0` (and the measured inputs): a horizon-(end − k0) prediction.
     pub fn predict(&self, x: &[Vec<f64>], y: &[Vec<f64>], k0: usize, end: usize) -> Vec<Vec<f64>> {
-        let lo = k0.saturating_sub(self.na.max(self.nb));
+        let lo = k0.saturating_sub(self.na.max(self.nb + self.nk));
         let u = self.norm_u(&x[lo..end]);
         let yh: Vec<Vec<f64>> = y[lo..=k0].iter().map(|r| self.norm_y(r)).collect();
         self.run(&u, yh, k0 - lo, end - lo)
+    }
+}
+
+/// Parses `--arx-orders NA,NB,NK` (na, nb ≥ 1, nk ≥ 0, each at most 20).
+pub fn parse_orders(s: &str) -> Result<(usize, usize, usize), String> {
+    let v: Vec<usize> = s
+        .split(',')
+        .map(|x| x.trim().parse::<usize>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("--arx-orders: expected NA,NB,NK, e.g. 2,2,0 (got {s:?})"))?;
+    match v[..] {
+        [na, nb, nk] if (1..=20).contains(&na) && (1..=20).contains(&nb) && nk <= 20 => {
+            Ok((na, nb, nk))
+        }
+        _ => Err(format!(
+            "--arx-orders: NA and NB in 1..=20, NK in 0..=20 (got {s:?})"
+        )),
     }
 }

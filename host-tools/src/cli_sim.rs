@@ -63,9 +63,31 @@ pub struct SimulateArgs {
     /// at the origin.
     #[arg(long, value_name = "ETA,NU")]
     pub initial: Option<String>,
+    /// `sim` (every column at the control rate) or `real`: a log with the
+    /// properties of a real vehicle's (bimodal 0.1/0.2 s sampling with
+    /// jitter, epoch time stamps, unitless six-channel stick commands in
+    /// [-1, 1], sensor noise, a roll offset, a start in mid-command at rest,
+    /// no current columns). `real` generates its own commands: use it with
+    /// --duration, --seed and optionally --roll-over, e.g. on
+    /// --vehicle bluerov2-heavy.
+    #[arg(long, value_enum, default_value = "sim")]
+    pub log_style: LogStyle,
+    /// With --log-style real: the pilot rolls the vehicle over once (a roll
+    /// through ±π).
+    #[arg(long)]
+    pub roll_over: bool,
     /// Output CSV (written atomically).
     #[arg(long, short)]
     pub out: PathBuf,
+}
+
+/// Layout of the simulated log.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogStyle {
+    /// Every column at the control rate (`--log-dt`), τ in N and N·m.
+    Sim,
+    /// The properties of a real vehicle's log (see `--log-style`).
+    Real,
 }
 
 fn numbers(s: &str, what: &str, n: usize) -> Result<Vec<f64>> {
@@ -115,6 +137,30 @@ impl SimulateArgs {
 /// Runs `rovnet simulate`.
 pub fn simulate(a: &SimulateArgs) -> Result<()> {
     let vehicle = crate::vehicle_file::load(&a.vehicle)?;
+    if a.log_style == LogStyle::Real {
+        if a.inputs.is_some() || a.current.is_some() || a.current_gm.is_some() {
+            bail!("--log-style real generates its own commands in still water: drop --inputs, --current and --current-gm");
+        }
+        let spec = crate::real_log::RealLogSpec {
+            duration: a.duration,
+            seed: a.seed,
+            roll_over: a.roll_over,
+            t0: 1.7e9 + 1000.0 * a.seed as f64,
+        };
+        let rows = crate::real_log::generate(&vehicle, &spec)?;
+        write_csv(&a.out, &crate::real_log::COLUMNS, &rows)?;
+        eprintln!(
+            "simulated a real-style log of {} for {:.1} s: {} rows to {}",
+            vehicle.params().name,
+            a.duration,
+            rows.len(),
+            a.out.display()
+        );
+        return Ok(());
+    }
+    if a.roll_over {
+        bail!("--roll-over needs --log-style real");
+    }
     let current = a.current_spec()?;
     let initial = match &a.initial {
         None => State::default(),

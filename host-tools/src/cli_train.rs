@@ -7,7 +7,7 @@ use crate::data::{write_csv, ALL_COLUMNS};
 use crate::excitation::{generate, Excitation};
 use crate::pipeline::TrainOptions;
 use crate::pipeline::{
-    load_sequences, scores, train, write_model, CurrentMode, Resample, TrainReport,
+    load_sequences, model_bytes, scores, train, CurrentMode, Resample, TrainReport,
 };
 use crate::progress::Progress;
 use crate::simulate::{run, CurrentSpec, InputRow, SimConfig};
@@ -41,8 +41,9 @@ pub struct TrainArgs {
     /// JSON report (default: the model path with .json).
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Input columns.
-    #[arg(long, value_delimiter = ',', default_value = "tau_x,tau_z,tau_n")]
+    /// Input columns (default: every tau_* column of the training data that
+    /// is not constant; the constant ones are named in a note).
+    #[arg(long, value_delimiter = ',')]
     pub inputs: Vec<String>,
     /// Output columns.
     #[arg(long, value_delimiter = ',', default_value = "u,v,w,p,q,r")]
@@ -64,12 +65,27 @@ pub struct TrainArgs {
     /// widths, --iters per --windows stage).
     #[arg(long, value_parser = ["network", "statespace"], default_value = "network")]
     pub model: String,
+    /// How the state-space model carries the attitude (when the data has
+    /// phi and theta): `gravity`, the gravity direction in body axes
+    /// g_x g_y g_z (continuous through φ = ±π, no tan θ singularity), or
+    /// `euler`, raw roll and pitch (vehicles that stay near level).
+    #[arg(long, value_enum, default_value = "gravity")]
+    pub attitude: Attitude,
     /// State-space training windows in seconds, growing (0 = whole sequence).
     #[arg(long, value_delimiter = ',', default_value = "6,30,0")]
     pub windows: Vec<f64>,
     /// Architecture and solver.
     #[command(flatten)]
     pub net: NetArgs,
+}
+
+/// How the state-space model carries the attitude.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Attitude {
+    /// The gravity direction in body axes, g = Rᵀ·e₃.
+    Gravity,
+    /// Roll and pitch angles.
+    Euler,
 }
 
 /// Architecture and solver options.
@@ -130,6 +146,14 @@ pub struct NetArgs {
     /// Continue from --checkpoint (same data and options required).
     #[arg(long, requires = "checkpoint")]
     pub resume: bool,
+    /// Fix the ARX baseline's orders NA,NB,NK (NK = 0: a direct term)
+    /// instead of choosing them on the validation data.
+    #[arg(long, value_name = "NA,NB,NK", value_parser = crate::arx::parse_orders)]
+    pub arx_orders: Option<(usize, usize, usize)>,
+    /// Write the model even if it fails the 30-minute boundedness check
+    /// (the report says so).
+    #[arg(long)]
+    pub allow_unbounded: bool,
     /// Set for the state-space family (its defaults differ).
     #[arg(skip)]
     pub state_space: bool,
@@ -300,7 +324,8 @@ fn fit_and_score(
     let arch = net.arch(n_in, outputs.len())?;
     let ranges = data_ranges(&train_seqs, inputs.len(), outputs.len());
     let norm = Norm::from_data(&train_seqs);
-    let arx = Arx::fit(&train_seqs, &norm, 2, 2);
+    let (arx, arx_sel) = Arx::select(&train_seqs, &val_seqs, &norm, net.arx_orders);
+    eprintln!("baseline: {}", arx_sel.describe());
     let pr = Problem {
         arch: arch.clone(),
         norm: norm.clone(),
@@ -350,15 +375,15 @@ fn fit_and_score(
     if n_in > inputs.len() {
         in_names.extend(["current_bx", "current_by", "current_bz"].map(String::from));
     }
-    write_model(
+    let bytes = model_bytes(&pr, &theta, dt, &in_names, outputs, meta.to_string())?;
+    check_bounded(
+        &bytes,
         model_path,
-        &pr,
-        &theta,
-        dt,
-        &in_names,
-        outputs,
-        meta.to_string(),
+        &pr.seqs,
+        outputs.len(),
+        net.allow_unbounded,
     )?;
+    crate::atomic::write_bytes(model_path, &bytes)?;
     Ok(Outcome {
         fit_net,
         rmse_net,
@@ -456,17 +481,77 @@ fn resample_of(a: &TrainArgs) -> Result<Option<Resample>> {
     })
 }
 
+/// The inputs of `rovnet train`: `--inputs`, or every `tau_*` column of
+/// the training data that varies.
+fn resolve_inputs(a: &TrainArgs) -> Result<Vec<String>> {
+    if !a.inputs.is_empty() {
+        return Ok(a.inputs.clone());
+    }
+    let (live, constant) = crate::pipeline::default_inputs(&a.data)?;
+    eprintln!(
+        "inputs: {} (every tau_* column of the training data that varies; --inputs to choose)",
+        live.join(",")
+    );
+    if !constant.is_empty() {
+        eprintln!(
+            "note: {} constant in the training data, not used as input{}",
+            constant.join(", "),
+            if constant.len() > 1 { "s" } else { "" }
+        );
+    }
+    Ok(live)
+}
+
+/// The 30-minute boundedness check of a model file's bytes against the
+/// training data's ranges; an error (no model written) when it fails,
+/// unless `allow`.
+fn check_bounded(
+    bytes: &[u8],
+    out: &Path,
+    seqs: &[Sequence],
+    n_out: usize,
+    allow: bool,
+) -> Result<crate::eval::Stability> {
+    let mut m = crate::eval::load_model_bytes(out, bytes)?;
+    let n_in = seqs[0].x[0].len();
+    let mut range = vec![(f64::INFINITY, f64::NEG_INFINITY); n_in];
+    let mut absmax = vec![0.0f64; n_out];
+    for s in seqs {
+        for (x, y) in s.x.iter().zip(&s.y) {
+            for i in 0..n_in {
+                range[i] = (range[i].0.min(x[i]), range[i].1.max(x[i]));
+            }
+            for i in 0..n_out {
+                absmax[i] = absmax[i].max(y[i].abs());
+            }
+        }
+    }
+    let st = crate::eval::stability(&mut m, &range, &absmax, 1800.0);
+    if !st.bounded {
+        let text = crate::eval::stability_text(&st, &m.outputs);
+        if allow {
+            eprintln!("warning: the model is {text}; written anyway (--allow-unbounded)");
+        } else {
+            bail!(
+                "the trained model is {text} in the 30-minute check at zero and full ± input: not written (--allow-unbounded writes it anyway; more data, --restarts or a smaller --hidden usually help)"
+            );
+        }
+    }
+    Ok(st)
+}
+
 /// Runs `rovnet train`.
 pub fn train_cmd(a: &TrainArgs) -> Result<()> {
+    let inputs = resolve_inputs(a)?;
     if a.model == "statespace" {
-        return train_state_space(a);
+        return train_state_space(a, &inputs);
     }
     let resample = resample_of(a)?;
-    let (train_seqs, dt) = load_sequences(&a.data, &a.inputs, &a.outputs, a.current, resample)?;
+    let (train_seqs, dt) = load_sequences(&a.data, &inputs, &a.outputs, a.current, resample)?;
     let (val_seqs, dtv) = if a.val.is_empty() {
         (vec![], dt)
     } else {
-        load_sequences(&a.val, &a.inputs, &a.outputs, a.current, resample)?
+        load_sequences(&a.val, &inputs, &a.outputs, a.current, resample)?
     };
     if (dtv - dt).abs() > 1e-6 * dt {
         bail!("validation sample time {dtv} s differs from training {dt} s");
@@ -484,7 +569,7 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
         "hidden": a.net.hidden(), "order": a.net.order, "output_order": a.net.output_order,
     });
     let o = fit_and_score(
-        &a.net, &a.inputs, &a.outputs, train_seqs, val_seqs, &test, dt, &a.out, meta,
+        &a.net, &inputs, &a.outputs, train_seqs, val_seqs, &test, dt, &a.out, meta,
     )?;
     let report = a
         .report
@@ -669,6 +754,8 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         checkpoint: None,
         checkpoint_every: 10,
         resume: false,
+        arx_orders: None,
+        allow_unbounded: false,
         state_space: false,
     };
     let model = a.out.join("model.rvnt");
@@ -699,6 +786,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     let ss_model = a.out.join("ss_model.rvnt");
     let ss_report = fit_state_space(
         &ss_net,
+        Attitude::Euler,
         &[6.0, 30.0, 0.0],
         &inputs,
         &outputs,
@@ -790,22 +878,36 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     Ok(())
 }
 
-/// The states of a state-space model: the outputs, then roll and pitch
-/// (which drive the restoring moments) unless already outputs.
-fn state_names(outputs: &[String]) -> Vec<String> {
+/// The states of a state-space model: the outputs, then — when the data
+/// has the attitude (`phi` and `theta`) — the gravity direction in body
+/// axes `g_x g_y g_z` (it drives the restoring moments; unlike raw angles
+/// it is continuous through φ = ±π and bounded).
+fn state_names(outputs: &[String], data: &[PathBuf], attitude: Attitude) -> Result<Vec<String>> {
     let mut states = outputs.to_vec();
-    for extra in ["phi", "theta"] {
-        if !states.iter().any(|s| s == extra) {
-            states.push(extra.to_string());
+    let first = data
+        .first()
+        .ok_or_else(|| anyhow::anyhow!("no training data given"))?;
+    let t = crate::data::read_table(first)?;
+    let has_attitude = t.col("phi").is_some() && t.col("theta").is_some();
+    if has_attitude {
+        let extras: &[&str] = match attitude {
+            Attitude::Gravity => &crate::pipeline::GRAVITY_COLUMNS,
+            Attitude::Euler => &["phi", "theta"],
+        };
+        for &extra in extras {
+            if !states.iter().any(|s| s == extra) {
+                states.push(extra.to_string());
+            }
         }
     }
-    states
+    Ok(states)
 }
 
 /// Trains a state-space model on `train` (selected on `val`) and writes it
 /// to `out`; returns the training report.
 fn fit_state_space(
     net: &NetArgs,
+    attitude: Attitude,
     windows_s: &[f64],
     inputs: &[String],
     outputs: &[String],
@@ -820,10 +922,10 @@ fn fit_state_space(
     if current == CurrentMode::Input {
         bail!("--model statespace learns the water-relative velocity: use --current relative or ignore");
     }
-    let states = state_names(outputs);
-    if states.len() > 8 || inputs.len() > 8 {
+    let states = state_names(outputs, train, attitude)?;
+    if states.len() > crate::ss_train::MAX_STATES || inputs.len() > 8 {
         bail!(
-            "the state-space model holds at most 8 states and 8 inputs (got {} states: {}, and {} inputs)",
+            "the state-space model holds at most 12 states and 8 inputs (got {} states: {}, and {} inputs)",
             states.len(),
             states.join(","),
             inputs.len()
@@ -863,8 +965,19 @@ fn fit_state_space(
         v
     };
     let ranges = data_ranges(&train_seqs, inputs.len(), outputs.len());
+    let train_seqs_kept = train_seqs.clone();
     let mut pr = StateProblem::new(to_ss(&train_seqs), h, outputs.len(), dt, 60);
     pr.h2 = h2;
+    let g_idx: Vec<usize> = crate::pipeline::GRAVITY_COLUMNS
+        .iter()
+        .filter_map(|g| states.iter().position(|s| s == g))
+        .collect();
+    if g_idx.len() == 3 {
+        pr.share_scale(&g_idx);
+    }
+    // Bounded free runs at zero and full ± input: a hinge penalty on two
+    // minutes of each, beyond the range the boundedness check allows.
+    pr.add_holds(&crate::eval::rest_state(&states), 120.0, 1.0);
     let val_pr = (!val_seqs.is_empty()).then(|| {
         let mut v = StateProblem::new(to_ss(&val_seqs), h, outputs.len(), dt, usize::MAX / 4);
         v.h2 = h2;
@@ -932,26 +1045,37 @@ fn fit_state_space(
         &info,
     );
     // Never write what the controller could not load.
-    dynnet::load_state_space::<8, 8, 64, 64>(&bytes)
+    dynnet::load_state_space::<12, 8, 64, 64>(&bytes)
         .map_err(|e| anyhow::anyhow!("internal error: the model does not validate: {e}"))?;
+    let train_out: Vec<Sequence> = train_seqs_kept
+        .iter()
+        .map(|q| Sequence {
+            name: q.name.clone(),
+            x: q.x.clone(),
+            y: q.y.iter().map(|r| r[..outputs.len()].to_vec()).collect(),
+        })
+        .collect();
+    check_bounded(&bytes, out, &train_out, outputs.len(), net.allow_unbounded)?;
     crate::atomic::write_bytes(out, &bytes)?;
     Ok(report)
 }
 
 /// `rovnet train --model statespace`.
-fn train_state_space(a: &TrainArgs) -> Result<()> {
+fn train_state_space(a: &TrainArgs, inputs: &[String]) -> Result<()> {
     check_out_dir(&a.out)?;
     let mut net = a.net.clone();
     net.state_space = true;
     let resample = resample_of(a)?;
     let meta = serde_json::json!({ "data": data_meta(&a.data) });
     let report = fit_state_space(
-        &net, &a.windows, &a.inputs, &a.outputs, a.current, resample, &a.data, &a.val, &a.out, meta,
+        &net, a.attitude, &a.windows, inputs, &a.outputs, a.current, resample, &a.data, &a.val,
+        &a.out, meta,
     )?;
     let mut json = serde_json::json!({ "training": report });
     if !a.val.is_empty() {
         let ev = crate::eval::evaluate(&crate::eval::EvalArgs {
             json: true,
+            resample: a.resample,
             ..crate::eval::EvalArgs::new(vec![a.out.clone()], a.val.clone())
         })?;
         println!("validation data:\n{}", crate::eval::table(&ev));

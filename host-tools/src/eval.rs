@@ -46,6 +46,25 @@ pub struct EvalArgs {
     /// Training data for the ARX baseline (implies --baseline arx).
     #[arg(long)]
     pub arx_data: Vec<PathBuf>,
+    /// Validation data on which the ARX orders are chosen (default: the
+    /// last --arx-data file, or the last 30 % of a single one).
+    #[arg(long)]
+    pub arx_val: Vec<PathBuf>,
+    /// Fix the ARX orders NA,NB,NK (NK = 0: a direct term) instead of
+    /// choosing them.
+    #[arg(long, value_name = "NA,NB,NK", value_parser = crate::arx::parse_orders)]
+    pub arx_orders: Option<(usize, usize, usize)>,
+    /// Resample irregular logs to this sample time, s (inputs held, states
+    /// interpolated, angles the short way round), as `rovnet train
+    /// --resample`; usually the model's own sample time.
+    #[arg(long, value_name = "DT")]
+    pub resample: Option<f64>,
+    /// How the paper's network starts each run: `measured` (the steady
+    /// state whose output best reproduces the first measured output) or
+    /// `rest` (the steady state of the first input; horizon windows then
+    /// burn in on the preceding --burn-in s of inputs).
+    #[arg(long, value_enum, default_value = "measured")]
+    pub start: Start,
     /// Prediction horizons, s (windows of this length, each predicted from
     /// its start).
     #[arg(long, value_delimiter = ',', default_value = "10,60")]
@@ -77,6 +96,10 @@ impl EvalArgs {
             data,
             baseline: None,
             arx_data: vec![],
+            arx_val: vec![],
+            arx_orders: None,
+            resample: None,
+            start: Start::Measured,
             horizons: vec![10.0, 60.0],
             burn_in: 60.0,
             plots: None,
@@ -85,6 +108,152 @@ impl EvalArgs {
             json: false,
         }
     }
+}
+
+/// How the paper's network starts a free run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Start {
+    /// The steady state whose output best reproduces the first measured
+    /// output (least squares): for logs that start in motion, or at rest
+    /// with a non-zero first command.
+    Measured,
+    /// The steady state of the first input.
+    Rest,
+}
+
+/// Starts `net` from the measured output `y0`: at the steady state of the
+/// constant input `u*` whose steady output is closest to `y0` in the
+/// network's normalised output units (Levenberg–Marquardt over `u*`, from
+/// the first input `u_first` and from the mean input; `u*` kept within ±4
+/// standard deviations of the training inputs). Returns the residual
+/// (root-mean-square, normalised).
+pub fn reset_to_measured(net: &mut HostNetwork<f64>, u_first: &[f64], y0: &[f64]) -> f64 {
+    let (n_in, n_out) = (net.n_inputs(), net.n_outputs());
+    let mut flat = vec![0.0; net.param_count()];
+    net.to_flat(&mut flat);
+    let (in_mean, in_std) = (flat[..n_in].to_vec(), flat[n_in..2 * n_in].to_vec());
+    let out_std = flat[2 * n_in + n_out..2 * n_in + 2 * n_out].to_vec();
+    let mut y = vec![0.0; n_out];
+    let mut u = vec![0.0; n_in];
+    // Residual of the normalised input z.
+    let mut resid = |net: &mut HostNetwork<f64>, z: &[f64], r: &mut [f64]| -> f64 {
+        for i in 0..n_in {
+            u[i] = in_mean[i] + in_std[i] * z[i].clamp(-4.0, 4.0);
+        }
+        if net.reset_to_rest(&u, &mut y).is_err() {
+            return f64::INFINITY;
+        }
+        let mut s = 0.0;
+        for o in 0..n_out {
+            r[o] = (y[o] - y0[o]) / out_std[o];
+            s += r[o] * r[o];
+        }
+        if s.is_finite() {
+            s
+        } else {
+            f64::INFINITY
+        }
+    };
+    let z_first: Vec<f64> = (0..n_in)
+        .map(|i| ((u_first[i] - in_mean[i]) / in_std[i]).clamp(-4.0, 4.0))
+        .collect();
+    let mut best = (f64::INFINITY, z_first.clone());
+    let mut r = vec![0.0; n_out];
+    let mut rp = vec![0.0; n_out];
+    for start in [z_first, vec![0.0; n_in]] {
+        let mut z = start;
+        let mut f = resid(net, &z, &mut r);
+        let mut lambda = 1e-3;
+        for _ in 0..40 {
+            if !f.is_finite() || f < 1e-14 {
+                break;
+            }
+            // Forward-difference Jacobian (n_out × n_in).
+            let mut jac = vec![vec![0.0; n_in]; n_out];
+            for i in 0..n_in {
+                let mut zp = z.clone();
+                let h = 1e-6 * (1.0 + z[i].abs());
+                zp[i] += h;
+                resid(net, &zp, &mut rp);
+                for o in 0..n_out {
+                    jac[o][i] = (rp[o] - r[o]) / h;
+                }
+            }
+            let mut improved = false;
+            for _ in 0..8 {
+                let mut a = vec![vec![0.0; n_in]; n_in];
+                let mut g = vec![0.0; n_in];
+                for i in 0..n_in {
+                    for o in 0..n_out {
+                        g[i] -= jac[o][i] * r[o];
+                        for j in 0..n_in {
+                            a[i][j] += jac[o][i] * jac[o][j];
+                        }
+                    }
+                    a[i][i] += lambda * (1.0 + a[i][i]);
+                }
+                let step = solve_small(a, g);
+                let zn: Vec<f64> = z
+                    .iter()
+                    .zip(&step)
+                    .map(|(a, b)| (a + b).clamp(-4.0, 4.0))
+                    .collect();
+                let fn_ = resid(net, &zn, &mut rp);
+                if fn_ < f {
+                    z = zn;
+                    f = fn_;
+                    r.copy_from_slice(&rp);
+                    lambda = (lambda * 0.3).max(1e-9);
+                    improved = true;
+                    break;
+                }
+                lambda *= 10.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+        if f < best.0 {
+            best = (f, z);
+        }
+    }
+    resid(net, &best.1, &mut r);
+    (best.0 / n_out as f64).sqrt()
+}
+
+/// Solves a small dense system by Gaussian elimination with partial
+/// pivoting (zero for a singular direction).
+fn solve_small(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
+    let n = b.len();
+    for c in 0..n {
+        let p = (c..n)
+            .max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))
+            .unwrap_or(c);
+        a.swap(c, p);
+        b.swap(c, p);
+        let d = a[c][c];
+        if d.abs() < 1e-300 {
+            continue;
+        }
+        for i in c + 1..n {
+            let f = a[i][c] / d;
+            for j in c..n {
+                a[i][j] -= f * a[c][j];
+            }
+            b[i] -= f * b[c];
+        }
+    }
+    let mut x = vec![0.0; n];
+    for i in (0..n).rev() {
+        let s: f64 = (i + 1..n).map(|j| a[i][j] * x[j]).sum();
+        x[i] = if a[i][i].abs() > 1e-300 {
+            (b[i] - s) / a[i][i]
+        } else {
+            0.0
+        };
+    }
+    x
 }
 
 /// A model file loaded for evaluation (in f64).
@@ -104,6 +273,9 @@ pub struct LoadedModel {
     pub metadata: serde_json::Value,
     /// How the current was used in training.
     pub current: CurrentMode,
+    /// How the paper's network starts a run (the state-space model always
+    /// starts from the measured state).
+    pub start: Start,
 }
 
 /// The two model families.
@@ -152,6 +324,19 @@ impl LoadedModel {
         burn_in: usize,
     ) -> Vec<Vec<f64>> {
         match &mut self.kind {
+            Kind::Network(net) if self.start == Start::Measured => {
+                let mut out = vec![0.0; net.n_outputs()];
+                reset_to_measured(net, &x[k0], &y[k0]);
+                x[k0..end]
+                    .iter()
+                    .map(|u| {
+                        if net.step(u, &mut out).is_err() {
+                            out.fill(f64::NAN);
+                        }
+                        out.clone()
+                    })
+                    .collect()
+            }
             Kind::Network(net) => {
                 let b = k0.saturating_sub(burn_in);
                 let mut out = run_free(net, &x[b..end]);
@@ -187,9 +372,8 @@ impl LoadedModel {
             Kind::Network(net) => {
                 let _ = net.reset_to_rest(&zero, &mut y);
             }
-            Kind::StateSpace(m, _) => {
-                let nx = m.shape().0;
-                let _ = m.set_state(&vec![0.0; nx]);
+            Kind::StateSpace(m, names) => {
+                let _ = m.set_state(&rest_state(names));
             }
         }
         for k in 0..steps {
@@ -215,10 +399,25 @@ impl LoadedModel {
     }
 }
 
+/// The rest state of a state-space model with these states: zero
+/// velocities and level attitude (the gravity direction `g_z = 1`).
+pub fn rest_state(names: &[String]) -> Vec<f64> {
+    names
+        .iter()
+        .map(|n| if n == "g_z" { 1.0 } else { 0.0 })
+        .collect()
+}
+
 /// Loads and validates a model file.
 pub fn load_model(path: &Path) -> Result<LoadedModel> {
     let bytes =
         std::fs::read(path).with_context(|| format!("cannot read model {}", path.display()))?;
+    load_model_bytes(path, &bytes)
+}
+
+/// Loads and validates a model file's bytes (`path` names it in errors).
+pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
+    let bytes = bytes.to_vec();
     let m = match dynnet::load::<4, 64, 8192, 2>(&bytes) {
         Err(dynnet::LoadError::WrongKind { found: 1, .. }) => {
             return load_state_space(path, &bytes)
@@ -245,6 +444,7 @@ pub fn load_model(path: &Path) -> Result<LoadedModel> {
         outputs: m.output_names.split(',').map(String::from).collect(),
         metadata,
         current,
+        start: Start::Measured,
     })
 }
 
@@ -259,7 +459,7 @@ fn current_mode(inputs: &[String], metadata: &serde_json::Value) -> CurrentMode 
 }
 
 fn load_state_space(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
-    let m = dynnet::load_state_space::<8, 8, 64, 64>(bytes)
+    let m = dynnet::load_state_space::<12, 8, 64, 64>(bytes)
         .map_err(|e| anyhow!("{}: invalid model file: {e}", path.display()))?;
     let (nx, nu, h, n_out) = m.model.shape();
     let h2 = m.model.hidden2();
@@ -302,6 +502,7 @@ fn load_state_space(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
         inputs,
         outputs,
         metadata,
+        start: Start::Measured,
     })
 }
 
@@ -418,6 +619,10 @@ pub struct Evaluation {
     pub models: Vec<ModelEval>,
     /// Figure files written.
     pub figures: Vec<PathBuf>,
+    /// The ARX baseline's orders and how they were chosen.
+    pub arx: Option<crate::arx::OrderSelection>,
+    /// How the paper's network started each run.
+    pub network_start: Start,
 }
 
 fn metrics(seqs: &[Sequence], preds: &[Vec<Vec<f64>>], n: usize) -> Metrics {
@@ -547,11 +752,24 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
     if !(a.burn_in >= 0.0) || !a.burn_in.is_finite() {
         bail!("--burn-in must be seconds ≥ 0 (got {})", a.burn_in);
     }
+    let resample = match a.resample {
+        Some(dt) if !(dt > 0.0) || !dt.is_finite() => {
+            bail!("--resample must be > 0 s (got {dt})")
+        }
+        Some(dt) => Some(crate::pipeline::Resample {
+            dt,
+            max_gap: 5.0 * dt,
+        }),
+        None => None,
+    };
     let mut models: Vec<LoadedModel> = a
         .model
         .iter()
         .map(|p| load_model(p))
         .collect::<Result<_>>()?;
+    for m in models.iter_mut() {
+        m.start = a.start;
+    }
     let first = &models[0];
     for (m, p) in models.iter().zip(&a.model).skip(1) {
         if m.outputs != first.outputs || m.sample_time != first.sample_time {
@@ -590,7 +808,7 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
             &plain_inputs,
             &model.state_names(),
             model.current,
-            None,
+            resample,
         )?;
         dt = d;
         if (dt - model.sample_time).abs() > 1e-4 * model.sample_time {
@@ -662,13 +880,23 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
     }
     let seqs = target_seqs.unwrap_or_default();
     let want_arx = a.baseline.is_some() || !a.arx_data.is_empty();
+    let mut arx_selection = None;
     if want_arx {
         let fit_on = if a.arx_data.is_empty() {
             seqs.clone()
         } else {
-            load_sequences(&a.arx_data, &arx_inputs, &outputs, current, None)?.0
+            load_sequences(&a.arx_data, &arx_inputs, &outputs, current, resample)?.0
         };
-        let arx = Arx::fit(&fit_on, &Norm::from_data(&fit_on), 2, 2);
+        let arx_val = if a.arx_val.is_empty() {
+            vec![]
+        } else {
+            load_sequences(&a.arx_val, &arx_inputs, &outputs, current, resample)?.0
+        };
+        let (arx, sel) = Arx::select(&fit_on, &arx_val, &Norm::from_data(&fit_on), a.arx_orders);
+        if !a.json {
+            eprintln!("baseline: {}", sel.describe());
+        }
+        arx_selection = Some(sel);
         let ap: Vec<Vec<Vec<f64>>> = seqs.iter().map(|s| arx.simulate(&s.x, &s.y[0])).collect();
         let horizon = a
             .horizons
@@ -706,6 +934,8 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
         burn_in: a.burn_in,
         models: evals,
         figures,
+        arx: arx_selection,
+        network_start: a.start,
     };
     if let Some(report) = &a.report {
         write_report(report, a, &models, &ev)?;
@@ -948,10 +1178,35 @@ pub fn table(ev: &Evaluation) -> String {
         };
         s += &format!("| {} | {} | {st} |\n", m.label, m.params);
     }
+    // Mean FIT over outputs, free run.
+    s += &format!(
+        "\nmean free-run FIT: {}\n",
+        ev.models
+            .iter()
+            .map(|m| format!(
+                "{} {:.1} %",
+                m.label,
+                m.free.fit.iter().sum::<f64>() / m.free.fit.len().max(1) as f64
+            ))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if let Some(sel) = &ev.arx {
+        s += &format!("baseline: {}\n", sel.describe());
+    }
+    s += &format!(
+        "the paper's network started from {}\n",
+        match ev.network_start {
+            Start::Measured =>
+                "the measured state (least-squares steady state of the first measured outputs)",
+            Start::Rest => "rest (steady state of the first input)",
+        }
+    );
     s
 }
 
-fn stability_text(st: &Stability, outputs: &[String]) -> String {
+/// One line: bounded or not, and the largest excursion relative to its bound.
+pub fn stability_text(st: &Stability, outputs: &[String]) -> String {
     let worst = st
         .cases
         .iter()

@@ -13,6 +13,7 @@ pub mod excitation;
 pub mod figures;
 pub mod pipeline;
 pub mod progress;
+pub mod real_log;
 pub mod simulate;
 pub mod ss_train;
 pub mod train;

@@ -32,10 +32,43 @@ pub struct Resample {
     pub max_gap: f64,
 }
 
+/// Columns that hold angles in (−π, π]: resampling interpolates them the
+/// short way round and wraps the result.
+pub const ANGLE_COLUMNS: [&str; 2] = ["phi", "psi"];
+
+/// The gravity direction in body axes, `g = Rᵀ·e₃ = [−sθ, cθ·sφ, cθ·cφ]`:
+/// columns derived from `phi` and `theta` when a file lacks them. The
+/// state-space model carries the attitude this way (continuous through
+/// φ = ±π, free of the tan θ singularity, bounded).
+pub const GRAVITY_COLUMNS: [&str; 3] = ["g_x", "g_y", "g_z"];
+
+/// The gravity direction `[−sθ, cθ·sφ, cθ·cφ]` of roll φ and pitch θ.
+pub fn gravity_direction(phi: f64, theta: f64) -> [f64; 3] {
+    let (sp, cp) = phi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    [-st, ct * sp, ct * cp]
+}
+
+/// Largest |value| a model can be trained on: the normalisation of a model
+/// file holds means and deviations up to dynnet's `SCALE_LIMIT`.
+pub const VALUE_LIMIT: f64 = dynnet::network::SCALE_LIMIT;
+
+/// Shortest signed angle from `a` to `b`.
+fn angle_diff(a: f64, b: f64) -> f64 {
+    crate::real_log::wrap_angle(b - a)
+}
+
 /// Rows on a regular grid of `r.dt`: input columns held from the last
 /// sample at or before each grid time, all other columns interpolated
-/// linearly; split where two samples are more than `r.max_gap` apart.
-fn resample_rows(rows: &[Vec<f64>], ti: usize, held: &[usize], r: Resample) -> Vec<Vec<Vec<f64>>> {
+/// linearly (`angles` the short way round, wrapped); split where two
+/// samples are more than `r.max_gap` apart.
+fn resample_rows(
+    rows: &[Vec<f64>],
+    ti: usize,
+    held: &[usize],
+    angles: &[usize],
+    r: Resample,
+) -> Vec<Vec<Vec<f64>>> {
     let mut segments = vec![];
     let mut start = 0;
     for k in 1..=rows.len() {
@@ -51,13 +84,15 @@ fn resample_rows(rows: &[Vec<f64>], ti: usize, held: &[usize], r: Resample) -> V
                     j += 1;
                 }
                 let a = &seg[j];
-                let row: Vec<f64> = if j + 1 < seg.len() {
+                let mut row: Vec<f64> = if j + 1 < seg.len() {
                     let b = &seg[j + 1];
                     let w = (t - a[ti]) / (b[ti] - a[ti]);
                     (0..a.len())
                         .map(|c| {
                             if held.contains(&c) {
                                 a[c]
+                            } else if angles.contains(&c) {
+                                crate::real_log::wrap_angle(a[c] + w * angle_diff(a[c], b[c]))
                             } else {
                                 a[c] + w * (b[c] - a[c])
                             }
@@ -66,7 +101,6 @@ fn resample_rows(rows: &[Vec<f64>], ti: usize, held: &[usize], r: Resample) -> V
                 } else {
                     a.clone()
                 };
-                let mut row = row;
                 row[ti] = t;
                 out.push(row);
             }
@@ -79,9 +113,119 @@ fn resample_rows(rows: &[Vec<f64>], ti: usize, held: &[usize], r: Resample) -> V
     segments
 }
 
+/// The sample time of a regularly sampled time column, or an error naming
+/// the first interval that is not regular. The tolerance is relative to
+/// the sample time (0.1 %) plus the rounding of the time stamps themselves
+/// (a few ulps of |t|, so Unix-epoch stamps pass).
+fn regular_sample_time(t: &crate::data::Table, ti: usize) -> Result<f64> {
+    let times = t.column(ti);
+    let n = times.len();
+    if n < 2 {
+        bail!(
+            "{}: one data row: a sequence needs at least two samples",
+            t.path.display()
+        );
+    }
+    let mut d: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+    let mut sorted = d.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    let big = times[0].abs().max(times[n - 1].abs());
+    let tol = 1e-3 * median + 8.0 * f64::EPSILON * big;
+    for (k, dk) in d.iter_mut().enumerate() {
+        if (*dk - median).abs() > tol {
+            bail!(
+                "{}:{}: column `t`: irregular sampling: {} s after the previous row (line {}), where the file's usual interval is {} s; use --resample DT",
+                t.path.display(),
+                t.lines[k + 1],
+                short(*dk),
+                t.lines[k],
+                short(median)
+            );
+        }
+    }
+    Ok((times[n - 1] - times[0]) / (n - 1) as f64)
+}
+
+/// A time in seconds at the precision a reader wants (6 significant
+/// digits: 0.1, not 0.10000000149011612).
+pub fn short(v: f64) -> String {
+    let s = format!("{v:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s.is_empty() || s == "-" {
+        "0".into()
+    } else {
+        s.to_string()
+    }
+}
+
+/// Adds the [`GRAVITY_COLUMNS`] to a table that lacks them, from its
+/// `phi` and `theta`.
+fn add_gravity_columns(t: &mut crate::data::Table) -> Result<()> {
+    if GRAVITY_COLUMNS.iter().all(|c| t.col(c).is_some()) {
+        return Ok(());
+    }
+    let idx = t.require(&["phi", "theta"]).map_err(|e| {
+        anyhow::anyhow!("{e} (the state-space model's gravity-direction states g_x g_y g_z are derived from phi and theta)")
+    })?;
+    for row in t.rows.iter_mut() {
+        row.extend_from_slice(&gravity_direction(row[idx[0]], row[idx[1]]));
+    }
+    t.columns.extend(GRAVITY_COLUMNS.map(String::from));
+    Ok(())
+}
+
+/// The default inputs of a set of logs: every `tau_*` column present in
+/// all of them that is not constant; the constant ones are returned
+/// second, for a note.
+pub fn default_inputs(paths: &[std::path::PathBuf]) -> Result<(Vec<String>, Vec<String>)> {
+    let mut present: Vec<&str> = crate::data::TAU_COLUMNS.to_vec();
+    let mut lo = [f64::INFINITY; 6];
+    let mut hi = [f64::NEG_INFINITY; 6];
+    for path in paths {
+        let t = read_table(path)?;
+        present.retain(|c| t.col(c).is_some());
+        for (i, c) in crate::data::TAU_COLUMNS.iter().enumerate() {
+            if let Some(j) = t.col(c) {
+                for r in &t.rows {
+                    lo[i] = lo[i].min(r[j]);
+                    hi[i] = hi[i].max(r[j]);
+                }
+            }
+        }
+    }
+    let (mut live, mut constant) = (vec![], vec![]);
+    for (i, c) in crate::data::TAU_COLUMNS.iter().enumerate() {
+        if present.contains(c) {
+            if hi[i] > lo[i] {
+                live.push(c.to_string());
+            } else {
+                constant.push(c.to_string());
+            }
+        }
+    }
+    if live.is_empty() {
+        bail!(
+            "{}: no tau_* column that varies (constant: {}); name the inputs with --inputs",
+            paths
+                .first()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default(),
+            if constant.is_empty() {
+                "none present".to_string()
+            } else {
+                constant.join(", ")
+            }
+        );
+    }
+    Ok((live, constant))
+}
+
 /// Loads the sequences of CSV files with the named inputs and outputs: one
 /// per file, or — with `resample` — one per gap-free stretch on a regular
 /// grid. Without `resample`, irregular or mismatched sample times are errors.
+/// Outputs named `g_x g_y g_z` are derived from `phi`, `theta` when the file
+/// lacks them. A value beyond [`VALUE_LIMIT`] is an error naming its cell.
 pub fn load_sequences(
     paths: &[std::path::PathBuf],
     inputs: &[String],
@@ -92,33 +236,46 @@ pub fn load_sequences(
     let mut seqs = Vec::new();
     let mut dt_all: Option<f64> = resample.map(|r| r.dt);
     for path in paths {
-        let t = read_table(path)?;
+        let mut t = read_table(path)?;
         let ti = t.check_time()?;
         let names: Vec<&str> = inputs.iter().chain(outputs).map(|s| s.as_str()).collect();
+        for &c in &names {
+            if let Some(j) = t.col(c) {
+                if let Some(k) = t.rows.iter().position(|r| !(r[j].abs() <= VALUE_LIMIT)) {
+                    bail!(
+                        "{}:{}: column `{c}`: {} is beyond the largest magnitude a model can hold ({:e}); check the column's unit",
+                        path.display(),
+                        t.lines[k],
+                        t.rows[k][j],
+                        VALUE_LIMIT
+                    );
+                }
+            }
+        }
+        if names.iter().any(|n| GRAVITY_COLUMNS.contains(n)) {
+            add_gravity_columns(&mut t)?;
+        }
         let idx = t.require(&names)?;
         let (ii, oi) = idx.split_at(inputs.len());
         let segments = match resample {
-            Some(r) => resample_rows(&t.rows, ti, ii, r),
+            Some(r) => {
+                let angles: Vec<usize> = ANGLE_COLUMNS.iter().filter_map(|c| t.col(c)).collect();
+                resample_rows(&t.rows, ti, ii, &angles, r)
+            }
             None => {
-                let times = t.column(ti);
-                let dt = (times[times.len() - 1] - times[0]) / (times.len() - 1).max(1) as f64;
-                for k in 1..times.len() {
-                    let d = times[k] - times[k - 1];
-                    if (d - dt).abs() > 1e-6 * dt.max(1e-9) + 1e-9 {
+                let dt = regular_sample_time(&t, ti)?;
+                if let Some(d0) = dt_all {
+                    if (d0 - dt).abs() > 1e-3 * d0 {
                         bail!(
-                            "{}:{}: column `t`: irregular sampling (interval {d} s, the file's mean is {dt} s); use --resample DT",
+                            "{}: sample time {} s differs from the other files' {} s; use --resample DT",
                             path.display(),
-                            t.lines[k]
+                            short(dt),
+                            short(d0)
                         );
                     }
                 }
-                if let Some(d0) = dt_all {
-                    if (d0 - dt).abs() > 1e-6 * d0 {
-                        bail!("{}: sample time {dt} s differs from the other files' {d0} s; use --resample DT", path.display());
-                    }
-                }
                 dt_all = Some(dt);
-                vec![t.rows.clone()]
+                vec![std::mem::take(&mut t.rows)]
             }
         };
         let has_current = CURRENT_COLUMNS.iter().all(|c| t.col(c).is_some());
@@ -465,16 +622,15 @@ pub fn train(
     Ok((best.best_theta.clone(), report))
 }
 
-/// Writes the model file atomically.
-pub fn write_model(
-    path: &Path,
+/// The model file's bytes, validated as the controller would load them.
+pub fn model_bytes(
     problem: &Problem,
     theta: &[f64],
     dt: f64,
     inputs: &[String],
     outputs: &[String],
     metadata: String,
-) -> Result<()> {
+) -> Result<Vec<u8>> {
     let p = problem.runtime(theta);
     let info = dynnet::model::write::ModelInfo {
         sample_time: dt as f32,
@@ -487,7 +643,7 @@ pub fn write_model(
     // Never write what the controller could not load.
     dynnet::load::<4, 64, 8192, 2>(&bytes)
         .map_err(|e| anyhow::anyhow!("internal error: the model does not validate: {e}"))?;
-    crate::atomic::write_bytes(path, &bytes)
+    Ok(bytes)
 }
 
 #[cfg(test)]
@@ -510,6 +666,7 @@ mod tests {
             &rows,
             0,
             &[1],
+            &[],
             Resample {
                 dt: 0.1,
                 max_gap: 1.0,
@@ -526,6 +683,113 @@ mod tests {
         let b = &segs[1];
         assert_eq!(b.len(), 3); // 5.0, 5.1, 5.2
         assert!((b[2][2] - 0.8).abs() < 1e-12);
+    }
+
+    #[test]
+    fn resampling_interpolates_angles_the_short_way_round() {
+        // columns: t, phi; φ goes from 3.1 to −3.1 (0.083 rad the short way).
+        let rows = vec![vec![0.0, 3.1], vec![0.2, -3.1]];
+        let r = Resample {
+            dt: 0.1,
+            max_gap: 1.0,
+        };
+        let segs = resample_rows(&rows, 0, &[], &[1], r);
+        let mid = segs[0][1][1];
+        assert!(
+            mid.abs() > 3.1 && mid.abs() <= std::f64::consts::PI,
+            "{mid}"
+        );
+        // Linear interpolation would have gone through 0.
+        let lin = resample_rows(&rows, 0, &[], &[], r);
+        assert!(lin[0][1][1].abs() < 1e-12);
+    }
+
+    #[test]
+    fn cost_and_gradient_never_panic_at_extreme_parameters_and_data() {
+        use crate::ss_train::{StateProblem, StateSequence};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let extremes = [0.0, 1e-300, 1e20, -1e20, 1e300, f64::NAN, f64::INFINITY];
+        for dt in [1e-9, 0.1, 1e6] {
+            // Data with huge and tiny values.
+            let n = 40;
+            let big = [1.0, 1e-12, 1e8][rng.random_range(0..3)];
+            let u: Vec<Vec<f64>> = (0..n)
+                .map(|_| vec![big * rng.random_range(-1.0..1.0)])
+                .collect();
+            let x: Vec<Vec<f64>> = (0..n)
+                .map(|_| {
+                    vec![
+                        big * rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                    ]
+                })
+                .collect();
+            let mut pr = StateProblem::new(
+                vec![StateSequence {
+                    u: u.clone(),
+                    x: x.clone(),
+                }],
+                3,
+                1,
+                dt,
+                10,
+            );
+            pr.add_holds(&[0.0, 1.0], 3.0 * dt, 0.5);
+            let seqs = vec![Sequence {
+                name: "s".into(),
+                x: u.clone(),
+                y: x.iter().map(|r| vec![r[0]]).collect(),
+            }];
+            let net = Problem {
+                arch: Arch {
+                    n_inputs: 1,
+                    shapes: vec![
+                        LayerShape {
+                            width: 3,
+                            order: 2,
+                            activation: Activation::Tanh,
+                        },
+                        LayerShape {
+                            width: 1,
+                            order: 1,
+                            activation: Activation::Linear,
+                        },
+                    ],
+                    bias: true,
+                },
+                norm: Norm::from_data(&seqs),
+                seqs,
+                burn_in: 0,
+            };
+            for trial in 0..60 {
+                let mut t_ss = pr.init(trial);
+                let mut t_net = net.init(trial);
+                for t in t_ss.iter_mut().chain(t_net.iter_mut()) {
+                    *t = match rng.random_range(0..4) {
+                        0 => extremes[rng.random_range(0..extremes.len())],
+                        1 => rng.random_range(-1e3..1e3),
+                        _ => *t,
+                    };
+                }
+                for (c, g, len) in [
+                    {
+                        let (c, g) = pr.cost_grad(&t_ss);
+                        (c, g, t_ss.len())
+                    },
+                    {
+                        let (c, g) = net.cost_grad(&t_net);
+                        (c, g, t_net.len())
+                    },
+                ] {
+                    assert!(!c.is_nan(), "cost NaN at dt {dt}, trial {trial}");
+                    assert!(c >= 0.0);
+                    assert_eq!(g.len(), len);
+                    if c.is_finite() {
+                        assert!(g.iter().all(|v| v.is_finite()), "dt {dt} trial {trial}");
+                    }
+                }
+            }
+        }
     }
 
     use dynnet::{Activation, LayerShape};

@@ -14,8 +14,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-/// Host capacity: up to 8 states, 8 inputs, 64 hidden neurons.
-pub type HostStateSpace = StateSpace<f64, 8, 8, 64, 64>;
+/// Host capacity: up to [`MAX_STATES`] states, 8 inputs, 64 hidden neurons.
+pub type HostStateSpace = StateSpace<f64, MAX_STATES, 8, 64, 64>;
+
+/// Most states of a host state-space model.
+pub const MAX_STATES: usize = 12;
 
 /// One sequence: inputs `u` and measured states `x` per sample.
 #[derive(Clone, Debug)]
@@ -48,6 +51,15 @@ pub struct StateProblem {
     pub seqs: Vec<StateSequence>,
     /// Window length in samples (the whole sequence if longer).
     pub window: usize,
+    /// Hold runs: free runs from a rest state (`x[0]`) at constant inputs
+    /// (`u`), penalised only where a state leaves [`StateProblem::bounds`]
+    /// (a hinge, `½·((x̂ − clamp(x̂))/σ_x)²`): the penalty that keeps the
+    /// free run bounded at zero and full ± input, where the data has
+    /// nothing to say. Empty: no penalty.
+    pub holds: Vec<StateSequence>,
+    /// Per state, the (low, high) range outside which hold runs are
+    /// penalised.
+    pub bounds: Vec<(f64, f64)>,
 }
 
 fn mean_std(rows: impl Iterator<Item = Vec<f64>>, n: usize) -> (Vec<f64>, Vec<f64>) {
@@ -105,7 +117,62 @@ impl StateProblem {
             fixed,
             seqs,
             window,
+            holds: vec![],
+            bounds: vec![],
         }
+    }
+
+    /// Gives the states `idx` one common scale σ (the largest of theirs),
+    /// e.g. the three components of the gravity direction: a unit vector's
+    /// components share a scale, and near level g_z alone would have a
+    /// tiny σ that lets its error dominate the cost.
+    pub fn share_scale(&mut self, idx: &[usize]) {
+        let nx = self.nx;
+        let s = idx
+            .iter()
+            .map(|&i| self.fixed[nx + i])
+            .fold(0.0f64, f64::max);
+        for &i in idx {
+            self.fixed[nx + i] = s;
+        }
+    }
+
+    /// Adds hold runs of `seconds` from `rest` at zero and at each input's
+    /// training extremes (all inputs at once, as the boundedness check
+    /// holds them), with every state bounded to its training range widened
+    /// by `widen` times its extent on each side.
+    pub fn add_holds(&mut self, rest: &[f64], seconds: f64, widen: f64) {
+        let (nx, nu) = (self.nx, self.nu);
+        let mut lo_u = vec![f64::INFINITY; nu];
+        let mut hi_u = vec![f64::NEG_INFINITY; nu];
+        let mut lo_x = vec![f64::INFINITY; nx];
+        let mut hi_x = vec![f64::NEG_INFINITY; nx];
+        for s in &self.seqs {
+            for (u, x) in s.u.iter().zip(&s.x) {
+                for i in 0..nu {
+                    lo_u[i] = lo_u[i].min(u[i]);
+                    hi_u[i] = hi_u[i].max(u[i]);
+                }
+                for i in 0..nx {
+                    lo_x[i] = lo_x[i].min(x[i]);
+                    hi_x[i] = hi_x[i].max(x[i]);
+                }
+            }
+        }
+        let steps = ((seconds / self.dt).round() as usize).max(2);
+        self.bounds = (0..nx)
+            .map(|i| {
+                let ext = (hi_x[i] - lo_x[i]).max(1e-9);
+                (lo_x[i] - widen * ext, hi_x[i] + widen * ext)
+            })
+            .collect();
+        self.holds = [vec![0.0; nu], hi_u, lo_u]
+            .into_iter()
+            .map(|u| StateSequence {
+                u: vec![u; steps],
+                x: vec![rest.to_vec()],
+            })
+            .collect();
     }
 
     /// Trainable parameters.
@@ -153,20 +220,20 @@ impl StateProblem {
         p
     }
 
-    /// The runtime model for θ.
-    pub fn model(&self, theta: &[f64]) -> Box<HostStateSpace> {
-        Box::new(
-            HostStateSpace::from_flat2(
-                self.nx,
-                self.nu,
-                self.h,
-                self.h2,
-                self.n_out,
-                self.dt,
-                &self.runtime(theta),
-            )
-            .expect("a validated state-space shape"),
+    /// The runtime model for θ, or `None` when a parameter is outside what
+    /// dynnet accepts (a trial point of the line search can be).
+    pub fn model(&self, theta: &[f64]) -> Option<Box<HostStateSpace>> {
+        HostStateSpace::from_flat2(
+            self.nx,
+            self.nu,
+            self.h,
+            self.h2,
+            self.n_out,
+            self.dt,
+            &self.runtime(theta),
         )
+        .ok()
+        .map(Box::new)
     }
 
     /// Window start indices of a sequence of length `n`.
@@ -208,9 +275,14 @@ impl StateProblem {
     }
 
     fn cost_grad_impl(&self, theta: &[f64], grad: bool) -> (f64, Vec<f64>) {
+        // Outside the valid region: +∞, and the line search backs off.
+        let Some(proto) = self.model(theta) else {
+            return (f64::INFINITY, vec![0.0; if grad { theta.len() } else { 0 }]);
+        };
         let total = self.total();
         // One task per window (not per sequence): balanced on any core
         // count, and deterministic (summed in a fixed order).
+        let n_data = self.seqs.len();
         let tasks: Vec<(usize, usize, usize)> = self
             .seqs
             .iter()
@@ -220,26 +292,29 @@ impl StateProblem {
                     .into_iter()
                     .map(move |(a, b)| (i, a, b))
             })
+            .chain(
+                self.holds
+                    .iter()
+                    .enumerate()
+                    .map(|(j, hs)| (n_data + j, 0, hs.u.len())),
+            )
             .collect();
         let chunk = tasks.len().div_ceil(8).max(1);
         let parts: Vec<(f64, Vec<f64>)> = tasks
             .par_chunks(chunk)
             .map(|ts| {
-                let mut model = self.model(theta);
+                let mut model = proto.clone();
                 let mut g = vec![0.0; if grad { theta.len() } else { 0 }];
                 let mut buf = Buffers::default();
                 let mut sse = 0.0;
                 for &(i, a, b) in ts {
-                    sse += self.window(
-                        theta,
-                        &mut model,
-                        &self.seqs[i],
-                        a,
-                        b,
-                        total,
-                        &mut g,
-                        &mut buf,
-                    );
+                    let (seq, hinge) = if i < n_data {
+                        (&self.seqs[i], false)
+                    } else {
+                        (&self.holds[i - n_data], true)
+                    };
+                    sse +=
+                        self.window(theta, &mut model, seq, a, b, total, hinge, &mut g, &mut buf);
                 }
                 (sse, g)
             })
@@ -257,7 +332,9 @@ impl StateProblem {
 
     /// Free run over samples `a..b` of `s` from the measured `x(a)`: adds
     /// the window's gradient to `g` (if non-empty), returns its squared
-    /// normalised error.
+    /// normalised error. With `hinge`, the error of a state is its distance
+    /// outside [`StateProblem::bounds`] (a hold run) instead of its
+    /// distance from `s.x`.
     fn window(
         &self,
         theta: &[f64],
@@ -266,9 +343,20 @@ impl StateProblem {
         a: usize,
         b: usize,
         total: f64,
+        hinge: bool,
         g: &mut [f64],
         buf: &mut Buffers,
     ) -> f64 {
+        let bounds = &self.bounds;
+        // The target of state q at window sample i + 1 (measured sample k).
+        let target = |states: &[f64], i: usize, k: usize, q: usize| -> f64 {
+            let v = states[(i + 1) * self.nx + q];
+            if hinge {
+                v.clamp(bounds[q].0, bounds[q].1)
+            } else {
+                s.x[k][q]
+            }
+        };
         let (nx, nu, h, h2) = (self.nx, self.nu, self.h, self.h2);
         let last = self.last();
         let xs = &self.fixed[nx..2 * nx];
@@ -283,7 +371,7 @@ impl StateProblem {
         let o_w2 = o_b12 + h2;
         let o_b2 = o_w2 + nx * last;
         let len = b - a;
-        let mut y = [0.0; 8];
+        let mut y = [0.0; MAX_STATES];
         let mut hid = [0.0f64; 64];
         let mut hid2 = [0.0f64; 64];
         let _ = model.set_state(&s.x[a]);
@@ -304,7 +392,7 @@ impl StateProblem {
         let mut sse = 0.0;
         for (i, k) in (a + 1..b).enumerate() {
             for q in 0..nx {
-                let e = (states[(i + 1) * nx + q] - s.x[k][q]) / xs[q];
+                let e = (states[(i + 1) * nx + q] - target(states, i, k, q)) / xs[q];
                 sse += e * e;
             }
         }
@@ -312,17 +400,18 @@ impl StateProblem {
             return sse;
         }
         // Back-propagation through time over the window.
-        let mut lam = [0.0f64; 8];
-        let mut xn = [0.0f64; 8];
+        let mut lam = [0.0f64; MAX_STATES];
+        let mut xn = [0.0f64; MAX_STATES];
         let mut un = [0.0f64; 8];
-        let mut dd = [0.0f64; 8];
+        let mut dd = [0.0f64; MAX_STATES];
         let mut da = [0.0f64; 64];
         let mut dz = [0.0f64; 64];
         for i in (0..len - 1).rev() {
             // Adjoint of x̂(i+1): its own error plus what flows back.
             let k = a + i + 1;
             for q in 0..nx {
-                lam[q] += (states[(i + 1) * nx + q] - s.x[k][q]) / (xs[q] * xs[q] * total);
+                lam[q] +=
+                    (states[(i + 1) * nx + q] - target(states, i, k, q)) / (xs[q] * xs[q] * total);
             }
             let hk = &hids[i * h..(i + 1) * h];
             let zk = if h2 == 0 {
@@ -422,6 +511,10 @@ mod tests {
         for (window, h2) in [(10, 0), (35, 0), (1000, 0), (35, 4), (1000, 3)] {
             let mut pr = StateProblem::new(seqs.clone(), 5, 2, 0.1, window);
             pr.h2 = h2;
+            if h2 > 0 {
+                // Hold runs with tight bounds, so the hinge is active.
+                pr.add_holds(&[0.0, 0.0, 0.1], 3.0, -0.3);
+            }
             let mut theta = pr.init(3);
             for t in theta.iter_mut() {
                 *t += rng.random_range(-0.2..0.2);

@@ -325,17 +325,27 @@ impl Problem {
         theta
     }
 
-    fn network(&self, p: &[f64]) -> Box<HostNetwork<f64>> {
-        Box::new(
-            HostNetwork::<f64>::from_flat(self.arch.n_inputs, &self.arch.shapes, p)
-                .expect("runtime parameters of a validated architecture are valid"),
-        )
+    /// The runtime network of `p`, or `None` when a parameter is outside
+    /// what dynnet accepts (a trial point of the line search can be).
+    fn network(&self, p: &[f64]) -> Option<Box<HostNetwork<f64>>> {
+        HostNetwork::<f64>::from_flat(self.arch.n_inputs, &self.arch.shapes, p)
+            .ok()
+            .map(Box::new)
+    }
+
+    /// Whether the runtime parameters `p` make a valid network.
+    pub fn valid(&self, p: &[f64]) -> bool {
+        self.network(p).is_some()
     }
 
     /// Free-run outputs (physical units) of the network with runtime
-    /// parameters `p` over inputs `x`, from rest.
+    /// parameters `p` over inputs `x`, from rest; NaN outputs when `p` is
+    /// not a valid network.
     pub fn simulate(&self, p: &[f64], x: &[Vec<f64>]) -> Vec<Vec<f64>> {
-        run_free(&mut self.network(p), x)
+        match self.network(p) {
+            Some(mut net) => run_free(&mut net, x),
+            None => vec![vec![f64::NAN; self.norm.out_mean.len()]; x.len()],
+        }
     }
 
     fn total_samples(&self) -> f64 {
@@ -348,8 +358,13 @@ impl Problem {
     }
 
     /// Cost `J = ½ mean(e²)` in normalised units.
+    /// A parameter vector outside the valid region costs +∞ (the line
+    /// search backs off from it).
     pub fn cost(&self, theta: &[f64]) -> f64 {
         let p = self.runtime(theta);
+        if !self.valid(&p) {
+            return f64::INFINITY;
+        }
         let total = self.total_samples();
         let parts: Vec<f64> = self.seqs.par_iter().map(|s| self.seq_sse(&p, s)).collect();
         0.5 * parts.iter().sum::<f64>() / total
@@ -373,6 +388,9 @@ impl Problem {
     /// depend on the number of threads.
     pub fn cost_grad(&self, theta: &[f64]) -> (f64, Vec<f64>) {
         let p = self.runtime(theta);
+        if !self.valid(&p) {
+            return (f64::INFINITY, vec![0.0; theta.len()]);
+        }
         let total = self.total_samples();
         let parts: Vec<(f64, Vec<f64>)> = self
             .seqs
@@ -396,7 +414,9 @@ impl Problem {
         let a = &self.arch;
         let nl = a.shapes.len();
         let tlen = s.x.len();
-        let mut net = self.network(p);
+        let Some(mut net) = self.network(p) else {
+            return (f64::INFINITY, vec![0.0; p.len()]);
+        };
         let n_out = net.n_outputs();
         let mut y = vec![0.0; n_out];
         // Steady (rest) internals, then the run.

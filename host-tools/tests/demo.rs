@@ -112,7 +112,7 @@ fn demo_quick_produces_model_report_and_data() {
     let bad = d.path().join("bad.csv");
     std::fs::write(&bad, "t,tau_x,tau_z,u\n0,1,2,3\n0.1,1,2,3\n").unwrap();
     let o = rovnet()
-        .args(["train", "--data"])
+        .args(["train", "--inputs", "tau_x,tau_z,tau_n", "--data"])
         .arg(&bad)
         .arg("--out")
         .arg(d.path().join("x.rvnt"))

@@ -325,7 +325,7 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let bytes = std::fs::read(&out).unwrap();
-    let m = dynnet::load_state_space::<8, 8, 64, 64>(&bytes).expect("a state-space model file");
+    let m = dynnet::load_state_space::<12, 8, 64, 64>(&bytes).expect("a state-space model file");
     assert_eq!(m.model.shape(), (8, 3, 8, 6));
     assert!(matches!(
         dynnet::load::<2, 16, 160, 1>(&bytes),
@@ -374,7 +374,7 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
     let o = run("8,6", &two);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let bytes = std::fs::read(&two).unwrap();
-    let m = dynnet::load_state_space::<8, 8, 64, 64>(&bytes).unwrap();
+    let m = dynnet::load_state_space::<12, 8, 64, 64>(&bytes).unwrap();
     assert_eq!((m.model.shape().2, m.model.hidden2()), (8, 6));
     let o = rovnet()
         .args(["evaluate", "--model"])

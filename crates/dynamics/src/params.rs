@@ -307,7 +307,9 @@ pub const ZAK110: VehicleParams = VehicleParams {
 };
 
 /// BlueROV2 Heavy (von Benzon et al., JMSE 10(12):1898, 2022, Table A1),
-/// pure-axis thrust limits from eight T200 thrusters.
+/// pure-axis thrust limits from eight T200 thrusters (±30.4 N each): four
+/// vectored horizontal ones at 45° (X, Y, N) and four vertical ones (Z, and
+/// K and M through their lever arms of about 0.22 m and 0.12 m).
 pub const BLUEROV2_HEAVY: VehicleParams = VehicleParams {
     name: name("bluerov2-heavy"),
     environment: Environment {
@@ -328,7 +330,7 @@ pub const BLUEROV2_HEAVY: VehicleParams = VehicleParams {
         quadratic_damping: [141.0, 217.0, 190.0, 1.19, 0.47, 1.5],
     },
     actuation: Actuation {
-        tau_max: [86.0, 86.0, 122.0, 0.0, 0.0, 23.0],
+        tau_max: [86.0, 86.0, 122.0, 26.5, 14.6, 23.0],
     },
 };
 

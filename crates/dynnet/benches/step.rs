@@ -55,7 +55,7 @@ fn bench(c: &mut Criterion) {
     });
     // The two trained zak110 models that the firmware flies.
     let ss_bytes = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
-    let mut ss32 = dynnet::load_state_space::<8, 4, 32, 32>(ss_bytes)
+    let mut ss32 = dynnet::load_state_space::<9, 4, 32, 32>(ss_bytes)
         .unwrap()
         .model;
     let (nx, nu, h, n_out) = ss32.shape();

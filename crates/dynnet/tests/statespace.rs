@@ -318,7 +318,7 @@ fn model_file_round_trip_and_rejections() {
 /// fixture; a test in host-tools checks it is exactly the demo's).
 const TRAINED: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
 
-fn trained_f64(m: &StateSpace<f32, 8, 4, 32, 32>) -> StateSpace<f64, 8, 4, 32, 32> {
+fn trained_f64(m: &StateSpace<f32, 9, 4, 32, 32>) -> StateSpace<f64, 9, 4, 32, 32> {
     let (nx, nu, h, n_out) = m.shape();
     let mut flat = vec![0.0f32; state_space_param_count(nx, nu, h)];
     m.to_flat(&mut flat).unwrap();
@@ -328,7 +328,7 @@ fn trained_f64(m: &StateSpace<f32, 8, 4, 32, 32>) -> StateSpace<f64, 8, 4, 32, 3
 
 #[test]
 fn trained_model_f32_agrees_with_f64_over_10000_steps() {
-    let mut a = load_state_space::<8, 4, 32, 32>(TRAINED).unwrap().model;
+    let mut a = load_state_space::<9, 4, 32, 32>(TRAINED).unwrap().model;
     let mut b = trained_f64(&a);
     assert_eq!(a.shape(), (8, 3, 32, 6));
     a.set_state(&[0.0; 8]).unwrap();
@@ -352,7 +352,7 @@ fn trained_model_f32_agrees_with_f64_over_10000_steps() {
 
 #[test]
 fn trained_model_stays_bounded_for_30_minutes_at_zero_and_full_thrust() {
-    let mut m = load_state_space::<8, 4, 32, 32>(TRAINED).unwrap().model;
+    let mut m = load_state_space::<9, 4, 32, 32>(TRAINED).unwrap().model;
     let tau_max = [460.0f32, 300.0, 120.0];
     // zak110 at full thrust: about 1.2 m/s surge; physically plausible
     // bounds with a wide margin (the runtime clamp is at μ ± 100σ, far out).

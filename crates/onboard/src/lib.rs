@@ -19,7 +19,9 @@
 //! * when the DVL is stale (dropout), the estimate is `ν̂_r + Rᵀ·ĉ`.
 //!
 //! With a **state-space** model (`rovnet train --model statespace`, whose
-//! state is the water-relative velocity itself, plus roll and pitch), the
+//! state is the water-relative velocity itself, plus the attitude as the
+//! gravity direction in body axes `g = [−sθ, cθ·sφ, cθ·cφ]`, or as roll and
+//! pitch in older models), the
 //! same model weights propagate two states: an open-loop one, driven by the
 //! thrust alone (it tracks the current exactly as the network does), and a
 //! corrected one that is reset to the DVL fix (`ν_r ← v_dvl − Rᵀ·ĉ`, or
@@ -185,9 +187,25 @@ impl Config {
 /// network: 3 → 16 → 6, order ≤ 2).
 pub type Net = RefNetwork<f32>;
 
-/// The state-space model type the controller runs (capacity: 8 states,
-/// 4 inputs, one or two hidden layers of up to 32 neurons).
-pub type SsNet = StateSpace<f32, 8, 4, 32, 32>;
+/// The state-space model type the controller runs (capacity: 9 states —
+/// u v w p q r and the gravity direction g_x g_y g_z —, 4 inputs, one or
+/// two hidden layers of up to 32 neurons).
+pub type SsNet = StateSpace<f32, 9, 4, 32, 32>;
+
+/// States of a state-space model the controller flies: the six velocities,
+/// optionally followed by roll and pitch (8, older models) or by the
+/// gravity direction in body axes (9).
+pub const SS_STATES: [usize; 3] = [6, 8, 9];
+
+/// The rest state of a state-space model with `nx` states: zero velocity,
+/// level attitude (`g = [0, 0, 1]` for the gravity-direction states).
+pub fn ss_rest_state(nx: usize) -> [f32; 9] {
+    let mut x = [0.0f32; 9];
+    if nx == 9 {
+        x[8] = 1.0;
+    }
+    x
+}
 
 /// Storage for either kind of model, owned by the caller (a `static` on
 /// the MCU, a `Box` on a desktop); the model file is loaded into it in
@@ -236,7 +254,7 @@ pub struct Controller<'n> {
     config: Config,
     model: Option<Model<'n>>,
     /// State-space models: the DVL-corrected state.
-    fused: [f32; 8],
+    fused: [f32; 9],
     tau: [f32; 3],
     est: Estimate,
     dvl_age: f32,
@@ -357,7 +375,7 @@ impl<'n> Controller<'n> {
                         let ok = nu == 3
                             && n_out == 6
                             && meta.output_names == OUTPUTS
-                            && (nx == 6 || nx == 8);
+                            && SS_STATES.contains(&nx);
                         ok.then_some(Model::StateSpace(state_space))
                     }
                     Err(_) => None,
@@ -368,7 +386,7 @@ impl<'n> Controller<'n> {
         Controller {
             config,
             model,
-            fused: [0.0; 8],
+            fused: [0.0; 9],
             tau: [0.0; 3],
             est: Estimate::default(),
             dvl_age: f32::INFINITY,
@@ -535,17 +553,26 @@ impl<'n> Controller<'n> {
                 have_net = net.step(&tau, &mut net_nu).is_ok();
             }
             Some(Model::StateSpace(m)) => {
+                let nx = m.shape().0;
                 if !started {
-                    let _ = m.set_state(&[0.0; 8][..m.shape().0]);
-                    self.fused = [0.0; 8];
+                    let rest = ss_rest_state(nx);
+                    let _ = m.set_state(&rest[..nx]);
+                    self.fused = rest;
                 }
                 let f = &mut self.fused;
                 if let Some(a) = ahrs {
-                    // Measured states, in both: rates, and roll and pitch
-                    // when the model has them (states 6 and 7 of 8).
-                    let n = if m.shape().0 == 8 { 5 } else { 3 };
+                    // Measured states, in both: rates, and the attitude when
+                    // the model has it (roll and pitch as states 6 and 7 of
+                    // 8, or the gravity direction as states 6..9 of 9).
                     let r = a.rates;
-                    let meas = [r[0], r[1], r[2], a.attitude[0], a.attitude[1]];
+                    let (sf, cf) = sincosf(a.attitude[0]);
+                    let (st, ct) = sincosf(a.attitude[1]);
+                    let meas: [f32; 6] = if nx == 9 {
+                        [r[0], r[1], r[2], -st, ct * sf, ct * cf]
+                    } else {
+                        [r[0], r[1], r[2], a.attitude[0], a.attitude[1], 0.0]
+                    };
+                    let n = nx - 3;
                     f[3..3 + n].copy_from_slice(&meas[..n]);
                     let _ = m.set_states(3, &meas[..n]);
                 }
@@ -759,7 +786,7 @@ mod tests {
         let a = c.tick(&full, &sensors(None)).estimate.nu;
         // By hand: the corrected state was reset to the fix minus the
         // current (in the body frame), then stepped once with this tick's τ.
-        let mut m = dynnet::load_state_space::<8, 4, 32, 32>(SS_MODEL)
+        let mut m = dynnet::load_state_space::<9, 4, 32, 32>(SS_MODEL)
             .unwrap()
             .model;
         let cb = ned_to_body(&att, &c_before);

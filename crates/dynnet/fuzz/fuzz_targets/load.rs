@@ -21,7 +21,7 @@ fn check(data: &[u8]) {
             assert!(y[..n_out].iter().all(|v| v.is_finite()));
         }
     }
-    if let Ok(m) = dynnet::load_state_space::<8, 4, 32, 32>(data) {
+    if let Ok(m) = dynnet::load_state_space::<9, 4, 32, 32>(data) {
         let mut ss = m.model;
         let (nx, nu, _, n_out) = ss.shape();
         let mut y = [0.0f32; 8];

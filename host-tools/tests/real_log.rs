@@ -1,0 +1,215 @@
+//! Real vehicle logs: both model kinds train and score on a log with the
+//! properties of a real ROV's (`rovnet simulate --log-style real` on
+//! `bluerov2-heavy`) without a panic, a silent drop or an unbounded model.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn rovnet() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_rovnet"));
+    c.env_remove("RUST_BACKTRACE");
+    c
+}
+
+fn run(c: &mut Command) -> Output {
+    let o = c.output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked"), "panic: {err}");
+    o
+}
+
+fn ok(c: &mut Command) -> String {
+    let o = run(c);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// Six real-style logs: 1–4 train (2 rolls over), 5 validation, 6 test
+/// (rolls over), 7 test.
+fn fixture(dir: &Path, seconds: &str) -> Vec<PathBuf> {
+    (1..=7)
+        .map(|i| {
+            let p = dir.join(format!("run{i}.csv"));
+            let mut c = rovnet();
+            c.args([
+                "simulate",
+                "--vehicle",
+                "bluerov2-heavy",
+                "--log-style",
+                "real",
+            ])
+            .args(["--duration", seconds, "--seed", &i.to_string()])
+            .arg("--out")
+            .arg(&p);
+            if i == 2 || i == 6 {
+                c.arg("--roll-over");
+            }
+            ok(&mut c);
+            p
+        })
+        .collect()
+}
+
+fn train(files: &[PathBuf], out: &Path, extra: &[&str]) -> Command {
+    let mut c = rovnet();
+    c.arg("train").args(extra).args(["--resample", "0.1"]);
+    for f in &files[..4] {
+        c.arg("--data").arg(f);
+    }
+    c.arg("--val").arg(&files[4]).arg("--out").arg(out);
+    c
+}
+
+#[test]
+fn a_cell_of_1e20_is_an_error_naming_the_cell_not_a_panic() {
+    let d = tempfile::tempdir().unwrap();
+    let files = fixture(d.path(), "60");
+    let text = std::fs::read_to_string(&files[0]).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut cells: Vec<String> = lines[40].split(',').map(String::from).collect();
+    cells[8] = "1e20".into(); // column v
+    lines[40] = cells.join(",");
+    std::fs::write(&files[0], lines.join("\n") + "\n").unwrap();
+    for kind in ["network", "statespace"] {
+        let o = run(&mut train(
+            &files,
+            &d.path().join("m.rvnt"),
+            &["--model", kind, "--iters", "5"],
+        ));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(
+            err.contains("run1.csv:41: column `v`") && err.contains("1e20"),
+            "{err}"
+        );
+        assert!(!d.path().join("m.rvnt").exists());
+    }
+}
+
+#[test]
+fn an_irregular_log_without_resample_names_the_first_bad_interval() {
+    let d = tempfile::tempdir().unwrap();
+    let files = fixture(d.path(), "30");
+    let o = run(rovnet()
+        .args(["train", "--iters", "2", "--data"])
+        .arg(&files[0])
+        .arg("--out")
+        .arg(d.path().join("m.rvnt")));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    // The first interval that is not the usual one, with its line.
+    let t: Vec<f64> = std::fs::read_to_string(&files[0])
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    let mut dts: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+    let first = dts.clone();
+    dts.sort_by(f64::total_cmp);
+    let median = dts[dts.len() / 2];
+    let bad = first
+        .iter()
+        .position(|d| (d - median).abs() > 1e-3 * median)
+        .unwrap();
+    let line = bad + 3; // header is line 1, row k is line k + 2
+    assert!(
+        err.contains(&format!("run1.csv:{line}: column `t`: irregular sampling")),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_regular_log_with_epoch_time_stamps_loads() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path().join("epoch.csv");
+    let mut s = String::from("t,tau_x,tau_n,u,r\n");
+    for k in 0..600 {
+        let t = 1_765_800_000.0 + k as f64 * 0.1;
+        let x = ((k / 30) % 3) as f64 - 1.0;
+        s += &format!("{t},{x},{},{},{}\n", -x, 0.1 * x, -0.1 * x);
+    }
+    std::fs::write(&p, s).unwrap();
+    ok(rovnet()
+        .args(["train", "--iters", "3", "--outputs", "u,r", "--data"])
+        .arg(&p)
+        .arg("--out")
+        .arg(d.path().join("m.rvnt")));
+}
+
+/// The end-to-end check on the real-style fixture: defaults take every
+/// thrust channel, both kinds train without a panic, both are bounded, and
+/// both beat the order-selected ARX in free run on the held-out runs.
+#[test]
+fn both_kinds_train_bounded_on_a_real_style_log_and_are_scored_against_a_fair_arx() {
+    let d = tempfile::tempdir().unwrap();
+    let files = fixture(d.path(), "400");
+    let net = d.path().join("net.rvnt");
+    let ss = d.path().join("ss.rvnt");
+    let t0 = std::time::Instant::now();
+    let text = ok(&mut train(
+        &files,
+        &net,
+        &["--activation", "fast-tanh", "--patience", "100"],
+    ));
+    let t_net = t0.elapsed().as_secs_f64();
+    assert!(
+        text.contains("inputs: tau_x,tau_y,tau_z,tau_k,tau_m,tau_n"),
+        "{text}"
+    );
+    let t0 = std::time::Instant::now();
+    ok(&mut train(&files, &ss, &["--model", "statespace"]));
+    let t_ss = t0.elapsed().as_secs_f64();
+    let mut c = rovnet();
+    c.args([
+        "evaluate",
+        "--json",
+        "--resample",
+        "0.1",
+        "--horizons",
+        "10",
+    ])
+    .arg("--model")
+    .arg(&net)
+    .arg("--model")
+    .arg(&ss);
+    for f in &files[5..] {
+        c.arg("--data").arg(f);
+    }
+    for f in &files[..4] {
+        c.arg("--arx-data").arg(f);
+    }
+    c.arg("--arx-val").arg(&files[4]);
+    let o = run(&mut c);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ev: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let models = ev["models"].as_array().unwrap();
+    let fit = |i: usize| -> Vec<f64> {
+        models[i]["free"]["fit"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let (f_net, f_ss, f_arx) = (fit(0), fit(1), fit(2));
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    println!(
+        "real-style fixture, free-run FIT on runs 6-7 (u v w p q r, mean):\n network    {f_net:.1?} {:.1}\n statespace {f_ss:.1?} {:.1}\n ARX        {f_arx:.1?} {:.1} ({:?})\n training: network {t_net:.1} s, state-space {t_ss:.1} s",
+        mean(&f_net),
+        mean(&f_ss),
+        mean(&f_arx),
+        ev["arx"]["chosen"]
+    );
+    for m in &models[..2] {
+        assert_eq!(m["stability"]["bounded"], true, "{m}");
+    }
+    assert_eq!(ev["network_start"], "measured");
+    // Both beat the order-selected ARX on average; per output, see the note.
+    assert!(mean(&f_net) > mean(&f_arx), "{f_net:?} vs {f_arx:?}");
+    assert!(mean(&f_ss) > mean(&f_arx), "{f_ss:?} vs {f_arx:?}");
+}
