@@ -324,7 +324,9 @@ impl LoadedModel {
         burn_in: usize,
     ) -> Vec<Vec<f64>> {
         match &mut self.kind {
-            Kind::Network(net) if self.start == Start::Measured => {
+            Kind::Network(net)
+                if self.start == Start::Measured && y.get(k0).is_some_and(|r| !r.is_empty()) =>
+            {
                 let mut out = vec![0.0; net.n_outputs()];
                 reset_to_measured(net, &x[k0], &y[k0]);
                 x[k0..end]

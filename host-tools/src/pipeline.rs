@@ -243,7 +243,7 @@ pub fn load_sequences(
             if let Some(j) = t.col(c) {
                 if let Some(k) = t.rows.iter().position(|r| !(r[j].abs() <= VALUE_LIMIT)) {
                     bail!(
-                        "{}:{}: column `{c}`: {} is beyond the largest magnitude a model can hold ({:e}); check the column's unit",
+                        "{}:{}: column `{c}`: {:e} is beyond the largest magnitude a model can hold ({:e}); check the column's unit",
                         path.display(),
                         t.lines[k],
                         t.rows[k][j],

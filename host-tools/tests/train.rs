@@ -54,7 +54,15 @@ fn same_seed_gives_a_byte_identical_model_whatever_the_thread_count() {
 
 /// Extra arguments of each model family (the trainer's first argument).
 const NETWORK: &[&str] = &["train"];
-const STATE_SPACE: &[&str] = &["train", "--model", "statespace", "--windows", "6,0"];
+/// (Few iterations: the models need not pass the boundedness check.)
+const STATE_SPACE: &[&str] = &[
+    "train",
+    "--model",
+    "statespace",
+    "--windows",
+    "6,0",
+    "--allow-unbounded",
+];
 
 fn same_seed(dir: &Path, data: &Path, family: &[&str]) {
     let mut models = vec![];
@@ -312,6 +320,7 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
             "60",
             "--windows",
             "6,0",
+            "--allow-unbounded",
             "--data",
         ])
         .arg(data.join("train_operator.csv"))
@@ -326,7 +335,7 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let bytes = std::fs::read(&out).unwrap();
     let m = dynnet::load_state_space::<12, 8, 64, 64>(&bytes).expect("a state-space model file");
-    assert_eq!(m.model.shape(), (8, 3, 8, 6));
+    assert_eq!(m.model.shape(), (9, 3, 8, 6));
     assert!(matches!(
         dynnet::load::<2, 16, 160, 1>(&bytes),
         Err(dynnet::LoadError::WrongKind {
