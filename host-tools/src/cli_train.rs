@@ -379,8 +379,8 @@ fn fit_and_score(
     check_bounded(
         &bytes,
         model_path,
-        &pr.seqs,
-        outputs.len(),
+        pr.seqs.iter().flat_map(|s| &s.x),
+        pr.seqs.iter().flat_map(|s| s.y.iter().map(Vec::as_slice)),
         net.allow_unbounded,
     )?;
     crate::atomic::write_bytes(model_path, &bytes)?;
@@ -502,33 +502,66 @@ fn resolve_inputs(a: &TrainArgs) -> Result<Vec<String>> {
     Ok(live)
 }
 
-/// The 30-minute boundedness check of a model file's bytes against the
-/// training data's ranges; an error (no model written) when it fails,
-/// unless `allow`.
-fn check_bounded(
+/// The 30-minute boundedness check of a model file's bytes, holding the
+/// inputs (rows of training inputs) at their extremes and bounding the
+/// outputs (rows of training outputs) by their largest magnitudes; with
+/// its one-line description.
+fn stability_of<'a>(
     bytes: &[u8],
     out: &Path,
-    seqs: &[Sequence],
-    n_out: usize,
+    inputs: impl Iterator<Item = &'a Vec<f64>>,
+    outputs: impl Iterator<Item = &'a [f64]>,
+) -> Result<(crate::eval::Stability, String)> {
+    let mut m = crate::eval::load_model_bytes(out, bytes)?;
+    let (range, _) = crate::eval::ranges(inputs.cloned());
+    let (_, absmax) = crate::eval::ranges(outputs.map(<[f64]>::to_vec));
+    let st = crate::eval::stability(&mut m, &range, &absmax, 1800.0);
+    let text = crate::eval::stability_text(&st, &m.outputs);
+    Ok((st, text))
+}
+
+/// [`stability_of`], and an error (no model written) when the model fails
+/// the check, unless `allow`.
+fn check_bounded<'a>(
+    bytes: &[u8],
+    out: &Path,
+    inputs: impl Iterator<Item = &'a Vec<f64>>,
+    outputs: impl Iterator<Item = &'a [f64]>,
     allow: bool,
 ) -> Result<crate::eval::Stability> {
-    let mut m = crate::eval::load_model_bytes(out, bytes)?;
-    let n_in = seqs[0].x[0].len();
-    let mut range = vec![(f64::INFINITY, f64::NEG_INFINITY); n_in];
-    let mut absmax = vec![0.0f64; n_out];
-    for s in seqs {
-        for (x, y) in s.x.iter().zip(&s.y) {
-            for i in 0..n_in {
-                range[i] = (range[i].0.min(x[i]), range[i].1.max(x[i]));
-            }
-            for i in 0..n_out {
-                absmax[i] = absmax[i].max(y[i].abs());
-            }
-        }
-    }
-    let st = crate::eval::stability(&mut m, &range, &absmax, 1800.0);
+    let (st, text) = stability_of(bytes, out, inputs, outputs)?;
+    require_bounded(&st, &text, allow)?;
+    Ok(st)
+}
+
+/// [`stability_of`] a state-space model against its training data (the
+/// outputs are the leading `n_out` states).
+fn ss_stability(
+    bytes: &[u8],
+    out: &Path,
+    pr: &crate::ss_train::StateProblem,
+    n_out: usize,
+) -> Result<(crate::eval::Stability, String)> {
+    stability_of(
+        bytes,
+        out,
+        pr.seqs.iter().flat_map(|s| &s.u),
+        pr.seqs
+            .iter()
+            .flat_map(|s| s.x.iter().map(move |r| &r[..n_out])),
+    )
+}
+
+/// Whether Ctrl-C asked the training to stop.
+fn interrupted(o: &TrainOptions) -> bool {
+    o.stop_flag
+        .as_ref()
+        .is_some_and(|f| f.load(std::sync::atomic::Ordering::SeqCst))
+}
+
+/// An error when `st` failed the boundedness check, unless `allow`.
+fn require_bounded(st: &crate::eval::Stability, text: &str, allow: bool) -> Result<()> {
     if !st.bounded {
-        let text = crate::eval::stability_text(&st, &m.outputs);
         if allow {
             eprintln!("warning: the model is {text}; written anyway (--allow-unbounded)");
         } else {
@@ -537,7 +570,7 @@ fn check_bounded(
             );
         }
     }
-    Ok(st)
+    Ok(())
 }
 
 /// Runs `rovnet train`.
@@ -808,6 +841,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     let eval_args = crate::eval::EvalArgs {
         baseline: Some("arx".into()),
         arx_data: tr.clone(),
+        arx_val: va.clone(),
         plots: Some(a.out.join("figures")),
         report: Some(a.out.join("report.html")),
         train_report: Some(train_json.clone()),
@@ -887,8 +921,10 @@ fn state_names(outputs: &[String], data: &[PathBuf], attitude: Attitude) -> Resu
     let first = data
         .first()
         .ok_or_else(|| anyhow::anyhow!("no training data given"))?;
-    let t = crate::data::read_table(first)?;
-    let has_attitude = t.col("phi").is_some() && t.col("theta").is_some();
+    let columns = crate::data::read_header(first)?;
+    let has_attitude = ["phi", "theta"]
+        .iter()
+        .all(|c| columns.iter().any(|h| h == c));
     if has_attitude {
         let extras: &[&str] = match attitude {
             Attitude::Gravity => &crate::pipeline::GRAVITY_COLUMNS,
@@ -965,7 +1001,6 @@ fn fit_state_space(
         v
     };
     let ranges = data_ranges(&train_seqs, inputs.len(), outputs.len());
-    let train_seqs_kept = train_seqs.clone();
     let mut pr = StateProblem::new(to_ss(&train_seqs), h, outputs.len(), dt, 60);
     pr.h2 = h2;
     let g_idx: Vec<usize> = crate::pipeline::GRAVITY_COLUMNS
@@ -975,9 +1010,6 @@ fn fit_state_space(
     if g_idx.len() == 3 {
         pr.share_scale(&g_idx);
     }
-    // Bounded free runs at zero and full ± input: a hinge penalty on two
-    // minutes of each, beyond the range the boundedness check allows.
-    pr.add_holds(&crate::eval::rest_state(&states), 120.0, 1.0);
     let val_pr = (!val_seqs.is_empty()).then(|| {
         let mut v = StateProblem::new(to_ss(&val_seqs), h, outputs.len(), dt, usize::MAX / 4);
         v.h2 = h2;
@@ -1010,8 +1042,14 @@ fn fit_state_space(
         (net.iters() * windows.len() * net.restarts.max(1)) as u64,
         "train",
     );
-    let (theta, report) =
-        crate::ss_train::train(&mut pr, val_pr.as_ref(), &windows, &opts, &mut progress)?;
+    let (mut theta, mut report) = crate::ss_train::train(
+        &mut pr,
+        val_pr.as_ref(),
+        &windows,
+        &opts,
+        None,
+        &mut progress,
+    )?;
     eprintln!(
         "BFGS: {} iterations in {:.1} s, stopped on {:?}, final cost {:.6}",
         report.iterations,
@@ -1021,41 +1059,73 @@ fn fit_state_space(
     );
     let mut meta = metadata;
     merge(&mut meta, ranges);
+    let n_out = outputs.len();
+    let build = |runtime: &[f64], report: &TrainReport, meta: &mut serde_json::Value| {
+        meta["seed"] = report.seed.into();
+        meta["bfgs_iterations"] = report.iterations.into();
+        meta["final_cost"] = report.cost.last().copied().unwrap_or(f64::NAN).into();
+        let info = dynnet::model::write::ModelInfo {
+            sample_time: dt as f32,
+            input_names: inputs.to_vec(),
+            output_names: outputs.to_vec(),
+            metadata: meta.to_string(),
+        };
+        dynnet::model::write::state_space2_to_bytes(
+            states.len(),
+            inputs.len(),
+            h,
+            h2,
+            n_out,
+            runtime,
+            &info,
+        )
+    };
     meta["kind"] = "statespace".into();
     meta["states"] = serde_json::json!(states);
     meta["current"] = serde_json::json!(current);
     meta["hidden"] = serde_json::json!(hidden);
     meta["windows"] = serde_json::json!(windows_s);
-    meta["seed"] = report.seed.into();
-    meta["bfgs_iterations"] = report.iterations.into();
-    meta["final_cost"] = report.cost.last().copied().unwrap_or(f64::NAN).into();
-    let info = dynnet::model::write::ModelInfo {
-        sample_time: dt as f32,
-        input_names: inputs.to_vec(),
-        output_names: outputs.to_vec(),
-        metadata: meta.to_string(),
-    };
-    let bytes = dynnet::model::write::state_space2_to_bytes(
-        states.len(),
-        inputs.len(),
-        h,
-        h2,
-        outputs.len(),
-        &pr.runtime(&theta),
-        &info,
-    );
+    let mut bytes = build(&pr.runtime(&theta), &report, &mut meta);
+    let (mut st, mut text) = ss_stability(&bytes, out, &pr, n_out)?;
+    if !st.bounded && !interrupted(&opts) {
+        // Repair: continue the last stage from this model with a hinge
+        // penalty on free runs at zero and full ± input as long as the
+        // check's (30 minutes), beyond 80 % of its bound, selected on the
+        // penalised training cost (the validation cost knows nothing of
+        // boundedness).
+        eprintln!(
+            "the model is {text}: continuing the last stage with a penalty on free runs at zero and full ± input"
+        );
+        pr.add_holds(&crate::eval::rest_state(&states), st.seconds, 0.8);
+        let repair = TrainOptions {
+            restarts: 1,
+            checkpoint: None,
+            resume: false,
+            fingerprint: format!("{}-repair", opts.fingerprint),
+            ..opts.clone()
+        };
+        let last = [*windows.last().unwrap_or(&1e9)];
+        let (t2, r2) =
+            crate::ss_train::train(&mut pr, None, &last, &repair, Some(&theta), &mut progress)?;
+        eprintln!(
+            "repair: {} iterations in {:.1} s, final penalised cost {:.6}",
+            r2.iterations,
+            r2.seconds,
+            r2.cost.last().copied().unwrap_or(f64::NAN)
+        );
+        theta = t2;
+        report.iterations += r2.iterations;
+        report.seconds += r2.seconds;
+        report.stop = r2.stop;
+        report.cost.extend(&r2.cost);
+        meta["repaired"] = true.into();
+        bytes = build(&pr.runtime(&theta), &report, &mut meta);
+        (st, text) = ss_stability(&bytes, out, &pr, n_out)?;
+    }
     // Never write what the controller could not load.
     dynnet::load_state_space::<12, 8, 64, 64>(&bytes)
         .map_err(|e| anyhow::anyhow!("internal error: the model does not validate: {e}"))?;
-    let train_out: Vec<Sequence> = train_seqs_kept
-        .iter()
-        .map(|q| Sequence {
-            name: q.name.clone(),
-            x: q.x.clone(),
-            y: q.y.iter().map(|r| r[..outputs.len()].to_vec()).collect(),
-        })
-        .collect();
-    check_bounded(&bytes, out, &train_out, outputs.len(), net.allow_unbounded)?;
+    require_bounded(&st, &text, net.allow_unbounded)?;
     crate::atomic::write_bytes(out, &bytes)?;
     Ok(report)
 }

@@ -136,18 +136,35 @@ impl Table {
     }
 }
 
-/// Reads a CSV file with a header row into a [`Table`].
-pub fn read_table(path: &Path) -> Result<Table, DataError> {
+/// The CSV reader of a data file (header row, `#` comments, trimmed).
+fn reader(path: &Path) -> Result<csv::Reader<std::io::BufReader<std::fs::File>>, DataError> {
     let file = std::fs::File::open(path).map_err(|source| DataError::Io {
         path: path.to_owned(),
         source,
     })?;
-    let mut rdr = csv::ReaderBuilder::new()
+    Ok(csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
-        .from_reader(std::io::BufReader::new(file));
+        .from_reader(std::io::BufReader::new(file)))
+}
+
+/// The column names of a CSV data file, without reading its rows.
+pub fn read_header(path: &Path) -> Result<Vec<String>, DataError> {
+    let mut rdr = reader(path)?;
+    let h = rdr.headers().map_err(|e| DataError::At {
+        path: path.to_owned(),
+        line: 1,
+        column: None,
+        msg: format!(" cannot read the header: {e}"),
+    })?;
+    Ok(h.iter().map(String::from).collect())
+}
+
+/// Reads a CSV file with a header row into a [`Table`].
+pub fn read_table(path: &Path) -> Result<Table, DataError> {
+    let mut rdr = reader(path)?;
     let at = |line: u64, column: Option<String>, msg: String| DataError::At {
         path: path.to_owned(),
         line,

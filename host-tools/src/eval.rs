@@ -419,11 +419,8 @@ pub fn load_model(path: &Path) -> Result<LoadedModel> {
 
 /// Loads and validates a model file's bytes (`path` names it in errors).
 pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
-    let bytes = bytes.to_vec();
-    let m = match dynnet::load::<4, 64, 8192, 2>(&bytes) {
-        Err(dynnet::LoadError::WrongKind { found: 1, .. }) => {
-            return load_state_space(path, &bytes)
-        }
+    let m = match dynnet::load::<4, 64, 8192, 2>(bytes) {
+        Err(dynnet::LoadError::WrongKind { found: 1, .. }) => return load_state_space(path, bytes),
         r => r.map_err(|e| anyhow!("{}: invalid model file: {e}", path.display()))?,
     };
     let mut flat = vec![0.0f32; m.network.param_count()];
@@ -729,7 +726,7 @@ pub fn stability(
 }
 
 /// Per-column (min, max) and largest magnitude over sequences.
-fn ranges(rows: impl Iterator<Item = Vec<f64>>) -> (Vec<(f64, f64)>, Vec<f64>) {
+pub fn ranges(rows: impl Iterator<Item = Vec<f64>>) -> (Vec<(f64, f64)>, Vec<f64>) {
     let mut r: Vec<(f64, f64)> = vec![];
     for row in rows {
         if r.is_empty() {
@@ -895,9 +892,6 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
             load_sequences(&a.arx_val, &arx_inputs, &outputs, current, resample)?.0
         };
         let (arx, sel) = Arx::select(&fit_on, &arx_val, &Norm::from_data(&fit_on), a.arx_orders);
-        if !a.json {
-            eprintln!("baseline: {}", sel.describe());
-        }
         arx_selection = Some(sel);
         let ap: Vec<Vec<Vec<f64>>> = seqs.iter().map(|s| arx.simulate(&s.x, &s.y[0])).collect();
         let horizon = a

@@ -52,7 +52,9 @@ pub fn generate(
     out
 }
 
-fn rate_limit(target: &[f64], dt: f64) -> Vec<f64> {
+/// A hand moving a stick towards `target`, starting centred, at most
+/// [`STICK_RATE`] per second.
+pub(crate) fn rate_limit(target: &[f64], dt: f64) -> Vec<f64> {
     let step = STICK_RATE * dt;
     let mut x = 0.0;
     target

@@ -53,9 +53,14 @@ pub fn gravity_direction(phi: f64, theta: f64) -> [f64; 3] {
 /// file holds means and deviations up to dynnet's `SCALE_LIMIT`.
 pub const VALUE_LIMIT: f64 = dynnet::network::SCALE_LIMIT;
 
-/// Shortest signed angle from `a` to `b`.
-fn angle_diff(a: f64, b: f64) -> f64 {
-    crate::real_log::wrap_angle(b - a)
+/// Wraps an angle to (−π, π].
+pub fn wrap_angle(a: f64) -> f64 {
+    let w = a.rem_euclid(std::f64::consts::TAU);
+    if w > std::f64::consts::PI {
+        w - std::f64::consts::TAU
+    } else {
+        w
+    }
 }
 
 /// Rows on a regular grid of `r.dt`: input columns held from the last
@@ -92,7 +97,7 @@ fn resample_rows(
                             if held.contains(&c) {
                                 a[c]
                             } else if angles.contains(&c) {
-                                crate::real_log::wrap_angle(a[c] + w * angle_diff(a[c], b[c]))
+                                wrap_angle(a[c] + w * wrap_angle(b[c] - a[c]))
                             } else {
                                 a[c] + w * (b[c] - a[c])
                             }
@@ -126,14 +131,14 @@ fn regular_sample_time(t: &crate::data::Table, ti: usize) -> Result<f64> {
             t.path.display()
         );
     }
-    let mut d: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+    let d: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
     let mut sorted = d.clone();
     sorted.sort_by(f64::total_cmp);
     let median = sorted[sorted.len() / 2];
     let big = times[0].abs().max(times[n - 1].abs());
     let tol = 1e-3 * median + 8.0 * f64::EPSILON * big;
-    for (k, dk) in d.iter_mut().enumerate() {
-        if (*dk - median).abs() > tol {
+    for (k, dk) in d.iter().enumerate() {
+        if (dk - median).abs() > tol {
             bail!(
                 "{}:{}: column `t`: irregular sampling: {} s after the previous row (line {}), where the file's usual interval is {} s; use --resample DT",
                 t.path.display(),

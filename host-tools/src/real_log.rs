@@ -19,7 +19,8 @@
 //!   angles wrapped to (−π, π];
 //! - **no current columns**.
 
-use crate::excitation::STICK_RATE;
+use crate::excitation::rate_limit;
+use crate::pipeline::wrap_angle;
 use anyhow::Result;
 use dynamics::Vehicle;
 use rand::{Rng, SeedableRng};
@@ -80,29 +81,8 @@ fn channel(rng: &mut ChaCha8Rng, n: usize, start: bool) -> Vec<f64> {
         target.extend(std::iter::repeat_n(level, len));
     }
     target.truncate(n);
-    let step = STICK_RATE * CONTROL_DT;
-    let mut x: f64 = if start {
-        target[0].signum() * step
-    } else {
-        0.0
-    };
-    target
-        .iter()
-        .map(|&t| {
-            x += (t - x).clamp(-step, step);
-            x
-        })
-        .collect()
-}
-
-/// Wraps an angle to (−π, π].
-pub fn wrap_angle(a: f64) -> f64 {
-    let w = a.rem_euclid(std::f64::consts::TAU);
-    if w > std::f64::consts::PI {
-        w - std::f64::consts::TAU
-    } else {
-        w
-    }
+    // Rate-limited from centre: a non-neutral first hold is non-zero at once.
+    rate_limit(&target, CONTROL_DT)
 }
 
 /// Roll and pitch stabiliser of the pilot's autopilot (as ArduSub's

@@ -139,9 +139,10 @@ impl StateProblem {
 
     /// Adds hold runs of `seconds` from `rest` at zero and at each input's
     /// training extremes (all inputs at once, as the boundedness check
-    /// holds them), with every state bounded to its training range widened
-    /// by `widen` times its extent on each side.
-    pub fn add_holds(&mut self, rest: &[f64], seconds: f64, widen: f64) {
+    /// holds them), each state penalised beyond `fraction` of the bound
+    /// that check enforces (3× the state's largest training magnitude), so
+    /// the penalty acts before a model fails it.
+    pub fn add_holds(&mut self, rest: &[f64], seconds: f64, fraction: f64) {
         let (nx, nu) = (self.nx, self.nu);
         let mut lo_u = vec![f64::INFINITY; nu];
         let mut hi_u = vec![f64::NEG_INFINITY; nu];
@@ -162,8 +163,8 @@ impl StateProblem {
         let steps = ((seconds / self.dt).round() as usize).max(2);
         self.bounds = (0..nx)
             .map(|i| {
-                let ext = (hi_x[i] - lo_x[i]).max(1e-9);
-                (lo_x[i] - widen * ext, hi_x[i] + widen * ext)
+                let b = fraction * 3.0 * lo_x[i].abs().max(hi_x[i].abs()).max(1e-9);
+                (-b, b)
             })
             .collect();
         self.holds = [vec![0.0; nu], hi_u, lo_u]
@@ -513,11 +514,18 @@ mod tests {
             pr.h2 = h2;
             if h2 > 0 {
                 // Hold runs with tight bounds, so the hinge is active.
-                pr.add_holds(&[0.0, 0.0, 0.1], 3.0, -0.3);
+                pr.add_holds(&[0.0, 0.0, 0.1], 3.0, 0.1);
             }
             let mut theta = pr.init(3);
             for t in theta.iter_mut() {
                 *t += rng.random_range(-0.2..0.2);
+            }
+            if !pr.holds.is_empty() {
+                // The hinge must be active for this to test it.
+                let holds = std::mem::take(&mut pr.holds);
+                let without = pr.cost(&theta);
+                pr.holds = holds;
+                assert!(pr.cost(&theta) > without, "hold penalty inactive");
             }
             let (_, g) = pr.cost_grad(&theta);
             let gn = g.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -588,12 +596,14 @@ fn stage_window(pr: &StateProblem, seconds: f64) -> usize {
 /// (free run of the whole validation sequences from their first measured
 /// state) are kept, and `o.patience` stops the last stage early. Seeded
 /// restarts, checkpoints, resume and Ctrl-C as for the paper's network
-/// ([`crate::pipeline::train`]).
+/// ([`crate::pipeline::train`]). With `warm_start`, every restart begins at
+/// those parameters instead of a seeded initialisation (a warm start).
 pub fn train(
     pr: &mut StateProblem,
     val: Option<&StateProblem>,
     windows_s: &[f64],
     o: &crate::pipeline::TrainOptions,
+    warm_start: Option<&[f64]>,
     progress: &mut crate::progress::Progress,
 ) -> anyhow::Result<(Vec<f64>, crate::pipeline::TrainReport)> {
     use anyhow::anyhow;
@@ -636,7 +646,9 @@ pub fn train(
             None => {
                 let seed = o.seed + r as u64;
                 pr.window = stage_window(pr, windows[0]);
-                let theta0 = pr.init(seed);
+                let theta0 = warm_start
+                    .map(<[f64]>::to_vec)
+                    .unwrap_or_else(|| pr.init(seed));
                 let state = State::new(&mut |t: &[f64]| pr.cost_grad(t), theta0.clone(), o.method);
                 SsRun {
                     seed,

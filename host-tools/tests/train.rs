@@ -399,3 +399,40 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
     assert!(err.contains("one or two widths"), "{err}");
     assert!(!d.path().join("ss3.rvnt").exists());
 }
+
+/// A state-space fit that comes out unbounded (few iterations) is repaired
+/// with the hold penalty, and the model written passes the check.
+#[test]
+fn an_unbounded_state_space_fit_is_repaired_before_it_is_written() {
+    let d = tempfile::tempdir().unwrap();
+    let data = demo_data(d.path());
+    let out = d.path().join("ss.rvnt");
+    let o = rovnet()
+        .args(["train", "--model", "statespace", "--hidden", "8"])
+        .args(["--iters", "60", "--windows", "6,0", "--data"])
+        .arg(data.join("train_operator.csv"))
+        .arg("--data")
+        .arg(data.join("train_multisine.csv"))
+        .arg("--val")
+        .arg(data.join("val_operator.csv"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("NOT bounded") && err.contains("continuing the last stage with a penalty"),
+        "the fit should have needed the repair: {err}"
+    );
+    let o = rovnet()
+        .args(["evaluate", "--json", "--model"])
+        .arg(&out)
+        .arg("--data")
+        .arg(data.join("test_operator.csv"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ev: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(ev["models"][0]["stability"]["bounded"], true);
+}

@@ -565,9 +565,9 @@ impl<'n> Controller<'n> {
                     // the model has it (roll and pitch as states 6 and 7 of
                     // 8, or the gravity direction as states 6..9 of 9).
                     let r = a.rates;
-                    let (sf, cf) = sincosf(a.attitude[0]);
-                    let (st, ct) = sincosf(a.attitude[1]);
                     let meas: [f32; 6] = if nx == 9 {
+                        let (sf, cf) = sincosf(a.attitude[0]);
+                        let (st, ct) = sincosf(a.attitude[1]);
                         [r[0], r[1], r[2], -st, ct * sf, ct * cf]
                     } else {
                         [r[0], r[1], r[2], a.attitude[0], a.attitude[1], 0.0]
