@@ -21,6 +21,10 @@ pub struct Settings {
     pub scaled_start: bool,
     /// Wall-clock limit, s.
     pub time_limit: f64,
+    /// The first trial step of a fresh solver moves no parameter by more
+    /// than this (`None`: the full step α = 1 along −∇J). For a start
+    /// where the gradient is huge, e.g. a penalty over a long unstable run.
+    pub first_step: Option<f64>,
 }
 
 impl Default for Settings {
@@ -31,6 +35,7 @@ impl Default for Settings {
             cost_tol: 1e-10,
             scaled_start: true,
             time_limit: f64::INFINITY,
+            first_step: None,
         }
     }
 }
@@ -202,7 +207,18 @@ impl State {
             self.reset();
             d = self.g.iter().map(|v| -v).collect();
         }
-        let Some((alpha, fnew, gnew)) = line_search(f, &self.x, self.f, &self.g, &d) else {
+        let a0 = match s.first_step {
+            Some(m) if self.first => {
+                let d_inf = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                if d_inf > m {
+                    m / d_inf
+                } else {
+                    1.0
+                }
+            }
+            _ => 1.0,
+        };
+        let Some((alpha, fnew, gnew)) = line_search(f, &self.x, self.f, &self.g, &d, a0) else {
             return Some(Stop::LineSearch);
         };
         let sv: Vec<f64> = d.iter().map(|di| alpha * di).collect();
@@ -298,6 +314,7 @@ fn line_search<F>(
     f0: f64,
     g0: &[f64],
     d: &[f64],
+    a0: f64,
 ) -> Option<(f64, f64, Vec<f64>)>
 where
     F: FnMut(&[f64]) -> (f64, Vec<f64>),
@@ -312,7 +329,7 @@ where
         (fa, dga, ga)
     };
     let (mut a_prev, mut f_prev, mut dg_prev) = (0.0, f0, dg0);
-    let mut a = 1.0;
+    let mut a = a0;
     for i in 0..30 {
         let (fa, dga, ga) = eval(a);
         if !fa.is_finite() || !dga.is_finite() {

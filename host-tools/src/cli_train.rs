@@ -1087,24 +1087,33 @@ fn fit_state_space(
     meta["windows"] = serde_json::json!(windows_s);
     let mut bytes = build(&pr.runtime(&theta), &report, &mut meta);
     let (mut st, mut text) = ss_stability(&bytes, out, &pr, n_out)?;
-    if !st.bounded && !interrupted(&opts) {
-        // Repair: continue the last stage from this model with a hinge
-        // penalty on free runs at zero and full ± input as long as the
-        // check's (30 minutes), beyond 80 % of its bound, selected on the
-        // penalised training cost (the validation cost knows nothing of
-        // boundedness).
+    // Repair: continue the last stage from this model with a hinge penalty
+    // on free runs at zero and full ± input, beyond 80 % of the check's
+    // bound, selected on the penalised training cost (the validation cost
+    // knows nothing of boundedness). The runs grow from 2 minutes to the
+    // check's 30: over 30 minutes of an unstable run the gradient explodes
+    // and no step is accepted, while a model bounded over a shorter run
+    // has a tame gradient over the longer one.
+    let repair = TrainOptions {
+        restarts: 1,
+        checkpoint: None,
+        resume: false,
+        fingerprint: format!("{}-repair", opts.fingerprint),
+        settings: crate::bfgs::Settings {
+            first_step: Some(0.01),
+            ..opts.settings.clone()
+        },
+        ..opts.clone()
+    };
+    let last = [*windows.last().unwrap_or(&1e9)];
+    for hold_s in [120.0, 600.0, st.seconds] {
+        if st.bounded || interrupted(&opts) {
+            break;
+        }
         eprintln!(
-            "the model is {text}: continuing the last stage with a penalty on free runs at zero and full ± input"
+            "the model is {text}: continuing the last stage with a penalty on {hold_s:.0}-s free runs at zero and full ± input"
         );
-        pr.add_holds(&crate::eval::rest_state(&states), st.seconds, 0.8);
-        let repair = TrainOptions {
-            restarts: 1,
-            checkpoint: None,
-            resume: false,
-            fingerprint: format!("{}-repair", opts.fingerprint),
-            ..opts.clone()
-        };
-        let last = [*windows.last().unwrap_or(&1e9)];
+        pr.add_holds(&crate::eval::rest_state(&states), hold_s, 0.8);
         let (t2, r2) =
             crate::ss_train::train(&mut pr, None, &last, &repair, Some(&theta), &mut progress)?;
         eprintln!(
@@ -1113,6 +1122,9 @@ fn fit_state_space(
             r2.seconds,
             r2.cost.last().copied().unwrap_or(f64::NAN)
         );
+        if r2.iterations == 0 {
+            continue;
+        }
         theta = t2;
         report.iterations += r2.iterations;
         report.seconds += r2.seconds;
