@@ -209,7 +209,10 @@ fn both_kinds_train_bounded_on_a_real_style_log_and_are_scored_against_a_fair_ar
         assert_eq!(m["stability"]["bounded"], true, "{m}");
     }
     assert_eq!(ev["network_start"], "measured");
-    // Both beat the order-selected ARX on average; per output, see the note.
-    assert!(mean(&f_net) > mean(&f_arx), "{f_net:?} vs {f_arx:?}");
-    assert!(mean(&f_ss) > mean(&f_arx), "{f_ss:?} vs {f_arx:?}");
+    // Both beat the order-selected ARX on every output.
+    for (name, f) in [("network", &f_net), ("statespace", &f_ss)] {
+        for (o, (m, a)) in f.iter().zip(&f_arx).enumerate() {
+            assert!(m > a, "{name} output {o}: FIT {m:.1} vs ARX {a:.1}");
+        }
+    }
 }
