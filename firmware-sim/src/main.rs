@@ -36,6 +36,10 @@ struct Cli {
     /// Override the scenario's seed.
     #[arg(long)]
     seed: Option<u64>,
+    /// Run without model aiding when the model file does not load or does
+    /// not fit the controller (default: that is an error, exit 1).
+    #[arg(long)]
+    allow_no_model: bool,
 }
 
 #[cfg(feature = "joystick")]
@@ -73,13 +77,32 @@ fn main_() -> Result<()> {
         None => vec![],
     };
     if let Some(p) = &model_path {
-        let check = match dynnet::load::<2, 16, 160, 1>(&model) {
-            Err(dynnet::LoadError::WrongKind { found: 1, .. }) => {
-                dynnet::load_state_space::<9, 4, 32, 32>(&model).map(|_| ())
+        let check = match dynnet::McuModel::load(&model) {
+            Err(e) => Err(e.to_string()),
+            Ok(m)
+                if !(m.meta().inputs_are(&onboard::MODEL_INPUTS)
+                    && m.meta().outputs_are(&onboard::MODEL_OUTPUTS)) =>
+            {
+                let names = |c: &dynnet::model::Channels<'_>| {
+                    c.iter().map(|c| c.name).collect::<Vec<_>>().join(",")
+                };
+                Err(format!(
+                    "the model maps {} to {}; the controller needs {} to {}",
+                    names(&m.meta().inputs),
+                    names(&m.meta().outputs),
+                    onboard::MODEL_INPUTS.join(","),
+                    onboard::MODEL_OUTPUTS.join(",")
+                ))
             }
-            r => r.map(|_| ()),
+            Ok(_) => Ok(()),
         };
         if let Err(e) = check {
+            if !cli.allow_no_model {
+                anyhow::bail!(
+                    "{}: {e} (--allow-no-model runs without model aiding)",
+                    p.display()
+                );
+            }
             eprintln!(
                 "warning: {}: {e}; the controller runs without model aiding (flag MODEL_INVALID)",
                 p.display()

@@ -318,11 +318,12 @@ fn fit_and_score(
     test_seqs: &[Sequence],
     dt: f64,
     model_path: &Path,
+    signals: &Signals,
     metadata: serde_json::Value,
 ) -> Result<Outcome> {
     let n_in = train_seqs[0].x[0].len();
     let arch = net.arch(n_in, outputs.len())?;
-    let ranges = data_ranges(&train_seqs, inputs.len(), outputs.len());
+    let ranges = crate::signals::Ranges::of(&train_seqs);
     let norm = Norm::from_data(&train_seqs);
     let (arx, arx_sel) = Arx::select(&train_seqs, &val_seqs, &norm, net.arx_orders);
     eprintln!("baseline: {}", arx_sel.describe());
@@ -367,7 +368,6 @@ fn fit_and_score(
         .collect();
     let (fit_arx, rmse_arx) = scores(test_seqs, &arx_preds, outputs.len());
     let mut meta = metadata;
-    merge(&mut meta, ranges);
     meta["bfgs_iterations"] = report.iterations.into();
     meta["final_cost"] = report.cost.last().copied().unwrap_or(f64::NAN).into();
     meta["seed"] = net.seed.into();
@@ -375,7 +375,15 @@ fn fit_and_score(
     if n_in > inputs.len() {
         in_names.extend(["current_bx", "current_by", "current_bz"].map(String::from));
     }
-    let bytes = model_bytes(&pr, &theta, dt, &in_names, outputs, meta.to_string())?;
+    let info = dynnet::model::write::ModelInfo {
+        sample_time: dt as f32,
+        inputs: crate::signals::channels(&in_names, &ranges.inputs, &signals.units),
+        outputs: crate::signals::channels(outputs, &ranges.targets, &signals.units),
+        states: vec![],
+        current: signals.current,
+        notes: meta.to_string(),
+    };
+    let bytes = model_bytes(&pr, &theta, &info)?;
     check_bounded(
         &bytes,
         model_path,
@@ -433,35 +441,6 @@ fn check_out_dir(out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Each input's (min, max) and each output's largest magnitude in the
-/// training data, for the model's metadata (the evaluator's boundedness
-/// check holds the inputs at these extremes).
-fn data_ranges(seqs: &[Sequence], n_in: usize, n_out: usize) -> serde_json::Value {
-    let mut lo = vec![f64::INFINITY; n_in];
-    let mut hi = vec![f64::NEG_INFINITY; n_in];
-    let mut absmax = vec![0.0f64; n_out];
-    for s in seqs {
-        for (x, y) in s.x.iter().zip(&s.y) {
-            for i in 0..n_in {
-                lo[i] = lo[i].min(x[i]);
-                hi[i] = hi[i].max(x[i]);
-            }
-            for i in 0..n_out {
-                absmax[i] = absmax[i].max(y[i].abs());
-            }
-        }
-    }
-    let range: Vec<[f64; 2]> = lo.iter().zip(&hi).map(|(a, b)| [*a, *b]).collect();
-    serde_json::json!({"input_range": range, "output_absmax": absmax})
-}
-
-/// Adds the fields of `extra` (an object) to `meta`.
-fn merge(meta: &mut serde_json::Value, extra: serde_json::Value) {
-    if let (Some(m), serde_json::Value::Object(e)) = (meta.as_object_mut(), extra) {
-        m.extend(e);
-    }
-}
-
 /// The data files and their content hashes, for a model's metadata.
 fn data_meta(paths: &[PathBuf]) -> Vec<serde_json::Value> {
     paths
@@ -483,9 +462,9 @@ fn resample_of(a: &TrainArgs) -> Result<Option<Resample>> {
 
 /// The inputs of `rovnet train`: `--inputs`, or every `tau_*` column of
 /// the training data that varies.
-fn resolve_inputs(a: &TrainArgs) -> Result<Vec<String>> {
+fn resolve_inputs(a: &TrainArgs) -> Result<(Vec<String>, crate::signals::UnitOverrides)> {
     if !a.inputs.is_empty() {
-        return Ok(a.inputs.clone());
+        return crate::signals::split_units(&a.inputs, "--inputs");
     }
     let (live, constant) = crate::pipeline::default_inputs(&a.data)?;
     eprintln!(
@@ -499,7 +478,7 @@ fn resolve_inputs(a: &TrainArgs) -> Result<Vec<String>> {
             if constant.len() > 1 { "s" } else { "" }
         );
     }
-    Ok(live)
+    Ok((live, vec![]))
 }
 
 /// The 30-minute boundedness check of a model file's bytes, holding the
@@ -516,7 +495,7 @@ fn stability_of<'a>(
     let (range, _) = crate::eval::ranges(inputs.cloned());
     let (_, absmax) = crate::eval::ranges(outputs.map(<[f64]>::to_vec));
     let st = crate::eval::stability(&mut m, &range, &absmax, 1800.0);
-    let text = crate::eval::stability_text(&st, &m.outputs);
+    let text = crate::eval::stability_text(&st, &m.outputs, &m.output_units);
     Ok((st, text))
 }
 
@@ -573,18 +552,34 @@ fn require_bounded(st: &crate::eval::Stability, text: &str, allow: bool) -> Resu
     Ok(())
 }
 
+/// What the model file records about the signals besides their names:
+/// the units the user gave and how the current entered training.
+#[derive(Clone, Debug)]
+pub struct Signals {
+    /// `name:unit` given on the command line.
+    pub units: crate::signals::UnitOverrides,
+    /// The current mode as trained.
+    pub current: dynnet::CurrentUse,
+}
+
 /// Runs `rovnet train`.
 pub fn train_cmd(a: &TrainArgs) -> Result<()> {
-    let inputs = resolve_inputs(a)?;
+    let (inputs, mut units) = resolve_inputs(a)?;
+    let (outputs, out_units) = crate::signals::split_units(&a.outputs, "--outputs")?;
+    units.extend(out_units);
+    let signals = Signals {
+        units,
+        current: crate::signals::current_use(a.current, &a.data)?,
+    };
     if a.model == "statespace" {
-        return train_state_space(a, &inputs);
+        return train_state_space(a, &inputs, &outputs, &signals);
     }
     let resample = resample_of(a)?;
-    let (train_seqs, dt) = load_sequences(&a.data, &inputs, &a.outputs, a.current, resample)?;
+    let (train_seqs, dt) = load_sequences(&a.data, &inputs, &outputs, a.current, resample)?;
     let (val_seqs, dtv) = if a.val.is_empty() {
         (vec![], dt)
     } else {
-        load_sequences(&a.val, &inputs, &a.outputs, a.current, resample)?
+        load_sequences(&a.val, &inputs, &outputs, a.current, resample)?
     };
     if (dtv - dt).abs() > 1e-6 * dt {
         bail!("validation sample time {dtv} s differs from training {dt} s");
@@ -602,7 +597,7 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
         "hidden": a.net.hidden(), "order": a.net.order, "output_order": a.net.output_order,
     });
     let o = fit_and_score(
-        &a.net, &inputs, &a.outputs, train_seqs, val_seqs, &test, dt, &a.out, meta,
+        &a.net, &inputs, &outputs, train_seqs, val_seqs, &test, dt, &a.out, &signals, meta,
     )?;
     let report = a
         .report
@@ -610,7 +605,7 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
         .unwrap_or_else(|| a.out.with_extension("json"));
     let json = serde_json::json!({
         "training": o.report,
-        "validation": { "fit": o.fit_net, "rmse": o.rmse_net, "arx_fit": o.fit_arx, "arx_rmse": o.rmse_arx, "outputs": a.outputs },
+        "validation": { "fit": o.fit_net, "rmse": o.rmse_net, "arx_fit": o.fit_arx, "arx_rmse": o.rmse_arx, "outputs": outputs },
     });
     crate::atomic::write_bytes(&report, serde_json::to_string_pretty(&json)?.as_bytes())?;
     if a.val.is_empty() {
@@ -618,7 +613,7 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
     } else {
         println!("validation data, free run from rest:");
     }
-    println!("{}", table(&a.outputs, &o));
+    println!("{}", table(&outputs, &o));
     println!("wrote {} and {}", a.out.display(), report.display());
     Ok(())
 }
@@ -793,8 +788,12 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     };
     let model = a.out.join("model.rvnt");
     let meta = serde_json::json!({"demo": true, "vehicle": "zak110", "current": "relative", "quick": a.quick});
+    let signals = Signals {
+        units: vec![],
+        current: dynnet::CurrentUse::Relative,
+    };
     let o = fit_and_score(
-        &net, &inputs, &outputs, train_seqs, val_seqs, &test_seqs, dt, &model, meta,
+        &net, &inputs, &outputs, train_seqs, val_seqs, &test_seqs, dt, &model, &signals, meta,
     )?;
     let training = serde_json::json!({"training": o.report});
     let train_json = a.out.join("training.json");
@@ -828,6 +827,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         &tr,
         &va,
         &ss_model,
+        &signals,
         serde_json::json!({"demo": true, "vehicle": "zak110", "quick": a.quick}),
     )?;
     crate::atomic::write_bytes(
@@ -952,6 +952,7 @@ fn fit_state_space(
     train: &[PathBuf],
     val: &[PathBuf],
     out: &Path,
+    signals: &Signals,
     metadata: serde_json::Value,
 ) -> Result<TrainReport> {
     use crate::ss_train::{StateProblem, StateSequence};
@@ -1000,7 +1001,7 @@ fn fit_state_space(
         }
         v
     };
-    let ranges = data_ranges(&train_seqs, inputs.len(), outputs.len());
+    let ranges = crate::signals::Ranges::of(&train_seqs);
     let mut pr = StateProblem::new(to_ss(&train_seqs), h, outputs.len(), dt, 60);
     pr.h2 = h2;
     let g_idx: Vec<usize> = crate::pipeline::GRAVITY_COLUMNS
@@ -1058,34 +1059,33 @@ fn fit_state_space(
         report.cost.last().copied().unwrap_or(f64::NAN)
     );
     let mut meta = metadata;
-    merge(&mut meta, ranges);
     let n_out = outputs.len();
+    let shape = dynnet::StateSpaceShape {
+        nx: states.len(),
+        nu: inputs.len(),
+        h,
+        h2,
+        n_out,
+    };
     let build = |runtime: &[f64], report: &TrainReport, meta: &mut serde_json::Value| {
         meta["seed"] = report.seed.into();
         meta["bfgs_iterations"] = report.iterations.into();
         meta["final_cost"] = report.cost.last().copied().unwrap_or(f64::NAN).into();
         let info = dynnet::model::write::ModelInfo {
             sample_time: dt as f32,
-            input_names: inputs.to_vec(),
-            output_names: outputs.to_vec(),
-            metadata: meta.to_string(),
+            inputs: crate::signals::channels(inputs, &ranges.inputs, &signals.units),
+            outputs: crate::signals::channels(outputs, &ranges.targets, &signals.units),
+            states: states.clone(),
+            current: signals.current,
+            notes: meta.to_string(),
         };
-        dynnet::model::write::state_space2_to_bytes(
-            states.len(),
-            inputs.len(),
-            h,
-            h2,
-            n_out,
-            runtime,
-            &info,
-        )
+        dynnet::model::write::state_space_to_bytes(shape, runtime, &info)
+            .map_err(|e| anyhow::anyhow!("cannot encode the model: {e}"))
     };
     meta["kind"] = "statespace".into();
-    meta["states"] = serde_json::json!(states);
-    meta["current"] = serde_json::json!(current);
     meta["hidden"] = serde_json::json!(hidden);
     meta["windows"] = serde_json::json!(windows_s);
-    let mut bytes = build(&pr.runtime(&theta), &report, &mut meta);
+    let mut bytes = build(&pr.runtime(&theta), &report, &mut meta)?;
     let (mut st, mut text) = ss_stability(&bytes, out, &pr, n_out)?;
     // Repair: continue the last stage from this model with a hinge penalty
     // on free runs at zero and full ± input, beyond 80 % of the check's
@@ -1131,11 +1131,11 @@ fn fit_state_space(
         report.stop = r2.stop;
         report.cost.extend(&r2.cost);
         meta["repaired"] = true.into();
-        bytes = build(&pr.runtime(&theta), &report, &mut meta);
+        bytes = build(&pr.runtime(&theta), &report, &mut meta)?;
         (st, text) = ss_stability(&bytes, out, &pr, n_out)?;
     }
     // Never write what the controller could not load.
-    dynnet::load_state_space::<12, 8, 64, 64>(&bytes)
+    dynnet::HostModel::load(&bytes)
         .map_err(|e| anyhow::anyhow!("internal error: the model does not validate: {e}"))?;
     require_bounded(&st, &text, net.allow_unbounded)?;
     crate::atomic::write_bytes(out, &bytes)?;
@@ -1143,15 +1143,20 @@ fn fit_state_space(
 }
 
 /// `rovnet train --model statespace`.
-fn train_state_space(a: &TrainArgs, inputs: &[String]) -> Result<()> {
+fn train_state_space(
+    a: &TrainArgs,
+    inputs: &[String],
+    outputs: &[String],
+    signals: &Signals,
+) -> Result<()> {
     check_out_dir(&a.out)?;
     let mut net = a.net.clone();
     net.state_space = true;
     let resample = resample_of(a)?;
     let meta = serde_json::json!({ "data": data_meta(&a.data) });
     let report = fit_state_space(
-        &net, a.attitude, &a.windows, inputs, &a.outputs, a.current, resample, &a.data, &a.val,
-        &a.out, meta,
+        &net, a.attitude, &a.windows, inputs, outputs, a.current, resample, &a.data, &a.val,
+        &a.out, signals, meta,
     )?;
     let mut json = serde_json::json!({ "training": report });
     if !a.val.is_empty() {

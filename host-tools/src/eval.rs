@@ -267,9 +267,19 @@ pub struct LoadedModel {
     pub sample_time: f64,
     /// Input names.
     pub inputs: Vec<String>,
+    /// Input units (`"1"` unitless, `""` unknown).
+    pub input_units: Vec<String>,
     /// Output names.
     pub outputs: Vec<String>,
-    /// Training metadata.
+    /// Output units.
+    pub output_units: Vec<String>,
+    /// Each input's training range, when the file records it.
+    pub input_range: Option<Vec<[f64; 2]>>,
+    /// Each output's largest training magnitude, when the file records it.
+    pub output_absmax: Option<Vec<f64>>,
+    /// The model file's format version.
+    pub version: u16,
+    /// Training record (the file's notes, JSON by convention).
     pub metadata: serde_json::Value,
     /// How the current was used in training.
     pub current: CurrentMode,
@@ -346,7 +356,7 @@ impl LoadedModel {
                 out
             }
             Kind::StateSpace(m, _) => {
-                let n_out = m.shape().3;
+                let n_out = m.shape().n_out;
                 let _ = m.set_state(&y[k0]);
                 let mut out = vec![0.0; n_out];
                 x[k0..end]
@@ -419,88 +429,123 @@ pub fn load_model(path: &Path) -> Result<LoadedModel> {
 
 /// Loads and validates a model file's bytes (`path` names it in errors).
 pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
-    let m = match dynnet::load::<4, 64, 8192, 2>(bytes) {
-        Err(dynnet::LoadError::WrongKind { found: 1, .. }) => return load_state_space(path, bytes),
-        r => r.map_err(|e| anyhow!("{}: invalid model file: {e}", path.display()))?,
-    };
-    let mut flat = vec![0.0f32; m.network.param_count()];
-    m.network.to_flat(&mut flat);
-    let flat64: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
-    let params = flat.len();
-    let net = Box::new(
-        HostNetwork::<f64>::from_flat(m.network.n_inputs(), m.network.shapes(), &flat64)
-            .map_err(|e| anyhow!("{}: {e}", path.display()))?,
-    );
-    let metadata: serde_json::Value =
-        serde_json::from_str(m.metadata).unwrap_or(serde_json::Value::Null);
-    let inputs: Vec<String> = m.input_names.split(',').map(String::from).collect();
-    let current = current_mode(&inputs, &metadata);
-    Ok(LoadedModel {
-        kind: Kind::Network(net),
-        params,
-        sample_time: m.sample_time as f64,
-        inputs,
-        outputs: m.output_names.split(',').map(String::from).collect(),
-        metadata,
-        current,
-        start: Start::Measured,
-    })
-}
-
-fn current_mode(inputs: &[String], metadata: &serde_json::Value) -> CurrentMode {
-    if inputs.iter().any(|n| n == "current_bx") {
-        CurrentMode::Input
-    } else if metadata["current"] == "relative" {
-        CurrentMode::Relative
-    } else {
-        CurrentMode::Ignore
-    }
-}
-
-fn load_state_space(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
-    let m = dynnet::load_state_space::<12, 8, 64, 64>(bytes)
+    let any = dynnet::HostModel::load(bytes)
         .map_err(|e| anyhow!("{}: invalid model file: {e}", path.display()))?;
-    let (nx, nu, h, n_out) = m.model.shape();
-    let h2 = m.model.hidden2();
-    let mut flat = vec![0.0f32; m.model.param_count()];
-    m.model.to_flat(&mut flat);
-    let flat64: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
-    let model = crate::ss_train::HostStateSpace::from_flat2(
-        nx,
-        nu,
-        h,
-        h2,
-        n_out,
-        m.sample_time as f64,
-        &flat64,
-    )
-    .map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    let metadata: serde_json::Value =
-        serde_json::from_str(m.metadata).unwrap_or(serde_json::Value::Null);
-    let inputs: Vec<String> = m.input_names.split(',').map(String::from).collect();
-    let outputs: Vec<String> = m.output_names.split(',').map(String::from).collect();
-    let states: Vec<String> = metadata["states"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|v| v.as_str().map(String::from))
-                .collect()
-        })
-        .filter(|v: &Vec<String>| v.len() == nx)
-        .ok_or_else(|| {
+    let meta = any.meta().clone();
+    // Version 1 kept these in its free-text JSON; version 2 has typed
+    // fields, and its notes are the training record.
+    let notes: serde_json::Value = if meta.notes.is_empty() {
+        serde_json::Value::Null
+    } else {
+        serde_json::from_str(meta.notes).map_err(|e| {
             anyhow!(
-                "{}: the metadata lacks the {nx} state names",
+                "{}: the model's training notes are not valid JSON: {e}",
                 path.display()
             )
-        })?;
+        })?
+    };
+    let names = |c: &dynnet::model::Channels<'_>| c.iter().map(|c| c.name.to_string()).collect();
+    let units = |c: &dynnet::model::Channels<'_>| {
+        c.iter()
+            .map(|c| {
+                if meta.version >= 2 {
+                    c.unit.to_string()
+                } else {
+                    crate::signals::unit_of(c.name).to_string()
+                }
+            })
+            .collect()
+    };
+    let inputs: Vec<String> = names(&meta.inputs);
+    let (input_range, output_absmax) = if meta.version >= 2 {
+        let plain: Vec<[f64; 2]> = meta
+            .inputs
+            .iter()
+            .filter(|c| !c.name.starts_with("current_b"))
+            .filter_map(|c| c.range.map(|[a, b]| [a as f64, b as f64]))
+            .collect();
+        let abs: Vec<f64> = meta
+            .outputs
+            .iter()
+            .filter_map(|c| c.range.map(|[a, b]| (a as f64).abs().max((b as f64).abs())))
+            .collect();
+        (
+            Some(plain).filter(|v| !v.is_empty()),
+            Some(abs).filter(|v| v.len() == meta.outputs.len()),
+        )
+    } else {
+        let range = notes["input_range"].as_array().map(|v| {
+            v.iter()
+                .filter_map(|r| Some([r[0].as_f64()?, r[1].as_f64()?]))
+                .collect()
+        });
+        let abs = notes["output_absmax"]
+            .as_array()
+            .map(|v| v.iter().filter_map(|x| x.as_f64()).collect());
+        (range, abs)
+    };
+    let current = match meta.current {
+        dynnet::CurrentUse::Input => CurrentMode::Input,
+        dynnet::CurrentUse::Relative => CurrentMode::Relative,
+        dynnet::CurrentUse::Ignored if meta.version < 2 && notes["current"] == "relative" => {
+            CurrentMode::Relative
+        }
+        dynnet::CurrentUse::Ignored => CurrentMode::Ignore,
+    };
+    let params = any.param_count();
+    let kind = match &any {
+        dynnet::AnyModel::Network(m) => {
+            let mut flat = vec![0.0f32; m.network.param_count()];
+            m.network.to_flat(&mut flat);
+            let flat64: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
+            Kind::Network(Box::new(
+                HostNetwork::<f64>::from_flat(m.network.n_inputs(), m.network.shapes(), &flat64)
+                    .map_err(|e| anyhow!("{}: {e}", path.display()))?,
+            ))
+        }
+        dynnet::AnyModel::StateSpace(m) => {
+            let shape = m.model.shape();
+            let mut flat = vec![0.0f32; m.model.param_count()];
+            m.model.to_flat(&mut flat);
+            let flat64: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
+            let model =
+                crate::ss_train::HostStateSpace::from_flat(shape, meta.sample_time as f64, &flat64)
+                    .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+            let states: Vec<String> = if meta.version >= 2 {
+                meta.states.iter().map(|s| s.to_string()).collect()
+            } else {
+                notes["states"]
+                    .as_array()
+                    .map(|a| {
+                        a.iter()
+                            .filter_map(|v| v.as_str().map(String::from))
+                            .collect()
+                    })
+                    .unwrap_or_default()
+            };
+            if states.len() != shape.nx {
+                bail!(
+                    "{}: the model file lacks the names of its {} states",
+                    path.display(),
+                    shape.nx
+                );
+            }
+            Kind::StateSpace(Box::new(model), states)
+        }
+    };
     Ok(LoadedModel {
-        kind: Kind::StateSpace(Box::new(model), states),
-        params: flat.len(),
-        sample_time: m.sample_time as f64,
-        current: current_mode(&inputs, &metadata),
+        kind,
+        params,
+        sample_time: meta.sample_time as f64,
+        input_units: units(&meta.inputs),
+        outputs: names(&meta.outputs),
+        output_units: units(&meta.outputs),
+        input_range,
+        output_absmax,
+        version: meta.version,
         inputs,
-        outputs,
-        metadata,
+        metadata: notes,
+        current,
         start: Start::Measured,
     })
 }
@@ -610,6 +655,9 @@ pub struct ModelEval {
 pub struct Evaluation {
     /// Output names.
     pub outputs: Vec<String>,
+    /// Output units, from the (first) model file (`"1"` unitless, `""`
+    /// unknown).
+    pub units: Vec<String>,
     /// Horizons, s.
     pub horizons: Vec<f64>,
     /// Burn-in of the paper's network before each horizon window, s.
@@ -627,16 +675,6 @@ pub struct Evaluation {
 fn metrics(seqs: &[Sequence], preds: &[Vec<Vec<f64>>], n: usize) -> Metrics {
     let (fit, rmse) = crate::pipeline::scores(seqs, preds, n);
     Metrics { fit, rmse }
-}
-
-fn unit(name: &str) -> &'static str {
-    match name {
-        "u" | "v" | "w" => "m/s",
-        "p" | "q" | "r" => "rad/s",
-        "tau_x" | "tau_y" | "tau_z" => "N",
-        "tau_k" | "tau_m" | "tau_n" => "N·m",
-        _ => "",
-    }
 }
 
 /// Window starts `0, hs, 2·hs, …` of a sequence of length `n`.
@@ -837,15 +875,11 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
             })
             .collect();
         // Boundedness: the training data's ranges when the file has them.
-        let meta_range: Option<Vec<(f64, f64)>> =
-            model.metadata["input_range"].as_array().map(|v| {
-                v.iter()
-                    .filter_map(|r| Some((r[0].as_f64()?, r[1].as_f64()?)))
-                    .collect()
-            });
-        let meta_abs: Option<Vec<f64>> = model.metadata["output_absmax"]
-            .as_array()
-            .map(|v| v.iter().filter_map(|x| x.as_f64()).collect());
+        let meta_range: Option<Vec<(f64, f64)>> = model
+            .input_range
+            .as_ref()
+            .map(|v| v.iter().map(|[a, b]| (*a, *b)).collect());
+        let meta_abs = model.output_absmax.clone();
         let (data_range, _) = ranges(full.iter().flat_map(|s| s.x.clone()));
         let (_, data_abs) = ranges(seqs.iter().flat_map(|s| s.y.clone()));
         let range = meta_range
@@ -925,6 +959,7 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
         figures = draw_figures(dir, &a.data[0], &seqs[0], &preds0, &models[0], a)?;
     }
     let ev = Evaluation {
+        units: models[0].output_units.clone(),
         outputs,
         horizons: a.horizons.clone(),
         burn_in: a.burn_in,
@@ -952,19 +987,28 @@ fn draw_figures(
     let t = col("t").unwrap_or_default();
     let rel = model.current == CurrentMode::Relative;
     let mut out = vec![];
-    // Fig. 8: control vector.
-    let taus: Vec<(String, Vec<f64>)> = ["tau_x", "tau_z", "tau_n"]
+    // Fig. 8: the control vector, every input of the model that is a data
+    // column, with the model file's units.
+    let taus: Vec<(String, String, Vec<f64>)> = model
+        .inputs
         .iter()
-        .filter_map(|n| col(n).map(|v| (n.to_string(), v)))
+        .zip(&model.input_units)
+        .filter_map(|(n, u)| col(n).map(|v| (n.clone(), u.clone(), v)))
         .collect();
     let panels: Vec<crate::figures::Panel> = taus
         .iter()
-        .map(|(n, v)| crate::figures::Panel {
+        .map(|(n, u, v)| crate::figures::Panel {
             label: format!(
-                "{} [{}]",
-                n.replace("tau_", "τ_").to_uppercase().replace("Τ", "τ"),
-                unit(n)
-            ),
+                "{} {}",
+                if n.starts_with("tau_") {
+                    n.replace("tau_", "τ_").to_uppercase().replace("Τ", "τ")
+                } else {
+                    n.clone()
+                },
+                crate::signals::unit_label(u)
+            )
+            .trim_end()
+            .to_string(),
             measured: v,
             models: vec![],
         })
@@ -978,7 +1022,7 @@ fn draw_figures(
         )?);
     }
     // Fig. 9 and 10: velocities, measured vs the models (free run).
-    type Series = (String, Vec<f64>, Vec<(String, Vec<f64>)>);
+    type Series = (String, String, Vec<f64>, Vec<(String, Vec<f64>)>);
     let series: Vec<Series> = model
         .outputs
         .iter()
@@ -986,6 +1030,7 @@ fn draw_figures(
         .map(|(i, n)| {
             (
                 n.clone(),
+                model.output_units[i].clone(),
                 seq.y.iter().map(|r| r[i]).collect(),
                 preds
                     .iter()
@@ -1008,13 +1053,15 @@ fn draw_figures(
     ] {
         let panels: Vec<crate::figures::Panel> = series
             .iter()
-            .filter(|(n, _, _)| names.contains(&n.as_str()))
-            .map(|(n, m, p)| crate::figures::Panel {
+            .filter(|(n, ..)| names.contains(&n.as_str()))
+            .map(|(n, u, m, p)| crate::figures::Panel {
                 label: if rel && ["u", "v", "w"].contains(&n.as_str()) {
-                    format!("{n} − {n}_c [{}]", unit(n))
+                    format!("{n} − {n}_c {}", crate::signals::unit_label(u))
                 } else {
-                    format!("{n} [{}]", unit(n))
-                },
+                    format!("{n} {}", crate::signals::unit_label(u))
+                }
+                .trim_end()
+                .to_string(),
                 measured: m,
                 models: p.iter().map(|(l, v)| (l.clone(), v.as_slice())).collect(),
             })
@@ -1162,14 +1209,20 @@ pub fn table(ev: &Evaluation) -> String {
         let cells: Vec<String> = ev
             .models
             .iter()
-            .map(|m| format!("{:.4} {}", m.free.rmse[i], unit(n)))
+            .map(|m| {
+                format!(
+                    "{:.4} {}",
+                    m.free.rmse[i],
+                    ev.units.get(i).map_or("", |u| u)
+                )
+            })
             .collect();
         s += &format!("| {n} | {} |\n", cells.join(" | "));
     }
     s += "\n| model | parameters | 30-min hold at 0 / full± input |\n|---|---|---|\n";
     for m in &ev.models {
         let st = match &m.stability {
-            Some(st) => stability_text(st, &ev.outputs),
+            Some(st) => stability_text(st, &ev.outputs, &ev.units),
             None => "—".into(),
         };
         s += &format!("| {} | {} | {st} |\n", m.label, m.params);
@@ -1202,7 +1255,7 @@ pub fn table(ev: &Evaluation) -> String {
 }
 
 /// One line: bounded or not, and the largest excursion relative to its bound.
-pub fn stability_text(st: &Stability, outputs: &[String]) -> String {
+pub fn stability_text(st: &Stability, outputs: &[String], units: &[String]) -> String {
     let worst = st
         .cases
         .iter()
@@ -1221,7 +1274,7 @@ pub fn stability_text(st: &Stability, outputs: &[String]) -> String {
             outputs[i],
             100.0 * r,
             st.bound[i],
-            unit(&outputs[i])
+            units.get(i).map_or("", |u| u)
         ),
         None => "—".into(),
     }
@@ -1247,8 +1300,8 @@ fn describe(model: &LoadedModel) -> String {
                 .join(" → ")
         ),
         Kind::StateSpace(m, names) => {
-            let (nx, nu, h, _) = m.shape();
-            let hidden = match m.hidden2() {
+            let dynnet::StateSpaceShape { nx, nu, h, h2, .. } = m.shape();
+            let hidden = match h2 {
                 0 => format!("{h} tanh hidden"),
                 h2 => format!("{h} + {h2} tanh hidden (two layers)"),
             };

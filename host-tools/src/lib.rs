@@ -14,6 +14,7 @@ pub mod figures;
 pub mod pipeline;
 pub mod progress;
 pub mod real_log;
+pub mod signals;
 pub mod simulate;
 pub mod ss_train;
 pub mod train;

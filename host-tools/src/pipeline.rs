@@ -631,22 +631,14 @@ pub fn train(
 pub fn model_bytes(
     problem: &Problem,
     theta: &[f64],
-    dt: f64,
-    inputs: &[String],
-    outputs: &[String],
-    metadata: String,
+    info: &dynnet::model::write::ModelInfo,
 ) -> Result<Vec<u8>> {
     let p = problem.runtime(theta);
-    let info = dynnet::model::write::ModelInfo {
-        sample_time: dt as f32,
-        input_names: inputs.to_vec(),
-        output_names: outputs.to_vec(),
-        metadata,
-    };
     let bytes =
-        dynnet::model::write::to_bytes(problem.arch.n_inputs, &problem.arch.shapes, &p, &info);
+        dynnet::model::write::to_bytes(problem.arch.n_inputs, &problem.arch.shapes, &p, info)
+            .map_err(|e| anyhow::anyhow!("cannot encode the model: {e}"))?;
     // Never write what the controller could not load.
-    dynnet::load::<4, 64, 8192, 2>(&bytes)
+    dynnet::HostModel::load(&bytes)
         .map_err(|e| anyhow::anyhow!("internal error: the model does not validate: {e}"))?;
     Ok(bytes)
 }

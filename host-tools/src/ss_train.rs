@@ -9,13 +9,12 @@
 //! one-step change per second, from the training data) are fixed.
 
 use crate::bfgs::{State, Stop};
-use dynnet::StateSpace;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 /// Host capacity: up to [`MAX_STATES`] states, 8 inputs, 64 hidden neurons.
-pub type HostStateSpace = StateSpace<f64, MAX_STATES, 8, 64, 64>;
+pub type HostStateSpace = dynnet::HostStateSpace<f64>;
 
 /// Most states of a host state-space model.
 pub const MAX_STATES: usize = 12;
@@ -178,7 +177,18 @@ impl StateProblem {
 
     /// Trainable parameters.
     pub fn n_params(&self) -> usize {
-        dynnet::state_space_param_count2(self.nx, self.nu, self.h, self.h2) - self.fixed.len()
+        self.shape().param_count() - self.fixed.len()
+    }
+
+    /// The model's shape.
+    pub fn shape(&self) -> dynnet::StateSpaceShape {
+        dynnet::StateSpaceShape {
+            nx: self.nx,
+            nu: self.nu,
+            h: self.h,
+            h2: self.h2,
+            n_out: self.n_out,
+        }
     }
 
     /// Width of the layer that feeds the output (h2, or h with one layer).
@@ -224,17 +234,9 @@ impl StateProblem {
     /// The runtime model for θ, or `None` when a parameter is outside what
     /// dynnet accepts (a trial point of the line search can be).
     pub fn model(&self, theta: &[f64]) -> Option<Box<HostStateSpace>> {
-        HostStateSpace::from_flat2(
-            self.nx,
-            self.nu,
-            self.h,
-            self.h2,
-            self.n_out,
-            self.dt,
-            &self.runtime(theta),
-        )
-        .ok()
-        .map(Box::new)
+        HostStateSpace::from_flat(self.shape(), self.dt, &self.runtime(theta))
+            .ok()
+            .map(Box::new)
     }
 
     /// Window start indices of a sequence of length `n`.

@@ -26,8 +26,23 @@ fn demo_quick_produces_model_report_and_data() {
     // The model file is one the controller loads.
     let bytes = std::fs::read(out.join("model.rvnt")).unwrap();
     let m = dynnet::load::<2, 16, 160, 1>(&bytes).expect("reference-capacity model");
-    assert_eq!(m.output_names, "u,v,w,p,q,r");
-    assert_eq!(m.input_names, "tau_x,tau_z,tau_n");
+    assert!(m.meta.outputs_are(&["u", "v", "w", "p", "q", "r"]));
+    assert!(m.meta.inputs_are(&["tau_x", "tau_z", "tau_n"]));
+    // Typed metadata: units by name, training ranges, the current mode.
+    let units: Vec<&str> = m.meta.inputs.iter().map(|c| c.unit).collect();
+    assert_eq!(units, ["N", "N", "N·m"]);
+    assert_eq!(m.meta.outputs[0].unit, "m/s");
+    assert_eq!(m.meta.outputs[5].unit, "rad/s");
+    assert!(m
+        .meta
+        .inputs
+        .iter()
+        .all(|c| c.range.is_some_and(|[lo, hi]| lo < hi)));
+    assert_eq!(m.meta.current, dynnet::CurrentUse::Relative);
+    let ss_bytes = std::fs::read(out.join("ss_model.rvnt")).unwrap();
+    let ss = dynnet::McuModel::load(&ss_bytes).expect("the state-space model loads on the MCU");
+    let states: Vec<&str> = ss.meta().states.iter().copied().collect();
+    assert_eq!(states, ["u", "v", "w", "p", "q", "r", "phi", "theta"]);
     let report = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(report.contains("<td>r</td>"));
     assert!(

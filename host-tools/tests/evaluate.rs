@@ -30,13 +30,12 @@ fn shapes() -> Vec<LayerShape> {
 }
 
 fn write_model(path: &Path, p: &[f64]) {
-    let info = dynnet::model::write::ModelInfo {
-        sample_time: 0.1,
-        input_names: vec!["tau_x".into(), "tau_z".into(), "tau_n".into()],
-        output_names: OUT.iter().map(|s| s.to_string()).collect(),
-        metadata: "{\"current\":\"ignore\"}".into(),
-    };
-    std::fs::write(path, dynnet::model::write::to_bytes(3, &shapes(), p, &info)).unwrap();
+    let info = dynnet::model::write::ModelInfo::named(0.1, &["tau_x", "tau_z", "tau_n"], &OUT);
+    std::fs::write(
+        path,
+        dynnet::model::write::to_bytes(3, &shapes(), p, &info).unwrap(),
+    )
+    .unwrap();
 }
 
 fn teacher_params() -> Vec<f64> {

@@ -164,6 +164,23 @@ fn both_kinds_train_bounded_on_a_real_style_log_and_are_scored_against_a_fair_ar
     let t0 = std::time::Instant::now();
     ok(&mut train(&files, &ss, &["--model", "statespace"]));
     let t_ss = t0.elapsed().as_secs_f64();
+    // The model files say what the data is: six unitless stick commands
+    // (their training range within [-1, 1]), velocities in SI units, no
+    // current.
+    for path in [&net, &ss] {
+        let bytes = std::fs::read(path).unwrap();
+        let m = dynnet::HostModel::load(&bytes).unwrap();
+        let meta = m.meta();
+        assert_eq!(meta.inputs.len(), 6);
+        for c in &meta.inputs {
+            assert_eq!(c.unit, "1", "{}: {c:?}", path.display());
+            let [lo, hi] = c.range.unwrap();
+            assert!(-1.0 <= lo && lo < hi && hi <= 1.0, "{c:?}");
+        }
+        assert_eq!(meta.outputs[0].unit, "m/s");
+        assert_eq!(meta.outputs[3].unit, "rad/s");
+        assert_eq!(meta.current, dynnet::CurrentUse::Ignored);
+    }
     let mut c = rovnet();
     c.args([
         "evaluate",
@@ -209,6 +226,7 @@ fn both_kinds_train_bounded_on_a_real_style_log_and_are_scored_against_a_fair_ar
         assert_eq!(m["stability"]["bounded"], true, "{m}");
     }
     assert_eq!(ev["network_start"], "measured");
+    assert_eq!(ev["units"][0], "m/s");
     // Both beat the order-selected ARX on every output.
     for (name, f) in [("network", &f_net), ("statespace", &f_ss)] {
         for (o, (m, a)) in f.iter().zip(&f_arx).enumerate() {

@@ -335,7 +335,10 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let bytes = std::fs::read(&out).unwrap();
     let m = dynnet::load_state_space::<12, 8, 64, 64>(&bytes).expect("a state-space model file");
-    assert_eq!(m.model.shape(), (9, 3, 8, 6));
+    let sh = m.model.shape();
+    assert_eq!((sh.nx, sh.nu, sh.h, sh.n_out), (9, 3, 8, 6));
+    let states: Vec<&str> = m.meta.states.iter().copied().collect();
+    assert_eq!(states, ["u", "v", "w", "p", "q", "r", "g_x", "g_y", "g_z"]);
     assert!(matches!(
         dynnet::load::<2, 16, 160, 1>(&bytes),
         Err(dynnet::LoadError::WrongKind {
@@ -384,7 +387,7 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let bytes = std::fs::read(&two).unwrap();
     let m = dynnet::load_state_space::<12, 8, 64, 64>(&bytes).unwrap();
-    assert_eq!((m.model.shape().2, m.model.hidden2()), (8, 6));
+    assert_eq!((m.model.shape().h, m.model.shape().h2), (8, 6));
     let o = rovnet()
         .args(["evaluate", "--model"])
         .arg(&two)

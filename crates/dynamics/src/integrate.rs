@@ -150,3 +150,5 @@ impl Plant {
         Ok(tau)
     }
 }
+
+impl core::error::Error for StepError {}

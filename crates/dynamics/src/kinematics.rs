@@ -33,6 +33,8 @@ impl core::fmt::Display for KinematicsError {
     }
 }
 
+impl core::error::Error for KinematicsError {}
+
 /// Below this |cos θ| the Euler-rate matrix is treated as singular.
 pub const GIMBAL_LOCK_COS: f64 = 1e-6;
 

@@ -345,3 +345,5 @@ pub fn preset(name: &str) -> Option<VehicleParams> {
 
 /// Names accepted by [`preset`].
 pub const PRESET_NAMES: [&str; 2] = ["zak110", "bluerov2-heavy"];
+
+impl core::error::Error for ParamError {}

@@ -58,12 +58,11 @@ fn bench(c: &mut Criterion) {
     let mut ss32 = dynnet::load_state_space::<9, 4, 32, 32>(ss_bytes)
         .unwrap()
         .model;
-    let (nx, nu, h, n_out) = ss32.shape();
-    let mut flat = vec![0.0f32; dynnet::state_space_param_count(nx, nu, h)];
+    let mut flat = vec![0.0f32; ss32.param_count()];
     ss32.to_flat(&mut flat).unwrap();
     let f64s: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
     let mut ss64 =
-        dynnet::StateSpace::<f64, 8, 4, 32, 32>::from_flat(nx, nu, h, n_out, 0.1, &f64s).unwrap();
+        dynnet::StateSpace::<f64, 9, 4, 32, 32>::from_flat(ss32.shape(), 0.1, &f64s).unwrap();
     c.bench_function("zak110 state-space step f32", |b| {
         b.iter(|| {
             k = k.wrapping_add(1);

@@ -48,14 +48,14 @@ pub mod statespace;
 pub use activation::{fast_tanh, Activation, FAST_TANH_MAX_ERROR};
 pub use filter::{Section, SectionState, POLE_RADIUS};
 pub use model::{
-    load, load_into, load_state_space, load_state_space_into, LoadError, Model, ModelMeta,
-    StateSpaceModel, MAGIC, VERSION,
+    load, load_any, load_into, load_state_space, load_state_space_into, AnyModel, Channel,
+    CurrentUse, LoadError, Model, ModelMeta, StateSpaceModel, MAGIC, MAX_CHANNELS, VERSION,
 };
 pub use network::{
     param_count, LayerShape, NetError, Network, NoTrace, StepError, Tracer, INPUT_CLAMP,
 };
 pub use real::Real;
-pub use statespace::{state_space_param_count, state_space_param_count2, StateSpace, STATE_SIGMAS};
+pub use statespace::{StateSpace, StateSpaceShape, STATE_SIGMAS};
 
 /// Capacity of the reference network of the controller: 3 inputs → 16 tanh
 /// → 6 linear, filter order 2 (`L = 2`, `N = 16`, `W = 160`, `S = 1`).
@@ -63,3 +63,15 @@ pub type RefNetwork<T> = Network<T, 2, 16, 160, 1>;
 /// A generous host-side capacity (trainer): 4 layers of up to 64 neurons,
 /// order up to 4.
 pub type HostNetwork<T> = Network<T, 4, 64, 8192, 2>;
+/// The state-space model the controller flies: up to 9 states, 4 inputs,
+/// two hidden layers of up to 32 neurons.
+pub type McuStateSpace<T> = StateSpace<T, 9, 4, 32, 32>;
+/// A generous host-side state-space capacity (trainer, evaluator): 12
+/// states, 8 inputs, two hidden layers of up to 64 neurons.
+pub type HostStateSpace<T> = StateSpace<T, 12, 8, 64, 64>;
+/// A model file of either kind at the controller's capacities
+/// ([`RefNetwork`], [`McuStateSpace`]).
+pub type McuModel<'a> = AnyModel<'a, 2, 16, 160, 1, 9, 4, 32, 32>;
+/// A model file of either kind at the host's capacities ([`HostNetwork`],
+/// [`HostStateSpace`]).
+pub type HostModel<'a> = AnyModel<'a, 4, 64, 8192, 2, 12, 8, 64, 64>;

@@ -140,6 +140,19 @@ pub enum StepError {
     NonFiniteInput,
 }
 
+impl core::fmt::Display for StepError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            StepError::Shape => write!(f, "input or output slice of the wrong length"),
+            StepError::NonFiniteInput => write!(f, "a non-finite input (the sample was rejected)"),
+        }
+    }
+}
+
+impl core::error::Error for StepError {}
+
+impl core::error::Error for NetError {}
+
 /// Normalised inputs are clamped to ±this many standard deviations, so that
 /// finite but absurd inputs cannot overflow the filter states.
 pub const INPUT_CLAMP: f64 = 1e3;

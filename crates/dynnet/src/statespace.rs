@@ -22,17 +22,33 @@ use crate::real::Real;
 /// The state is clamped to `μ_x ± STATE_SIGMAS·σ_x`.
 pub const STATE_SIGMAS: f64 = 100.0;
 
-/// Number of runtime parameters of a state-space model with one hidden
-/// layer of `h` neurons.
-pub const fn state_space_param_count(nx: usize, nu: usize, h: usize) -> usize {
-    state_space_param_count2(nx, nu, h, 0)
+/// The shape of a state-space model: `nx` states (the first `n_out` are
+/// the outputs), `nu` inputs, hidden layers of `h` and `h2` neurons
+/// (`h2 = 0`: one hidden layer).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct StateSpaceShape {
+    /// States.
+    pub nx: usize,
+    /// Inputs.
+    pub nu: usize,
+    /// Neurons of the first hidden layer.
+    pub h: usize,
+    /// Neurons of the second hidden layer (0: none).
+    pub h2: usize,
+    /// Outputs: the first `n_out` states.
+    pub n_out: usize,
 }
 
-/// Number of runtime parameters of a state-space model with hidden layers
-/// of `h` and `h2` neurons (`h2 = 0`: one layer).
-pub const fn state_space_param_count2(nx: usize, nu: usize, h: usize, h2: usize) -> usize {
-    let last = if h2 == 0 { h } else { h2 };
-    3 * nx + 2 * nu + h * (nx + nu) + h + h2 * h + h2 + nx * last + nx
+impl StateSpaceShape {
+    /// Number of runtime parameters of a model of this shape (the
+    /// [`StateSpace::to_flat`] length: normalisation, scales, weights and
+    /// biases).
+    pub const fn param_count(&self) -> usize {
+        let (nx, nu, h, h2) = (self.nx, self.nu, self.h, self.h2);
+        let last = if h2 == 0 { h } else { h2 };
+        3 * nx + 2 * nu + h * (nx + nu) + h + h2 * h + h2 + nx * last + nx
+    }
 }
 
 /// A state-space model with capacities `NX` states, `NU` inputs, `H`
@@ -66,35 +82,14 @@ pub struct StateSpace<T, const NX: usize, const NU: usize, const H: usize, const
 impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     StateSpace<T, NX, NU, H, H2>
 {
-    /// Builds a one-hidden-layer model from its runtime parameters, in this
-    /// order: `μ_x σ_x` (nx each), `μ_u σ_u` (nu each), `S` (nx), `W₁` (h
-    /// rows of nx + nu: the state part then the input part), `b₁` (h), `W₂`
-    /// (nx rows of h), `b₂` (nx). The state starts at `μ_x`.
-    pub fn from_flat(
-        nx: usize,
-        nu: usize,
-        h: usize,
-        n_out: usize,
-        dt: T,
-        p: &[T],
-    ) -> Result<Self, NetError> {
-        Self::from_flat2(nx, nu, h, 0, n_out, dt, p)
-    }
-
-    /// [`StateSpace::from_flat`] with a second hidden layer of `h2` neurons
-    /// (`h2 = 0`: none): after `b₁` come `W₁₂` (h2 rows of h) and `b₁₂`
-    /// (h2), and `W₂` has nx rows of h2.
-    pub fn from_flat2(
-        nx: usize,
-        nu: usize,
-        h: usize,
-        h2: usize,
-        n_out: usize,
-        dt: T,
-        p: &[T],
-    ) -> Result<Self, NetError> {
+    /// Builds a model from its runtime parameters, in this order: `μ_x σ_x`
+    /// (nx each), `μ_u σ_u` (nu each), `S` (nx), `W₁` (h rows of nx + nu:
+    /// the state part then the input part), `b₁` (h), with a second hidden
+    /// layer `W₁₂` (h2 rows of h) and `b₁₂` (h2), then `W₂` (nx rows of h,
+    /// or of h2 with a second layer), `b₂` (nx). The state starts at `μ_x`.
+    pub fn from_flat(shape: StateSpaceShape, dt: T, p: &[T]) -> Result<Self, NetError> {
         let mut m = Self::placeholder();
-        m.assign_from_flat_iter(nx, nu, h, h2, n_out, dt, p.iter().copied(), p.len())?;
+        m.assign_from_flat_iter(shape, dt, p.iter().copied(), p.len())?;
         Ok(m)
     }
 
@@ -134,15 +129,18 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     /// model is unchanged. The state starts at `μ_x`.
     pub fn assign_from_flat_iter<I: Iterator<Item = T> + Clone>(
         &mut self,
-        nx: usize,
-        nu: usize,
-        h: usize,
-        h2: usize,
-        n_out: usize,
+        shape: StateSpaceShape,
         dt: T,
         p: I,
         len: usize,
     ) -> Result<(), NetError> {
+        let StateSpaceShape {
+            nx,
+            nu,
+            h,
+            h2,
+            n_out,
+        } = shape;
         if nx == 0 || nx > NX {
             return Err(NetError::LayerWidth {
                 layer: 0,
@@ -177,7 +175,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
                 capacity: nx,
             });
         }
-        let expected = state_space_param_count2(nx, nu, h, h2);
+        let expected = shape.param_count();
         if len != expected {
             return Err(NetError::ParamCount { expected, got: len });
         }
@@ -263,7 +261,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     /// returns how many, or `None` if `out` is too short.
     pub fn to_flat(&self, out: &mut [T]) -> Option<usize> {
         let (nx, nu, h, h2) = (self.nx, self.nu, self.h, self.h2);
-        let count = state_space_param_count2(nx, nu, h, h2);
+        let count = self.param_count();
         if out.len() < count {
             return None;
         }
@@ -294,19 +292,20 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         Some(count)
     }
 
-    /// Neurons of the second hidden layer (0: one layer).
-    pub fn hidden2(&self) -> usize {
-        self.h2
-    }
-
     /// Runtime parameters (the [`StateSpace::to_flat`] length).
     pub fn param_count(&self) -> usize {
-        state_space_param_count2(self.nx, self.nu, self.h, self.h2)
+        self.shape().param_count()
     }
 
-    /// Number of states, inputs, neurons of the first hidden layer, outputs.
-    pub fn shape(&self) -> (usize, usize, usize, usize) {
-        (self.nx, self.nu, self.h, self.n_out)
+    /// States, inputs, hidden neurons and outputs.
+    pub fn shape(&self) -> StateSpaceShape {
+        StateSpaceShape {
+            nx: self.nx,
+            nu: self.nu,
+            h: self.h,
+            h2: self.h2,
+            n_out: self.n_out,
+        }
     }
 
     /// The state now (physical units).

@@ -2,8 +2,11 @@
 
 mod common;
 use common::*;
-use dynnet::model::write::{to_bytes, ModelInfo};
-use dynnet::{load, Activation, LayerShape, LoadError, NetError, RefNetwork};
+use dynnet::model::write::{state_space_to_bytes, to_bytes, ChannelInfo, EncodeError, ModelInfo};
+use dynnet::{
+    load, load_state_space, Activation, CurrentUse, HostModel, LayerShape, LoadError, McuModel,
+    NetError, RefNetwork, StateSpaceShape,
+};
 use proptest::prelude::*;
 
 fn info() -> ModelInfo {
@@ -15,7 +18,7 @@ fn reference_bytes() -> (Vec<f64>, Vec<u8>) {
     let mut rng = Lcg(1);
     let shapes = reference_shape();
     let p = random_params(&mut rng, 3, &shapes, 1.5, true);
-    let bytes = to_bytes(3, &shapes, &p, &info());
+    let bytes = to_bytes(3, &shapes, &p, &info()).unwrap();
     (p, bytes)
 }
 
@@ -38,9 +41,11 @@ fn fixture_is_the_reference_model() {
 fn round_trip_is_bit_exact() {
     let (p, bytes) = reference_bytes();
     let m = load::<2, 16, 160, 1>(&bytes).unwrap();
-    assert_eq!(m.sample_time, 0.1);
-    assert_eq!(m.input_names, "tau_x,tau_z,tau_n");
-    assert_eq!(m.output_names, "u,v,w,p,q,r");
+    assert_eq!(m.meta.sample_time, 0.1);
+    assert_eq!(m.meta.version, 2);
+    assert!(m.meta.inputs_are(&["tau_x", "tau_z", "tau_n"]));
+    assert!(m.meta.outputs_are(&["u", "v", "w", "p", "q", "r"]));
+    assert_eq!(m.meta.notes, "{\"note\":\"test fixture\"}");
     let mut flat = vec![0.0f32; p.len()];
     assert_eq!(m.network.to_flat(&mut flat), Some(p.len()));
     for (a, b) in flat.iter().zip(&p) {
@@ -51,7 +56,8 @@ fn round_trip_is_bit_exact() {
         m.network.shapes(),
         &flat.iter().map(|v| *v as f64).collect::<Vec<_>>(),
         &info(),
-    );
+    )
+    .unwrap();
     assert_eq!(again, bytes);
     println!("reference model file: {} bytes", bytes.len());
 }
@@ -70,8 +76,10 @@ fn each_corruption_has_its_own_error() {
     assert_eq!(ld(&b), LoadError::BadMagic);
     // Newer version (varint at byte 4).
     let mut b = bytes.clone();
-    b[4] = 2;
-    assert_eq!(ld(&b), LoadError::UnsupportedVersion { found: 2 });
+    b[4] = 3;
+    assert_eq!(ld(&b), LoadError::UnsupportedVersion { found: 3 });
+    b[4] = 0;
+    assert_eq!(ld(&b), LoadError::UnsupportedVersion { found: 0 });
     // A flipped bit in the payload.
     let mut b = bytes.clone();
     let mid = b.len() / 2;
@@ -96,7 +104,7 @@ fn each_corruption_has_its_own_error() {
     ];
     let mut rng = Lcg(3);
     let pw = random_params(&mut rng, 3, &wide, 1.0, true);
-    let b = to_bytes(3, &wide, &pw, &info());
+    let b = to_bytes(3, &wide, &pw, &info()).unwrap();
     assert!(matches!(
         ld(&b),
         LoadError::Network(NetError::LayerWidth {
@@ -110,7 +118,7 @@ fn each_corruption_has_its_own_error() {
     // A NaN weight.
     let mut pn = p.clone();
     pn[20] = f64::NAN;
-    let b = to_bytes(3, &reference_shape(), &pn, &info());
+    let b = to_bytes(3, &reference_shape(), &pn, &info()).unwrap();
     assert_eq!(
         ld(&b),
         LoadError::Network(NetError::NonFinite { index: 20 })
@@ -119,7 +127,7 @@ fn each_corruption_has_its_own_error() {
     let mut pu = p.clone();
     let k = 18 + 48 + 32; // first section of the first neuron: b0 b1 b2 a1 a2
     pu[k + 3] = -2.5;
-    let b = to_bytes(3, &reference_shape(), &pu, &info());
+    let b = to_bytes(3, &reference_shape(), &pu, &info()).unwrap();
     assert!(matches!(
         ld(&b),
         LoadError::Network(NetError::Unstable {
@@ -130,16 +138,16 @@ fn each_corruption_has_its_own_error() {
     ));
     // Name count.
     let mut i = info();
-    i.input_names.pop();
+    i.inputs.pop();
     assert_eq!(
-        ld(&to_bytes(3, &reference_shape(), &p, &i)),
+        ld(&to_bytes(3, &reference_shape(), &p, &i).unwrap()),
         LoadError::NameCount
     );
     // Bad sample time.
     let mut i = info();
     i.sample_time = f32::NAN;
     assert_eq!(
-        ld(&to_bytes(3, &reference_shape(), &p, &i)),
+        ld(&to_bytes(3, &reference_shape(), &p, &i).unwrap()),
         LoadError::BadSampleTime
     );
 }
@@ -167,7 +175,8 @@ proptest! {
             bytes[pos % n] ^= x | 1;
         }
         let cut = cut % (bytes.len() + 1);
-        if let Ok(m) = load::<2, 16, 160, 1>(&bytes[..cut.max(bytes.len() - 3 * (cut % 2))]) {
+        let loaded = load::<2, 16, 160, 1>(&bytes[..cut.max(bytes.len() - 3 * (cut % 2))]);
+        if let Ok(m) = loaded {
             {
                 // Accepted only if it is a valid, stable model.
                 let mut net = m.network;
@@ -206,4 +215,151 @@ fn fuzz_found_model_with_non_finite_outputs_is_now_rejected() {
             }
         }
     }
+}
+
+/// The reference network written by the version-1 writer (before typed
+/// metadata): the same parameters as today's reference model.
+const V1_REFERENCE: &[u8] = include_bytes!("fixtures/v1_reference.rvnt");
+/// A version-1 state-space model (the demo's, before typed metadata).
+const V1_STATE_SPACE: &[u8] = include_bytes!("fixtures/v1_state_space.rvnt");
+
+#[test]
+fn version_1_files_still_load_with_their_names() {
+    let old = load::<2, 16, 160, 1>(V1_REFERENCE).unwrap();
+    assert_eq!(old.meta.version, 1);
+    assert!(old.meta.inputs_are(&["tau_x", "tau_z", "tau_n"]));
+    assert!(old.meta.outputs_are(&["u", "v", "w", "p", "q", "r"]));
+    assert!(old
+        .meta
+        .inputs
+        .iter()
+        .all(|c| c.unit.is_empty() && c.range.is_none()));
+    assert_eq!(old.meta.notes, "{\"note\":\"test fixture\"}");
+    let (p, _) = reference_bytes();
+    let mut flat = vec![0.0f32; p.len()];
+    old.network.to_flat(&mut flat).unwrap();
+    assert!(flat
+        .iter()
+        .zip(&p)
+        .all(|(a, b)| a.to_bits() == (*b as f32).to_bits()));
+    let ss = load_state_space::<9, 4, 32, 32>(V1_STATE_SPACE).unwrap();
+    assert_eq!(ss.meta.version, 1);
+    assert!(ss.meta.states.is_empty());
+    assert!(ss.meta.notes.contains("\"states\""));
+}
+
+fn typed_info() -> ModelInfo {
+    let ch = |name: &str, unit: &str, lo: f32, hi: f32| ChannelInfo {
+        name: name.into(),
+        unit: unit.into(),
+        range: Some([lo, hi]),
+    };
+    ModelInfo {
+        sample_time: 0.2,
+        inputs: vec![
+            ch("tau_x", "1", -1.0, 1.0),
+            ch("tau_z", "1", -0.5, 0.75),
+            ch("tau_n", "N·m", -3.0, 3.0),
+        ],
+        outputs: ["u", "v", "w", "p", "q", "r"]
+            .iter()
+            .map(|n| {
+                ch(
+                    n,
+                    if "uvw".contains(n) { "m/s" } else { "rad/s" },
+                    -0.5,
+                    1.5,
+                )
+            })
+            .collect(),
+        states: vec![],
+        current: CurrentUse::Relative,
+        notes: "{}".into(),
+    }
+}
+
+#[test]
+fn typed_metadata_round_trips_and_is_checked() {
+    let (p, _) = reference_bytes();
+    let shapes = reference_shape();
+    let bytes = to_bytes(3, &shapes, &p, &typed_info()).unwrap();
+    let m = load::<2, 16, 160, 1>(&bytes).unwrap();
+    assert_eq!(m.meta.sample_time, 0.2);
+    assert_eq!(m.meta.current, CurrentUse::Relative);
+    let units: Vec<&str> = m.meta.inputs.iter().map(|c| c.unit).collect();
+    assert_eq!(units, ["1", "1", "N·m"]);
+    assert_eq!(m.meta.inputs[1].range, Some([-0.5, 0.75]));
+    assert_eq!(m.meta.outputs[3].unit, "rad/s");
+    // A range with min > max, or NaN, is refused.
+    let mut i = typed_info();
+    i.outputs[2].range = Some([1.0, -1.0]);
+    assert_eq!(
+        load::<2, 16, 160, 1>(&to_bytes(3, &shapes, &p, &i).unwrap())
+            .map(|_| ())
+            .unwrap_err(),
+        LoadError::BadRange
+    );
+    i.outputs[2].range = Some([f32::NAN, 1.0]);
+    assert_eq!(
+        load::<2, 16, 160, 1>(&to_bytes(3, &shapes, &p, &i).unwrap())
+            .map(|_| ())
+            .unwrap_err(),
+        LoadError::BadRange
+    );
+    // More channels than a file may name is an encoding error, not a
+    // file the controller cannot read.
+    let mut i = typed_info();
+    i.inputs = (0..13)
+        .map(|k| ChannelInfo::named(&format!("x{k}")))
+        .collect();
+    assert_eq!(
+        to_bytes(13, &shapes, &p, &i),
+        Err(EncodeError::TooManyChannels {
+            field: "inputs",
+            got: 13
+        })
+    );
+    // A network file naming states is malformed for its kind.
+    let mut i = typed_info();
+    i.states = vec!["u".into()];
+    assert_eq!(
+        load::<2, 16, 160, 1>(&to_bytes(3, &shapes, &p, &i).unwrap())
+            .map(|_| ())
+            .unwrap_err(),
+        LoadError::NameCount
+    );
+}
+
+#[test]
+fn one_loader_for_either_kind() {
+    let (_, net_bytes) = reference_bytes();
+    let any = McuModel::load(&net_bytes).unwrap();
+    assert_eq!(any.kind_name(), "network");
+    assert_eq!(any.param_count(), reference_bytes().0.len());
+    let any = HostModel::load(V1_STATE_SPACE).unwrap();
+    assert_eq!(any.kind_name(), "statespace");
+    assert_eq!(any.meta().outputs.len(), 6);
+    let shape = StateSpaceShape {
+        nx: 1,
+        nu: 1,
+        h: 1,
+        h2: 0,
+        n_out: 1,
+    };
+    let ss = state_space_to_bytes(
+        shape,
+        &vec![0.5; shape.param_count()],
+        &ModelInfo {
+            states: vec!["u".into()],
+            ..ModelInfo::named(0.1, &["tau_x"], &["u"])
+        },
+    )
+    .unwrap();
+    assert_eq!(McuModel::load(&ss).unwrap().kind_name(), "statespace");
+    let mut bad = ss.clone();
+    bad[0] = b'X';
+    assert_eq!(
+        McuModel::load(&bad).map(|_| ()).unwrap_err(),
+        LoadError::BadMagic
+    );
 }

@@ -4,10 +4,7 @@
 mod common;
 use common::*;
 use dynnet::model::write::{state_space_to_bytes, to_bytes, ModelInfo};
-use dynnet::{
-    load, load_state_space, state_space_param_count, state_space_param_count2, LoadError, NetError,
-    StateSpace, StepError,
-};
+use dynnet::{load, load_state_space, LoadError, NetError, StateSpace, StateSpaceShape, StepError};
 
 const NX: usize = 8;
 const NU: usize = 3;
@@ -49,19 +46,37 @@ fn params(rng: &mut Lcg, h: usize) -> Vec<f64> {
     for _ in 0..nx {
         p.push(0.01 * rng.sym());
     }
-    assert_eq!(p.len(), state_space_param_count(nx, nu, h));
+    assert_eq!(p.len(), sh(nx, nu, h, 0, 6).param_count());
     p
 }
 
+/// A state-space shape.
+fn sh(nx: usize, nu: usize, h: usize, h2: usize, n_out: usize) -> StateSpaceShape {
+    StateSpaceShape {
+        nx,
+        nu,
+        h,
+        h2,
+        n_out,
+    }
+}
+
+/// Names for a model of `NX` states, the six velocities first.
 fn info() -> ModelInfo {
-    model_info("{}")
+    ModelInfo {
+        states: ["u", "v", "w", "p", "q", "r", "phi", "theta"][..NX]
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+        ..model_info("{}")
+    }
 }
 
 #[test]
 fn one_step_by_hand() {
     // nx = 1, nu = 1, h = 1: x' = x + dt·S·(w2·tanh(w1x·x̂ + w1u·û + b1) + b2)
     let p = [0.5, 2.0, 1.0, 4.0, 3.0, 0.7, -0.4, 0.1, 1.5, -0.2];
-    let mut m = StateSpace::<f64, 2, 2, 2>::from_flat(1, 1, 1, 1, 0.1, &p).unwrap();
+    let mut m = StateSpace::<f64, 2, 2, 2>::from_flat(sh(1, 1, 1, 0, 1), 0.1, &p).unwrap();
     m.set_state(&[1.5]).unwrap();
     let mut y = [0.0];
     m.step(&[5.0], &mut y).unwrap();
@@ -81,8 +96,8 @@ fn f32_agrees_with_f64_and_non_finite_inputs_are_rejected() {
     let p = params(&mut rng, H);
     let p32: Vec<f32> = p.iter().map(|v| *v as f32).collect();
     let p64: Vec<f64> = p32.iter().map(|v| *v as f64).collect();
-    let mut a = StateSpace::<f32, NX, NU, H>::from_flat(NX, NU, H, 6, 0.1, &p32).unwrap();
-    let mut b = StateSpace::<f64, NX, NU, H>::from_flat(NX, NU, H, 6, 0.1, &p64).unwrap();
+    let mut a = StateSpace::<f32, NX, NU, H>::from_flat(sh(NX, NU, H, 0, 6), 0.1, &p32).unwrap();
+    let mut b = StateSpace::<f64, NX, NU, H>::from_flat(sh(NX, NU, H, 0, 6), 0.1, &p64).unwrap();
     let input = operator_input(&mut rng, 10_000, [460.0, 300.0, 120.0]);
     let mut y32 = [0.0f32; 6];
     let r = f32_vs_f64(&mut a, &mut b, &input, |k, a| {
@@ -145,7 +160,7 @@ fn any_loadable_model_stays_bounded() {
                 }
             })
             .collect();
-        let mut m = StateSpace::<f64, NX, NU, 8>::from_flat(NX, NU, 8, 6, 0.1, &p).unwrap();
+        let mut m = StateSpace::<f64, NX, NU, 8>::from_flat(sh(NX, NU, 8, 0, 6), 0.1, &p).unwrap();
         let mut y = [0.0; 6];
         for k in 0..100_000 {
             let s = if k % 200 < 100 { 1.0 } else { -1.0 };
@@ -162,7 +177,7 @@ fn any_loadable_model_stays_bounded() {
 fn set_velocities_keeps_the_attitude_states() {
     let mut rng = Lcg(5);
     let p = params(&mut rng, H);
-    let mut m = StateSpace::<f64, NX, NU, H>::from_flat(NX, NU, H, 6, 0.1, &p).unwrap();
+    let mut m = StateSpace::<f64, NX, NU, H>::from_flat(sh(NX, NU, H, 0, 6), 0.1, &p).unwrap();
     m.set_state(&[0.1, 0.2, 0.3, 0.0, 0.0, 0.1, 0.05, -0.02])
         .unwrap();
     m.set_velocities(&[1.0, 0.0, 0.5, 0.0, 0.0, 0.2]).unwrap();
@@ -187,9 +202,9 @@ fn two_hidden_layers_one_step_by_hand() {
         1.5,  // W2
         -0.2, // b2
     ];
-    assert_eq!(p.len(), state_space_param_count2(1, 1, 2, 1));
-    let mut m = StateSpace::<f64, 2, 2, 2, 2>::from_flat2(1, 1, 2, 1, 1, 0.1, &p).unwrap();
-    assert_eq!(m.hidden2(), 1);
+    assert_eq!(p.len(), sh(1, 1, 2, 1, 1).param_count());
+    let mut m = StateSpace::<f64, 2, 2, 2, 2>::from_flat(sh(1, 1, 2, 1, 1), 0.1, &p).unwrap();
+    assert_eq!(m.shape().h2, 1);
     m.set_state(&[1.5]).unwrap();
     let mut y = [0.0];
     m.step(&[5.0], &mut y).unwrap();
@@ -208,13 +223,12 @@ fn two_hidden_layers_one_step_by_hand() {
     // The file round trip keeps the second layer; a loader without room
     // for it says so.
     let one = ModelInfo {
-        input_names: vec!["tau_x".into()],
-        output_names: vec!["u".into()],
-        ..model_info("{}")
+        states: vec!["u".into()],
+        ..ModelInfo::named(0.1, &["tau_x"], &["u"])
     };
-    let bytes = dynnet::model::write::state_space2_to_bytes(1, 1, 2, 1, 1, &p, &one);
+    let bytes = state_space_to_bytes(sh(1, 1, 2, 1, 1), &p, &one).unwrap();
     let back = load_state_space::<2, 2, 2, 2>(&bytes).unwrap().model;
-    assert_eq!(back.hidden2(), 1);
+    assert_eq!(back.shape().h2, 1);
     let mut flat = vec![0.0f32; p.len()];
     assert_eq!(back.to_flat(&mut flat), Some(p.len()));
     assert!(flat
@@ -232,7 +246,7 @@ fn two_hidden_layers_one_step_by_hand() {
         })
     ));
     // A truncated parameter block is rejected, not read past.
-    let short = dynnet::model::write::state_space2_to_bytes(1, 1, 2, 1, 1, &p[..p.len() - 1], &one);
+    let short = state_space_to_bytes(sh(1, 1, 2, 1, 1), &p[..p.len() - 1], &one).unwrap();
     assert_eq!(
         load_state_space::<2, 2, 2, 2>(&short)
             .map(|_| ())
@@ -245,22 +259,21 @@ fn two_hidden_layers_one_step_by_hand() {
 fn model_file_round_trip_and_rejections() {
     let mut rng = Lcg(7);
     let p = params(&mut rng, H);
-    let bytes = state_space_to_bytes(NX, NU, H, 6, &p, &info());
+    let bytes = state_space_to_bytes(sh(NX, NU, H, 0, 6), &p, &info()).unwrap();
     let m = load_state_space::<NX, NU, H, 0>(&bytes).unwrap();
-    assert_eq!(m.model.shape(), (NX, NU, H, 6));
+    assert_eq!(m.model.shape(), sh(NX, NU, H, 0, 6));
+    assert_eq!(m.meta.states.len(), NX);
     let mut flat = vec![0.0f32; p.len()];
     assert_eq!(m.model.to_flat(&mut flat), Some(p.len()));
     for (a, b) in flat.iter().zip(&p) {
         assert_eq!(a.to_bits(), (*b as f32).to_bits());
     }
     let again = state_space_to_bytes(
-        NX,
-        NU,
-        H,
-        6,
+        sh(NX, NU, H, 0, 6),
         &flat.iter().map(|v| *v as f64).collect::<Vec<_>>(),
         &info(),
-    );
+    )
+    .unwrap();
     assert_eq!(again, bytes);
     // The other loader refuses it by kind, and vice versa.
     assert_eq!(
@@ -274,8 +287,9 @@ fn model_file_round_trip_and_rejections() {
         3,
         &reference_shape(),
         &random_params(&mut rng, 3, &reference_shape(), 1.0, true),
-        &info(),
-    );
+        &model_info("{}"),
+    )
+    .unwrap();
     assert_eq!(
         load_state_space::<NX, NU, H, 0>(&ff)
             .map(|_| ())
@@ -307,9 +321,11 @@ fn model_file_round_trip_and_rejections() {
     let mut pn = p.clone();
     pn[40] = f64::NAN;
     assert_eq!(
-        load_state_space::<NX, NU, H, 0>(&state_space_to_bytes(NX, NU, H, 6, &pn, &info()))
-            .map(|_| ())
-            .unwrap_err(),
+        load_state_space::<NX, NU, H, 0>(
+            &state_space_to_bytes(sh(NX, NU, H, 0, 6), &pn, &info()).unwrap()
+        )
+        .map(|_| ())
+        .unwrap_err(),
         LoadError::Network(NetError::NonFinite { index: 40 })
     );
 }
@@ -319,18 +335,17 @@ fn model_file_round_trip_and_rejections() {
 const TRAINED: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
 
 fn trained_f64(m: &StateSpace<f32, 9, 4, 32, 32>) -> StateSpace<f64, 9, 4, 32, 32> {
-    let (nx, nu, h, n_out) = m.shape();
-    let mut flat = vec![0.0f32; state_space_param_count(nx, nu, h)];
+    let mut flat = vec![0.0f32; m.param_count()];
     m.to_flat(&mut flat).unwrap();
     let p: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
-    StateSpace::from_flat(nx, nu, h, n_out, m.dt() as f64, &p).unwrap()
+    StateSpace::from_flat(m.shape(), m.dt() as f64, &p).unwrap()
 }
 
 #[test]
 fn trained_model_f32_agrees_with_f64_over_10000_steps() {
     let mut a = load_state_space::<9, 4, 32, 32>(TRAINED).unwrap().model;
     let mut b = trained_f64(&a);
-    assert_eq!(a.shape(), (8, 3, 32, 6));
+    assert_eq!(a.shape(), sh(8, 3, 32, 0, 6));
     a.set_state(&[0.0; 8]).unwrap();
     b.set_state(&[0.0; 8]).unwrap();
     let mut rng = Lcg(21);

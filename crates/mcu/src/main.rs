@@ -203,7 +203,7 @@ mod image {
         };
         let _ = writeln!(out, "BOOT ss model {} bytes", SS_MODEL.len());
         let mut y = [0.0f32; 6];
-        let nx = ss.shape().0;
+        let nx = ss.shape().nx;
         let _ = ss.set_state(&onboard::ss_rest_state(nx)[..nx]);
         let x = core::hint::black_box([230.0f32, -60.0, 40.0]);
         bench_ss_begin();

@@ -39,7 +39,7 @@
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
-use dynnet::{RefNetwork, StateSpace};
+use dynnet::RefNetwork;
 
 /// Stick deflections, each in [−1, 1].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -190,7 +190,7 @@ pub type Net = RefNetwork<f32>;
 /// The state-space model type the controller runs (capacity: 9 states —
 /// u v w p q r and the gravity direction g_x g_y g_z —, 4 inputs, one or
 /// two hidden layers of up to 32 neurons).
-pub type SsNet = StateSpace<f32, 9, 4, 32, 32>;
+pub type SsNet = dynnet::McuStateSpace<f32>;
 
 /// States of a state-space model the controller flies: the six velocities,
 /// optionally followed by roll and pitch (8, older models) or by the
@@ -351,6 +351,12 @@ pub fn ned_to_body(att: &[f32; 3], v: &[f32; 3]) -> [f32; 3] {
     rotate_t(&rotation(att), v)
 }
 
+/// The inputs a model must have, in this order, for the controller to
+/// fly it (the model file's input names).
+pub const MODEL_INPUTS: [&str; 3] = ["tau_x", "tau_z", "tau_n"];
+/// The outputs a model must have, in this order.
+pub const MODEL_OUTPUTS: [&str; 6] = ["u", "v", "w", "p", "q", "r"];
+
 impl<'n> Controller<'n> {
     /// A controller with the model file `model` (e.g. `include_bytes!`) of
     /// either kind, loaded into `storage` (start it as
@@ -359,26 +365,25 @@ impl<'n> Controller<'n> {
     /// optionally φ θ). An invalid or unsuitable model is not an error: the
     /// controller runs without aiding and reports [`flags::MODEL_INVALID`].
     pub fn new(config: Config, storage: &'n mut ModelStorage, model: &[u8]) -> Controller<'n> {
-        const OUTPUTS: &str = "u,v,w,p,q,r";
         let ModelStorage {
             network,
             state_space,
         } = storage;
-        let model = match dynnet::load_into(model, network) {
-            Ok(_) if network.n_inputs() == 3 && network.n_outputs() == 6 => {
-                Some(Model::Network(network))
-            }
-            Err(dynnet::LoadError::WrongKind { .. }) => {
+        let names_fit = |meta: &dynnet::ModelMeta<'_>| {
+            meta.inputs_are(&MODEL_INPUTS) && meta.outputs_are(&MODEL_OUTPUTS)
+        };
+        // One decode to find the kind, then the matching in-place loader.
+        let model = match dynnet::model::kind_of(model) {
+            Ok(dynnet::model::KIND_DYNAMIC) => match dynnet::load_into(model, network) {
+                Ok(meta) if names_fit(&meta) => Some(Model::Network(network)),
+                _ => None,
+            },
+            Ok(dynnet::model::KIND_STATE_SPACE) => {
                 match dynnet::load_state_space_into(model, state_space) {
-                    Ok(meta) => {
-                        let (nx, nu, _, n_out) = state_space.shape();
-                        let ok = nu == 3
-                            && n_out == 6
-                            && meta.output_names == OUTPUTS
-                            && SS_STATES.contains(&nx);
-                        ok.then_some(Model::StateSpace(state_space))
+                    Ok(meta) if names_fit(&meta) && SS_STATES.contains(&state_space.shape().nx) => {
+                        Some(Model::StateSpace(state_space))
                     }
-                    Err(_) => None,
+                    _ => None,
                 }
             }
             _ => None,
@@ -553,7 +558,7 @@ impl<'n> Controller<'n> {
                 have_net = net.step(&tau, &mut net_nu).is_ok();
             }
             Some(Model::StateSpace(m)) => {
-                let nx = m.shape().0;
+                let nx = m.shape().nx;
                 if !started {
                     let rest = ss_rest_state(nx);
                     let _ = m.set_state(&rest[..nx]);

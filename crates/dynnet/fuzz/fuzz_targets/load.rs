@@ -9,7 +9,12 @@ use libfuzzer_sys::fuzz_target;
 static CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
 fn check(data: &[u8]) {
-    if let Ok(m) = dynnet::load::<2, 16, 160, 1>(data) {
+    // The one loader agrees with the kind-specific ones.
+    let any = dynnet::McuModel::load(data);
+    let net = dynnet::load::<2, 16, 160, 1>(data);
+    let ss = dynnet::load_state_space::<9, 4, 32, 32>(data);
+    assert_eq!(any.is_ok(), net.is_ok() || ss.is_ok());
+    if let Ok(m) = net {
         let mut net = m.network;
         let n_in = net.n_inputs();
         let n_out = net.n_outputs();
@@ -21,15 +26,15 @@ fn check(data: &[u8]) {
             assert!(y[..n_out].iter().all(|v| v.is_finite()));
         }
     }
-    if let Ok(m) = dynnet::load_state_space::<9, 4, 32, 32>(data) {
+    if let Ok(m) = ss {
         let mut ss = m.model;
-        let (nx, nu, _, n_out) = ss.shape();
+        let dynnet::StateSpaceShape { nx, nu, n_out, .. } = ss.shape();
         let mut y = [0.0f32; 8];
-        let mut fused = [0.5f32; 8];
+        let mut fused = [0.5f32; 9];
         let u = [100.0f32, -50.0, 20.0, 1.0];
         for k in 0..64 {
             if k == 10 {
-                let _ = ss.set_state(&[1e30f32; 8][..nx]);
+                let _ = ss.set_state(&[1e30f32; 9][..nx]);
             }
             ss.step(&u[..nu], &mut y[..n_out]).unwrap();
             assert!(y[..n_out].iter().all(|v| v.is_finite()));

@@ -130,12 +130,11 @@ pub fn operator_input(rng: &mut Lcg, n: usize, scale: [f64; 3]) -> Vec<[f64; 3]>
 /// velocities, 10 Hz) with the given metadata.
 pub fn model_info(metadata: &str) -> ModelInfo {
     ModelInfo {
-        sample_time: 0.1,
-        input_names: vec!["tau_x".into(), "tau_z".into(), "tau_n".into()],
-        output_names: ["u", "v", "w", "p", "q", "r"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
-        metadata: metadata.into(),
+        notes: metadata.into(),
+        ..ModelInfo::named(
+            0.1,
+            &["tau_x", "tau_z", "tau_n"],
+            &["u", "v", "w", "p", "q", "r"],
+        )
     }
 }

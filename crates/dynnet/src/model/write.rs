@@ -1,0 +1,186 @@
+//! Writing model files (feature `std`, for the trainer).
+
+use super::*;
+use crate::StateSpaceShape;
+extern crate std;
+use std::string::String;
+use std::vec::Vec;
+
+/// One input or output as the trainer describes it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ChannelInfo {
+    /// Column name.
+    pub name: String,
+    /// SI unit text, `"1"` dimensionless, `""` unknown.
+    pub unit: String,
+    /// Smallest and largest training value.
+    pub range: Option<[f32; 2]>,
+}
+
+impl ChannelInfo {
+    /// A channel with only a name.
+    pub fn named(name: &str) -> Self {
+        ChannelInfo {
+            name: name.into(),
+            ..Default::default()
+        }
+    }
+}
+
+/// Everything a model file holds besides the model.
+#[derive(Debug, Clone, Default)]
+pub struct ModelInfo {
+    /// Sample time, s.
+    pub sample_time: f32,
+    /// The inputs, in the model's order.
+    pub inputs: Vec<ChannelInfo>,
+    /// The outputs, in the model's order.
+    pub outputs: Vec<ChannelInfo>,
+    /// A state-space model's state names, outputs first (empty for the
+    /// network).
+    pub states: Vec<String>,
+    /// How the current entered training.
+    pub current: CurrentUse,
+    /// Free-text training record (JSON by convention).
+    pub notes: String,
+}
+
+impl ModelInfo {
+    /// Names only (units unknown, no ranges), no states, no notes.
+    pub fn named(sample_time: f32, inputs: &[&str], outputs: &[&str]) -> Self {
+        ModelInfo {
+            sample_time,
+            inputs: inputs.iter().map(|n| ChannelInfo::named(n)).collect(),
+            outputs: outputs.iter().map(|n| ChannelInfo::named(n)).collect(),
+            ..Default::default()
+        }
+    }
+}
+
+/// Why a model could not be encoded.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum EncodeError {
+    /// More inputs, outputs or states than a file may name.
+    TooManyChannels {
+        /// `"inputs"`, `"outputs"` or `"states"`.
+        field: &'static str,
+        /// How many were given.
+        got: usize,
+    },
+    /// A layer width, input count or filter order above 255.
+    ShapeTooLarge,
+}
+
+impl core::fmt::Display for EncodeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            EncodeError::TooManyChannels { field, got } => write!(
+                f,
+                "{got} {field}: a model file names at most {MAX_CHANNELS}"
+            ),
+            EncodeError::ShapeTooLarge => {
+                write!(f, "a layer width, input count or order above 255")
+            }
+        }
+    }
+}
+
+impl core::error::Error for EncodeError {}
+
+fn byte(v: usize) -> Result<u8, EncodeError> {
+    u8::try_from(v).map_err(|_| EncodeError::ShapeTooLarge)
+}
+
+/// Encodes a state-space model (kind 1) from its shape and runtime
+/// parameters (rounded to `f32`).
+pub fn state_space_to_bytes(
+    shape: StateSpaceShape,
+    params: &[f64],
+    info: &ModelInfo,
+) -> Result<Vec<u8>, EncodeError> {
+    let StateSpaceShape {
+        nx,
+        nu,
+        h,
+        h2,
+        n_out,
+    } = shape;
+    let mut layers = std::vec![byte(nx)?, byte(nu)?, byte(h)?, byte(n_out)?];
+    if h2 > 0 {
+        layers.push(byte(h2)?);
+    }
+    encode(KIND_STATE_SPACE, nu, &layers, params, info)
+}
+
+/// Encodes a network from its shape and runtime parameters (rounded to
+/// `f32`). The result loads with [`load`] into any network whose capacity
+/// fits the shape.
+pub fn to_bytes(
+    n_inputs: usize,
+    shapes: &[LayerShape],
+    params: &[f64],
+    info: &ModelInfo,
+) -> Result<Vec<u8>, EncodeError> {
+    let mut layers = Vec::with_capacity(3 * shapes.len());
+    for s in shapes {
+        layers.extend_from_slice(&[s.width, s.order, s.activation as u8]);
+    }
+    encode(KIND_DYNAMIC, n_inputs, &layers, params, info)
+}
+
+fn channels<'a>(
+    field: &'static str,
+    given: &'a [ChannelInfo],
+) -> Result<Channels<'a>, EncodeError> {
+    let mut out = Channels::new();
+    for c in given {
+        out.push(Channel {
+            name: &c.name,
+            unit: &c.unit,
+            range: c.range,
+        })
+        .map_err(|_| EncodeError::TooManyChannels {
+            field,
+            got: given.len(),
+        })?;
+    }
+    Ok(out)
+}
+
+fn encode(
+    kind: u8,
+    n_inputs: usize,
+    layers: &[u8],
+    params: &[f64],
+    info: &ModelInfo,
+) -> Result<Vec<u8>, EncodeError> {
+    let mut pbytes = Vec::with_capacity(4 * params.len());
+    for p in params {
+        pbytes.extend_from_slice(&(*p as f32).to_le_bytes());
+    }
+    let mut states = heapless::Vec::new();
+    for s in &info.states {
+        states
+            .push(s.as_str())
+            .map_err(|_| EncodeError::TooManyChannels {
+                field: "states",
+                got: info.states.len(),
+            })?;
+    }
+    let wire = Wire {
+        magic: MAGIC,
+        version: VERSION,
+        kind,
+        sample_time: info.sample_time,
+        n_inputs: byte(n_inputs)?,
+        layers,
+        inputs: channels("inputs", &info.inputs)?,
+        outputs: channels("outputs", &info.outputs)?,
+        states,
+        current: info.current as u8,
+        params: &pbytes,
+        notes: &info.notes,
+    };
+    // Serialising into a Vec cannot fail for this struct.
+    Ok(postcard::to_stdvec_crc32(&wire, CRC.digest()).unwrap_or_default())
+}
