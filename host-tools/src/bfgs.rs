@@ -52,10 +52,29 @@ pub enum Stop {
     MaxIters,
     /// Wall-clock limit.
     Time,
-    /// The observer asked to stop (early stop, Ctrl-C).
+    /// The observer asked to stop.
     Observer,
     /// No acceptable step along the search direction.
     LineSearch,
+    /// No better validation cost for `patience` iterations.
+    Patience,
+    /// The stop flag was set (Ctrl-C).
+    Interrupted,
+}
+
+impl std::fmt::Display for Stop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Stop::Gradient => "gradient below tolerance",
+            Stop::CostChange => "cost no longer changing",
+            Stop::MaxIters => "iteration limit",
+            Stop::Time => "time limit",
+            Stop::Observer => "stopped by the caller",
+            Stop::LineSearch => "no acceptable step along the search direction",
+            Stop::Patience => "early stop on validation (patience)",
+            Stop::Interrupted => "interrupted (Ctrl-C)",
+        })
+    }
 }
 
 /// What the observer sees after each iteration.

@@ -5,13 +5,11 @@ use crate::bfgs::Method;
 use crate::bfgs::Settings;
 use crate::data::{write_csv, ALL_COLUMNS};
 use crate::excitation::{generate, Excitation};
-use crate::pipeline::TrainOptions;
-use crate::pipeline::{
-    load_sequences, model_bytes, scores, train, CurrentMode, Resample, TrainReport,
-};
+use crate::pipeline::{load_sequences, model_bytes, scores, CurrentMode, Resample};
 use crate::progress::Progress;
 use crate::simulate::{run, CurrentSpec, InputRow, SimConfig};
 use crate::train::{Arch, Norm, Problem, Sequence};
+use crate::trainer::{train, TrainOptions, TrainReport};
 use anyhow::{bail, Context, Result};
 use dynnet::{Activation, LayerShape};
 use std::path::{Path, PathBuf};
@@ -281,6 +279,20 @@ impl NetArgs {
     }
 }
 
+/// A command stopped by Ctrl-C: what it kept. `rovnet` exits with 130
+/// (128 + SIGINT) for it, so a script can tell an interrupted run from a
+/// finished one.
+#[derive(Debug)]
+pub struct Interrupted(pub String);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "interrupted (Ctrl-C): {}", self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
 /// A flag set by Ctrl-C (SIGINT): training stops after the current
 /// iteration and still writes the best model so far.
 fn stop_flag() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
@@ -327,7 +339,7 @@ fn fit_and_score(
     let norm = Norm::from_data(&train_seqs);
     let (arx, arx_sel) = Arx::select(&train_seqs, &val_seqs, &norm, net.arx_orders);
     eprintln!("baseline: {}", arx_sel.describe());
-    let pr = Problem {
+    let mut pr = Problem {
         arch: arch.clone(),
         norm: norm.clone(),
         seqs: train_seqs,
@@ -351,14 +363,8 @@ fn fit_and_score(
     );
     let mut progress = Progress::new((net.iters() * net.restarts.max(1)) as u64, "train");
     let opts = net.options(&pr.arch, &pr.seqs);
-    let (theta, report) = train(&pr, val.as_ref(), &opts, &mut progress)?;
-    eprintln!(
-        "BFGS: {} iterations in {:.1} s, stopped on {:?}, final cost {:.6}",
-        report.iterations,
-        report.seconds,
-        report.stop,
-        report.cost.last().copied().unwrap_or(f64::NAN)
-    );
+    let (theta, report) = train(&mut pr, val.as_ref(), &opts, None, &mut progress)?;
+    eprintln!("{}", report.summary());
     let p = pr.runtime(&theta);
     let preds: Vec<Vec<Vec<f64>>> = test_seqs.iter().map(|s| pr.simulate(&p, &s.x)).collect();
     let (fit_net, rmse_net) = scores(test_seqs, &preds, outputs.len());
@@ -531,13 +537,6 @@ fn ss_stability(
     )
 }
 
-/// Whether Ctrl-C asked the training to stop.
-fn interrupted(o: &TrainOptions) -> bool {
-    o.stop_flag
-        .as_ref()
-        .is_some_and(|f| f.load(std::sync::atomic::Ordering::SeqCst))
-}
-
 /// An error when `st` failed the boundedness check, unless `allow`.
 fn require_bounded(st: &crate::eval::Stability, text: &str, allow: bool) -> Result<()> {
     if !st.bounded {
@@ -615,6 +614,20 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
     }
     println!("{}", table(&outputs, &o));
     println!("wrote {} and {}", a.out.display(), report.display());
+    interrupted_error(&o.report, &a.out)
+}
+
+/// After a training stopped by Ctrl-C: an [`Interrupted`] error (exit
+/// 130) naming the model that holds the best parameters so far.
+fn interrupted_error(report: &TrainReport, model: &Path) -> Result<()> {
+    if report.interrupted {
+        return Err(Interrupted(format!(
+            "training stopped after {} iterations; {} holds the best parameters so far",
+            report.iterations,
+            model.display()
+        ))
+        .into());
+    }
     Ok(())
 }
 
@@ -795,6 +808,13 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     let o = fit_and_score(
         &net, &inputs, &outputs, train_seqs, val_seqs, &test_seqs, dt, &model, &signals, meta,
     )?;
+    if o.report.interrupted {
+        return Err(Interrupted(format!(
+            "the demo stopped while training the network ({} holds the best so far); no report was written",
+            model.display()
+        ))
+        .into());
+    }
     let training = serde_json::json!({"training": o.report});
     let train_json = a.out.join("training.json");
     crate::atomic::write_bytes(
@@ -834,6 +854,13 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         &ss_model.with_extension("json"),
         serde_json::to_string_pretty(&serde_json::json!({"training": ss_report}))?.as_bytes(),
     )?;
+    if ss_report.interrupted {
+        return Err(Interrupted(format!(
+            "the demo stopped while training the state-space model ({} holds the best so far); no report was written",
+            ss_model.display()
+        ))
+        .into());
+    }
     eprintln!(
         "[{:5.1} s] evaluating both models and ARX on the test maneuvers (free run, 10 s and 60 s horizons, 30-min boundedness), drawing figures",
         start.elapsed().as_secs_f64()
@@ -1043,21 +1070,10 @@ fn fit_state_space(
         (net.iters() * windows.len() * net.restarts.max(1)) as u64,
         "train",
     );
-    let (mut theta, mut report) = crate::ss_train::train(
-        &mut pr,
-        val_pr.as_ref(),
-        &windows,
-        &opts,
-        None,
-        &mut progress,
-    )?;
-    eprintln!(
-        "BFGS: {} iterations in {:.1} s, stopped on {:?}, final cost {:.6}",
-        report.iterations,
-        report.seconds,
-        report.stop,
-        report.cost.last().copied().unwrap_or(f64::NAN)
-    );
+    pr.schedule = windows.clone();
+    let (mut theta, mut report) =
+        crate::trainer::train(&mut pr, val_pr.as_ref(), &opts, None, &mut progress)?;
+    eprintln!("{}", report.summary());
     let mut meta = metadata;
     let n_out = outputs.len();
     let shape = dynnet::StateSpaceShape {
@@ -1107,15 +1123,23 @@ fn fit_state_space(
     };
     let last = [*windows.last().unwrap_or(&1e9)];
     for hold_s in [120.0, 600.0, st.seconds] {
-        if st.bounded || interrupted(&opts) {
+        if st.bounded || opts.interrupted() {
             break;
         }
         eprintln!(
             "the model is {text}: continuing the last stage with a penalty on {hold_s:.0}-s free runs at zero and full ± input"
         );
         pr.add_holds(&crate::eval::rest_state(&states), hold_s, 0.8);
-        let (t2, r2) =
-            crate::ss_train::train(&mut pr, None, &last, &repair, Some(&theta), &mut progress)?;
+        let (t2, r2) = {
+            pr.schedule = last.to_vec();
+            crate::trainer::train::<_, crate::ss_train::StateProblem>(
+                &mut pr,
+                None,
+                &repair,
+                Some(&theta),
+                &mut progress,
+            )?
+        };
         eprintln!(
             "repair: {} iterations in {:.1} s, final penalised cost {:.6}",
             r2.iterations,
@@ -1129,6 +1153,8 @@ fn fit_state_space(
         report.iterations += r2.iterations;
         report.seconds += r2.seconds;
         report.stop = r2.stop;
+        report.interrupted |= r2.interrupted;
+        report.stage_starts.push(report.cost.len());
         report.cost.extend(&r2.cost);
         meta["repaired"] = true.into();
         bytes = build(&pr.runtime(&theta), &report, &mut meta)?;
@@ -1176,5 +1202,5 @@ fn train_state_space(
         .unwrap_or_else(|| a.out.with_extension("json"));
     crate::atomic::write_bytes(&rp, serde_json::to_string_pretty(&json)?.as_bytes())?;
     println!("wrote {} and {}", a.out.display(), rp.display());
-    Ok(())
+    interrupted_error(&report, &a.out)
 }

@@ -18,4 +18,5 @@ pub mod signals;
 pub mod simulate;
 pub mod ss_train;
 pub mod train;
+pub mod trainer;
 pub mod vehicle_file;

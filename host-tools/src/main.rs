@@ -34,6 +34,10 @@ fn main() {
         Command::Demo(a) => host_tools::cli_train::demo(a),
     };
     if let Err(e) = result {
+        if let Some(i) = e.downcast_ref::<host_tools::cli_train::Interrupted>() {
+            eprintln!("{i}");
+            std::process::exit(130);
+        }
         // One line, no backtrace: the message says what and where.
         eprintln!("error: {e:#}");
         std::process::exit(1);

@@ -1,13 +1,9 @@
 //! From CSV logs to a trained, evaluated, exported model: data selection,
 //! metrics (`SPEC.md` §7), the training loop with progress, model export.
 
-use crate::bfgs::{Method, Settings, State, Stop};
-
 use crate::data::{read_table, CURRENT_COLUMNS};
-use crate::progress::Progress;
 use crate::train::{Problem, Sequence};
 use anyhow::{bail, Result};
-use std::path::Path;
 
 /// How the ocean current enters the identification.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
@@ -381,252 +377,6 @@ pub fn scores(seqs: &[Sequence], preds: &[Vec<Vec<f64>>], n_out: usize) -> (Vec<
     )
 }
 
-/// Training result.
-#[derive(Debug, serde::Serialize)]
-pub struct TrainReport {
-    /// Trainable parameters.
-    pub n_params: usize,
-    /// BFGS iterations of the chosen run.
-    pub iterations: usize,
-    /// Why the chosen run stopped.
-    pub stop: Stop,
-    /// Cost per iteration (training) of the chosen run.
-    pub cost: Vec<f64>,
-    /// Validation cost per iteration of the chosen run.
-    pub val_cost: Vec<f64>,
-    /// Wall time, s (all restarts).
-    pub seconds: f64,
-    /// Seed of the chosen run.
-    pub seed: u64,
-    /// Which restart was chosen (best validation cost).
-    pub restart: usize,
-    /// Best validation cost of each restart.
-    pub restart_val_costs: Vec<f64>,
-}
-
-/// How to train.
-#[derive(Clone, Debug)]
-pub struct TrainOptions {
-    /// Solver settings.
-    pub settings: Settings,
-    /// BFGS or L-BFGS.
-    pub method: Method,
-    /// Seed of the first restart; restart r uses seed + r.
-    pub seed: u64,
-    /// Early stop after this many iterations without a better validation cost.
-    pub patience: usize,
-    /// Number of seeded restarts (≥ 1).
-    pub restarts: usize,
-    /// Checkpoint file, written atomically every `checkpoint_every` iterations.
-    pub checkpoint: Option<std::path::PathBuf>,
-    /// Iterations between checkpoints.
-    pub checkpoint_every: usize,
-    /// Resume from the checkpoint file.
-    pub resume: bool,
-    /// Identifies data + architecture + options; a checkpoint of another
-    /// problem is refused.
-    pub fingerprint: String,
-    /// Set (e.g. by Ctrl-C) to stop cleanly after the current iteration.
-    pub stop_flag: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
-}
-
-#[derive(Debug, serde::Serialize, serde::Deserialize)]
-struct Run {
-    seed: u64,
-    state: State,
-    costs: Vec<f64>,
-    vals: Vec<f64>,
-    best_val: f64,
-    best_theta: Vec<f64>,
-    since_best: usize,
-    stop: Option<Stop>,
-}
-
-#[derive(Debug, serde::Serialize, serde::Deserialize)]
-struct Checkpoint {
-    format: u32,
-    fingerprint: String,
-    finished: Vec<Run>,
-    current: Option<Run>,
-}
-
-fn new_run<F: FnMut(&[f64]) -> (f64, Vec<f64>)>(
-    f: &mut F,
-    problem: &Problem,
-    seed: u64,
-    method: Method,
-) -> Run {
-    let theta0 = problem.init(seed);
-    let state = State::new(f, theta0.clone(), method);
-    Run {
-        seed,
-        state,
-        costs: vec![],
-        vals: vec![],
-        best_val: f64::INFINITY,
-        best_theta: theta0,
-        since_best: 0,
-        stop: None,
-    }
-}
-
-/// What a checkpoint file holds besides the runs: the fingerprint of its
-/// problem.
-pub(crate) trait Fingerprinted {
-    /// The problem's fingerprint ([`TrainOptions::fingerprint`]).
-    fn fingerprint(&self) -> &str;
-}
-
-impl Fingerprinted for Checkpoint {
-    fn fingerprint(&self) -> &str {
-        &self.fingerprint
-    }
-}
-
-/// Reads `o.checkpoint` for `--resume` (a checkpoint of `what`), refusing
-/// one of another problem; returns it and its path.
-pub(crate) fn read_checkpoint<'o, C: serde::de::DeserializeOwned + Fingerprinted>(
-    o: &'o TrainOptions,
-    what: &str,
-) -> Result<(C, &'o Path)> {
-    let path = o
-        .checkpoint
-        .as_ref()
-        .ok_or_else(|| anyhow::anyhow!("--resume needs --checkpoint FILE"))?;
-    let bytes = std::fs::read(path)
-        .map_err(|e| anyhow::anyhow!("cannot read checkpoint {}: {e}", path.display()))?;
-    let c: C = serde_json::from_slice(&bytes)
-        .map_err(|e| anyhow::anyhow!("{}: not a {what} checkpoint: {e}", path.display()))?;
-    if c.fingerprint() != o.fingerprint {
-        bail!(
-            "{}: the checkpoint is of another problem (data, model or options differ)",
-            path.display()
-        );
-    }
-    Ok((c, path))
-}
-
-/// Writes the checkpoint to `o.checkpoint` (if set), atomically.
-pub(crate) fn save_checkpoint<C: serde::Serialize>(o: &TrainOptions, ck: &C) -> Result<()> {
-    if let Some(path) = &o.checkpoint {
-        crate::atomic::write_bytes(path, &serde_json::to_vec(ck)?)?;
-    }
-    Ok(())
-}
-
-/// Trains with BFGS (or L-BFGS), keeping the parameters of the best
-/// validation cost, over seeded restarts; checkpoints and resumes.
-pub fn train(
-    problem: &Problem,
-    val: Option<&Problem>,
-    o: &TrainOptions,
-    progress: &mut Progress,
-) -> Result<(Vec<f64>, TrainReport)> {
-    use std::sync::atomic::Ordering;
-    let start = std::time::Instant::now();
-    let mut f = |t: &[f64]| problem.cost_grad(t);
-    let mut ck = Checkpoint {
-        format: 1,
-        fingerprint: o.fingerprint.clone(),
-        finished: vec![],
-        current: None,
-    };
-    if o.resume {
-        let (c, path): (Checkpoint, _) = read_checkpoint(o, "rovnet")?;
-        progress.println(&format!(
-            "resuming from {}: restart {}, iteration {}",
-            path.display(),
-            c.finished.len(),
-            c.current.as_ref().map(|r| r.state.iter).unwrap_or(0)
-        ));
-        ck = c;
-    }
-    let save = |ck: &Checkpoint| save_checkpoint(o, ck);
-    let total_iters = (o.settings.max_iters * o.restarts.max(1)) as u64;
-    let mut interrupted = false;
-    while ck.finished.len() < o.restarts.max(1) && !interrupted {
-        let r = ck.finished.len();
-        let mut run = match ck.current.take() {
-            Some(run) => run,
-            None => new_run(&mut f, problem, o.seed + r as u64, o.method),
-        };
-        loop {
-            if start.elapsed().as_secs_f64() > o.settings.time_limit {
-                run.stop = Some(Stop::Time);
-                break;
-            }
-            if let Some(stop) = run.state.step(&mut f, &o.settings) {
-                run.stop = Some(stop);
-                break;
-            }
-            let it = run.state.iter;
-            run.costs.push(run.state.f);
-            let vc = val.map(|v| v.cost(&run.state.x)).unwrap_or(run.state.f);
-            run.vals.push(vc);
-            if vc < run.best_val {
-                run.best_val = vc;
-                run.best_theta = run.state.x.clone();
-                run.since_best = 0;
-            } else {
-                run.since_best += 1;
-            }
-            progress.set(
-                (r * o.settings.max_iters + it) as u64,
-                &format!(
-                    "restart {}/{} iter {it} cost {:.5} val {vc:.5}",
-                    r + 1,
-                    o.restarts.max(1),
-                    run.state.f
-                ),
-            );
-            if run.since_best >= o.patience {
-                run.stop = Some(Stop::Observer);
-                break;
-            }
-            if o.stop_flag
-                .as_ref()
-                .is_some_and(|s| s.load(Ordering::SeqCst))
-            {
-                run.stop = Some(Stop::Observer);
-                interrupted = true;
-                break;
-            }
-            if o.checkpoint.is_some() && it % o.checkpoint_every.max(1) == 0 {
-                ck.current = Some(run);
-                save(&ck)?;
-                run = ck.current.take().unwrap_or_else(|| unreachable!());
-            }
-        }
-        ck.finished.push(run);
-        if !interrupted {
-            save(&ck)?;
-        }
-    }
-    progress.set(total_iters, "done");
-    progress.finish();
-    if interrupted {
-        progress.println("interrupted: writing the best model so far");
-    }
-    let (best_i, best) = ck
-        .finished
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.best_val.total_cmp(&b.1.best_val))
-        .ok_or_else(|| anyhow::anyhow!("no training run finished"))?;
-    let report = TrainReport {
-        n_params: problem.n_params(),
-        iterations: best.state.iter,
-        stop: best.stop.unwrap_or(Stop::Observer),
-        cost: best.costs.clone(),
-        val_cost: best.vals.clone(),
-        seconds: start.elapsed().as_secs_f64(),
-        seed: best.seed,
-        restart: best_i,
-        restart_val_costs: ck.finished.iter().map(|r| r.best_val).collect(),
-    };
-    Ok((best.best_theta.clone(), report))
-}
-
 /// The model file's bytes, validated as the controller would load them.
 pub fn model_bytes(
     problem: &Problem,
@@ -646,6 +396,8 @@ pub fn model_bytes(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bfgs::{Method, Settings};
+    use crate::progress::Progress;
     use crate::train::{Arch, Norm};
 
     #[test]
@@ -856,13 +608,13 @@ mod tests {
         let mut norm = Norm::from_data(train_s);
         norm.in_mean = teacher.norm.in_mean.clone();
         norm.in_std = teacher.norm.in_std.clone();
-        let pr = Problem {
+        let mut pr = Problem {
             arch,
             norm,
             seqs: train_s.to_vec(),
             burn_in: 0,
         };
-        let o = TrainOptions {
+        let o = crate::trainer::TrainOptions {
             settings: Settings {
                 max_iters: 1500,
                 grad_tol: 1e-10,
@@ -879,7 +631,9 @@ mod tests {
             fingerprint: String::new(),
             stop_flag: None,
         };
-        let (theta, report) = train(&pr, None, &o, &mut Progress::hidden()).unwrap();
+        let (theta, report) =
+            crate::trainer::train::<_, Problem>(&mut pr, None, &o, None, &mut Progress::hidden())
+                .unwrap();
         let p = pr.runtime(&theta);
         let preds: Vec<Vec<Vec<f64>>> = test_s.iter().map(|s| pr.simulate(&p, &s.x)).collect();
         let (fit, _) = scores(test_s, &preds, 2);

@@ -11,12 +11,14 @@ pub struct Progress {
     label: String,
     len: u64,
     next_log: u64,
+    last_log: Option<Instant>,
     start: Instant,
     quiet: bool,
 }
 
 impl Progress {
-    /// A bar (terminal) or plain lines at every 10 % (otherwise).
+    /// A bar (terminal) or plain lines at every 10 % and at least every
+    /// 30 s (otherwise).
     pub fn new(len: u64, label: &str) -> Progress {
         let bar = if std::io::stderr().is_terminal() {
             let b = indicatif::ProgressBar::new(len);
@@ -37,6 +39,7 @@ impl Progress {
             label: label.to_string(),
             len: len.max(1),
             next_log: 0,
+            last_log: None,
             start: Instant::now(),
             quiet: false,
         }
@@ -62,7 +65,11 @@ impl Progress {
             b.set_message(msg.to_string());
         } else if pos >= self.next_log && self.start.elapsed().as_secs_f64() > 0.5
             || pos >= self.len && self.next_log <= self.len
+            || self
+                .last_log
+                .is_some_and(|t| t.elapsed().as_secs_f64() >= 30.0)
         {
+            self.last_log = Some(Instant::now());
             eprintln!(
                 "{}: {:>3}% {}",
                 self.label,

@@ -8,7 +8,6 @@
 //! normalisation and the per-state scale `S` (the standard deviation of the
 //! one-step change per second, from the training data) are fixed.
 
-use crate::bfgs::{State, Stop};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -50,6 +49,9 @@ pub struct StateProblem {
     pub seqs: Vec<StateSequence>,
     /// Window length in samples (the whole sequence if longer).
     pub window: usize,
+    /// The training schedule: window lengths in seconds, one stage each
+    /// (≥ 1e9 s: the whole sequence). Empty: one stage at `window`.
+    pub schedule: Vec<f64>,
     /// Hold runs: free runs from a rest state (`x[0]`) at constant inputs
     /// (`u`), penalised only where a state leaves [`StateProblem::bounds`]
     /// (a hinge, `½·((x̂ − clamp(x̂))/σ_x)²`): the penalty that keeps the
@@ -116,6 +118,7 @@ impl StateProblem {
             fixed,
             seqs,
             window,
+            schedule: vec![],
             holds: vec![],
             bounds: vec![],
         }
@@ -481,6 +484,50 @@ struct Buffers {
     hids2: Vec<f64>,
 }
 
+impl StateProblem {
+    /// Window length in samples of a stage given in seconds (≥ 1e9 s: the
+    /// whole sequence).
+    fn stage_window(&self, seconds: f64) -> usize {
+        if seconds >= 1e9 {
+            usize::MAX / 4
+        } else {
+            ((seconds / self.dt).round() as usize).max(2)
+        }
+    }
+}
+
+/// The state-space model trains through the one trainer, one stage per
+/// window length of [`StateProblem::schedule`] (e.g. 6 s → 30 s → whole
+/// sequence), each starting from the previous stage's result.
+impl crate::trainer::Objective for StateProblem {
+    fn n_params(&self) -> usize {
+        StateProblem::n_params(self)
+    }
+    fn init(&self, seed: u64) -> Vec<f64> {
+        StateProblem::init(self, seed)
+    }
+    fn cost(&self, theta: &[f64]) -> f64 {
+        StateProblem::cost(self, theta)
+    }
+    fn cost_grad(&self, theta: &[f64]) -> (f64, Vec<f64>) {
+        StateProblem::cost_grad(self, theta)
+    }
+    fn stages(&self) -> usize {
+        self.schedule.len().max(1)
+    }
+    fn set_stage(&mut self, stage: usize) {
+        if let Some(w) = self.schedule.get(stage) {
+            self.window = self.stage_window(*w);
+        }
+    }
+    fn stage_label(&self, stage: usize) -> String {
+        match self.schedule.get(stage) {
+            Some(w) if *w < 1e9 => format!("{} s windows", crate::pipeline::short(*w)),
+            _ => "whole-sequence windows".into(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -547,234 +594,4 @@ mod tests {
             );
         }
     }
-}
-
-/// One seeded run of the window schedule (checkpointed as a whole).
-#[derive(Debug, serde::Serialize, serde::Deserialize)]
-struct SsRun {
-    seed: u64,
-    /// Index into the window schedule.
-    stage: usize,
-    state: State,
-    costs: Vec<f64>,
-    vals: Vec<f64>,
-    best_val: f64,
-    best_theta: Vec<f64>,
-    since_best: usize,
-    stop: Option<Stop>,
-    /// Seconds spent in this run before a resume.
-    seconds: f64,
-}
-
-#[derive(Debug, serde::Serialize, serde::Deserialize)]
-struct SsCheckpoint {
-    format: u32,
-    kind: String,
-    fingerprint: String,
-    finished: Vec<SsRun>,
-    current: Option<SsRun>,
-}
-
-impl crate::pipeline::Fingerprinted for SsCheckpoint {
-    fn fingerprint(&self) -> &str {
-        &self.fingerprint
-    }
-}
-
-/// Window length in samples of a stage given in seconds (≥ 1e9 s: the
-/// whole sequence).
-fn stage_window(pr: &StateProblem, seconds: f64) -> usize {
-    if seconds >= 1e9 {
-        usize::MAX / 4
-    } else {
-        ((seconds / pr.dt).round() as usize).max(2)
-    }
-}
-
-/// Trains with BFGS over a growing window schedule (e.g. 6 s → 30 s →
-/// whole sequence): each stage starts from the previous stage's result and
-/// runs up to `o.settings.max_iters` iterations (or its share of the time
-/// limit). With validation data, the parameters of the best validation cost
-/// (free run of the whole validation sequences from their first measured
-/// state) are kept, and `o.patience` stops the last stage early. Seeded
-/// restarts, checkpoints, resume and Ctrl-C as for the paper's network
-/// ([`crate::pipeline::train`]). With `warm_start`, every restart begins at
-/// those parameters instead of a seeded initialisation (a warm start).
-pub fn train(
-    pr: &mut StateProblem,
-    val: Option<&StateProblem>,
-    windows_s: &[f64],
-    o: &crate::pipeline::TrainOptions,
-    warm_start: Option<&[f64]>,
-    progress: &mut crate::progress::Progress,
-) -> anyhow::Result<(Vec<f64>, crate::pipeline::TrainReport)> {
-    use anyhow::anyhow;
-    use std::sync::atomic::Ordering;
-    let start = std::time::Instant::now();
-    let stages = windows_s.len().max(1);
-    let windows: Vec<f64> = if windows_s.is_empty() {
-        vec![1e9]
-    } else {
-        windows_s.to_vec()
-    };
-    let restarts = o.restarts.max(1);
-    let mut ck = SsCheckpoint {
-        format: 1,
-        kind: "statespace".into(),
-        fingerprint: o.fingerprint.clone(),
-        finished: vec![],
-        current: None,
-    };
-    if o.resume {
-        let (c, path): (SsCheckpoint, _) =
-            crate::pipeline::read_checkpoint(o, "rovnet state-space")?;
-        progress.println(&format!(
-            "resuming from {}: restart {}, stage {}, iteration {}",
-            path.display(),
-            c.finished.len() + 1,
-            c.current.as_ref().map(|r| r.stage + 1).unwrap_or(1),
-            c.current.as_ref().map(|r| r.state.iter).unwrap_or(0)
-        ));
-        ck = c;
-    }
-    let save = |ck: &SsCheckpoint| crate::pipeline::save_checkpoint(o, ck);
-    let per_run = o.settings.time_limit / restarts as f64;
-    let iters_total = (o.settings.max_iters * stages * restarts) as u64;
-    let mut interrupted = false;
-    while ck.finished.len() < restarts && !interrupted {
-        let r = ck.finished.len();
-        let mut run = match ck.current.take() {
-            Some(run) => run,
-            None => {
-                let seed = o.seed + r as u64;
-                pr.window = stage_window(pr, windows[0]);
-                let theta0 = warm_start
-                    .map(<[f64]>::to_vec)
-                    .unwrap_or_else(|| pr.init(seed));
-                let state = State::new(&mut |t: &[f64]| pr.cost_grad(t), theta0.clone(), o.method);
-                SsRun {
-                    seed,
-                    stage: 0,
-                    state,
-                    costs: vec![],
-                    vals: vec![],
-                    best_val: f64::INFINITY,
-                    best_theta: theta0,
-                    since_best: 0,
-                    stop: None,
-                    seconds: 0.0,
-                }
-            }
-        };
-        let run_start = std::time::Instant::now();
-        let base = run.seconds;
-        let elapsed = || base + run_start.elapsed().as_secs_f64();
-        loop {
-            pr.window = stage_window(pr, windows[run.stage]);
-            let last = run.stage + 1 == stages;
-            let deadline = per_run * (run.stage + 1) as f64 / stages as f64;
-            let out_of_time = elapsed() > deadline;
-            let stop = if out_of_time {
-                Some(Stop::Time)
-            } else {
-                run.state
-                    .step(&mut |t: &[f64]| pr.cost_grad(t), &o.settings)
-            };
-            if let Some(stop) = stop {
-                if last {
-                    run.stop = Some(stop);
-                    break;
-                }
-                // Next stage: longer windows, from this stage's result.
-                run.stage += 1;
-                pr.window = stage_window(pr, windows[run.stage]);
-                let x = run.state.x.clone();
-                run.state = State::new(&mut |t: &[f64]| pr.cost_grad(t), x, o.method);
-                run.since_best = 0;
-                continue;
-            }
-            run.costs.push(run.state.f);
-            let vc = val.map(|v| v.cost(&run.state.x)).unwrap_or(run.state.f);
-            run.vals.push(vc);
-            // Without validation data, only whole-sequence costs compare.
-            let comparable = val.is_some() || last;
-            if comparable && vc < run.best_val {
-                run.best_val = vc;
-                run.best_theta = run.state.x.clone();
-                run.since_best = 0;
-            } else if last {
-                run.since_best += 1;
-            }
-            let it = run.state.iter;
-            progress.set(
-                ((r * stages + run.stage) * o.settings.max_iters + it) as u64,
-                &format!(
-                    "restart {}/{restarts} stage {}/{stages} ({} windows) iter {it} cost {:.5} val {vc:.5}",
-                    r + 1,
-                    run.stage + 1,
-                    if windows[run.stage] >= 1e9 {
-                        "whole-sequence".to_string()
-                    } else {
-                        format!("{} s", windows[run.stage])
-                    },
-                    run.state.f
-                ),
-            );
-            if last && run.since_best >= o.patience {
-                run.stop = Some(Stop::Observer);
-                break;
-            }
-            if o.stop_flag
-                .as_ref()
-                .is_some_and(|s| s.load(Ordering::SeqCst))
-            {
-                run.stop = Some(Stop::Observer);
-                interrupted = true;
-                break;
-            }
-            if o.checkpoint.is_some() && it % o.checkpoint_every.max(1) == 0 {
-                run.seconds = elapsed();
-                ck.current = Some(run);
-                save(&ck)?;
-                run = ck.current.take().unwrap_or_else(|| unreachable!());
-            }
-        }
-        if !run.best_val.is_finite() {
-            // No comparable iterate (e.g. interrupted in an early stage).
-            run.best_theta = run.state.x.clone();
-            run.best_val = val.map(|v| v.cost(&run.state.x)).unwrap_or(run.state.f);
-        }
-        run.seconds = elapsed();
-        ck.finished.push(run);
-        if !interrupted {
-            save(&ck)?;
-        }
-    }
-    progress.set(iters_total, "done");
-    progress.finish();
-    if interrupted {
-        progress.println("interrupted: writing the best model so far");
-    }
-    let (best_i, best) = ck
-        .finished
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.best_val.total_cmp(&b.1.best_val))
-        .ok_or_else(|| anyhow!("no training run finished"))?;
-    let report = crate::pipeline::TrainReport {
-        n_params: pr.n_params(),
-        iterations: best.costs.len(),
-        stop: best.stop.unwrap_or(Stop::Observer),
-        cost: best.costs.clone(),
-        val_cost: if val.is_some() {
-            best.vals.clone()
-        } else {
-            vec![]
-        },
-        seconds: start.elapsed().as_secs_f64(),
-        seed: best.seed,
-        restart: best_i,
-        restart_val_costs: ck.finished.iter().map(|r| r.best_val).collect(),
-    };
-    Ok((best.best_theta.clone(), report))
 }

@@ -592,6 +592,22 @@ impl Problem {
     }
 }
 
+/// The paper's network trains through the one trainer, in one stage.
+impl crate::trainer::Objective for Problem {
+    fn n_params(&self) -> usize {
+        Problem::n_params(self)
+    }
+    fn init(&self, seed: u64) -> Vec<f64> {
+        Problem::init(self, seed)
+    }
+    fn cost(&self, theta: &[f64]) -> f64 {
+        Problem::cost(self, theta)
+    }
+    fn cost_grad(&self, theta: &[f64]) -> (f64, Vec<f64>) {
+        Problem::cost_grad(self, theta)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

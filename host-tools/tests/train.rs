@@ -439,3 +439,65 @@ fn an_unbounded_state_space_fit_is_repaired_before_it_is_written() {
     let ev: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(ev["models"][0]["stability"]["bounded"], true);
 }
+
+/// Sends SIGINT to `child` once its stderr shows a training iteration,
+/// then waits for it.
+fn interrupt_when_training(mut child: std::process::Child) -> (std::process::ExitStatus, String) {
+    use std::io::BufRead;
+    let err = child.stderr.take().unwrap();
+    let pid = child.id().to_string();
+    let mut text = String::new();
+    let mut sent = false;
+    for line in std::io::BufReader::new(err).lines() {
+        let line = line.unwrap();
+        if !sent && line.contains(" iter ") {
+            let kill = Command::new("kill").args(["-INT", &pid]).status().unwrap();
+            assert!(kill.success());
+            sent = true;
+        }
+        text += &line;
+        text.push('\n');
+    }
+    assert!(sent, "no iteration line:\n{text}");
+    (child.wait().unwrap(), text)
+}
+
+#[test]
+fn ctrl_c_keeps_the_best_model_and_exits_130() {
+    let d = tempfile::tempdir().unwrap();
+    let data = demo_data(d.path());
+    for kind in ["network", "statespace"] {
+        let out = d.path().join(format!("{kind}.rvnt"));
+        let mut c = rovnet();
+        c.args([
+            "train", "--model", kind, "--hidden", "32", "--iters", "100000",
+        ])
+        .args([
+            "--time-limit",
+            "600",
+            "--patience",
+            "100000",
+            "--allow-unbounded",
+        ])
+        .arg("--data")
+        .arg(data.join("train_operator.csv"))
+        .arg("--val")
+        .arg(data.join("val_operator.csv"))
+        .arg("--out")
+        .arg(&out);
+        let child = c
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let (status, err) = interrupt_when_training(child);
+        assert_eq!(status.code(), Some(130), "{kind}: {err}");
+        assert!(err.contains("interrupted (Ctrl-C)"), "{kind}: {err}");
+        let bytes = std::fs::read(&out).unwrap_or_else(|e| panic!("{kind}: no model: {e}\n{err}"));
+        assert!(dynnet::HostModel::load(&bytes).is_ok());
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.with_extension("json")).unwrap()).unwrap();
+        assert_eq!(report["training"]["interrupted"], true, "{kind}");
+        assert_eq!(report["training"]["stop"], "interrupted", "{kind}");
+    }
+}
