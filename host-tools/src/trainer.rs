@@ -479,12 +479,12 @@ mod tests {
             stages: 1,
         };
         let mut o = options(1);
-        o.seed = 2;
+        o.seed = 3;
         o.patience = 3;
         let (theta, rep) = train(&mut b, Some(&v), &o, None, &mut Progress::hidden()).unwrap();
         assert_eq!(rep.val_cost.len(), rep.iterations);
         let best = rep.val_cost.iter().cloned().fold(f64::INFINITY, f64::min);
         assert!((v.cost(&theta) - best).abs() < 1e-12);
-        assert!(v.cost(&theta) < v.cost(&b.init(2)));
+        assert!(v.cost(&theta) < v.cost(&b.init(3)));
     }
 }
