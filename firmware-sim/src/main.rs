@@ -62,6 +62,7 @@ impl StickSource for Pad {
 
 fn main_() -> Result<()> {
     let cli = Cli::parse();
+    rovnet_io::signals::install();
     let mut sc = Scenario::load(&cli.scenario)?;
     if let Some(s) = cli.seed {
         sc.seed = s;

@@ -36,6 +36,10 @@ use anyhow::{anyhow, bail, Context, Result};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
+/// Longest scenario, s: at 10 Hz one log row per tick, 2e7 rows (about
+/// 5 GB in memory).
+pub const MAX_DURATION: f64 = 2e6;
+
 /// Constant or Gauss–Markov current.
 #[derive(Debug, Clone, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
@@ -203,24 +207,85 @@ impl Scenario {
         Ok(s)
     }
 
+    /// Every value against its allowed range; the error names the field.
     fn check(&mut self) -> Result<()> {
+        let non_negative = |field: &str, v: f64| {
+            if !(v >= 0.0) || !v.is_finite() {
+                bail!("{field} = {v}: must be a finite number ≥ 0");
+            }
+            Ok(())
+        };
+        let finite = |field: &str, v: f64| {
+            if !v.is_finite() {
+                bail!("{field} = {v}: must be a finite number");
+            }
+            Ok(())
+        };
         if !(self.duration > 0.0) || !self.duration.is_finite() {
-            bail!("duration must be > 0 s");
+            bail!(
+                "duration = {}: must be a finite number of seconds > 0",
+                self.duration
+            );
         }
-        if !(self.dvl.rate_hz > 0.0) {
-            bail!("dvl.rate_hz must be > 0");
+        if self.duration > MAX_DURATION {
+            bail!(
+                "duration = {} s: the limit is {MAX_DURATION:.0e} s ({:.0e} controller ticks at 10 Hz, one log row each)",
+                self.duration,
+                MAX_DURATION * 10.0
+            );
+        }
+        finite("initial_depth", self.initial_depth)?;
+        let c = &self.current;
+        non_negative("current.speed", c.speed)?;
+        finite("current.direction_deg", c.direction_deg)?;
+        non_negative("current.sigma_speed", c.sigma_speed)?;
+        non_negative("current.sigma_direction_deg", c.sigma_direction_deg)?;
+        let gauss_markov = c.sigma_speed > 0.0 || c.sigma_direction_deg > 0.0;
+        if gauss_markov && (!(c.time_constant > 0.0) || !c.time_constant.is_finite()) {
+            bail!(
+                "current.time_constant = {}: must be a finite number of seconds > 0",
+                c.time_constant
+            );
         }
         for (i, k) in self.keyframes.iter().enumerate() {
+            let n = i + 1;
             if !k.t.is_finite() || (i > 0 && k.t < self.keyframes[i - 1].t) {
                 bail!(
-                    "keyframes must have finite, non-decreasing t (keyframe {})",
-                    i + 1
+                    "keyframe {n}: t = {}: keyframes must have finite, non-decreasing t",
+                    k.t
                 );
             }
+            for (name, v) in [("surge", k.surge), ("heave", k.heave), ("yaw", k.yaw)] {
+                if !(-1.0..=1.0).contains(&v) {
+                    bail!("keyframe {n}: {name} = {v}: a stick deflection is in [-1, 1]");
+                }
+            }
         }
-        for d in &self.dvl.dropouts {
-            if !(d[1] > d[0]) {
-                bail!("dvl.dropouts: each window must be [start, end] with end > start");
+        if !(self.dvl.rate_hz > 0.0 && self.dvl.rate_hz <= 100.0) {
+            bail!(
+                "dvl.rate_hz = {}: must be in (0, 100] Hz (the plant runs at 100 Hz)",
+                self.dvl.rate_hz
+            );
+        }
+        non_negative("dvl.noise", self.dvl.noise)?;
+        non_negative("ahrs.noise_deg", self.ahrs.noise_deg)?;
+        non_negative("ahrs.rate_noise", self.ahrs.rate_noise)?;
+        non_negative("depth.noise", self.depth.noise)?;
+        for (i, d) in self.dvl.dropouts.iter().enumerate() {
+            if !(d[1] > d[0]) || !(d[0] >= 0.0) || !d[1].is_finite() {
+                bail!(
+                    "dvl.dropouts[{i}] = [{}, {}]: each window is [start, end] with 0 ≤ start < end",
+                    d[0],
+                    d[1]
+                );
+            }
+            if d[1] > self.duration {
+                bail!(
+                    "dvl.dropouts[{i}] = [{}, {}]: ends after the run (duration = {} s)",
+                    d[0],
+                    d[1],
+                    self.duration
+                );
             }
         }
         Ok(())

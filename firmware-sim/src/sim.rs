@@ -434,33 +434,8 @@ pub fn format_summary(name: &str, s: &Summary) -> String {
     o
 }
 
-/// Writes the log CSV atomically.
+/// Writes the log CSV atomically (never replacing a device, FIFO or
+/// symlink).
 pub fn write_log(path: &std::path::Path, rows: &[Vec<f64>]) -> Result<()> {
-    use std::io::Write;
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(std::path::Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .map_err(|e| anyhow!("cannot write {}: {e}", path.display()))?;
-    {
-        let mut w = std::io::BufWriter::new(tmp.as_file_mut());
-        writeln!(w, "{}", LOG_COLUMNS.join(","))?;
-        let mut b = ryu::Buffer::new();
-        let mut line = String::new();
-        for r in rows {
-            line.clear();
-            for (i, v) in r.iter().enumerate() {
-                if i > 0 {
-                    line.push(',');
-                }
-                line.push_str(b.format(*v));
-            }
-            writeln!(w, "{line}")?;
-        }
-        w.flush()?;
-    }
-    tmp.persist(path)
-        .map_err(|e| anyhow!("cannot write {}: {}", path.display(), e.error))?;
-    Ok(())
+    Ok(rovnet_io::atomic::write_csv(path, LOG_COLUMNS, rows)?)
 }

@@ -213,4 +213,31 @@ fn bad_scenarios_are_clear_errors() {
         .unwrap_err()
         .to_string()
         .contains("duration"));
+    // Each value out of its range names the field and the range.
+    for (body, want) in [
+        ("duration = 1e12", "the limit is"),
+        (
+            "duration = 60\n[[keyframes]]\nt = 0\nsurge = nan",
+            "keyframe 1: surge = NaN",
+        ),
+        (
+            "duration = 60\n[[keyframes]]\nt = 0\nsurge = 5.0",
+            "in [-1, 1]",
+        ),
+        (
+            "duration = 60\n[ahrs]\nnoise_deg = nan",
+            "ahrs.noise_deg = NaN",
+        ),
+        ("duration = 60\n[dvl]\nnoise = -0.01", "dvl.noise = -0.01"),
+        ("duration = 60\n[dvl]\nrate_hz = 1e9", "dvl.rate_hz"),
+        (
+            "duration = 60\n[dvl]\ndropouts = [[50.0, 70.0]]",
+            "ends after the run",
+        ),
+        ("duration = 60\n[current]\nspeed = -1", "current.speed = -1"),
+    ] {
+        std::fs::write(&p, format!("name = \"x\"\n{body}\n")).unwrap();
+        let e = Scenario::load(&p).unwrap_err().to_string();
+        assert!(e.contains("bad.toml") && e.contains(want), "{body}: {e}");
+    }
 }

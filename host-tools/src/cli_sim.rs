@@ -36,32 +36,37 @@ pub struct SimulateArgs {
     #[arg(long, value_enum, default_value = "operator")]
     pub excitation: Excitation,
     /// Length of a generated run, s.
-    #[arg(long, default_value_t = 600.0)]
+    #[arg(long, default_value_t = 600.0, allow_negative_numbers = true)]
     pub duration: f64,
     /// Seed for the excitation, the current and the noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// RK4 step, s. Each input interval is cut into ceil(Δt/dt) equal steps.
-    #[arg(long, default_value_t = dynamics::DEFAULT_DT)]
+    #[arg(long, default_value_t = dynamics::DEFAULT_DT, allow_negative_numbers = true)]
     pub dt: f64,
     /// Output interval of a generated run (the control rate), s.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
     pub log_dt: f64,
     /// Constant current SPEED,DIRECTION_DEG: m/s, and the compass direction
     /// the water flows towards (0 = north, 90 = east).
-    #[arg(long, value_name = "SPEED,DIR_DEG", conflicts_with = "current_gm")]
+    #[arg(
+        long,
+        value_name = "SPEED,DIR_DEG",
+        conflicts_with = "current_gm",
+        allow_hyphen_values = true
+    )]
     pub current: Option<String>,
     /// Gauss–Markov current MEAN_SPEED,MEAN_DIR_DEG,SIGMA_SPEED,SIGMA_DIR_DEG,TIME_CONSTANT_S
     /// (e.g. 0.2,45,0.05,20,120); speed clamped to [0, 2·mean+3σ].
-    #[arg(long, value_name = "MEAN,DIR,SD,SD_DIR,T")]
+    #[arg(long, value_name = "MEAN,DIR,SD,SD_DIR,T", allow_hyphen_values = true)]
     pub current_gm: Option<String>,
     /// Sensor noise on the logged states (not on the dynamics): 0 = none,
     /// 1 = typical DVL/gyro/USBL/AHRS levels, 2 = twice that, ...
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub noise: f64,
     /// Initial state x,y,z,phi,theta,psi,u,v,w,p,q,r (SI, rad); default rest
     /// at the origin.
-    #[arg(long, value_name = "ETA,NU")]
+    #[arg(long, value_name = "ETA,NU", allow_hyphen_values = true)]
     pub initial: Option<String>,
     /// `sim` (every column at the control rate) or `real`: a log with the
     /// properties of a real vehicle's (bimodal 0.1/0.2 s sampling with
@@ -134,13 +139,37 @@ impl SimulateArgs {
     }
 }
 
+/// Most rows a simulated log may have (about 5 GB in memory): a longer
+/// run is an error before anything is allocated.
+pub const MAX_ROWS: f64 = 2e7;
+
+/// An error unless `duration` at one row per `dt` fits in [`MAX_ROWS`].
+fn check_rows(duration: f64, dt: f64) -> Result<()> {
+    let rows = duration / dt;
+    if rows > MAX_ROWS {
+        bail!(
+            "--duration {} s at one row per {} s is {:.3e} rows; the limit is {:.0e} rows (about 5 GB): simulate shorter runs or a larger --log-dt",
+            crate::pipeline::short(duration),
+            crate::pipeline::short(dt),
+            rows,
+            MAX_ROWS
+        );
+    }
+    Ok(())
+}
+
 /// Runs `rovnet simulate`.
 pub fn simulate(a: &SimulateArgs) -> Result<()> {
+    crate::atomic::check_writable(&a.out)?;
     let vehicle = crate::vehicle_file::load(&a.vehicle)?;
     if a.log_style == LogStyle::Real {
         if a.inputs.is_some() || a.current.is_some() || a.current_gm.is_some() {
             bail!("--log-style real generates its own commands in still water: drop --inputs, --current and --current-gm");
         }
+        if !(a.duration > 0.0) || !a.duration.is_finite() {
+            bail!("--duration must be > 0 s (got {})", a.duration);
+        }
+        check_rows(a.duration, 0.1)?;
         let spec = crate::real_log::RealLogSpec {
             duration: a.duration,
             seed: a.seed,
@@ -193,6 +222,14 @@ pub fn simulate(a: &SimulateArgs) -> Result<()> {
             }
             if !(a.log_dt > 0.0) || !a.log_dt.is_finite() {
                 bail!("--log-dt must be > 0 s (got {})", a.log_dt);
+            }
+            check_rows(a.duration, a.log_dt)?;
+            if a.log_dt > a.duration {
+                bail!(
+                    "--log-dt {} s is longer than --duration {} s: the log would have one row",
+                    a.log_dt,
+                    a.duration
+                );
             }
             let n = (a.duration / a.log_dt).round() as usize + 1;
             let tau_max = vehicle.params().actuation.tau_max;

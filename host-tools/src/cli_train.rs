@@ -91,7 +91,7 @@ pub enum Attitude {
 pub struct NetArgs {
     /// Hidden layer widths, e.g. 16 or 16,8 (default 16; the state-space
     /// model: one or two tanh layers, e.g. 32 or 32,32, default 32).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u8).range(1..=64))]
     pub hidden: Vec<u8>,
     /// Filter order of the hidden neurons.
     #[arg(long, default_value_t = 2)]
@@ -112,9 +112,9 @@ pub struct NetArgs {
     /// stage, default 800).
     #[arg(long)]
     pub iters: Option<usize>,
-    /// Wall-clock limit, s (default 120; the state-space model 300, shared
-    /// by its window stages).
-    #[arg(long)]
+    /// Wall-clock limit, s, shared by the restarts (and the state-space
+    /// model's window stages); default none: --iters and --patience decide.
+    #[arg(long, allow_negative_numbers = true)]
     pub time_limit: Option<f64>,
     /// Scale V(0) by sᵀr/rᵀr after the first step (the textbook start)
     /// instead of the paper's V(0) = I. On the zak110 demo data the paper's
@@ -186,10 +186,29 @@ impl NetArgs {
             .unwrap_or(if self.state_space { 800 } else { 300 })
     }
 
-    /// Wall-clock limit, s.
+    /// Wall-clock limit, s: none unless the user asks (an iteration
+    /// limit, not the machine's speed, decides when training ends).
     pub fn time_limit(&self) -> f64 {
-        self.time_limit
-            .unwrap_or(if self.state_space { 300.0 } else { 120.0 })
+        self.time_limit.unwrap_or(f64::INFINITY)
+    }
+
+    /// Errors for options with which training cannot run.
+    pub fn check(&self) -> Result<()> {
+        if self.iters == Some(0) {
+            bail!("--iters 0: training needs at least one iteration");
+        }
+        if let Some(t) = self.time_limit {
+            if !(t > 0.0) {
+                bail!("--time-limit {t}: must be a number of seconds > 0");
+            }
+        }
+        if self.restarts == 0 {
+            bail!("--restarts 0: at least one training run is needed (default 1)");
+        }
+        if let Some(w) = self.hidden().iter().find(|w| **w == 0 || **w > 64) {
+            bail!("--hidden {w}: each hidden layer has 1 to 64 neurons");
+        }
+        Ok(())
     }
 
     /// Early-stop patience.
@@ -218,8 +237,11 @@ impl NetArgs {
             order: self.output_order,
             activation: Activation::Linear,
         });
-        dynnet::HostNetwork::<f64>::check_shape(n_inputs, &shapes)
-            .map_err(|e| anyhow::anyhow!("network too large for dynnet: {e}"))?;
+        dynnet::HostNetwork::<f64>::check_shape(n_inputs, &shapes).map_err(|e| {
+            anyhow::anyhow!(
+                "--hidden/--order: the network does not fit dynnet's host capacity: {e}"
+            )
+        })?;
         Ok(Arch {
             n_inputs,
             shapes,
@@ -293,23 +315,10 @@ impl std::fmt::Display for Interrupted {
 
 impl std::error::Error for Interrupted {}
 
-/// A flag set by Ctrl-C (SIGINT): training stops after the current
-/// iteration and still writes the best model so far.
+/// A flag set by Ctrl-C (SIGINT) or SIGTERM: training stops after the
+/// current iteration and still writes the best model so far.
 fn stop_flag() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
-    use std::sync::{atomic::AtomicBool, Arc, OnceLock};
-    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
-    FLAG.get_or_init(|| {
-        let f = Arc::new(AtomicBool::new(false));
-        let g = f.clone();
-        let _ = ctrlc::set_handler(move || {
-            eprintln!(
-                "\nCtrl-C: stopping after this iteration (the best model so far will be written)"
-            );
-            g.store(true, std::sync::atomic::Ordering::SeqCst);
-        });
-        f
-    })
-    .clone()
+    rovnet_io::signals::stop_flag()
 }
 
 /// The trained network and ARX, evaluated.
@@ -431,18 +440,18 @@ fn hash_file(path: &Path) -> String {
     format!("{h:016x}")
 }
 
-/// Fails early if `out` cannot be written (its directory is missing).
-fn check_out_dir(out: &Path) -> Result<()> {
-    let dir = out
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    if !dir.is_dir() {
-        bail!(
-            "cannot write {}: directory {} does not exist",
-            out.display(),
-            dir.display()
-        );
+/// Fails early, before any training, if an output of `rovnet train`
+/// (model, report, checkpoint) cannot be written.
+fn check_outputs(a: &TrainArgs) -> Result<()> {
+    let report = a
+        .report
+        .clone()
+        .unwrap_or_else(|| a.out.with_extension("json"));
+    for p in [Some(&a.out), Some(&report), a.net.checkpoint.as_ref()]
+        .into_iter()
+        .flatten()
+    {
+        crate::atomic::check_writable(p)?;
     }
     Ok(())
 }
@@ -563,6 +572,9 @@ pub struct Signals {
 
 /// Runs `rovnet train`.
 pub fn train_cmd(a: &TrainArgs) -> Result<()> {
+    // Every option and output path before minutes of training.
+    a.net.check()?;
+    check_outputs(a)?;
     let (inputs, mut units) = resolve_inputs(a)?;
     let (outputs, out_units) = crate::signals::split_units(&a.outputs, "--outputs")?;
     units.extend(out_units);
@@ -583,8 +595,14 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
     if (dtv - dt).abs() > 1e-6 * dt {
         bail!("validation sample time {dtv} s differs from training {dt} s");
     }
-    // Check the output path before spending minutes training.
-    check_out_dir(&a.out)?;
+    if let Some(s) = train_seqs.iter().find(|s| s.x.len() <= a.net.burn_in) {
+        bail!(
+            "--burn-in {} samples is not shorter than {} ({} samples): no sample would be scored",
+            a.net.burn_in,
+            s.name,
+            s.x.len()
+        );
+    }
     let test: Vec<Sequence> = if val_seqs.is_empty() {
         train_seqs.clone()
     } else {
@@ -786,7 +804,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         no_bias: false,
         burn_in: 0,
         iters: Some(if a.quick { 15 } else { 400 }),
-        time_limit: Some(if a.quick { 30.0 } else { 120.0 }),
+        time_limit: None,
         scaled_start: false,
         seed: 1,
         patience: Some(60),
@@ -829,7 +847,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     let ss_net = NetArgs {
         hidden: vec![32],
         iters: Some(if a.quick { 8 } else { 800 }),
-        time_limit: Some(if a.quick { 30.0 } else { 300.0 }),
+        time_limit: None,
         patience: Some(100),
         activation: Act::Tanh,
         state_space: true,
@@ -1175,7 +1193,6 @@ fn train_state_space(
     outputs: &[String],
     signals: &Signals,
 ) -> Result<()> {
-    check_out_dir(&a.out)?;
     let mut net = a.net.clone();
     net.state_space = true;
     let resample = resample_of(a)?;

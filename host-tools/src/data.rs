@@ -179,8 +179,9 @@ pub fn read_table(path: &Path) -> Result<Table, DataError> {
     if columns.is_empty() || columns.iter().all(|c| c.is_empty()) {
         return Err(at(1, None, " the file has no header row".into()));
     }
-    for (i, c) in columns.iter().enumerate() {
-        if columns[..i].contains(c) {
+    let mut seen = std::collections::HashSet::with_capacity(columns.len());
+    for c in &columns {
+        if !seen.insert(c.as_str()) {
             return Err(at(
                 1,
                 Some(c.clone()),
@@ -257,21 +258,28 @@ pub fn read_table(path: &Path) -> Result<Table, DataError> {
 /// Writes rows under a header, atomically, in the shortest form that reads
 /// back to the same `f64`.
 pub fn write_csv(path: &Path, header: &[&str], rows: &[Vec<f64>]) -> Result<()> {
-    crate::atomic::write_with(path, |w| {
-        writeln!(w, "{}", header.join(","))?;
-        let mut buf = ryu::Buffer::new();
-        let mut line = String::with_capacity(header.len() * 12);
-        for row in rows {
-            line.clear();
-            for (j, v) in row.iter().enumerate() {
-                if j > 0 {
-                    line.push(',');
-                }
-                line.push_str(buf.format(*v));
-            }
-            line.push('\n');
-            w.write_all(line.as_bytes())?;
-        }
-        Ok(())
-    })
+    Ok(crate::atomic::write_csv(path, header, rows)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_header_of_300k_distinct_columns_reads_and_a_duplicate_is_named() {
+        // The duplicate check is linear: 300k columns compared pairwise
+        // would take minutes.
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("wide.csv");
+        let n = 300_000;
+        let mut header: Vec<String> = (0..n).map(|i| format!("c{i}")).collect();
+        let row = vec!["0"; n].join(",");
+        std::fs::write(&p, format!("{}\n{row}\n", header.join(","))).unwrap();
+        let t = read_table(&p).unwrap();
+        assert_eq!(t.columns.len(), n);
+        header[n - 1] = "c7".into();
+        std::fs::write(&p, format!("{}\n{row}\n", header.join(","))).unwrap();
+        let e = read_table(&p).unwrap_err().to_string();
+        assert!(e.contains("c7") && e.contains("twice"), "{e}");
+    }
 }

@@ -67,11 +67,16 @@ pub struct EvalArgs {
     pub start: Start,
     /// Prediction horizons, s (windows of this length, each predicted from
     /// its start).
-    #[arg(long, value_delimiter = ',', default_value = "10,60")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "10,60",
+        allow_hyphen_values = true
+    )]
     pub horizons: Vec<f64>,
     /// Seconds of preceding inputs the paper's network runs on (from rest)
     /// before each horizon window, to initialise its filter states.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true)]
     pub burn_in: f64,
     /// Write the paper's figures (PNG and SVG) into this directory.
     #[arg(long)]
@@ -783,6 +788,15 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
     if a.model.is_empty() {
         bail!("no --model given");
     }
+    // Every output path before the work.
+    if let Some(r) = &a.report {
+        crate::atomic::check_writable(r)?;
+    }
+    if let Some(dir) = &a.plots {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow!("cannot create plot directory {}: {e}", dir.display()))?;
+        crate::atomic::check_writable(&dir.join("fig8_control.png"))?;
+    }
     if a.horizons.iter().any(|h| !(*h > 0.0) || !h.is_finite()) {
         bail!("--horizons must be seconds > 0 (got {:?})", a.horizons);
     }
@@ -1413,7 +1427,7 @@ fn write_report(path: &Path, a: &EvalArgs, models: &[LoadedModel], ev: &Evaluati
             data.join(", "),
         )
     };
-    crate::atomic::write_bytes(path, body.as_bytes())
+    Ok(crate::atomic::write_bytes(path, body.as_bytes())?)
 }
 
 /// Runs `rovnet evaluate` and prints the result.

@@ -65,10 +65,12 @@ fn atomic<F: FnOnce(&Path) -> Result<(), String>>(path: &Path, draw: F) -> Resul
         let _ = std::fs::remove_file(&tmp);
         return result.and(Err(anyhow!("cannot write {}", path.display())));
     }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        anyhow!("cannot write {}: {e}", path.display())
-    })
+    // Through the shared writer: atomic, and never replacing a device,
+    // FIFO or symlink at `path`.
+    let bytes = std::fs::read(&tmp);
+    let _ = std::fs::remove_file(&tmp);
+    let bytes = bytes.map_err(|e| anyhow!("cannot write {}: {e}", path.display()))?;
+    Ok(crate::atomic::write_bytes(path, &bytes)?)
 }
 
 /// Draws one figure twice, as `stem.png` and `stem.svg`, each written

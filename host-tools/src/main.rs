@@ -27,6 +27,9 @@ enum Command {
 
 fn main() {
     let cli = Cli::parse();
+    // Ctrl-C / SIGTERM: long jobs stop cleanly; otherwise no temporary
+    // file is left behind.
+    rovnet_io::signals::install();
     let result = match &cli.command {
         Command::Simulate(a) => host_tools::cli_sim::simulate(a),
         Command::Train(a) => host_tools::cli_train::train_cmd(a),

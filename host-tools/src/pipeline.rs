@@ -333,7 +333,22 @@ pub fn load_sequences(
     if seqs.is_empty() {
         bail!("no usable sequence in the data");
     }
-    Ok((seqs, dt_all.unwrap_or(0.1)))
+    if let Some(s) = seqs.iter().find(|s| s.x.len() < 2) {
+        bail!(
+            "{}: {} row{}: a sequence needs at least 2 samples to identify anything",
+            s.name,
+            s.x.len(),
+            if s.x.len() == 1 { "" } else { "s" }
+        );
+    }
+    let dt = dt_all.unwrap_or(0.1);
+    if dt > 10.0 {
+        eprintln!(
+            "warning: a sample time of {} s is long for a vehicle log; if the t column is in milliseconds, convert it to seconds",
+            short(dt)
+        );
+    }
+    Ok((seqs, dt))
 }
 
 /// FIT % = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖) per output.

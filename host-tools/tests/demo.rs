@@ -149,7 +149,7 @@ fn demo_quick_produces_model_report_and_data() {
         .output()
         .unwrap();
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("too large"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("200 is not in 1..=64"));
 
     let o = rovnet()
         .args(["train", "--data"])

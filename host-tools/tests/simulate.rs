@@ -247,3 +247,138 @@ fn replay_sub_steps_irregular_intervals() {
         }
     }
 }
+
+/// `rovnet simulate --out PATH` for `PATH` that is not a regular file.
+#[cfg(unix)]
+#[test]
+fn an_output_that_is_a_fifo_or_symlink_is_written_through_never_replaced() {
+    use std::os::unix::fs::FileTypeExt;
+    let d = tmp();
+    let sim = |out: &Path| {
+        rovnet()
+            .args(["simulate", "--duration", "5", "--out"])
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    // A FIFO (as a device would be): written through to its reader.
+    let fifo = d.path().join("pipe");
+    assert!(Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    let reader = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || std::fs::read(&fifo).unwrap())
+    };
+    let o = sim(&fifo);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let got = reader.join().unwrap();
+    assert!(got.starts_with(b"t,"), "the reader got the CSV");
+    assert!(std::fs::symlink_metadata(&fifo)
+        .unwrap()
+        .file_type()
+        .is_fifo());
+    // A symlink: the link stays, its target gets the file.
+    let target = d.path().join("target.csv");
+    std::fs::write(&target, "old").unwrap();
+    let link = d.path().join("link.csv");
+    std::os::unix::fs::symlink(&target, &link).unwrap();
+    let o = sim(&link);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(std::fs::symlink_metadata(&link)
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    assert!(std::fs::read_to_string(&target).unwrap().starts_with("t,"));
+    // A directory is an error that says so; nothing is left behind.
+    let o = sim(d.path());
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is a directory"));
+    for e in std::fs::read_dir(d.path()).unwrap() {
+        let n = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!n.ends_with(".tmp"), "left behind: {n}");
+    }
+}
+
+/// SIGTERM in the middle of writing a large output leaves no temporary
+/// file behind.
+#[cfg(unix)]
+#[test]
+fn sigterm_leaves_no_temporary_file() {
+    let d = tmp();
+    let out = d.path().join("big.csv");
+    let mut child = rovnet()
+        .args(["simulate", "--duration", "100000", "--out"])
+        .arg(&out)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until the temporary file exists (the simulation is done and the
+    // write has begun), then terminate.
+    let t0 = std::time::Instant::now();
+    let tmp_exists = || {
+        std::fs::read_dir(d.path())
+            .unwrap()
+            .any(|e| e.unwrap().file_name().to_string_lossy().ends_with(".tmp"))
+    };
+    while !tmp_exists() && t0.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(tmp_exists(), "the write never began");
+    let pid = child.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    assert!(!tmp_exists(), "a temporary file was left behind");
+    assert!(!out.exists(), "no partial output");
+}
+
+#[test]
+fn negative_numbers_need_no_equals_sign_and_huge_runs_are_refused_up_front() {
+    let d = tmp();
+    let out = d.path().join("x.csv");
+    // A negative value reaches the validation (not clap's "unexpected argument").
+    let o = rovnet()
+        .args(["simulate", "--dt", "-1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--dt must be"), "{err}");
+    let o = rovnet()
+        .args([
+            "simulate",
+            "--duration",
+            "5",
+            "--initial",
+            "-1,0,0,0,0,0,0,0,0,0,0,0",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // 1e12 s would need 1e13 rows: an error naming the limit, at once.
+    let t0 = std::time::Instant::now();
+    let o = rovnet()
+        .args(["simulate", "--duration", "1e12", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("the limit is 2e7 rows"), "{err}");
+    assert!(t0.elapsed().as_secs() < 5);
+    let o = rovnet()
+        .args(["simulate", "--duration", "10", "--log-dt", "1e9", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("one row"));
+}

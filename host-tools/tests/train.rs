@@ -501,3 +501,66 @@ fn ctrl_c_keeps_the_best_model_and_exits_130() {
         assert_eq!(report["training"]["stop"], "interrupted", "{kind}");
     }
 }
+
+#[test]
+fn an_unwritable_output_is_found_before_training_and_nothing_is_written() {
+    let d = tempfile::tempdir().unwrap();
+    let data = demo_data(d.path());
+    let out = d.path().join("m.rvnt");
+    for bad in [
+        vec![
+            "--report".to_string(),
+            d.path().join("nodir/r.json").display().to_string(),
+        ],
+        vec!["--checkpoint".to_string(), "/proc/ck.json".to_string()],
+    ] {
+        let t0 = std::time::Instant::now();
+        let o = train_args_with(&data, &out, "100000", &["train"])
+            .args(&bad)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(
+            err.contains("cannot write") && err.contains(&bad[1]),
+            "{err}"
+        );
+        assert!(!err.contains("BFGS"), "it trained first: {err}");
+        assert!(t0.elapsed().as_secs() < 10);
+        assert!(!out.exists(), "a model was written");
+    }
+}
+
+#[test]
+fn training_that_cannot_run_is_an_error_with_the_reason_and_no_model() {
+    let d = tempfile::tempdir().unwrap();
+    let data = demo_data(d.path());
+    let out = d.path().join("m.rvnt");
+    for (args, want) in [
+        (&["--iters", "0"][..], "--iters 0"),
+        (&["--time-limit", "0"], "--time-limit 0"),
+        (&["--time-limit", "-1"], "--time-limit -1"),
+        (&["--restarts", "0"], "--restarts 0"),
+        (&["--burn-in", "100000"], "--burn-in 100000"),
+        (&["--hidden", "100000"], "1..=64"),
+    ] {
+        for kind in ["network", "statespace"] {
+            let mut c = rovnet();
+            c.args(["train", "--model", kind])
+                .args(args)
+                .arg("--data")
+                .arg(data.join("train_operator.csv"))
+                .arg("--out")
+                .arg(&out);
+            if kind == "statespace" && args[0] == "--burn-in" {
+                continue; // the state-space model has no burn-in
+            }
+            let o = c.output().unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(!o.status.success(), "{kind} {args:?} ran");
+            assert!(err.contains(want), "{kind} {args:?}: {err}");
+            assert!(!err.contains("BFGS"), "{kind} {args:?} trained: {err}");
+            assert!(!out.exists(), "{kind} {args:?} wrote a model");
+        }
+    }
+}
