@@ -3,8 +3,8 @@
 //! 3 sequences, 3,603 samples).
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use host_tools::pipeline::{load_sequences, CurrentMode};
-use host_tools::train::{Arch, Norm, Problem};
+use host_tools::data::sequences::{load_sequences, CurrentMode};
+use host_tools::identify::network::{Arch, Norm, Problem};
 
 fn bench(c: &mut Criterion) {
     let dir = std::env::temp_dir().join("rovnet-bench-gradient");

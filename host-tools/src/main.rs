@@ -19,10 +19,10 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    Simulate(host_tools::cli_sim::SimulateArgs),
-    Train(host_tools::cli_train::TrainArgs),
-    Evaluate(host_tools::eval::EvalArgs),
-    Demo(host_tools::cli_train::DemoArgs),
+    Simulate(host_tools::cli::simulate::SimulateArgs),
+    Train(host_tools::cli::train::TrainArgs),
+    Evaluate(host_tools::cli::evaluate::EvalArgs),
+    Demo(host_tools::demo::DemoArgs),
 }
 
 fn main() {
@@ -31,13 +31,13 @@ fn main() {
     // file is left behind.
     rovnet_io::signals::install();
     let result = match &cli.command {
-        Command::Simulate(a) => host_tools::cli_sim::simulate(a),
-        Command::Train(a) => host_tools::cli_train::train_cmd(a),
-        Command::Evaluate(a) => host_tools::eval::evaluate_cmd(a),
-        Command::Demo(a) => host_tools::cli_train::demo(a),
+        Command::Simulate(a) => host_tools::cli::simulate::simulate(a),
+        Command::Train(a) => host_tools::cli::train::train_cmd(a),
+        Command::Evaluate(a) => host_tools::cli::evaluate::evaluate_cmd(a),
+        Command::Demo(a) => host_tools::demo::demo(a),
     };
     if let Err(e) = result {
-        if let Some(i) = e.downcast_ref::<host_tools::cli_train::Interrupted>() {
+        if let Some(i) = e.downcast_ref::<host_tools::cli::train::Interrupted>() {
             eprintln!("{i}");
             std::process::exit(130);
         }

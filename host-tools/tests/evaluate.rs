@@ -2,7 +2,7 @@
 
 use dynnet::{Activation, LayerShape};
 use host_tools::data::write_csv;
-use host_tools::eval::{dead_reckon, load_model};
+use host_tools::evaluate::{dead_reckon, load_model};
 use std::path::Path;
 use std::process::Command;
 
@@ -39,13 +39,13 @@ fn write_model(path: &Path, p: &[f64]) {
 }
 
 fn teacher_params() -> Vec<f64> {
-    let pr = host_tools::train::Problem {
-        arch: host_tools::train::Arch {
+    let pr = host_tools::identify::network::Problem {
+        arch: host_tools::identify::network::Arch {
             n_inputs: 3,
             shapes: shapes(),
             bias: true,
         },
-        norm: host_tools::train::Norm {
+        norm: host_tools::identify::network::Norm {
             in_mean: vec![0.0; 3],
             in_std: vec![200.0, 150.0, 60.0],
             out_mean: vec![0.1; 6],

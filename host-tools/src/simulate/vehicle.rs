@@ -80,13 +80,17 @@ pub fn to_toml(p: &VehicleParams) -> String {
 mod tests {
     use super::*;
 
-    const GOOD: &str = include_str!("../../vehicles/zak110.toml");
+    const GOOD: &str = include_str!("../../../vehicles/zak110.toml");
 
     #[test]
     fn shipped_file_equals_the_preset() {
         let v = parse(GOOD, "zak110.toml").unwrap();
         assert_eq!(*v.params(), dynamics::ZAK110);
-        let b = parse(include_str!("../../vehicles/bluerov2-heavy.toml"), "b.toml").unwrap();
+        let b = parse(
+            include_str!("../../../vehicles/bluerov2-heavy.toml"),
+            "b.toml",
+        )
+        .unwrap();
         assert_eq!(*b.params(), dynamics::BLUEROV2_HEAVY);
     }
 

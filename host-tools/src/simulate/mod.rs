@@ -6,6 +6,10 @@
 //! state at `t_k`. A generated run builds that table at the control rate and
 //! runs the same engine, so replaying its CSV gives the same states.
 
+pub mod excitation;
+pub mod real_log;
+pub mod vehicle;
+
 use crate::data::ALL_COLUMNS;
 use crate::progress::Progress;
 use anyhow::{bail, Result};

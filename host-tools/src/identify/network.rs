@@ -593,7 +593,7 @@ impl Problem {
 }
 
 /// The paper's network trains through the one trainer, in one stage.
-impl crate::trainer::Objective for Problem {
+impl crate::identify::trainer::Objective for Problem {
     fn n_params(&self) -> usize {
         Problem::n_params(self)
     }

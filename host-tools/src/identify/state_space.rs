@@ -499,7 +499,7 @@ impl StateProblem {
 /// The state-space model trains through the one trainer, one stage per
 /// window length of [`StateProblem::schedule`] (e.g. 6 s → 30 s → whole
 /// sequence), each starting from the previous stage's result.
-impl crate::trainer::Objective for StateProblem {
+impl crate::identify::trainer::Objective for StateProblem {
     fn n_params(&self) -> usize {
         StateProblem::n_params(self)
     }
@@ -522,7 +522,7 @@ impl crate::trainer::Objective for StateProblem {
     }
     fn stage_label(&self, stage: usize) -> String {
         match self.schedule.get(stage) {
-            Some(w) if *w < 1e9 => format!("{} s windows", crate::pipeline::short(*w)),
+            Some(w) if *w < 1e9 => format!("{} s windows", crate::data::sequences::short(*w)),
             _ => "whole-sequence windows".into(),
         }
     }

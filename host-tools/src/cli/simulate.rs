@@ -1,8 +1,8 @@
 //! Arguments and driver of `rovnet simulate`.
 
 use crate::data::{read_table, write_csv, ALL_COLUMNS};
-use crate::excitation::{generate, Excitation};
 use crate::progress::Progress;
+use crate::simulate::excitation::{generate, Excitation};
 use crate::simulate::{inputs_from_table, run, CurrentSpec, InputRow, SimConfig};
 use anyhow::{bail, Context, Result};
 use dynamics::{current_ned, GaussMarkovParams, State};
@@ -149,8 +149,8 @@ fn check_rows(duration: f64, dt: f64) -> Result<()> {
     if rows > MAX_ROWS {
         bail!(
             "--duration {} s at one row per {} s is {:.3e} rows; the limit is {:.0e} rows (about 5 GB): simulate shorter runs or a larger --log-dt",
-            crate::pipeline::short(duration),
-            crate::pipeline::short(dt),
+            crate::data::sequences::short(duration),
+            crate::data::sequences::short(dt),
             rows,
             MAX_ROWS
         );
@@ -161,7 +161,7 @@ fn check_rows(duration: f64, dt: f64) -> Result<()> {
 /// Runs `rovnet simulate`.
 pub fn simulate(a: &SimulateArgs) -> Result<()> {
     crate::atomic::check_writable(&a.out)?;
-    let vehicle = crate::vehicle_file::load(&a.vehicle)?;
+    let vehicle = crate::simulate::vehicle::load(&a.vehicle)?;
     if a.log_style == LogStyle::Real {
         if a.inputs.is_some() || a.current.is_some() || a.current_gm.is_some() {
             bail!("--log-style real generates its own commands in still water: drop --inputs, --current and --current-gm");
@@ -170,14 +170,14 @@ pub fn simulate(a: &SimulateArgs) -> Result<()> {
             bail!("--duration must be > 0 s (got {})", a.duration);
         }
         check_rows(a.duration, 0.1)?;
-        let spec = crate::real_log::RealLogSpec {
+        let spec = crate::simulate::real_log::RealLogSpec {
             duration: a.duration,
             seed: a.seed,
             roll_over: a.roll_over,
             t0: 1.7e9 + 1000.0 * a.seed as f64,
         };
-        let rows = crate::real_log::generate(&vehicle, &spec)?;
-        write_csv(&a.out, &crate::real_log::COLUMNS, &rows)?;
+        let rows = crate::simulate::real_log::generate(&vehicle, &spec)?;
+        write_csv(&a.out, &crate::simulate::real_log::COLUMNS, &rows)?;
         eprintln!(
             "simulated a real-style log of {} for {:.1} s: {} rows to {}",
             vehicle.params().name,

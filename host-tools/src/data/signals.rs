@@ -1,8 +1,8 @@
 //! The signals a model connects: column names, their units and training
 //! ranges, and how they go into the model file's typed metadata.
 
-use crate::pipeline::CurrentMode;
-use crate::train::Sequence;
+use crate::data::sequences::CurrentMode;
+use crate::identify::network::Sequence;
 use anyhow::{bail, Result};
 use dynnet::model::write::ChannelInfo;
 use dynnet::CurrentUse;

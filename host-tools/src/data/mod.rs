@@ -5,6 +5,9 @@
 //! file, the line and the column: short rows, fields that are not finite
 //! numbers, time that does not increase.
 
+pub mod sequences;
+pub mod signals;
+
 use anyhow::Result;
 use std::path::{Path, PathBuf};
 

@@ -2,10 +2,10 @@
 //! seeded restarts, a stage schedule, selection on validation cost,
 //! patience, iteration and time limits, a stop flag (Ctrl-C),
 //! checkpoints and resume. Both model kinds train through it: the paper's
-//! network ([`crate::train::Problem`], one stage) and the state-space model
-//! ([`crate::ss_train::StateProblem`], one stage per window length).
+//! network ([`crate::identify::network::Problem`], one stage) and the state-space model
+//! ([`crate::identify::state_space::StateProblem`], one stage per window length).
 
-use crate::bfgs::{Method, Settings, State, Stop};
+use crate::identify::bfgs::{Method, Settings, State, Stop};
 use crate::progress::Progress;
 use anyhow::{anyhow, bail, Result};
 use std::path::Path;

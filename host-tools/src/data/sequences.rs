@@ -2,7 +2,7 @@
 //! metrics (`SPEC.md` §7), the training loop with progress, model export.
 
 use crate::data::{read_table, CURRENT_COLUMNS};
-use crate::train::{Problem, Sequence};
+use crate::identify::network::Sequence;
 use anyhow::{bail, Result};
 
 /// How the ocean current enters the identification.
@@ -63,7 +63,7 @@ pub fn wrap_angle(a: f64) -> f64 {
 /// sample at or before each grid time, all other columns interpolated
 /// linearly (`angles` the short way round, wrapped); split where two
 /// samples are more than `r.max_gap` apart.
-fn resample_rows(
+pub(crate) fn resample_rows(
     rows: &[Vec<f64>],
     ti: usize,
     held: &[usize],
@@ -118,7 +118,7 @@ fn resample_rows(
 /// the first interval that is not regular. The tolerance is relative to
 /// the sample time (0.1 %) plus the rounding of the time stamps themselves
 /// (a few ulps of |t|, so Unix-epoch stamps pass).
-fn regular_sample_time(t: &crate::data::Table, ti: usize) -> Result<f64> {
+pub(crate) fn regular_sample_time(t: &crate::data::Table, ti: usize) -> Result<f64> {
     let times = t.column(ti);
     let n = times.len();
     if n < 2 {
@@ -162,7 +162,7 @@ pub fn short(v: f64) -> String {
 
 /// Adds the [`GRAVITY_COLUMNS`] to a table that lacks them, from its
 /// `phi` and `theta`.
-fn add_gravity_columns(t: &mut crate::data::Table) -> Result<()> {
+pub(crate) fn add_gravity_columns(t: &mut crate::data::Table) -> Result<()> {
     if GRAVITY_COLUMNS.iter().all(|c| t.col(c).is_some()) {
         return Ok(());
     }
@@ -351,69 +351,14 @@ pub fn load_sequences(
     Ok((seqs, dt))
 }
 
-/// FIT % = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖) per output.
-pub fn fit(y: &[Vec<f64>], yhat: &[Vec<f64>], out: usize) -> f64 {
-    let n = y.len() as f64;
-    let mean = y.iter().map(|r| r[out]).sum::<f64>() / n;
-    let num: f64 = y
-        .iter()
-        .zip(yhat)
-        .map(|(a, b)| (a[out] - b[out]).powi(2))
-        .sum::<f64>()
-        .sqrt();
-    let den: f64 = y
-        .iter()
-        .map(|a| (a[out] - mean).powi(2))
-        .sum::<f64>()
-        .sqrt();
-    if den <= 0.0 {
-        return if num <= 0.0 { 100.0 } else { f64::NEG_INFINITY };
-    }
-    100.0 * (1.0 - num / den)
-}
-
-/// RMSE per output, physical units.
-pub fn rmse(y: &[Vec<f64>], yhat: &[Vec<f64>], out: usize) -> f64 {
-    (y.iter()
-        .zip(yhat)
-        .map(|(a, b)| (a[out] - b[out]).powi(2))
-        .sum::<f64>()
-        / y.len() as f64)
-        .sqrt()
-}
-
-/// FIT and RMSE per output over a set of sequences (concatenated).
-pub fn scores(seqs: &[Sequence], preds: &[Vec<Vec<f64>>], n_out: usize) -> (Vec<f64>, Vec<f64>) {
-    let y: Vec<Vec<f64>> = seqs.iter().flat_map(|s| s.y.clone()).collect();
-    let yh: Vec<Vec<f64>> = preds.iter().flat_map(|p| p.clone()).collect();
-    (
-        (0..n_out).map(|o| fit(&y, &yh, o)).collect(),
-        (0..n_out).map(|o| rmse(&y, &yh, o)).collect(),
-    )
-}
-
-/// The model file's bytes, validated as the controller would load them.
-pub fn model_bytes(
-    problem: &Problem,
-    theta: &[f64],
-    info: &dynnet::model::write::ModelInfo,
-) -> Result<Vec<u8>> {
-    let p = problem.runtime(theta);
-    let bytes =
-        dynnet::model::write::to_bytes(problem.arch.n_inputs, &problem.arch.shapes, &p, info)
-            .map_err(|e| anyhow::anyhow!("cannot encode the model: {e}"))?;
-    // Never write what the controller could not load.
-    dynnet::HostModel::load(&bytes)
-        .map_err(|e| anyhow::anyhow!("internal error: the model does not validate: {e}"))?;
-    Ok(bytes)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bfgs::{Method, Settings};
+    use crate::evaluate::metrics::scores;
+    use crate::identify::bfgs::{Method, Settings};
+    use crate::identify::network::Problem;
+    use crate::identify::network::{Arch, Norm};
     use crate::progress::Progress;
-    use crate::train::{Arch, Norm};
 
     #[test]
     fn resampling_holds_inputs_interpolates_states_and_splits_gaps() {
@@ -470,7 +415,7 @@ mod tests {
 
     #[test]
     fn cost_and_gradient_never_panic_at_extreme_parameters_and_data() {
-        use crate::ss_train::{StateProblem, StateSequence};
+        use crate::identify::state_space::{StateProblem, StateSequence};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         let extremes = [0.0, 1e-300, 1e20, -1e20, 1e300, f64::NAN, f64::INFINITY];
         for dt in [1e-9, 0.1, 1e6] {
@@ -629,7 +574,7 @@ mod tests {
             seqs: train_s.to_vec(),
             burn_in: 0,
         };
-        let o = crate::trainer::TrainOptions {
+        let o = crate::identify::trainer::TrainOptions {
             settings: Settings {
                 max_iters: 1500,
                 grad_tol: 1e-10,
@@ -646,9 +591,14 @@ mod tests {
             fingerprint: String::new(),
             stop_flag: None,
         };
-        let (theta, report) =
-            crate::trainer::train::<_, Problem>(&mut pr, None, &o, None, &mut Progress::hidden())
-                .unwrap();
+        let (theta, report) = crate::identify::trainer::train::<_, Problem>(
+            &mut pr,
+            None,
+            &o,
+            None,
+            &mut Progress::hidden(),
+        )
+        .unwrap();
         let p = pr.runtime(&theta);
         let preds: Vec<Vec<Vec<f64>>> = test_s.iter().map(|s| pr.simulate(&p, &s.x)).collect();
         let (fit, _) = scores(test_s, &preds, 2);

@@ -19,8 +19,8 @@
 //!   angles wrapped to (−π, π];
 //! - **no current columns**.
 
-use crate::excitation::rate_limit;
-use crate::pipeline::wrap_angle;
+use crate::data::sequences::wrap_angle;
+use crate::simulate::excitation::rate_limit;
 use anyhow::Result;
 use dynamics::Vehicle;
 use rand::{Rng, SeedableRng};

@@ -4,7 +4,7 @@
 //! evaluated like the network: simulated freely from the first sample
 //! (an output-error evaluation of the equation-error fit).
 
-use crate::train::{Norm, Sequence};
+use crate::identify::network::{Norm, Sequence};
 
 /// A fitted ARX model (normalised units).
 #[derive(Clone, Debug)]

@@ -1,0 +1,6 @@
+//! The command line: the arguments of each command (clap derive) and the
+//! command that turns them into a job.
+
+pub mod evaluate;
+pub mod simulate;
+pub mod train;

@@ -1,0 +1,319 @@
+//! `rovnet demo`: the whole job on the built-in vehicle, end to end.
+
+use crate::cli::train::*;
+use crate::data::sequences::{load_sequences, CurrentMode};
+use crate::data::{write_csv, ALL_COLUMNS};
+use crate::identify::fit::*;
+use crate::progress::Progress;
+use crate::simulate::excitation::{generate, Excitation};
+use crate::simulate::{run, CurrentSpec, InputRow, SimConfig};
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+
+/// Run the whole job on the built-in vehicle: simulate zak110 in a current,
+/// train the dynamic network with BFGS, evaluate it on unseen maneuvers
+/// against ARX, and write the model and a report.
+#[derive(Debug, clap::Args)]
+pub struct DemoArgs {
+    /// Output directory.
+    #[arg(long, default_value = "rovnet-demo")]
+    pub out: PathBuf,
+    /// A short run (small data, few iterations) for tests and a first look.
+    #[arg(long)]
+    pub quick: bool,
+}
+
+pub(crate) struct DataSpec {
+    name: &'static str,
+    kind: Excitation,
+    seconds: f64,
+    seed: u64,
+}
+
+pub(crate) fn simulate_to(dir: &Path, d: &DataSpec, current: CurrentSpec) -> Result<PathBuf> {
+    let vehicle = dynamics::Vehicle::new(dynamics::ZAK110).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let n = (d.seconds / 0.1).round() as usize + 1;
+    let taus = generate(d.kind, &vehicle.params().actuation.tau_max, n, 0.1, d.seed);
+    let inputs: Vec<InputRow> = taus
+        .into_iter()
+        .enumerate()
+        .map(|(k, tau)| InputRow {
+            t: k as f64 * 0.1,
+            tau,
+            current: None,
+        })
+        .collect();
+    let cfg = SimConfig {
+        dt: 0.01,
+        current,
+        noise: 0.0,
+        seed: d.seed,
+        initial: Default::default(),
+    };
+    let out = run(&vehicle, &inputs, &cfg, &mut Progress::hidden())?;
+    let path = dir.join(format!("{}.csv", d.name));
+    write_csv(&path, &ALL_COLUMNS, &out.rows)?;
+    Ok(path)
+}
+
+/// Runs `rovnet demo`.
+pub fn demo(a: &DemoArgs) -> Result<()> {
+    let start = std::time::Instant::now();
+    let data_dir = a.out.join("data");
+    std::fs::create_dir_all(&data_dir)
+        .with_context(|| format!("cannot create {}", data_dir.display()))?;
+    let scale = if a.quick { 0.2 } else { 1.0 };
+    use Excitation::*;
+    let specs = [
+        (
+            "train",
+            DataSpec {
+                name: "train_operator",
+                kind: Operator,
+                seconds: 900.0 * scale,
+                seed: 11,
+            },
+            0.1,
+        ),
+        (
+            "train",
+            DataSpec {
+                name: "train_multisine",
+                kind: Multisine,
+                seconds: 600.0 * scale,
+                seed: 12,
+            },
+            0.25,
+        ),
+        (
+            "train",
+            DataSpec {
+                name: "train_prbs",
+                kind: Prbs,
+                seconds: 300.0 * scale,
+                seed: 13,
+            },
+            0.0,
+        ),
+        (
+            "val",
+            DataSpec {
+                name: "val_operator",
+                kind: Operator,
+                seconds: 300.0 * scale,
+                seed: 21,
+            },
+            0.15,
+        ),
+        (
+            "test",
+            DataSpec {
+                name: "test_operator",
+                kind: Operator,
+                seconds: 600.0 * scale,
+                seed: 31,
+            },
+            0.2,
+        ),
+        (
+            "test",
+            DataSpec {
+                name: "test_multisine",
+                kind: Multisine,
+                seconds: 300.0 * scale,
+                seed: 32,
+            },
+            0.3,
+        ),
+    ];
+    let (mut tr, mut va, mut te) = (vec![], vec![], vec![]);
+    for (role, spec, speed) in &specs {
+        let gm = dynamics::GaussMarkovParams {
+            mean_speed: *speed,
+            sigma_speed: 0.03,
+            mean_direction: (spec.seed as f64 * 47.0).to_radians(),
+            sigma_direction: 15f64.to_radians(),
+            time_constant: 120.0,
+            max_speed: 0.35,
+        };
+        let path = simulate_to(&data_dir, spec, CurrentSpec::GaussMarkov(gm))?;
+        eprintln!(
+            "[{:5.1} s] simulated {} ({:.0} s of {:?}, current ≈ {speed} m/s) -> {}",
+            start.elapsed().as_secs_f64(),
+            spec.name,
+            spec.seconds,
+            spec.kind,
+            path.display()
+        );
+        match *role {
+            "train" => tr.push(path),
+            "val" => va.push(path),
+            _ => te.push(path),
+        }
+    }
+    let inputs: Vec<String> = ["tau_x", "tau_z", "tau_n"].map(String::from).to_vec();
+    let outputs: Vec<String> = ["u", "v", "w", "p", "q", "r"].map(String::from).to_vec();
+    let mode = CurrentMode::Relative;
+    let (train_seqs, dt) = load_sequences(&tr, &inputs, &outputs, mode, None)?;
+    let (val_seqs, _) = load_sequences(&va, &inputs, &outputs, mode, None)?;
+    let (test_seqs, _) = load_sequences(&te, &inputs, &outputs, mode, None)?;
+    let net = NetArgs {
+        hidden: vec![16],
+        order: 2,
+        output_order: 2,
+        activation: Act::FastTanh,
+        no_bias: false,
+        burn_in: 0,
+        iters: Some(if a.quick { 15 } else { 400 }),
+        time_limit: None,
+        scaled_start: false,
+        seed: 1,
+        patience: Some(60),
+        lbfgs: None,
+        restarts: 1,
+        checkpoint: None,
+        checkpoint_every: 10,
+        resume: false,
+        arx_orders: None,
+        allow_unbounded: false,
+        state_space: false,
+    };
+    let model = a.out.join("model.rvnt");
+    let meta = serde_json::json!({"demo": true, "vehicle": "zak110", "current": "relative", "quick": a.quick});
+    let signals = Signals {
+        units: vec![],
+        current: dynnet::CurrentUse::Relative,
+    };
+    let o = fit_and_score(
+        &net, &inputs, &outputs, train_seqs, val_seqs, &test_seqs, dt, &model, &signals, meta,
+    )?;
+    if o.report.interrupted {
+        return Err(Interrupted(format!(
+            "the demo stopped while training the network ({} holds the best so far); no report was written",
+            model.display()
+        ))
+        .into());
+    }
+    let training = serde_json::json!({"training": o.report});
+    let train_json = a.out.join("training.json");
+    crate::atomic::write_bytes(
+        &train_json,
+        serde_json::to_string_pretty(&training)?.as_bytes(),
+    )?;
+    // The second model family: the recurrent state-space model.
+    eprintln!(
+        "[{:5.1} s] training the state-space model",
+        start.elapsed().as_secs_f64()
+    );
+    let ss_net = NetArgs {
+        hidden: vec![32],
+        iters: Some(if a.quick { 8 } else { 800 }),
+        time_limit: None,
+        patience: Some(100),
+        activation: Act::Tanh,
+        state_space: true,
+        ..net.clone()
+    };
+    let ss_model = a.out.join("ss_model.rvnt");
+    let ss_report = fit_state_space(
+        &ss_net,
+        Attitude::Euler,
+        &[6.0, 30.0, 0.0],
+        &inputs,
+        &outputs,
+        mode,
+        None,
+        &tr,
+        &va,
+        &ss_model,
+        &signals,
+        serde_json::json!({"demo": true, "vehicle": "zak110", "quick": a.quick}),
+    )?;
+    crate::atomic::write_bytes(
+        &ss_model.with_extension("json"),
+        serde_json::to_string_pretty(&serde_json::json!({"training": ss_report}))?.as_bytes(),
+    )?;
+    if ss_report.interrupted {
+        return Err(Interrupted(format!(
+            "the demo stopped while training the state-space model ({} holds the best so far); no report was written",
+            ss_model.display()
+        ))
+        .into());
+    }
+    eprintln!(
+        "[{:5.1} s] evaluating both models and ARX on the test maneuvers (free run, 10 s and 60 s horizons, 30-min boundedness), drawing figures",
+        start.elapsed().as_secs_f64()
+    );
+    let eval_args = crate::cli::evaluate::EvalArgs {
+        baseline: Some("arx".into()),
+        arx_data: tr.clone(),
+        arx_val: va.clone(),
+        plots: Some(a.out.join("figures")),
+        report: Some(a.out.join("report.html")),
+        train_report: Some(train_json.clone()),
+        ..crate::cli::evaluate::EvalArgs::new(vec![model.clone(), ss_model.clone()], te.clone())
+    };
+    let ev = crate::evaluate::evaluate(&eval_args)?;
+    // The firmware in the loop: the lawn-mower scenario with each model.
+    eprintln!(
+        "[{:5.1} s] running the onboard controller in the loop (firmware-sim, lawnmower scenario)",
+        start.elapsed().as_secs_f64()
+    );
+    let sc_path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware-sim/scenarios/lawnmower.toml");
+    let mut sc = firmware_sim::scenario::Scenario::parse(
+        include_str!("../../firmware-sim/scenarios/lawnmower.toml"),
+        &sc_path,
+    )?;
+    if a.quick {
+        sc.duration = sc.duration.min(240.0);
+    }
+    // Both models fly the same scenario; the logs are sim_lawnmower.csv
+    // (network) and sim_lawnmower_ss.csv (state-space).
+    let mut sims = vec![];
+    let mut sim_text = String::new();
+    for (path, log) in [
+        (&model, "sim_lawnmower.csv"),
+        (&ss_model, "sim_lawnmower_ss.csv"),
+    ] {
+        let bytes = std::fs::read(path)?;
+        let (rows, sim) = firmware_sim::sim::run(
+            &sc,
+            &bytes,
+            &mut firmware_sim::sim::Scripted(&sc),
+            &Default::default(),
+        )?;
+        firmware_sim::sim::write_log(&a.out.join(log), &rows)?;
+        sim_text += &firmware_sim::sim::format_summary(&sc.name, &sim);
+        sim_text += &format!("log: {log}\n\n");
+        sims.push(sim);
+    }
+    let report_path = a.out.join("report.html");
+    let html = std::fs::read_to_string(&report_path)?;
+    let section = format!(
+        "<h2>Firmware in the loop (rovnet-sim, {} scenario, each model)</h2>\n<pre>{}</pre>\n</body>",
+        sc.name, sim_text
+    );
+    crate::atomic::write_bytes(&report_path, html.replace("</body>", &section).as_bytes())?;
+    let json = serde_json::json!({
+        "training": {"network": o.report, "statespace": ss_report},
+        "test": ev,
+        "firmware_sim": sims,
+    });
+    crate::atomic::write_bytes(
+        &a.out.join("report.json"),
+        serde_json::to_string_pretty(&json)?.as_bytes(),
+    )?;
+    println!("\n{}", crate::report::table(&ev));
+    print!("{sim_text}");
+    println!(
+        "models:  {} (paper's network), {} (state-space)\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
+        model.display(),
+        ss_model.display(),
+        a.out.join("report.html").display(),
+        a.out.join("figures").display(),
+        data_dir.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

@@ -1,0 +1,269 @@
+//! Judging models on logs: each model file loaded in f64 ([`model`]), run
+//! in free run and over horizon windows and scored ([`metrics`]), held at
+//! zero and full ± input ([`stability`]), beside an ARX baseline; the
+//! figures and the report are drawn by [`crate::report`].
+
+pub mod dead_reckoning;
+pub mod metrics;
+pub mod model;
+pub mod stability;
+
+pub use dead_reckoning::*;
+pub use metrics::*;
+pub use model::*;
+pub use stability::*;
+
+use crate::cli::evaluate::EvalArgs;
+use crate::data::sequences::load_sequences;
+use crate::identify::arx::Arx;
+use crate::identify::network::{Norm, Sequence};
+use crate::report::{draw_figures, write_report};
+use anyhow::{anyhow, bail, Result};
+use std::path::PathBuf;
+
+/// One model's scores.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ModelEval {
+    /// `network`, `statespace` or `ARX` (with the file stem when two
+    /// models share a kind).
+    pub label: String,
+    /// `network`, `statespace` or `arx`.
+    pub kind: String,
+    /// Model file (none for ARX).
+    pub file: Option<PathBuf>,
+    /// Parameters.
+    pub params: usize,
+    /// Free run of each whole sequence.
+    pub free: Metrics,
+    /// Horizon-H predictions, per H.
+    pub horizon: Vec<HorizonMetrics>,
+    /// Boundedness check (trained models only).
+    pub stability: Option<Stability>,
+}
+
+/// What an evaluation produced.
+#[derive(Debug, serde::Serialize)]
+pub struct Evaluation {
+    /// Output names.
+    pub outputs: Vec<String>,
+    /// Output units, from the (first) model file (`"1"` unitless, `""`
+    /// unknown).
+    pub units: Vec<String>,
+    /// Horizons, s.
+    pub horizons: Vec<f64>,
+    /// Burn-in of the paper's network before each horizon window, s.
+    pub burn_in: f64,
+    /// The models (ARX last, if asked for).
+    pub models: Vec<ModelEval>,
+    /// Figure files written.
+    pub figures: Vec<PathBuf>,
+    /// The ARX baseline's orders and how they were chosen.
+    pub arx: Option<crate::identify::arx::OrderSelection>,
+    /// How the paper's network started each run.
+    pub network_start: Start,
+}
+
+/// Runs an evaluation.
+pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
+    if a.model.is_empty() {
+        bail!("no --model given");
+    }
+    // Every output path before the work.
+    if let Some(r) = &a.report {
+        crate::atomic::check_writable(r)?;
+    }
+    if let Some(dir) = &a.plots {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow!("cannot create plot directory {}: {e}", dir.display()))?;
+        crate::atomic::check_writable(&dir.join("fig8_control.png"))?;
+    }
+    if a.horizons.iter().any(|h| !(*h > 0.0) || !h.is_finite()) {
+        bail!("--horizons must be seconds > 0 (got {:?})", a.horizons);
+    }
+    if !(a.burn_in >= 0.0) || !a.burn_in.is_finite() {
+        bail!("--burn-in must be seconds ≥ 0 (got {})", a.burn_in);
+    }
+    let resample = match a.resample {
+        Some(dt) if !(dt > 0.0) || !dt.is_finite() => {
+            bail!("--resample must be > 0 s (got {dt})")
+        }
+        Some(dt) => Some(crate::data::sequences::Resample {
+            dt,
+            max_gap: 5.0 * dt,
+        }),
+        None => None,
+    };
+    let mut models: Vec<LoadedModel> = a
+        .model
+        .iter()
+        .map(|p| load_model(p))
+        .collect::<Result<_>>()?;
+    for m in models.iter_mut() {
+        m.start = a.start;
+    }
+    let first = &models[0];
+    for (m, p) in models.iter().zip(&a.model).skip(1) {
+        if m.outputs != first.outputs || m.sample_time != first.sample_time {
+            bail!(
+                "{}: outputs {} at {} s differ from {}'s {} at {} s: only models of the same outputs and rate compare",
+                p.display(),
+                m.outputs.join(","),
+                m.sample_time as f32,
+                a.model[0].display(),
+                first.outputs.join(","),
+                first.sample_time as f32
+            );
+        }
+    }
+    let outputs = first.outputs.clone();
+    let n_out = outputs.len();
+    let mut evals = vec![];
+    let mut all_preds = vec![];
+    let mut target_seqs: Option<Vec<Sequence>> = None;
+    let mut dt = first.sample_time;
+    let plain = |m: &LoadedModel| -> Vec<String> {
+        m.inputs
+            .iter()
+            .filter(|n| !n.starts_with("current_b"))
+            .cloned()
+            .collect()
+    };
+    // ARX and the figures use the first model's inputs and targets.
+    let (arx_inputs, current) = (plain(first), first.current);
+    // A kind that appears twice is labelled with the file stems.
+    let kinds: Vec<&'static str> = models.iter().map(|m| m.kind_name()).collect();
+    for (mi, model) in models.iter_mut().enumerate() {
+        let plain_inputs = plain(model);
+        let (full, d) = load_sequences(
+            &a.data,
+            &plain_inputs,
+            &model.state_names(),
+            model.current,
+            resample,
+        )?;
+        dt = d;
+        if (dt - model.sample_time).abs() > 1e-4 * model.sample_time {
+            bail!(
+                "the data's sample time {dt} s differs from the model's {} s (resample the data, or train a model at this rate)",
+                model.sample_time
+            );
+        }
+        // Targets are the outputs (the leading states).
+        let seqs: Vec<Sequence> = full
+            .iter()
+            .map(|s| Sequence {
+                name: s.name.clone(),
+                x: s.x.clone(),
+                y: s.y.iter().map(|r| r[..n_out].to_vec()).collect(),
+            })
+            .collect();
+        let preds: Vec<Vec<Vec<f64>>> = full.iter().map(|s| model.run(&s.x, &s.y)).collect();
+        let burn = (a.burn_in / dt).round() as usize;
+        let horizon = a
+            .horizons
+            .iter()
+            .map(|&h| {
+                horizon_metrics(&seqs, n_out, h, dt, |i, k0, end| {
+                    model.predict(&full[i].x, &full[i].y, k0, end, burn)
+                })
+            })
+            .collect();
+        // Boundedness: the training data's ranges when the file has them.
+        let meta_range: Option<Vec<(f64, f64)>> = model
+            .input_range
+            .as_ref()
+            .map(|v| v.iter().map(|[a, b]| (*a, *b)).collect());
+        let meta_abs = model.output_absmax.clone();
+        let (data_range, _) = ranges(full.iter().flat_map(|s| s.x.clone()));
+        let (_, data_abs) = ranges(seqs.iter().flat_map(|s| s.y.clone()));
+        let range = meta_range
+            .filter(|r| r.len() == plain_inputs.len())
+            .unwrap_or(data_range);
+        let absmax = meta_abs.filter(|v| v.len() == n_out).unwrap_or(data_abs);
+        let stab = stability(model, &range, &absmax, 1800.0);
+        let kind = kinds[mi];
+        let label = if kinds.iter().filter(|k| **k == kind).count() > 1 {
+            format!(
+                "{kind}:{}",
+                a.model[mi]
+                    .file_stem()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+            )
+        } else {
+            kind.to_string()
+        };
+        evals.push(ModelEval {
+            label,
+            kind: kind.to_string(),
+            file: Some(a.model[mi].clone()),
+            params: model.params,
+            free: metrics_of(&seqs, &preds, n_out),
+            horizon,
+            stability: Some(stab),
+        });
+        all_preds.push(preds);
+        target_seqs.get_or_insert(seqs);
+    }
+    let seqs = target_seqs.unwrap_or_default();
+    let want_arx = a.baseline.is_some() || !a.arx_data.is_empty();
+    let mut arx_selection = None;
+    if want_arx {
+        let fit_on = if a.arx_data.is_empty() {
+            seqs.clone()
+        } else {
+            load_sequences(&a.arx_data, &arx_inputs, &outputs, current, resample)?.0
+        };
+        let arx_val = if a.arx_val.is_empty() {
+            vec![]
+        } else {
+            load_sequences(&a.arx_val, &arx_inputs, &outputs, current, resample)?.0
+        };
+        let (arx, sel) = Arx::select(&fit_on, &arx_val, &Norm::from_data(&fit_on), a.arx_orders);
+        arx_selection = Some(sel);
+        let ap: Vec<Vec<Vec<f64>>> = seqs.iter().map(|s| arx.simulate(&s.x, &s.y[0])).collect();
+        let horizon = a
+            .horizons
+            .iter()
+            .map(|&h| {
+                horizon_metrics(&seqs, n_out, h, dt, |i, k0, end| {
+                    arx.predict(&seqs[i].x, &seqs[i].y, k0, end)
+                })
+            })
+            .collect();
+        evals.push(ModelEval {
+            label: "ARX".into(),
+            kind: "arx".into(),
+            file: None,
+            params: arx.theta.iter().map(|t| t.len()).sum(),
+            free: metrics_of(&seqs, &ap, n_out),
+            horizon,
+            stability: None,
+        });
+    }
+    let mut figures = vec![];
+    if let Some(dir) = &a.plots {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow!("cannot create plot directory {}: {e}", dir.display()))?;
+        let preds0: Vec<(String, &[Vec<f64>])> = evals
+            .iter()
+            .zip(&all_preds)
+            .map(|(e, p)| (e.label.clone(), p[0].as_slice()))
+            .collect();
+        figures = draw_figures(dir, &a.data[0], &seqs[0], &preds0, &models[0], a)?;
+    }
+    let ev = Evaluation {
+        units: models[0].output_units.clone(),
+        outputs,
+        horizons: a.horizons.clone(),
+        burn_in: a.burn_in,
+        models: evals,
+        figures,
+        arx: arx_selection,
+        network_start: a.start,
+    };
+    if let Some(report) = &a.report {
+        write_report(report, a, &models, &ev)?;
+    }
+    Ok(ev)
+}

@@ -1,0 +1,455 @@
+//! A model file loaded for evaluation in f64: its runs from rest or from the
+//! measured state, and its holds for the boundedness check.
+
+use crate::data::sequences::CurrentMode;
+use anyhow::{anyhow, bail, Context, Result};
+use dynnet::HostNetwork;
+use std::path::Path;
+
+/// How the paper's network starts a free run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Start {
+    /// The steady state whose output best reproduces the first measured
+    /// output (least squares): for logs that start in motion, or at rest
+    /// with a non-zero first command.
+    Measured,
+    /// The steady state of the first input.
+    Rest,
+}
+
+/// Starts `net` from the measured output `y0`: at the steady state of the
+/// constant input `u*` whose steady output is closest to `y0` in the
+/// network's normalised output units (Levenberg–Marquardt over `u*`, from
+/// the first input `u_first` and from the mean input; `u*` kept within ±4
+/// standard deviations of the training inputs). Returns the residual
+/// (root-mean-square, normalised).
+pub fn reset_to_measured(net: &mut HostNetwork<f64>, u_first: &[f64], y0: &[f64]) -> f64 {
+    let (n_in, n_out) = (net.n_inputs(), net.n_outputs());
+    let mut flat = vec![0.0; net.param_count()];
+    net.to_flat(&mut flat);
+    let (in_mean, in_std) = (flat[..n_in].to_vec(), flat[n_in..2 * n_in].to_vec());
+    let out_std = flat[2 * n_in + n_out..2 * n_in + 2 * n_out].to_vec();
+    let mut y = vec![0.0; n_out];
+    let mut u = vec![0.0; n_in];
+    // Residual of the normalised input z.
+    let mut resid = |net: &mut HostNetwork<f64>, z: &[f64], r: &mut [f64]| -> f64 {
+        for i in 0..n_in {
+            u[i] = in_mean[i] + in_std[i] * z[i].clamp(-4.0, 4.0);
+        }
+        if net.reset_to_rest(&u, &mut y).is_err() {
+            return f64::INFINITY;
+        }
+        let mut s = 0.0;
+        for o in 0..n_out {
+            r[o] = (y[o] - y0[o]) / out_std[o];
+            s += r[o] * r[o];
+        }
+        if s.is_finite() {
+            s
+        } else {
+            f64::INFINITY
+        }
+    };
+    let z_first: Vec<f64> = (0..n_in)
+        .map(|i| ((u_first[i] - in_mean[i]) / in_std[i]).clamp(-4.0, 4.0))
+        .collect();
+    let mut best = (f64::INFINITY, z_first.clone());
+    let mut r = vec![0.0; n_out];
+    let mut rp = vec![0.0; n_out];
+    for start in [z_first, vec![0.0; n_in]] {
+        let mut z = start;
+        let mut f = resid(net, &z, &mut r);
+        let mut lambda = 1e-3;
+        for _ in 0..40 {
+            if !f.is_finite() || f < 1e-14 {
+                break;
+            }
+            // Forward-difference Jacobian (n_out × n_in).
+            let mut jac = vec![vec![0.0; n_in]; n_out];
+            for i in 0..n_in {
+                let mut zp = z.clone();
+                let h = 1e-6 * (1.0 + z[i].abs());
+                zp[i] += h;
+                resid(net, &zp, &mut rp);
+                for o in 0..n_out {
+                    jac[o][i] = (rp[o] - r[o]) / h;
+                }
+            }
+            let mut improved = false;
+            for _ in 0..8 {
+                let mut a = vec![vec![0.0; n_in]; n_in];
+                let mut g = vec![0.0; n_in];
+                for i in 0..n_in {
+                    for o in 0..n_out {
+                        g[i] -= jac[o][i] * r[o];
+                        for j in 0..n_in {
+                            a[i][j] += jac[o][i] * jac[o][j];
+                        }
+                    }
+                    a[i][i] += lambda * (1.0 + a[i][i]);
+                }
+                let step = solve_small(a, g);
+                let zn: Vec<f64> = z
+                    .iter()
+                    .zip(&step)
+                    .map(|(a, b)| (a + b).clamp(-4.0, 4.0))
+                    .collect();
+                let fn_ = resid(net, &zn, &mut rp);
+                if fn_ < f {
+                    z = zn;
+                    f = fn_;
+                    r.copy_from_slice(&rp);
+                    lambda = (lambda * 0.3).max(1e-9);
+                    improved = true;
+                    break;
+                }
+                lambda *= 10.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+        if f < best.0 {
+            best = (f, z);
+        }
+    }
+    resid(net, &best.1, &mut r);
+    (best.0 / n_out as f64).sqrt()
+}
+
+/// Solves a small dense system by Gaussian elimination with partial
+/// pivoting (zero for a singular direction).
+pub(crate) fn solve_small(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
+    let n = b.len();
+    for c in 0..n {
+        let p = (c..n)
+            .max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))
+            .unwrap_or(c);
+        a.swap(c, p);
+        b.swap(c, p);
+        let d = a[c][c];
+        if d.abs() < 1e-300 {
+            continue;
+        }
+        for i in c + 1..n {
+            let f = a[i][c] / d;
+            for j in c..n {
+                a[i][j] -= f * a[c][j];
+            }
+            b[i] -= f * b[c];
+        }
+    }
+    let mut x = vec![0.0; n];
+    for i in (0..n).rev() {
+        let s: f64 = (i + 1..n).map(|j| a[i][j] * x[j]).sum();
+        x[i] = if a[i][i].abs() > 1e-300 {
+            (b[i] - s) / a[i][i]
+        } else {
+            0.0
+        };
+    }
+    x
+}
+
+/// A model file loaded for evaluation (in f64).
+#[derive(Debug)]
+pub struct LoadedModel {
+    /// The network (paper) or the state-space model.
+    pub kind: Kind,
+    /// Parameters in the file.
+    pub params: usize,
+    /// Sample time, s.
+    pub sample_time: f64,
+    /// Input names.
+    pub inputs: Vec<String>,
+    /// Input units (`"1"` unitless, `""` unknown).
+    pub input_units: Vec<String>,
+    /// Output names.
+    pub outputs: Vec<String>,
+    /// Output units.
+    pub output_units: Vec<String>,
+    /// Each input's training range, when the file records it.
+    pub input_range: Option<Vec<[f64; 2]>>,
+    /// Each output's largest training magnitude, when the file records it.
+    pub output_absmax: Option<Vec<f64>>,
+    /// The model file's format version.
+    pub version: u16,
+    /// Training record (the file's notes, JSON by convention).
+    pub metadata: serde_json::Value,
+    /// How the current was used in training.
+    pub current: CurrentMode,
+    /// How the paper's network starts a run (the state-space model always
+    /// starts from the measured state).
+    pub start: Start,
+}
+
+/// The two model families.
+#[derive(Debug)]
+pub enum Kind {
+    /// The paper's dynamic feedforward network, run from rest.
+    Network(Box<HostNetwork<f64>>),
+    /// The recurrent state-space model, started from the measured state;
+    /// the names of all its states (outputs first).
+    StateSpace(
+        Box<crate::identify::state_space::HostStateSpace>,
+        Vec<String>,
+    ),
+}
+
+impl LoadedModel {
+    /// Names of the columns the model needs as targets / initial state.
+    pub fn state_names(&self) -> Vec<String> {
+        match &self.kind {
+            Kind::Network(_) => self.outputs.clone(),
+            Kind::StateSpace(_, names) => names.clone(),
+        }
+    }
+
+    /// `"network"` or `"statespace"`.
+    pub fn kind_name(&self) -> &'static str {
+        match &self.kind {
+            Kind::Network(_) => "network",
+            Kind::StateSpace(..) => "statespace",
+        }
+    }
+
+    /// Free run over a sequence (inputs `x`, measured states `y`, columns as
+    /// [`LoadedModel::state_names`]): the network from rest, the
+    /// state-space model from the first measured state. Returns the outputs.
+    pub fn run(&mut self, x: &[Vec<f64>], y: &[Vec<f64>]) -> Vec<Vec<f64>> {
+        self.predict(x, y, 0, x.len(), 0)
+    }
+
+    /// Outputs over samples `k0..end`, predicted from `k0`: the state-space
+    /// model from the measured state `y[k0]`; the network from rest after
+    /// running on the `burn_in` inputs before `k0` (fewer at the start).
+    pub fn predict(
+        &mut self,
+        x: &[Vec<f64>],
+        y: &[Vec<f64>],
+        k0: usize,
+        end: usize,
+        burn_in: usize,
+    ) -> Vec<Vec<f64>> {
+        match &mut self.kind {
+            Kind::Network(net)
+                if self.start == Start::Measured && y.get(k0).is_some_and(|r| !r.is_empty()) =>
+            {
+                let mut out = vec![0.0; net.n_outputs()];
+                reset_to_measured(net, &x[k0], &y[k0]);
+                x[k0..end]
+                    .iter()
+                    .map(|u| {
+                        if net.step(u, &mut out).is_err() {
+                            out.fill(f64::NAN);
+                        }
+                        out.clone()
+                    })
+                    .collect()
+            }
+            Kind::Network(net) => {
+                let b = k0.saturating_sub(burn_in);
+                let mut out = run_free(net, &x[b..end]);
+                out.drain(..k0 - b);
+                out
+            }
+            Kind::StateSpace(m, _) => {
+                let n_out = m.shape().n_out;
+                let _ = m.set_state(&y[k0]);
+                let mut out = vec![0.0; n_out];
+                x[k0..end]
+                    .iter()
+                    .map(|u| {
+                        let _ = m.step(u, &mut out);
+                        out.clone()
+                    })
+                    .collect()
+            }
+        }
+    }
+
+    /// Output after `steps` steps of the constant input `u` from rest
+    /// (velocities zero; the state-space model's other states zero too),
+    /// every output's largest magnitude, and the spread of the last 10 %.
+    pub fn hold(&mut self, u: &[f64], steps: usize) -> (Vec<f64>, Vec<f64>) {
+        let n_out = self.outputs.len();
+        let mut y = vec![0.0; n_out];
+        let mut max_abs = vec![0.0f64; n_out];
+        let (mut lo, mut hi) = (vec![f64::INFINITY; n_out], vec![f64::NEG_INFINITY; n_out]);
+        let tail = steps - steps / 10;
+        let zero = vec![0.0; u.len()];
+        match &mut self.kind {
+            Kind::Network(net) => {
+                let _ = net.reset_to_rest(&zero, &mut y);
+            }
+            Kind::StateSpace(m, names) => {
+                let _ = m.set_state(&rest_state(names));
+            }
+        }
+        for k in 0..steps {
+            let ok = match &mut self.kind {
+                Kind::Network(net) => net.step(u, &mut y).is_ok(),
+                Kind::StateSpace(m, _) => m.step(u, &mut y).is_ok(),
+            };
+            for i in 0..n_out {
+                let v = if ok && y[i].is_finite() {
+                    y[i]
+                } else {
+                    f64::INFINITY
+                };
+                max_abs[i] = max_abs[i].max(v.abs());
+                if k >= tail {
+                    lo[i] = lo[i].min(v);
+                    hi[i] = hi[i].max(v);
+                }
+            }
+        }
+        let spread = (0..n_out).map(|i| hi[i] - lo[i]).collect();
+        (max_abs, spread)
+    }
+}
+
+/// The rest state of a state-space model with these states: zero
+/// velocities and level attitude (the gravity direction `g_z = 1`).
+pub fn rest_state(names: &[String]) -> Vec<f64> {
+    names
+        .iter()
+        .map(|n| if n == "g_z" { 1.0 } else { 0.0 })
+        .collect()
+}
+
+/// Loads and validates a model file.
+pub fn load_model(path: &Path) -> Result<LoadedModel> {
+    let bytes =
+        std::fs::read(path).with_context(|| format!("cannot read model {}", path.display()))?;
+    load_model_bytes(path, &bytes)
+}
+
+/// Loads and validates a model file's bytes (`path` names it in errors).
+pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
+    let any = dynnet::HostModel::load(bytes)
+        .map_err(|e| anyhow!("{}: invalid model file: {e}", path.display()))?;
+    let meta = any.meta().clone();
+    // Version 1 kept these in its free-text JSON; version 2 has typed
+    // fields, and its notes are the training record.
+    let notes: serde_json::Value = if meta.notes.is_empty() {
+        serde_json::Value::Null
+    } else {
+        serde_json::from_str(meta.notes).map_err(|e| {
+            anyhow!(
+                "{}: the model's training notes are not valid JSON: {e}",
+                path.display()
+            )
+        })?
+    };
+    let names = |c: &dynnet::model::Channels<'_>| c.iter().map(|c| c.name.to_string()).collect();
+    let units = |c: &dynnet::model::Channels<'_>| {
+        c.iter()
+            .map(|c| {
+                if meta.version >= 2 {
+                    c.unit.to_string()
+                } else {
+                    crate::data::signals::unit_of(c.name).to_string()
+                }
+            })
+            .collect()
+    };
+    let inputs: Vec<String> = names(&meta.inputs);
+    let (input_range, output_absmax) = if meta.version >= 2 {
+        let plain: Vec<[f64; 2]> = meta
+            .inputs
+            .iter()
+            .filter(|c| !c.name.starts_with("current_b"))
+            .filter_map(|c| c.range.map(|[a, b]| [a as f64, b as f64]))
+            .collect();
+        let abs: Vec<f64> = meta
+            .outputs
+            .iter()
+            .filter_map(|c| c.range.map(|[a, b]| (a as f64).abs().max((b as f64).abs())))
+            .collect();
+        (
+            Some(plain).filter(|v| !v.is_empty()),
+            Some(abs).filter(|v| v.len() == meta.outputs.len()),
+        )
+    } else {
+        let range = notes["input_range"].as_array().map(|v| {
+            v.iter()
+                .filter_map(|r| Some([r[0].as_f64()?, r[1].as_f64()?]))
+                .collect()
+        });
+        let abs = notes["output_absmax"]
+            .as_array()
+            .map(|v| v.iter().filter_map(|x| x.as_f64()).collect());
+        (range, abs)
+    };
+    let current = match meta.current {
+        dynnet::CurrentUse::Input => CurrentMode::Input,
+        dynnet::CurrentUse::Relative => CurrentMode::Relative,
+        dynnet::CurrentUse::Ignored if meta.version < 2 && notes["current"] == "relative" => {
+            CurrentMode::Relative
+        }
+        dynnet::CurrentUse::Ignored => CurrentMode::Ignore,
+    };
+    let params = any.param_count();
+    let kind = match &any {
+        dynnet::AnyModel::Network(m) => {
+            let mut flat = vec![0.0f32; m.network.param_count()];
+            m.network.to_flat(&mut flat);
+            let flat64: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
+            Kind::Network(Box::new(
+                HostNetwork::<f64>::from_flat(m.network.n_inputs(), m.network.shapes(), &flat64)
+                    .map_err(|e| anyhow!("{}: {e}", path.display()))?,
+            ))
+        }
+        dynnet::AnyModel::StateSpace(m) => {
+            let shape = m.model.shape();
+            let mut flat = vec![0.0f32; m.model.param_count()];
+            m.model.to_flat(&mut flat);
+            let flat64: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
+            let model = crate::identify::state_space::HostStateSpace::from_flat(
+                shape,
+                meta.sample_time as f64,
+                &flat64,
+            )
+            .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+            let states: Vec<String> = if meta.version >= 2 {
+                meta.states.iter().map(|s| s.to_string()).collect()
+            } else {
+                notes["states"]
+                    .as_array()
+                    .map(|a| {
+                        a.iter()
+                            .filter_map(|v| v.as_str().map(String::from))
+                            .collect()
+                    })
+                    .unwrap_or_default()
+            };
+            if states.len() != shape.nx {
+                bail!(
+                    "{}: the model file lacks the names of its {} states",
+                    path.display(),
+                    shape.nx
+                );
+            }
+            Kind::StateSpace(Box::new(model), states)
+        }
+    };
+    Ok(LoadedModel {
+        kind,
+        params,
+        sample_time: meta.sample_time as f64,
+        input_units: units(&meta.inputs),
+        outputs: names(&meta.outputs),
+        output_units: units(&meta.outputs),
+        input_range,
+        output_absmax,
+        version: meta.version,
+        inputs,
+        metadata: notes,
+        current,
+        start: Start::Measured,
+    })
+}
+
+pub use crate::identify::network::run_free;

@@ -1,0 +1,448 @@
+//! Fitting a model to data and writing its file: the objective built from
+//! the data, the trainer, the boundedness check and repair, the model
+//! file with its typed metadata.
+
+use crate::cli::train::*;
+use crate::data::sequences::{load_sequences, CurrentMode, Resample};
+use crate::evaluate::metrics::scores;
+use crate::identify::arx::Arx;
+use crate::identify::network::{Norm, Problem, Sequence};
+use crate::identify::trainer::{train, TrainOptions, TrainReport};
+use crate::progress::Progress;
+use anyhow::{bail, Result};
+use std::path::{Path, PathBuf};
+
+/// The trained network and ARX, evaluated.
+pub(crate) struct Outcome {
+    pub(crate) fit_net: Vec<f64>,
+    pub(crate) rmse_net: Vec<f64>,
+    pub(crate) fit_arx: Vec<f64>,
+    pub(crate) rmse_arx: Vec<f64>,
+    pub(crate) report: TrainReport,
+}
+
+pub(crate) fn fit_and_score(
+    net: &NetArgs,
+    inputs: &[String],
+    outputs: &[String],
+    train_seqs: Vec<Sequence>,
+    val_seqs: Vec<Sequence>,
+    test_seqs: &[Sequence],
+    dt: f64,
+    model_path: &Path,
+    signals: &Signals,
+    metadata: serde_json::Value,
+) -> Result<Outcome> {
+    let n_in = train_seqs[0].x[0].len();
+    let arch = net.arch(n_in, outputs.len())?;
+    let ranges = crate::data::signals::Ranges::of(&train_seqs);
+    let norm = Norm::from_data(&train_seqs);
+    let (arx, arx_sel) = Arx::select(&train_seqs, &val_seqs, &norm, net.arx_orders);
+    eprintln!("baseline: {}", arx_sel.describe());
+    let mut pr = Problem {
+        arch: arch.clone(),
+        norm: norm.clone(),
+        seqs: train_seqs,
+        burn_in: net.burn_in,
+    };
+    let val = if val_seqs.is_empty() {
+        None
+    } else {
+        Some(Problem {
+            arch,
+            norm,
+            seqs: val_seqs,
+            burn_in: net.burn_in,
+        })
+    };
+    eprintln!(
+        "training {} parameters on {} sequences ({} samples)",
+        pr.n_params(),
+        pr.seqs.len(),
+        pr.seqs.iter().map(|s| s.x.len()).sum::<usize>()
+    );
+    let mut progress = Progress::new((net.iters() * net.restarts.max(1)) as u64, "train");
+    let opts = net.options(&pr.arch, &pr.seqs);
+    let (theta, report) = train(&mut pr, val.as_ref(), &opts, None, &mut progress)?;
+    eprintln!("{}", report.summary());
+    let p = pr.runtime(&theta);
+    let preds: Vec<Vec<Vec<f64>>> = test_seqs.iter().map(|s| pr.simulate(&p, &s.x)).collect();
+    let (fit_net, rmse_net) = scores(test_seqs, &preds, outputs.len());
+    let arx_preds: Vec<Vec<Vec<f64>>> = test_seqs
+        .iter()
+        .map(|s| arx.simulate(&s.x, &s.y[0]))
+        .collect();
+    let (fit_arx, rmse_arx) = scores(test_seqs, &arx_preds, outputs.len());
+    let mut meta = metadata;
+    meta["bfgs_iterations"] = report.iterations.into();
+    meta["final_cost"] = report.cost.last().copied().unwrap_or(f64::NAN).into();
+    meta["seed"] = net.seed.into();
+    let mut in_names = inputs.to_vec();
+    if n_in > inputs.len() {
+        in_names.extend(["current_bx", "current_by", "current_bz"].map(String::from));
+    }
+    let info = dynnet::model::write::ModelInfo {
+        sample_time: dt as f32,
+        inputs: crate::data::signals::channels(&in_names, &ranges.inputs, &signals.units),
+        outputs: crate::data::signals::channels(outputs, &ranges.targets, &signals.units),
+        states: vec![],
+        current: signals.current,
+        notes: meta.to_string(),
+    };
+    let bytes = model_bytes(&pr, &theta, &info)?;
+    check_bounded(
+        &bytes,
+        model_path,
+        pr.seqs.iter().flat_map(|s| &s.x),
+        pr.seqs.iter().flat_map(|s| s.y.iter().map(Vec::as_slice)),
+        net.allow_unbounded,
+    )?;
+    crate::atomic::write_bytes(model_path, &bytes)?;
+    Ok(Outcome {
+        fit_net,
+        rmse_net,
+        fit_arx,
+        rmse_arx,
+        report,
+    })
+}
+
+pub(crate) fn table(outputs: &[String], o: &Outcome) -> String {
+    let mut s = String::from(
+        "| output | network FIT % | network RMSE | ARX FIT % | ARX RMSE |\n|---|---|---|---|---|\n",
+    );
+    for (i, name) in outputs.iter().enumerate() {
+        s += &format!(
+            "| {name} | {:.1} | {:.4} | {:.1} | {:.4} |\n",
+            o.fit_net[i], o.rmse_net[i], o.fit_arx[i], o.rmse_arx[i]
+        );
+    }
+    s
+}
+
+/// The 30-minute boundedness check of a model file's bytes, holding the
+/// inputs (rows of training inputs) at their extremes and bounding the
+/// outputs (rows of training outputs) by their largest magnitudes; with
+/// its one-line description.
+pub(crate) fn stability_of<'a>(
+    bytes: &[u8],
+    out: &Path,
+    inputs: impl Iterator<Item = &'a Vec<f64>>,
+    outputs: impl Iterator<Item = &'a [f64]>,
+) -> Result<(crate::evaluate::Stability, String)> {
+    let mut m = crate::evaluate::load_model_bytes(out, bytes)?;
+    let (range, _) = crate::evaluate::ranges(inputs.cloned());
+    let (_, absmax) = crate::evaluate::ranges(outputs.map(<[f64]>::to_vec));
+    let st = crate::evaluate::stability(&mut m, &range, &absmax, 1800.0);
+    let text = crate::evaluate::stability_text(&st, &m.outputs, &m.output_units);
+    Ok((st, text))
+}
+
+/// [`stability_of`], and an error (no model written) when the model fails
+/// the check, unless `allow`.
+pub(crate) fn check_bounded<'a>(
+    bytes: &[u8],
+    out: &Path,
+    inputs: impl Iterator<Item = &'a Vec<f64>>,
+    outputs: impl Iterator<Item = &'a [f64]>,
+    allow: bool,
+) -> Result<crate::evaluate::Stability> {
+    let (st, text) = stability_of(bytes, out, inputs, outputs)?;
+    require_bounded(&st, &text, allow)?;
+    Ok(st)
+}
+
+/// [`stability_of`] a state-space model against its training data (the
+/// outputs are the leading `n_out` states).
+pub(crate) fn ss_stability(
+    bytes: &[u8],
+    out: &Path,
+    pr: &crate::identify::state_space::StateProblem,
+    n_out: usize,
+) -> Result<(crate::evaluate::Stability, String)> {
+    stability_of(
+        bytes,
+        out,
+        pr.seqs.iter().flat_map(|s| &s.u),
+        pr.seqs
+            .iter()
+            .flat_map(|s| s.x.iter().map(move |r| &r[..n_out])),
+    )
+}
+
+/// An error when `st` failed the boundedness check, unless `allow`.
+pub(crate) fn require_bounded(
+    st: &crate::evaluate::Stability,
+    text: &str,
+    allow: bool,
+) -> Result<()> {
+    if !st.bounded {
+        if allow {
+            eprintln!("warning: the model is {text}; written anyway (--allow-unbounded)");
+        } else {
+            bail!(
+                "the trained model is {text} in the 30-minute check at zero and full ± input: not written (--allow-unbounded writes it anyway; more data, --restarts or a smaller --hidden usually help)"
+            );
+        }
+    }
+    Ok(())
+}
+
+/// What the model file records about the signals besides their names:
+/// the units the user gave and how the current entered training.
+#[derive(Clone, Debug)]
+pub struct Signals {
+    /// `name:unit` given on the command line.
+    pub units: crate::data::signals::UnitOverrides,
+    /// The current mode as trained.
+    pub current: dynnet::CurrentUse,
+}
+
+/// The states of a state-space model: the outputs, then — when the data
+/// has the attitude (`phi` and `theta`) — the gravity direction in body
+/// axes `g_x g_y g_z` (it drives the restoring moments; unlike raw angles
+/// it is continuous through φ = ±π and bounded).
+pub(crate) fn state_names(
+    outputs: &[String],
+    data: &[PathBuf],
+    attitude: Attitude,
+) -> Result<Vec<String>> {
+    let mut states = outputs.to_vec();
+    let first = data
+        .first()
+        .ok_or_else(|| anyhow::anyhow!("no training data given"))?;
+    let columns = crate::data::read_header(first)?;
+    let has_attitude = ["phi", "theta"]
+        .iter()
+        .all(|c| columns.iter().any(|h| h == c));
+    if has_attitude {
+        let extras: &[&str] = match attitude {
+            Attitude::Gravity => &crate::data::sequences::GRAVITY_COLUMNS,
+            Attitude::Euler => &["phi", "theta"],
+        };
+        for &extra in extras {
+            if !states.iter().any(|s| s == extra) {
+                states.push(extra.to_string());
+            }
+        }
+    }
+    Ok(states)
+}
+
+/// Trains a state-space model on `train` (selected on `val`) and writes it
+/// to `out`; returns the training report.
+pub(crate) fn fit_state_space(
+    net: &NetArgs,
+    attitude: Attitude,
+    windows_s: &[f64],
+    inputs: &[String],
+    outputs: &[String],
+    current: CurrentMode,
+    resample: Option<Resample>,
+    train: &[PathBuf],
+    val: &[PathBuf],
+    out: &Path,
+    signals: &Signals,
+    metadata: serde_json::Value,
+) -> Result<TrainReport> {
+    use crate::identify::state_space::{StateProblem, StateSequence};
+    if current == CurrentMode::Input {
+        bail!("--model statespace learns the water-relative velocity: use --current relative or ignore");
+    }
+    let states = state_names(outputs, train, attitude)?;
+    if states.len() > crate::identify::state_space::MAX_STATES || inputs.len() > 8 {
+        bail!(
+            "the state-space model holds at most 12 states and 8 inputs (got {} states: {}, and {} inputs)",
+            states.len(),
+            states.join(","),
+            inputs.len()
+        );
+    }
+    let hidden = net.hidden();
+    if hidden.is_empty() || hidden.len() > 2 || hidden.iter().any(|w| *w == 0 || *w > 64) {
+        bail!(
+            "--hidden for the state-space model is one or two widths in 1..=64, e.g. 32 or 32,32 (got {:?})",
+            hidden
+        );
+    }
+    let h = hidden[0] as usize;
+    let h2 = hidden.get(1).copied().unwrap_or(0) as usize;
+    if h2 > h {
+        bail!("--hidden {h},{h2}: the second layer may not be wider than the first");
+    }
+    if windows_s.is_empty() || windows_s.iter().any(|w| !w.is_finite() || *w < 0.0) {
+        bail!("--windows must be seconds ≥ 0 (0 = the whole sequence), e.g. 6,30,0");
+    }
+    let to_ss = |s: &[Sequence]| {
+        s.iter()
+            .map(|q| StateSequence {
+                u: q.x.clone(),
+                x: q.y.clone(),
+            })
+            .collect::<Vec<_>>()
+    };
+    let (train_seqs, dt) = load_sequences(train, inputs, &states, current, resample)?;
+    let val_seqs = if val.is_empty() {
+        vec![]
+    } else {
+        let (v, dtv) = load_sequences(val, inputs, &states, current, resample)?;
+        if (dtv - dt).abs() > 1e-6 * dt {
+            bail!("validation sample time {dtv} s differs from training {dt} s");
+        }
+        v
+    };
+    let ranges = crate::data::signals::Ranges::of(&train_seqs);
+    let mut pr = StateProblem::new(to_ss(&train_seqs), h, outputs.len(), dt, 60);
+    pr.h2 = h2;
+    let g_idx: Vec<usize> = crate::data::sequences::GRAVITY_COLUMNS
+        .iter()
+        .filter_map(|g| states.iter().position(|s| s == g))
+        .collect();
+    if g_idx.len() == 3 {
+        pr.share_scale(&g_idx);
+    }
+    let val_pr = (!val_seqs.is_empty()).then(|| {
+        let mut v = StateProblem::new(to_ss(&val_seqs), h, outputs.len(), dt, usize::MAX / 4);
+        v.h2 = h2;
+        v.fixed = pr.fixed.clone(); // the training normalisation
+        v
+    });
+    let windows: Vec<f64> = windows_s
+        .iter()
+        .map(|w| if *w <= 0.0 { 1e9 } else { *w })
+        .collect();
+    eprintln!(
+        "training a state-space model: {} states ({}), hidden {}, {} parameters, windows {} s, on {} sequences ({} samples)",
+        states.len(),
+        states.join(" "),
+        hidden.iter().map(|w| w.to_string()).collect::<Vec<_>>().join("+"),
+        pr.n_params(),
+        windows_s
+            .iter()
+            .map(|w| if *w <= 0.0 { "whole".to_string() } else { w.to_string() })
+            .collect::<Vec<_>>()
+            .join(" → "),
+        train_seqs.len(),
+        train_seqs.iter().map(|s| s.x.len()).sum::<usize>()
+    );
+    let opts = net.options_for(
+        &format!("statespace h{h} h2 {h2} states {states:?} windows {windows:?} dt {dt}"),
+        &[train_seqs, val_seqs].concat(),
+    );
+    let mut progress = Progress::new(
+        (net.iters() * windows.len() * net.restarts.max(1)) as u64,
+        "train",
+    );
+    pr.schedule = windows.clone();
+    let (mut theta, mut report) =
+        crate::identify::trainer::train(&mut pr, val_pr.as_ref(), &opts, None, &mut progress)?;
+    eprintln!("{}", report.summary());
+    let mut meta = metadata;
+    let n_out = outputs.len();
+    let shape = dynnet::StateSpaceShape {
+        nx: states.len(),
+        nu: inputs.len(),
+        h,
+        h2,
+        n_out,
+    };
+    let build = |runtime: &[f64], report: &TrainReport, meta: &mut serde_json::Value| {
+        meta["seed"] = report.seed.into();
+        meta["bfgs_iterations"] = report.iterations.into();
+        meta["final_cost"] = report.cost.last().copied().unwrap_or(f64::NAN).into();
+        let info = dynnet::model::write::ModelInfo {
+            sample_time: dt as f32,
+            inputs: crate::data::signals::channels(inputs, &ranges.inputs, &signals.units),
+            outputs: crate::data::signals::channels(outputs, &ranges.targets, &signals.units),
+            states: states.clone(),
+            current: signals.current,
+            notes: meta.to_string(),
+        };
+        dynnet::model::write::state_space_to_bytes(shape, runtime, &info)
+            .map_err(|e| anyhow::anyhow!("cannot encode the model: {e}"))
+    };
+    meta["kind"] = "statespace".into();
+    meta["hidden"] = serde_json::json!(hidden);
+    meta["windows"] = serde_json::json!(windows_s);
+    let mut bytes = build(&pr.runtime(&theta), &report, &mut meta)?;
+    let (mut st, mut text) = ss_stability(&bytes, out, &pr, n_out)?;
+    // Repair: continue the last stage from this model with a hinge penalty
+    // on free runs at zero and full ± input, beyond 80 % of the check's
+    // bound, selected on the penalised training cost (the validation cost
+    // knows nothing of boundedness). The runs grow from 2 minutes to the
+    // check's 30: over 30 minutes of an unstable run the gradient explodes
+    // and no step is accepted, while a model bounded over a shorter run
+    // has a tame gradient over the longer one.
+    let repair = TrainOptions {
+        restarts: 1,
+        checkpoint: None,
+        resume: false,
+        fingerprint: format!("{}-repair", opts.fingerprint),
+        settings: crate::identify::bfgs::Settings {
+            first_step: Some(0.01),
+            ..opts.settings.clone()
+        },
+        ..opts.clone()
+    };
+    let last = [*windows.last().unwrap_or(&1e9)];
+    for hold_s in [120.0, 600.0, st.seconds] {
+        if st.bounded || opts.interrupted() {
+            break;
+        }
+        eprintln!(
+            "the model is {text}: continuing the last stage with a penalty on {hold_s:.0}-s free runs at zero and full ± input"
+        );
+        pr.add_holds(&crate::evaluate::rest_state(&states), hold_s, 0.8);
+        let (t2, r2) = {
+            pr.schedule = last.to_vec();
+            crate::identify::trainer::train::<_, crate::identify::state_space::StateProblem>(
+                &mut pr,
+                None,
+                &repair,
+                Some(&theta),
+                &mut progress,
+            )?
+        };
+        eprintln!(
+            "repair: {} iterations in {:.1} s, final penalised cost {:.6}",
+            r2.iterations,
+            r2.seconds,
+            r2.cost.last().copied().unwrap_or(f64::NAN)
+        );
+        if r2.iterations == 0 {
+            continue;
+        }
+        theta = t2;
+        report.iterations += r2.iterations;
+        report.seconds += r2.seconds;
+        report.stop = r2.stop;
+        report.interrupted |= r2.interrupted;
+        report.stage_starts.push(report.cost.len());
+        report.cost.extend(&r2.cost);
+        meta["repaired"] = true.into();
+        bytes = build(&pr.runtime(&theta), &report, &mut meta)?;
+        (st, text) = ss_stability(&bytes, out, &pr, n_out)?;
+    }
+    // Never write what the controller could not load.
+    dynnet::HostModel::load(&bytes)
+        .map_err(|e| anyhow::anyhow!("internal error: the model does not validate: {e}"))?;
+    require_bounded(&st, &text, net.allow_unbounded)?;
+    crate::atomic::write_bytes(out, &bytes)?;
+    Ok(report)
+}
+
+/// The model file's bytes, validated as the controller would load them.
+pub fn model_bytes(
+    problem: &Problem,
+    theta: &[f64],
+    info: &dynnet::model::write::ModelInfo,
+) -> Result<Vec<u8>> {
+    let p = problem.runtime(theta);
+    let bytes =
+        dynnet::model::write::to_bytes(problem.arch.n_inputs, &problem.arch.shapes, &p, info)
+            .map_err(|e| anyhow::anyhow!("cannot encode the model: {e}"))?;
+    // Never write what the controller could not load.
+    dynnet::HostModel::load(&bytes)
+        .map_err(|e| anyhow::anyhow!("internal error: the model does not validate: {e}"))?;
+    Ok(bytes)
+}
