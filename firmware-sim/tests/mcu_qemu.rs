@@ -2,8 +2,10 @@
 //! on the host: every tick's τ, velocity, position, current estimate and
 //! flags are compared bit for bit.
 //!
-//! Needs `qemu-system-arm` and the thumbv7em-none-eabihf target (`.ci/run`
-//! installs both); without them the tests print a visible SKIPPED line.
+//! Needs `qemu-system-arm` and the thumbv7em-none-eabihf target, so the
+//! tests are `#[ignore]`d in a plain `cargo test`; `.ci/run` installs both
+//! and runs them with `--ignored`, where a missing tool is a failure, not
+//! a skip.
 
 use onboard::{selftest, Config, Controller};
 use std::path::PathBuf;
@@ -29,11 +31,12 @@ fn missing_tools() -> Option<&'static str> {
     None
 }
 
-/// Says so on the real stderr (not the test harness's captured one), so the
-/// skip is visible in a normal `cargo test` run.
-fn skipped(test: &str, why: &str) {
-    use std::io::Write;
-    let _ = writeln!(std::io::stderr(), "SKIPPED {test}: {why}");
+/// Fails with the reason when a tool is missing (these tests only run
+/// when asked for with `--ignored`).
+fn require_tools() {
+    if let Some(why) = missing_tools() {
+        panic!("cannot run the MCU test: {why}");
+    }
 }
 
 /// Builds the image with `cargo build -p mcu --profile mcu --target
@@ -83,11 +86,9 @@ fn workspace() -> PathBuf {
 }
 
 #[test]
+#[ignore = "needs qemu-system-arm and the thumbv7em-none-eabihf target; .ci/run runs it with --ignored"]
 fn mcu_image_matches_the_host_bit_for_bit() {
-    if let Some(why) = missing_tools() {
-        skipped("mcu_image_matches_the_host_bit_for_bit", why);
-        return;
-    }
+    require_tools();
     let ws = workspace();
     let st = build_image(&ws, &[]);
     assert!(
@@ -149,14 +150,9 @@ fn mcu_image_matches_the_host_bit_for_bit() {
 }
 
 #[test]
+#[ignore = "needs qemu-system-arm and the thumbv7em-none-eabihf target; .ci/run runs it with --ignored"]
 fn mcu_image_with_a_corrupted_model_reports_it_and_exits_non_zero() {
-    if let Some(why) = missing_tools() {
-        skipped(
-            "mcu_image_with_a_corrupted_model_reports_it_and_exits_non_zero",
-            why,
-        );
-        return;
-    }
+    require_tools();
     let ws = workspace();
     let mut bytes = std::fs::read(ws.join("firmware-sim/models/zak110.rvnt")).unwrap();
     let n = bytes.len();
