@@ -31,8 +31,8 @@ fn demo_quick_produces_model_report_and_data() {
     // Typed metadata: units by name, training ranges, the current mode.
     let units: Vec<&str> = m.meta.inputs.iter().map(|c| c.unit).collect();
     assert_eq!(units, ["N", "N", "N·m"]);
-    assert_eq!(m.meta.outputs[0].unit, "m/s");
-    assert_eq!(m.meta.outputs[5].unit, "rad/s");
+    assert_eq!(m.meta.outputs.get(0).unwrap().unit, "m/s");
+    assert_eq!(m.meta.outputs.get(5).unwrap().unit, "rad/s");
     assert!(m
         .meta
         .inputs
@@ -41,7 +41,7 @@ fn demo_quick_produces_model_report_and_data() {
     assert_eq!(m.meta.current, dynnet::CurrentUse::Relative);
     let ss_bytes = std::fs::read(out.join("ss_model.rvnt")).unwrap();
     let ss = dynnet::McuModel::load(&ss_bytes).expect("the state-space model loads on the MCU");
-    let states: Vec<&str> = ss.meta().states.iter().copied().collect();
+    let states: Vec<&str> = ss.meta().states.iter().collect();
     assert_eq!(states, ["u", "v", "w", "p", "q", "r", "phi", "theta"]);
     let report = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(report.contains("<td>r</td>"));

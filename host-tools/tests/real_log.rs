@@ -172,13 +172,13 @@ fn both_kinds_train_bounded_on_a_real_style_log_and_are_scored_against_a_fair_ar
         let m = dynnet::HostModel::load(&bytes).unwrap();
         let meta = m.meta();
         assert_eq!(meta.inputs.len(), 6);
-        for c in &meta.inputs {
+        for c in meta.inputs.iter() {
             assert_eq!(c.unit, "1", "{}: {c:?}", path.display());
             let [lo, hi] = c.range.unwrap();
             assert!(-1.0 <= lo && lo < hi && hi <= 1.0, "{c:?}");
         }
-        assert_eq!(meta.outputs[0].unit, "m/s");
-        assert_eq!(meta.outputs[3].unit, "rad/s");
+        assert_eq!(meta.outputs.get(0).unwrap().unit, "m/s");
+        assert_eq!(meta.outputs.get(3).unwrap().unit, "rad/s");
         assert_eq!(meta.current, dynnet::CurrentUse::Ignored);
     }
     let mut c = rovnet();

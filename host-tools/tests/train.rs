@@ -337,7 +337,7 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
     let m = dynnet::load_state_space::<12, 8, 64, 64>(&bytes).expect("a state-space model file");
     let sh = m.model.shape();
     assert_eq!((sh.nx, sh.nu, sh.h, sh.n_out), (9, 3, 8, 6));
-    let states: Vec<&str> = m.meta.states.iter().copied().collect();
+    let states: Vec<&str> = m.meta.states.iter().collect();
     assert_eq!(states, ["u", "v", "w", "p", "q", "r", "g_x", "g_y", "g_z"]);
     assert!(matches!(
         dynnet::load::<2, 16, 160, 1>(&bytes),

@@ -288,8 +288,8 @@ fn typed_metadata_round_trips_and_is_checked() {
     assert_eq!(m.meta.current, CurrentUse::Relative);
     let units: Vec<&str> = m.meta.inputs.iter().map(|c| c.unit).collect();
     assert_eq!(units, ["1", "1", "N·m"]);
-    assert_eq!(m.meta.inputs[1].range, Some([-0.5, 0.75]));
-    assert_eq!(m.meta.outputs[3].unit, "rad/s");
+    assert_eq!(m.meta.inputs.get(1).unwrap().range, Some([-0.5, 0.75]));
+    assert_eq!(m.meta.outputs.get(3).unwrap().unit, "rad/s");
     // A range with min > max, or NaN, is refused.
     let mut i = typed_info();
     i.outputs[2].range = Some([1.0, -1.0]);
@@ -309,14 +309,14 @@ fn typed_metadata_round_trips_and_is_checked() {
     // More channels than a file may name is an encoding error, not a
     // file the controller cannot read.
     let mut i = typed_info();
-    i.inputs = (0..13)
+    i.inputs = (0..256)
         .map(|k| ChannelInfo::named(&format!("x{k}")))
         .collect();
     assert_eq!(
-        to_bytes(13, &shapes, &p, &i),
+        to_bytes(3, &shapes, &p, &i),
         Err(EncodeError::TooManyChannels {
             field: "inputs",
-            got: 13
+            got: 256
         })
     );
     // A network file naming states is malformed for its kind.

@@ -19,9 +19,9 @@
 //! | `sample_time` | `f32` | s, > 0 |
 //! | `n_inputs` | `u8` | model inputs |
 //! | `layers` | bytes | kind 0: 3 bytes per layer: width, filter order, activation code (0 tanh, 1 logistic, 2 linear, 3 fast tanh); kind 1: `nx, nu, h, n_out[, h2]` |
-//! | `inputs` | seq of [`Channel`] | one per input: name, unit, training range |
-//! | `outputs` | seq of [`Channel`] | one per output: name, unit, training range |
-//! | `states` | seq of str | kind 1: the name of every state (outputs first); kind 0: empty |
+//! | `inputs` | bytes: seq of [`Channel`] | one per input: name, unit, training range |
+//! | `outputs` | bytes: seq of [`Channel`] | one per output: name, unit, training range |
+//! | `states` | bytes: seq of str | kind 1: the name of every state (outputs first); kind 0: empty |
 //! | `current` | `u8` | how the ocean current entered training, [`CurrentUse`] |
 //! | `params` | bytes | the runtime parameters as `f32` little-endian, in the layout of [`Network::from_flat`](crate::Network::from_flat) (kind 0) or [`StateSpace::from_flat2`](crate::StateSpace::from_flat2) (kind 1) |
 //! | `notes` | str | free-text training record (the trainer writes JSON: data hashes, flags, seed, costs) |
@@ -41,14 +41,17 @@
 //! refused), CRC, the message structure, the shape against the capacity,
 //! the channel counts, the ranges, finiteness and filter stability — each a
 //! distinct [`LoadError`]. It borrows from the input (`&[u8]`, e.g. from
-//! `include_bytes!`) and allocates nothing: the typed metadata is at most
-//! [`MAX_CHANNELS`] channels of borrowed strings.
+//! `include_bytes!`) and allocates nothing. The three lists are byte
+//! strings holding a postcard sequence, so that [`Channels`] and [`Names`]
+//! read them in place, one item at a time: the metadata costs no RAM.
 
 mod any;
+mod lists;
 #[cfg(feature = "std")]
 pub mod write;
 
 pub use any::{load_any, AnyModel};
+pub use lists::{ChannelIter, Channels, NameIter, Names};
 
 use crate::network::{param_count, LayerShape, NetError, Network};
 use crate::statespace::{StateSpace, StateSpaceShape};
@@ -63,10 +66,8 @@ pub const VERSION: u16 = 2;
 pub const KIND_DYNAMIC: u8 = 0;
 /// `kind` of the recurrent neural state-space model.
 pub const KIND_STATE_SPACE: u8 = 1;
-/// Most inputs, outputs or states a model file may name (the typed
-/// metadata is held in fixed-capacity vectors, so an MCU can read it
-/// without an allocator).
-pub const MAX_CHANNELS: usize = 12;
+/// Most inputs, outputs or states a model file may name.
+pub const MAX_CHANNELS: usize = 255;
 
 static CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
@@ -94,9 +95,6 @@ impl<'a> Channel<'a> {
         }
     }
 }
-
-/// The channels of a model file, in order.
-pub type Channels<'a> = heapless::Vec<Channel<'a>, MAX_CHANNELS>;
 
 /// How the ocean current entered training (the `current` field).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -134,9 +132,9 @@ struct Wire<'a> {
     n_inputs: u8,
     #[serde(borrow)]
     layers: &'a [u8],
-    inputs: Channels<'a>,
-    outputs: Channels<'a>,
-    states: heapless::Vec<&'a str, MAX_CHANNELS>,
+    inputs: &'a [u8],
+    outputs: &'a [u8],
+    states: &'a [u8],
     current: u8,
     params: &'a [u8],
     notes: &'a str,
@@ -175,8 +173,7 @@ pub enum LoadError {
     },
     /// The CRC-32 does not match the content.
     BadCrc,
-    /// The message does not decode (cut short, fields malformed, or more
-    /// than [`MAX_CHANNELS`] channels).
+    /// The message does not decode (cut short or fields malformed).
     Malformed,
     /// A known model kind, but not the one asked for (e.g. a state-space
     /// file given to the feedforward loader).
@@ -275,7 +272,7 @@ pub struct ModelMeta<'a> {
     pub outputs: Channels<'a>,
     /// A state-space model's states, outputs first (empty for the network
     /// and for version 1 files).
-    pub states: heapless::Vec<&'a str, MAX_CHANNELS>,
+    pub states: Names<'a>,
     /// How the current entered training (version 1: [`CurrentUse::Input`]
     /// when an input is `current_bx`, else [`CurrentUse::Ignored`]; the
     /// host reads the rest from the notes).
@@ -287,13 +284,12 @@ pub struct ModelMeta<'a> {
 impl<'a> ModelMeta<'a> {
     /// Whether the input names are exactly `names`, in order.
     pub fn inputs_are(&self, names: &[&str]) -> bool {
-        self.inputs.len() == names.len() && self.inputs.iter().zip(names).all(|(c, n)| c.name == *n)
+        self.inputs.names_are(names)
     }
 
     /// Whether the output names are exactly `names`, in order.
     pub fn outputs_are(&self, names: &[&str]) -> bool {
-        self.outputs.len() == names.len()
-            && self.outputs.iter().zip(names).all(|(c, n)| c.name == *n)
+        self.outputs.names_are(names)
     }
 }
 
@@ -330,18 +326,6 @@ struct Decoded<'a> {
     meta: ModelMeta<'a>,
 }
 
-/// Comma-separated names (version 1) as channels.
-fn split_names(s: &str) -> Result<Channels<'_>, LoadError> {
-    let mut out = Channels::new();
-    if !s.is_empty() {
-        for n in s.split(',') {
-            out.push(Channel::named(n))
-                .map_err(|_| LoadError::NameCount)?;
-        }
-    }
-    Ok(out)
-}
-
 /// Length, magic, version, CRC and message structure: the checks every
 /// kind of model shares.
 fn decode(bytes: &[u8]) -> Result<Decoded<'_>, LoadError> {
@@ -373,7 +357,7 @@ fn decode(bytes: &[u8]) -> Result<Decoded<'_>, LoadError> {
     };
     let d = if version == 1 {
         let w: WireV1<'_> = postcard::from_bytes_crc32(bytes, CRC.digest()).map_err(map)?;
-        let inputs = split_names(w.input_names)?;
+        let inputs = Channels::from_names(w.input_names);
         let current = if inputs.iter().any(|c| c.name == "current_bx") {
             CurrentUse::Input
         } else {
@@ -388,8 +372,8 @@ fn decode(bytes: &[u8]) -> Result<Decoded<'_>, LoadError> {
                 version,
                 sample_time: w.sample_time,
                 inputs,
-                outputs: split_names(w.output_names)?,
-                states: heapless::Vec::new(),
+                outputs: Channels::from_names(w.output_names),
+                states: Names::empty(),
                 current,
                 notes: w.metadata,
             },
@@ -406,9 +390,9 @@ fn decode(bytes: &[u8]) -> Result<Decoded<'_>, LoadError> {
             meta: ModelMeta {
                 version,
                 sample_time: w.sample_time,
-                inputs: w.inputs,
-                outputs: w.outputs,
-                states: w.states,
+                inputs: Channels::from_wire(w.inputs)?,
+                outputs: Channels::from_wire(w.outputs)?,
+                states: Names::from_wire(w.states)?,
                 current,
                 notes: w.notes,
             },
@@ -417,11 +401,16 @@ fn decode(bytes: &[u8]) -> Result<Decoded<'_>, LoadError> {
     if !(d.meta.sample_time > 0.0) || !d.meta.sample_time.is_finite() {
         return Err(LoadError::BadSampleTime);
     }
-    let bad_range = |c: &Channel<'_>| {
+    let bad_range = |c: Channel<'_>| {
         c.range
             .is_some_and(|[lo, hi]| !(lo <= hi) || !lo.is_finite() || !hi.is_finite())
     };
-    if d.meta.inputs.iter().chain(&d.meta.outputs).any(bad_range) {
+    if d.meta
+        .inputs
+        .iter()
+        .chain(d.meta.outputs.iter())
+        .any(bad_range)
+    {
         return Err(LoadError::BadRange);
     }
     Ok(d)

@@ -128,23 +128,28 @@ pub fn to_bytes(
     encode(KIND_DYNAMIC, n_inputs, &layers, params, info)
 }
 
-fn channels<'a>(
-    field: &'static str,
-    given: &'a [ChannelInfo],
-) -> Result<Channels<'a>, EncodeError> {
-    let mut out = Channels::new();
-    for c in given {
-        out.push(Channel {
+/// A list as the file holds it: the postcard sequence as bytes.
+fn list<T: serde::Serialize>(field: &'static str, items: &[T]) -> Result<Vec<u8>, EncodeError> {
+    if items.len() > MAX_CHANNELS {
+        return Err(EncodeError::TooManyChannels {
+            field,
+            got: items.len(),
+        });
+    }
+    // Serialising into a Vec cannot fail for these types.
+    Ok(postcard::to_stdvec(items).unwrap_or_default())
+}
+
+fn channels(field: &'static str, given: &[ChannelInfo]) -> Result<Vec<u8>, EncodeError> {
+    let items: Vec<Channel<'_>> = given
+        .iter()
+        .map(|c| Channel {
             name: &c.name,
             unit: &c.unit,
             range: c.range,
         })
-        .map_err(|_| EncodeError::TooManyChannels {
-            field,
-            got: given.len(),
-        })?;
-    }
-    Ok(out)
+        .collect();
+    list(field, &items)
 }
 
 fn encode(
@@ -158,15 +163,12 @@ fn encode(
     for p in params {
         pbytes.extend_from_slice(&(*p as f32).to_le_bytes());
     }
-    let mut states = heapless::Vec::new();
-    for s in &info.states {
-        states
-            .push(s.as_str())
-            .map_err(|_| EncodeError::TooManyChannels {
-                field: "states",
-                got: info.states.len(),
-            })?;
-    }
+    let states: Vec<&str> = info.states.iter().map(String::as_str).collect();
+    let (inputs, outputs, states) = (
+        channels("inputs", &info.inputs)?,
+        channels("outputs", &info.outputs)?,
+        list("states", &states)?,
+    );
     let wire = Wire {
         magic: MAGIC,
         version: VERSION,
@@ -174,9 +176,9 @@ fn encode(
         sample_time: info.sample_time,
         n_inputs: byte(n_inputs)?,
         layers,
-        inputs: channels("inputs", &info.inputs)?,
-        outputs: channels("outputs", &info.outputs)?,
-        states,
+        inputs: &inputs,
+        outputs: &outputs,
+        states: &states,
         current: info.current as u8,
         params: &pbytes,
         notes: &info.notes,
