@@ -564,3 +564,101 @@ fn training_that_cannot_run_is_an_error_with_the_reason_and_no_model() {
         }
     }
 }
+
+#[test]
+fn messages_say_what_is_wrong_in_the_users_terms() {
+    let d = tempfile::tempdir().unwrap();
+    let data = demo_data(d.path());
+    let out = d.path().join("m.rvnt");
+    let run = |args: &[&str]| {
+        let o = rovnet().args(args).output().unwrap();
+        (
+            o.status.success(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    let train = data.join("train_operator.csv");
+    let (t, o) = (train.to_str().unwrap(), out.to_str().unwrap());
+    // A semicolon-separated file is named as such.
+    let semi = d.path().join("semi.csv");
+    std::fs::write(&semi, "t;u;v\n0;1;2\n").unwrap();
+    let (ok, err) = run(&["train", "--data", semi.to_str().unwrap(), "--out", o]);
+    assert!(!ok && err.contains("semicolon-separated"), "{err}");
+    // Windows that do not grow, a duplicated input.
+    let (ok, err) = run(&[
+        "train",
+        "--model",
+        "statespace",
+        "--windows",
+        "30,6",
+        "--data",
+        t,
+        "--out",
+        o,
+    ]);
+    assert!(!ok && err.contains("must grow"), "{err}");
+    let (ok, err) = run(&["train", "--inputs", "tau_x,tau_x", "--data", t, "--out", o]);
+    assert!(!ok && err.contains("named twice"), "{err}");
+    // An option of the other family is named, not silently ignored; the
+    // parameter count says what it counts; the stop reason is plain words.
+    let (ok, err) = run(&[
+        "train",
+        "--model",
+        "statespace",
+        "--order",
+        "3",
+        "--iters",
+        "2",
+        "--windows",
+        "6",
+        "--allow-unbounded",
+        "--data",
+        t,
+        "--out",
+        o,
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("--order/--output-order") && err.contains("ignored"),
+        "{err}"
+    );
+    assert!(
+        err.contains("in the model file with the fixed normalisation"),
+        "{err}"
+    );
+    assert!(!err.contains("Observer") && !err.contains(" val "), "{err}");
+    let (ok, err) = run(&[
+        "train",
+        "--windows",
+        "3,9",
+        "--iters",
+        "2",
+        "--data",
+        t,
+        "--out",
+        o,
+    ]);
+    assert!(
+        ok && err.contains("--windows") && err.contains("ignored"),
+        "{err}"
+    );
+    // evaluate prints the sample time as the file has it.
+    let (_, err) = run(&[
+        "evaluate",
+        "--model",
+        o,
+        "--data",
+        data.join("val_operator.csv").to_str().unwrap(),
+        "--report",
+        d.path().join("r.md").to_str().unwrap(),
+    ]);
+    let report = std::fs::read_to_string(d.path().join("r.md")).unwrap_or(err);
+    assert!(
+        report.contains("Sample time 0.1 s") && !report.contains("0.10000000149"),
+        "{report}"
+    );
+    assert!(
+        report.contains("fast rational tanh") || report.contains("× order 2 tanh"),
+        "{report}"
+    );
+}

@@ -20,6 +20,17 @@ pub enum Activation {
     FastTanh = 3,
 }
 
+impl core::fmt::Display for Activation {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Activation::Tanh => "tanh",
+            Activation::Logistic => "logistic",
+            Activation::Linear => "linear",
+            Activation::FastTanh => "fast rational tanh",
+        })
+    }
+}
+
 /// Beyond this |x| [`Activation::FastTanh`] returns ±1.
 pub const FAST_TANH_CLAMP: f64 = 4.97;
 /// Upper bound of |fast_tanh(x) − tanh(x)| over all x (measured in f64 by the

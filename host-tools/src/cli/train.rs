@@ -386,8 +386,57 @@ pub(crate) fn resolve_inputs(
     Ok((live, vec![]))
 }
 
+/// Warnings for options of the other model family (they would be
+/// ignored without a word), and an error for a window schedule that does
+/// not grow.
+fn check_family(a: &TrainArgs) -> Result<()> {
+    let ss = a.model == "statespace";
+    let n = &a.net;
+    let mut ignored = vec![];
+    if ss {
+        if n.order != 2 || n.output_order != 2 {
+            ignored.push("--order/--output-order (filter orders of the paper's network)");
+        }
+        if n.burn_in != 0 {
+            ignored.push("--burn-in");
+        }
+        if !matches!(n.activation, Act::Tanh) {
+            ignored.push("--activation (the state-space model uses tanh)");
+        }
+    } else {
+        if a.windows != [6.0, 30.0, 0.0] {
+            ignored.push("--windows (state-space training windows)");
+        }
+        if a.attitude != Attitude::Gravity {
+            ignored.push("--attitude (state-space states)");
+        }
+    }
+    for o in ignored {
+        eprintln!("note: {o} does not apply to --model {}: ignored", a.model);
+    }
+    if ss {
+        let w: Vec<f64> = a
+            .windows
+            .iter()
+            .map(|w| if *w <= 0.0 { f64::INFINITY } else { *w })
+            .collect();
+        if w.windows(2).any(|p| p[1] <= p[0]) {
+            bail!(
+                "--windows {}: the window lengths must grow (e.g. 6,30,0; 0 = the whole sequence, last)",
+                a.windows
+                    .iter()
+                    .map(|v| crate::data::sequences::short(*v))
+                    .collect::<Vec<_>>()
+                    .join(",")
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Runs `rovnet train`.
 pub fn train_cmd(a: &TrainArgs) -> Result<()> {
+    check_family(a)?;
     // Every option and output path before minutes of training.
     a.net.check()?;
     check_outputs(a)?;

@@ -145,12 +145,16 @@ fn reader(path: &Path) -> Result<csv::Reader<std::io::BufReader<std::fs::File>>,
         path: path.to_owned(),
         source,
     })?;
-    Ok(csv::ReaderBuilder::new()
+    Ok(csv_reader(std::io::BufReader::new(file)))
+}
+
+fn csv_reader<R: std::io::Read>(r: R) -> csv::Reader<R> {
+    csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true)
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
-        .from_reader(std::io::BufReader::new(file)))
+        .from_reader(r)
 }
 
 /// The column names of a CSV data file, without reading its rows.
@@ -167,7 +171,15 @@ pub fn read_header(path: &Path) -> Result<Vec<String>, DataError> {
 
 /// Reads a CSV file with a header row into a [`Table`].
 pub fn read_table(path: &Path) -> Result<Table, DataError> {
-    let mut rdr = reader(path)?;
+    parse_table(path, reader(path)?)
+}
+
+/// [`read_table`] from any reader (`path` names it in errors).
+pub fn read_table_from<R: std::io::Read>(path: &Path, r: R) -> Result<Table, DataError> {
+    parse_table(path, csv_reader(r))
+}
+
+fn parse_table<R: std::io::Read>(path: &Path, mut rdr: csv::Reader<R>) -> Result<Table, DataError> {
     let at = |line: u64, column: Option<String>, msg: String| DataError::At {
         path: path.to_owned(),
         line,
@@ -181,6 +193,23 @@ pub fn read_table(path: &Path) -> Result<Table, DataError> {
     let columns: Vec<String> = headers.iter().map(|s| s.to_string()).collect();
     if columns.is_empty() || columns.iter().all(|c| c.is_empty()) {
         return Err(at(1, None, " the file has no header row".into()));
+    }
+    if let [only] = columns.as_slice() {
+        if let Some(sep) = [';', '\t', ' '].into_iter().find(|c| only.contains(*c)) {
+            return Err(at(
+                1,
+                None,
+                format!(
+                    " the header is one column `{}`: the file looks {}-separated; rovnet reads comma-separated CSV",
+                    only.chars().take(60).collect::<String>(),
+                    match sep {
+                        ';' => "semicolon",
+                        '\t' => "tab",
+                        _ => "space",
+                    }
+                ),
+            ));
+        }
     }
     let mut seen = std::collections::HashSet::with_capacity(columns.len());
     for c in &columns {

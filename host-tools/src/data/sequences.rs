@@ -19,6 +19,16 @@ pub enum CurrentMode {
     Ignore,
 }
 
+impl std::fmt::Display for CurrentMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            CurrentMode::Relative => "water-relative velocities (ν − ν_c)",
+            CurrentMode::Input => "current in body axes as three inputs",
+            CurrentMode::Ignore => "not used",
+        })
+    }
+}
+
 /// Resampling of irregular logs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Resample {

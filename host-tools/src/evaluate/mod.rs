@@ -144,8 +144,10 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
         dt = d;
         if (dt - model.sample_time).abs() > 1e-4 * model.sample_time {
             bail!(
-                "the data's sample time {dt} s differs from the model's {} s (resample the data, or train a model at this rate)",
-                model.sample_time
+                "the data's sample time {} s differs from the model's {} s (--resample {} reads the data at the model's rate)",
+                crate::data::sequences::short(dt),
+                model.sample_time as f32,
+                model.sample_time as f32
             );
         }
         // Targets are the outputs (the leading states).

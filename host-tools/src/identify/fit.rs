@@ -56,8 +56,9 @@ pub(crate) fn fit_and_score(
         })
     };
     eprintln!(
-        "training {} parameters on {} sequences ({} samples)",
+        "training {} parameters ({} in the model file with the fixed normalisation) on {} sequences ({} samples)",
         pr.n_params(),
+        dynnet::param_count(pr.arch.n_inputs, &pr.arch.shapes),
         pr.seqs.len(),
         pr.seqs.iter().map(|s| s.x.len()).sum::<usize>()
     );
@@ -312,11 +313,12 @@ pub(crate) fn fit_state_space(
         .map(|w| if *w <= 0.0 { 1e9 } else { *w })
         .collect();
     eprintln!(
-        "training a state-space model: {} states ({}), hidden {}, {} parameters, windows {} s, on {} sequences ({} samples)",
+        "training a state-space model: {} states ({}), hidden {}, {} parameters ({} in the model file with the fixed normalisation and scales), windows {} s, on {} sequences ({} samples)",
         states.len(),
         states.join(" "),
         hidden.iter().map(|w| w.to_string()).collect::<Vec<_>>().join("+"),
         pr.n_params(),
+        pr.shape().param_count(),
         windows_s
             .iter()
             .map(|w| if *w <= 0.0 { "whole".to_string() } else { w.to_string() })

@@ -256,7 +256,7 @@ pub fn table(ev: &Evaluation) -> String {
             .collect();
         s += &format!("| {n} | {} |\n", cells.join(" | "));
     }
-    s += "\n| model | parameters | 30-min hold at 0 / full± input |\n|---|---|---|\n";
+    s += "\n| model | parameters in the file | 30-min hold at 0 / full± input |\n|---|---|---|\n";
     for m in &ev.models {
         let st = match &m.stability {
             Some(st) => stability_text(st, &ev.outputs, &ev.units),
@@ -306,7 +306,7 @@ pub(crate) fn describe(model: &LoadedModel) -> String {
             model.inputs.len(),
             net.shapes()
                 .iter()
-                .map(|s| format!("{} × order {} {:?}", s.width, s.order, s.activation))
+                .map(|s| format!("{} × order {} {}", s.width, s.order, s.activation))
                 .collect::<Vec<_>>()
                 .join(" → ")
         ),
@@ -396,12 +396,12 @@ pub(crate) fn write_report(
         })
         .collect();
     let method = format!(
-        "Free run: the paper's network from rest, the state-space model from the first measured state, ARX from the first measured output; none sees measured states afterwards. \
+        "Free run: the state-space model from the first measured state, ARX from the first measured output, the paper's network from the measured state (the least-squares steady state of the first measured outputs; with --start rest, from rest); none sees measured states afterwards. \
          Horizon H: each file is cut into windows of H s, each predicted from its start — the state-space model from the measured state there, ARX from the measured past outputs, \
-         the paper's network from rest after a burn-in on the preceding {} s of inputs (its filter states have no physical meaning and cannot be set from a measurement). \
+         the paper's network from the measured state there (with --start rest: from rest after a burn-in on the preceding {} s of inputs). \
          Boundedness: 30 minutes of free run from rest at zero, full positive and full negative input (each input at the training data's extreme), bounded when every output stays finite and within 3× the largest |output| of the training data. \
-         FIT = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖). Sample time {} s; current: {:?}.",
-        a.burn_in, first.sample_time, first.current
+         FIT = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖). Sample time {} s; current: {}.",
+        a.burn_in, first.sample_time as f32, first.current
     );
     let html = path.extension().is_some_and(|e| e == "html" || e == "htm");
     let tab = table(ev);
