@@ -26,15 +26,21 @@ pub(crate) fn metrics_of(seqs: &[Sequence], preds: &[Vec<Vec<f64>>], n: usize) -
     Metrics { fit, rmse }
 }
 
-/// Window starts `0, hs, 2·hs, …` of a sequence of length `n`.
+/// Horizon windows of `hs` predicted samples in a sequence of length `n`:
+/// `(k0, end)` with the prediction starting at `k0` and scored on
+/// `k0 + 1 .. end`; the next window starts where this one's last scored
+/// sample is, so every sample after the first is scored exactly once.
 pub(crate) fn window_starts(n: usize, hs: usize) -> impl Iterator<Item = (usize, usize)> {
-    (0..n)
-        .step_by(hs.max(1))
-        .map(move |k| (k, (k + hs.max(1)).min(n)))
+    let hs = hs.max(1);
+    (0..n.saturating_sub(1))
+        .step_by(hs)
+        .map(move |k| (k, (k + hs + 1).min(n)))
 }
 
-/// Horizon-H predictions of `predict(k0, end)` over all windows of all
-/// sequences, scored against the targets.
+/// Horizon-H predictions of `predict(i, k0, end)` (samples `k0..end` of
+/// sequence `i`, predicted from `k0`) over all windows of all sequences,
+/// scored on the predicted samples only: a window's start sample, which
+/// a model may copy from the measurement, is not scored.
 pub(crate) fn horizon_metrics(
     seqs: &[Sequence],
     n_out: usize,
@@ -43,18 +49,59 @@ pub(crate) fn horizon_metrics(
     mut predict: impl FnMut(usize, usize, usize) -> Vec<Vec<f64>>,
 ) -> HorizonMetrics {
     let hs = ((h_s / dt).round() as usize).max(1);
-    let preds: Vec<Vec<Vec<f64>>> = seqs
-        .iter()
-        .enumerate()
-        .map(|(i, s)| {
-            window_starts(s.x.len(), hs)
-                .flat_map(|(k0, end)| predict(i, k0, end))
-                .collect()
-        })
-        .collect();
+    let mut targets = Vec::with_capacity(seqs.len());
+    let mut preds = Vec::with_capacity(seqs.len());
+    for (i, s) in seqs.iter().enumerate() {
+        let (mut y, mut p) = (vec![], vec![]);
+        for (k0, end) in window_starts(s.y.len(), hs) {
+            let w = predict(i, k0, end);
+            y.extend_from_slice(&s.y[k0 + 1..end]);
+            p.extend(w.into_iter().skip(1));
+        }
+        targets.push(Sequence {
+            name: s.name.clone(),
+            x: vec![],
+            y,
+        });
+        preds.push(p);
+    }
     HorizonMetrics {
         seconds: h_s,
-        metrics: metrics_of(seqs, &preds, n_out),
+        metrics: metrics_of(&targets, &preds, n_out),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn horizon_windows_score_each_sample_after_the_first_once_and_never_a_start() {
+        for (n, hs) in [(10, 3), (10, 1), (7, 10), (2, 5), (11, 5)] {
+            let w: Vec<_> = window_starts(n, hs).collect();
+            let scored: Vec<usize> = w.iter().flat_map(|&(k0, end)| k0 + 1..end).collect();
+            assert_eq!(scored, (1..n).collect::<Vec<_>>(), "n {n} hs {hs}: {w:?}");
+            assert!(w.iter().all(|&(k0, end)| end - k0 - 1 <= hs));
+        }
+        assert_eq!(window_starts(1, 3).count(), 0);
+    }
+
+    #[test]
+    fn a_model_that_copies_the_start_and_then_holds_it_is_not_scored_perfect() {
+        // y = k: a "model" that copies y[k0] and holds it is perfect on the
+        // start sample only; scored on predicted samples it is not.
+        let y: Vec<Vec<f64>> = (0..50).map(|k| vec![k as f64]).collect();
+        let s = Sequence {
+            name: "s".into(),
+            x: vec![vec![0.0]; 50],
+            y: y.clone(),
+        };
+        let hold = |_: usize, k0: usize, end: usize| vec![y[k0].clone(); end - k0];
+        let m = horizon_metrics(std::slice::from_ref(&s), 1, 0.2, 0.1, hold);
+        assert!(m.metrics.fit[0] < 99.0, "{:?}", m.metrics.fit);
+        let exact = |_: usize, k0: usize, end: usize| y[k0..end].to_vec();
+        let m = horizon_metrics(&[s], 1, 0.2, 0.1, exact);
+        assert!((m.metrics.fit[0] - 100.0).abs() < 1e-9);
     }
 }
 

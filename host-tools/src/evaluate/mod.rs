@@ -150,6 +150,25 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
                 model.sample_time as f32
             );
         }
+        // A horizon must predict at least two samples and fit in the data.
+        let longest = full.iter().map(|s| s.x.len()).max().unwrap_or(0);
+        for &h in &a.horizons {
+            let samples = (h / dt).round() as usize;
+            if samples < 2 {
+                bail!(
+                    "--horizons {} s is under two samples at the sample time {} s",
+                    crate::data::sequences::short(h),
+                    crate::data::sequences::short(dt)
+                );
+            }
+            if samples >= longest {
+                bail!(
+                    "--horizons {} s is not shorter than the longest file ({} s): that is the free run",
+                    crate::data::sequences::short(h),
+                    crate::data::sequences::short(longest as f64 * dt)
+                );
+            }
+        }
         // Targets are the outputs (the leading states).
         let seqs: Vec<Sequence> = full
             .iter()
