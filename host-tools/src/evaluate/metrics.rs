@@ -71,40 +71,6 @@ pub(crate) fn horizon_metrics(
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn horizon_windows_score_each_sample_after_the_first_once_and_never_a_start() {
-        for (n, hs) in [(10, 3), (10, 1), (7, 10), (2, 5), (11, 5)] {
-            let w: Vec<_> = window_starts(n, hs).collect();
-            let scored: Vec<usize> = w.iter().flat_map(|&(k0, end)| k0 + 1..end).collect();
-            assert_eq!(scored, (1..n).collect::<Vec<_>>(), "n {n} hs {hs}: {w:?}");
-            assert!(w.iter().all(|&(k0, end)| end - k0 - 1 <= hs));
-        }
-        assert_eq!(window_starts(1, 3).count(), 0);
-    }
-
-    #[test]
-    fn a_model_that_copies_the_start_and_then_holds_it_is_not_scored_perfect() {
-        // y = k: a "model" that copies y[k0] and holds it is perfect on the
-        // start sample only; scored on predicted samples it is not.
-        let y: Vec<Vec<f64>> = (0..50).map(|k| vec![k as f64]).collect();
-        let s = Sequence {
-            name: "s".into(),
-            x: vec![vec![0.0]; 50],
-            y: y.clone(),
-        };
-        let hold = |_: usize, k0: usize, end: usize| vec![y[k0].clone(); end - k0];
-        let m = horizon_metrics(std::slice::from_ref(&s), 1, 0.2, 0.1, hold);
-        assert!(m.metrics.fit[0] < 99.0, "{:?}", m.metrics.fit);
-        let exact = |_: usize, k0: usize, end: usize| y[k0..end].to_vec();
-        let m = horizon_metrics(&[s], 1, 0.2, 0.1, exact);
-        assert!((m.metrics.fit[0] - 100.0).abs() < 1e-9);
-    }
-}
-
 /// FIT % = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖) per output.
 pub fn fit(y: &[Vec<f64>], yhat: &[Vec<f64>], out: usize) -> f64 {
     let n = y.len() as f64;
@@ -144,4 +110,38 @@ pub fn scores(seqs: &[Sequence], preds: &[Vec<Vec<f64>>], n_out: usize) -> (Vec<
         (0..n_out).map(|o| fit(&y, &yh, o)).collect(),
         (0..n_out).map(|o| rmse(&y, &yh, o)).collect(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn horizon_windows_score_each_sample_after_the_first_once_and_never_a_start() {
+        for (n, hs) in [(10, 3), (10, 1), (7, 10), (2, 5), (11, 5)] {
+            let w: Vec<_> = window_starts(n, hs).collect();
+            let scored: Vec<usize> = w.iter().flat_map(|&(k0, end)| k0 + 1..end).collect();
+            assert_eq!(scored, (1..n).collect::<Vec<_>>(), "n {n} hs {hs}: {w:?}");
+            assert!(w.iter().all(|&(k0, end)| end - k0 - 1 <= hs));
+        }
+        assert_eq!(window_starts(1, 3).count(), 0);
+    }
+
+    #[test]
+    fn a_model_that_copies_the_start_and_then_holds_it_is_not_scored_perfect() {
+        // y = k: a "model" that copies y[k0] and holds it is perfect on the
+        // start sample only; scored on predicted samples it is not.
+        let y: Vec<Vec<f64>> = (0..50).map(|k| vec![k as f64]).collect();
+        let s = Sequence {
+            name: "s".into(),
+            x: vec![vec![0.0]; 50],
+            y: y.clone(),
+        };
+        let hold = |_: usize, k0: usize, end: usize| vec![y[k0].clone(); end - k0];
+        let m = horizon_metrics(std::slice::from_ref(&s), 1, 0.2, 0.1, hold);
+        assert!(m.metrics.fit[0] < 99.0, "{:?}", m.metrics.fit);
+        let exact = |_: usize, k0: usize, end: usize| y[k0..end].to_vec();
+        let m = horizon_metrics(&[s], 1, 0.2, 0.1, exact);
+        assert!((m.metrics.fit[0] - 100.0).abs() < 1e-9);
+    }
 }
