@@ -161,3 +161,79 @@ fn demo_quick_produces_model_report_and_data() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("does not exist"));
 }
+
+/// Sends SIGINT to the demo once its stderr shows a training iteration.
+#[test]
+fn a_stopped_demo_says_so_exits_130_and_writes_no_report() {
+    use std::io::BufRead;
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("demo");
+    let mut child = rovnet()
+        .args(["demo", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let err = child.stderr.take().unwrap();
+    let pid = child.id().to_string();
+    let mut text = String::new();
+    let mut sent = false;
+    for line in std::io::BufReader::new(err).lines() {
+        let line = line.unwrap();
+        if !sent && line.contains(" iter ") {
+            assert!(Command::new("kill")
+                .args(["-INT", &pid])
+                .status()
+                .unwrap()
+                .success());
+            sent = true;
+        }
+        text += &line;
+        text.push('\n');
+    }
+    let status = child.wait().unwrap();
+    assert!(sent, "{text}");
+    assert_eq!(status.code(), Some(130), "{text}");
+    assert!(
+        text.contains("the demo stopped") && text.contains("no report"),
+        "{text}"
+    );
+    assert!(
+        !out.join("report.html").exists(),
+        "a report claims a result"
+    );
+}
+
+#[test]
+fn evaluate_checks_its_outputs_before_any_work() {
+    let d = tempfile::tempdir().unwrap();
+    let model = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../firmware-sim/models/zak110.rvnt"
+    );
+    let data = d.path().join("x.csv");
+    let o = rovnet()
+        .args(["simulate", "--duration", "30", "--out"])
+        .arg(&data)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let figs = d.path().join("figs");
+    let o = rovnet()
+        .args(["evaluate", "--model", model, "--data"])
+        .arg(&data)
+        .arg("--plots")
+        .arg(&figs)
+        .args(["--report", "/proc/r.html"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("cannot write /proc/r.html"), "{err}");
+    let drawn = std::fs::read_dir(&figs).map(|r| r.count()).unwrap_or(0);
+    assert_eq!(
+        drawn, 0,
+        "figures were drawn before the report path was checked"
+    );
+}

@@ -662,3 +662,62 @@ fn messages_say_what_is_wrong_in_the_users_terms() {
         "{report}"
     );
 }
+
+#[test]
+fn a_one_row_file_and_a_millisecond_time_column_are_named() {
+    let d = tempfile::tempdir().unwrap();
+    let one = d.path().join("one.csv");
+    std::fs::write(&one, "t,tau_x,u,v,w,p,q,r\n0,1,0,0,0,0,0,0\n").unwrap();
+    let out = d.path().join("m.rvnt");
+    let o = rovnet()
+        .args(["train", "--inputs", "tau_x", "--data"])
+        .arg(&one)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("one data row"), "{err}");
+    assert!(!err.contains("BFGS") && !out.exists(), "{err}");
+    // Time in milliseconds: a warning names the likely unit.
+    let data = demo_data(d.path());
+    let text = std::fs::read_to_string(data.join("train_operator.csv")).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let mut ms = format!("{header}\n");
+    for l in lines.take(600) {
+        let (t, rest) = l.split_once(',').unwrap();
+        ms += &format!("{},{rest}\n", t.parse::<f64>().unwrap() * 1000.0);
+    }
+    let msf = d.path().join("ms.csv");
+    std::fs::write(&msf, ms).unwrap();
+    let o = rovnet()
+        .args(["train", "--iters", "2", "--data"])
+        .arg(&msf)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("milliseconds"), "{err}");
+}
+
+#[test]
+fn iterations_not_the_clock_decide_when_training_ends() {
+    // No default time limit: --iters N runs N iterations (patience off)
+    // however slow the machine.
+    let d = tempfile::tempdir().unwrap();
+    let data = demo_data(d.path());
+    let out = d.path().join("m.rvnt");
+    let o = train_args_with(&data, &out, "7", &["train"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.with_extension("json")).unwrap()).unwrap();
+    let stop = r["training"]["stop"].as_str().unwrap().to_string();
+    assert_ne!(stop, "time", "{r}");
+    if stop == "max_iters" {
+        assert_eq!(r["training"]["iterations"], 7);
+    }
+}
