@@ -245,7 +245,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         start.elapsed().as_secs_f64()
     );
     let eval_args = crate::cli::evaluate::EvalArgs {
-        baseline: Some("arx".into()),
+        baseline: Some(crate::cli::evaluate::Baseline::Arx),
         arx_data: tr.clone(),
         arx_val: va.clone(),
         plots: Some(a.out.join("figures")),

@@ -5,19 +5,26 @@ use crate::report::*;
 use anyhow::Result;
 use std::path::PathBuf;
 
+/// A baseline model scored beside the given ones.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Baseline {
+    /// Linear ARX, orders chosen on validation data.
+    Arx,
+}
+
 /// Evaluate model files on CSV logs, side by side.
 ///
 /// Each model is scored per output (RMSE, FIT %) in two ways:
 ///
-/// * free run over each whole file: the paper's network from rest, the
-///   state-space model from the first measured state (neither is ever fed
-///   measured states afterwards);
+/// * free run over each whole file: both models from the first measured
+///   state (the paper's network from the least-squares steady state that
+///   reproduces it; --start rest: from rest), never fed measured states
+///   afterwards;
 /// * horizon-H predictions: the file is cut into windows of H s, each
-///   predicted from its start — the state-space model from the measured
-///   state there, the paper's network (whose filter states have no physical
-///   meaning and cannot be set from a measurement) from rest after a burn-in
-///   on the preceding --burn-in s of inputs, ARX from the measured past
-///   outputs.
+///   predicted from its start — the models from the measured state there
+///   (--start rest: the network from rest after a burn-in on the preceding
+///   --burn-in s of inputs), ARX from the measured past outputs — and
+///   scored on the predicted samples only (not the start).
 ///
 /// With --arx-data (or --baseline arx), a linear ARX model is scored too.
 /// Each model's 30-minute free run at zero and full ± input is checked for
@@ -37,8 +44,8 @@ pub struct EvalArgs {
     pub data: Vec<PathBuf>,
     /// Fit an ARX baseline: on --arx-data if given, else on the evaluated
     /// data itself (an optimistic baseline).
-    #[arg(long, value_parser = ["arx"])]
-    pub baseline: Option<String>,
+    #[arg(long, value_enum)]
+    pub baseline: Option<Baseline>,
     /// Training data for the ARX baseline (implies --baseline arx).
     #[arg(long)]
     pub arx_data: Vec<PathBuf>,

@@ -57,8 +57,8 @@ pub struct TrainArgs {
     /// `statespace` (recurrent state-space model x(k+1) = x(k) + Δt·S⊙MLP;
     /// its state is the outputs plus roll and pitch; one or two --hidden
     /// widths, --iters per --windows stage).
-    #[arg(long, value_parser = ["network", "statespace"], default_value = "network")]
-    pub model: String,
+    #[arg(long, value_enum, default_value = "network")]
+    pub model: ModelFamily,
     /// How the state-space model carries the attitude (when the data has
     /// phi and theta): `gravity`, the gravity direction in body axes
     /// g_x g_y g_z (continuous through φ = ±π, no tan θ singularity), or
@@ -71,6 +71,24 @@ pub struct TrainArgs {
     /// Architecture and solver.
     #[command(flatten)]
     pub net: NetArgs,
+}
+
+/// The two model families `rovnet train` fits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModelFamily {
+    /// The paper's dynamic feedforward network.
+    Network,
+    /// The recurrent neural state-space model.
+    Statespace,
+}
+
+impl std::fmt::Display for ModelFamily {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ModelFamily::Network => "network",
+            ModelFamily::Statespace => "statespace",
+        })
+    }
 }
 
 /// How the state-space model carries the attitude.
@@ -390,7 +408,7 @@ pub(crate) fn resolve_inputs(
 /// ignored without a word), and an error for a window schedule that does
 /// not grow.
 fn check_family(a: &TrainArgs) -> Result<()> {
-    let ss = a.model == "statespace";
+    let ss = a.model == ModelFamily::Statespace;
     let n = &a.net;
     let mut ignored = vec![];
     if ss {
@@ -447,7 +465,7 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
         units,
         current: crate::data::signals::current_use(a.current, &a.data)?,
     };
-    if a.model == "statespace" {
+    if a.model == ModelFamily::Statespace {
         return train_state_space(a, &inputs, &outputs, &signals);
     }
     let resample = resample_of(a)?;

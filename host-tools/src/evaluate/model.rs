@@ -256,12 +256,14 @@ impl LoadedModel {
             }
             Kind::StateSpace(m, _) => {
                 let n_out = m.shape().n_out;
-                let _ = m.set_state(&y[k0]);
+                let started = m.set_state(&y[k0]).is_ok();
                 let mut out = vec![0.0; n_out];
                 x[k0..end]
                     .iter()
                     .map(|u| {
-                        let _ = m.step(u, &mut out);
+                        if !started || m.step(u, &mut out).is_err() {
+                            out.fill(f64::NAN);
+                        }
                         out.clone()
                     })
                     .collect()
@@ -279,19 +281,16 @@ impl LoadedModel {
         let (mut lo, mut hi) = (vec![f64::INFINITY; n_out], vec![f64::NEG_INFINITY; n_out]);
         let tail = steps - steps / 10;
         let zero = vec![0.0; u.len()];
-        match &mut self.kind {
-            Kind::Network(net) => {
-                let _ = net.reset_to_rest(&zero, &mut y);
-            }
-            Kind::StateSpace(m, names) => {
-                let _ = m.set_state(&rest_state(names));
-            }
-        }
+        let started = match &mut self.kind {
+            Kind::Network(net) => net.reset_to_rest(&zero, &mut y).is_ok(),
+            Kind::StateSpace(m, names) => m.set_state(&rest_state(names)).is_ok(),
+        };
         for k in 0..steps {
-            let ok = match &mut self.kind {
-                Kind::Network(net) => net.step(u, &mut y).is_ok(),
-                Kind::StateSpace(m, _) => m.step(u, &mut y).is_ok(),
-            };
+            let ok = started
+                && match &mut self.kind {
+                    Kind::Network(net) => net.step(u, &mut y).is_ok(),
+                    Kind::StateSpace(m, _) => m.step(u, &mut y).is_ok(),
+                };
             for i in 0..n_out {
                 let v = if ok && y[i].is_finite() {
                     y[i]

@@ -20,10 +20,16 @@ pub fn run_free(net: &mut HostNetwork<f64>, x: &[Vec<f64>]) -> Vec<Vec<f64>> {
     if x.is_empty() {
         return vec![];
     }
-    let _ = net.reset_to_rest(&x[0], &mut y);
+    // A rejected sample (a non-finite input) is a NaN output, never a
+    // silently repeated one.
+    if net.reset_to_rest(&x[0], &mut y).is_err() {
+        y.fill(f64::NAN);
+    }
     x.iter()
         .map(|xk| {
-            let _ = net.step(xk, &mut y);
+            if net.step(xk, &mut y).is_err() {
+                y.fill(f64::NAN);
+            }
             y.clone()
         })
         .collect()
@@ -421,10 +427,14 @@ impl Problem {
         let mut y = vec![0.0; n_out];
         // Steady (rest) internals, then the run.
         let mut rest = Trace::new(a, 1);
-        let _ = net.reset_to_rest_traced(&s.x[0], &mut y, &mut rest);
+        let mut ok = net.reset_to_rest_traced(&s.x[0], &mut y, &mut rest).is_ok();
         let mut tr = Trace::new(a, tlen);
         for xk in &s.x {
-            let _ = net.step_traced(xk, &mut y, &mut tr);
+            ok &= net.step_traced(xk, &mut y, &mut tr).is_ok();
+        }
+        if !ok {
+            // A rejected step has no gradient: this point costs +∞.
+            return (f64::INFINITY, vec![0.0; p.len()]);
         }
         let nm = &self.norm;
         let stride = tr.stride;

@@ -380,7 +380,9 @@ impl StateProblem {
         let mut y = [0.0; MAX_STATES];
         let mut hid = [0.0f64; 64];
         let mut hid2 = [0.0f64; 64];
-        let _ = model.set_state(&s.x[a]);
+        if model.set_state(&s.x[a]).is_err() {
+            return f64::INFINITY;
+        }
         let states = &mut buf.states;
         let hids = &mut buf.hids;
         let hids2 = &mut buf.hids2;
@@ -390,7 +392,12 @@ impl StateProblem {
         for k in a..b {
             states.extend_from_slice(model.state());
             if k + 1 < b {
-                let _ = model.step_hidden(&s.u[k], &mut y[..self.n_out], &mut hid, &mut hid2);
+                if model
+                    .step_hidden(&s.u[k], &mut y[..self.n_out], &mut hid, &mut hid2)
+                    .is_err()
+                {
+                    return f64::INFINITY;
+                }
                 hids.extend_from_slice(&hid[..h]);
                 hids2.extend_from_slice(&hid2[..h2]);
             }
