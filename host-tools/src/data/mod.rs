@@ -159,6 +159,7 @@ fn csv_reader<R: std::io::Read>(r: R) -> csv::Reader<R> {
 
 /// The column names of a CSV data file, without reading its rows.
 pub fn read_header(path: &Path) -> Result<Vec<String>, DataError> {
+    check_header_length(path)?;
     let mut rdr = reader(path)?;
     let h = rdr.headers().map_err(|e| DataError::At {
         path: path.to_owned(),
@@ -169,8 +170,43 @@ pub fn read_header(path: &Path) -> Result<Vec<String>, DataError> {
     Ok(h.iter().map(String::from).collect())
 }
 
+/// Longest header line a data file may have (about 500k columns of short
+/// names): a longer one is an error before it is read into memory.
+pub const MAX_HEADER_BYTES: u64 = 4 << 20;
+
+/// An error when the file's first line is longer than
+/// [`MAX_HEADER_BYTES`].
+fn check_header_length(path: &Path) -> Result<(), DataError> {
+    use std::io::{BufRead, Read};
+    let file = std::fs::File::open(path).map_err(|source| DataError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let mut head = Vec::new();
+    std::io::BufReader::new(file)
+        .take(MAX_HEADER_BYTES + 1)
+        .read_until(b'\n', &mut head)
+        .map_err(|source| DataError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+    if head.len() as u64 > MAX_HEADER_BYTES {
+        return Err(DataError::At {
+            path: path.to_owned(),
+            line: 1,
+            column: None,
+            msg: format!(
+                " the header line is longer than {} MiB: not a rovnet data file (or not line-separated)",
+                MAX_HEADER_BYTES >> 20
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// Reads a CSV file with a header row into a [`Table`].
 pub fn read_table(path: &Path) -> Result<Table, DataError> {
+    check_header_length(path)?;
     parse_table(path, reader(path)?)
 }
 
@@ -313,5 +349,12 @@ mod tests {
         std::fs::write(&p, format!("{}\n{row}\n", header.join(","))).unwrap();
         let e = read_table(&p).unwrap_err().to_string();
         assert!(e.contains("c7") && e.contains("twice"), "{e}");
+        // A 5 MiB header line is refused before it is parsed.
+        std::fs::write(&p, format!("{}\n0\n", "x".repeat(5 << 20))).unwrap();
+        let e = read_table(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("wide.csv:1") && e.contains("longer than 4 MiB"),
+            "{e}"
+        );
     }
 }
