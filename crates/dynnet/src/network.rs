@@ -633,6 +633,21 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
     /// repeats the last output, and [`StepError::NonFiniteInput`] is
     /// returned. Finite inputs are clamped to ±[`INPUT_CLAMP`] standard
     /// deviations after normalisation, so the states always stay finite.
+    ///
+    /// ```
+    /// use dynnet::{StepError, RefNetwork};
+    /// let bytes = include_bytes!("../tests/fixtures/reference.rvnt");
+    /// let mut net: RefNetwork<f32> = dynnet::load(bytes).unwrap().network;
+    /// let mut y = [0.0f32; 6];
+    /// net.reset_to_rest(&[0.0; 3], &mut y).unwrap();
+    /// net.step(&[460.0, 0.0, 0.0], &mut y).unwrap();
+    /// let before = y;
+    /// // A NaN input is rejected: the states stay, the output repeats.
+    /// assert_eq!(net.step(&[f32::NAN, 0.0, 0.0], &mut y), Err(StepError::NonFiniteInput));
+    /// assert_eq!(y, before);
+    /// // A slice of the wrong length is an error, not a panic.
+    /// assert_eq!(net.step(&[1.0], &mut y), Err(StepError::Shape));
+    /// ```
     #[inline]
     pub fn step(&mut self, x: &[T], y: &mut [T]) -> Result<(), StepError> {
         self.step_traced(x, y, &mut NoTrace)

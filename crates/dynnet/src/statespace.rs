@@ -376,6 +376,19 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
 
     /// Starts the model from a measured state (e.g. a DVL fix). A
     /// non-finite value is rejected and the state is left unchanged.
+    ///
+    /// ```
+    /// let bytes = include_bytes!("../tests/fixtures/v1_state_space.rvnt");
+    /// let mut m: dynnet::McuStateSpace<f32> = dynnet::load_state_space(bytes).unwrap().model;
+    /// let nx = m.shape().nx;
+    /// let mut x0 = [0.0f32; 9];
+    /// x0[0] = 0.5; // surging at 0.5 m/s
+    /// m.set_state(&x0[..nx]).unwrap();
+    /// assert_eq!(m.state()[0], 0.5);
+    /// x0[1] = f32::NAN;
+    /// assert!(m.set_state(&x0[..nx]).is_err());
+    /// assert_eq!(m.state()[0], 0.5, "unchanged");
+    /// ```
     pub fn set_state(&mut self, x0: &[T]) -> Result<(), StepError> {
         if x0.len() != self.nx {
             return Err(StepError::Shape);
@@ -412,6 +425,19 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     /// One step: writes `y = x(k)[..n_out]`, then advances to `x(k+1)` with
     /// the input `u(k)`. A non-finite input is rejected (state unchanged,
     /// `y` still the current output).
+    ///
+    /// ```
+    /// let bytes = include_bytes!("../tests/fixtures/v1_state_space.rvnt");
+    /// let mut m: dynnet::McuStateSpace<f32> = dynnet::load_state_space(bytes).unwrap().model;
+    /// let nx = m.shape().nx;
+    /// m.set_state(&[0.0; 9][..nx]).unwrap();
+    /// let mut y = [0.0f32; 6];
+    /// for _ in 0..100 {
+    ///     m.step(&[460.0, 0.0, 0.0], &mut y).unwrap(); // full surge thrust, 10 s
+    /// }
+    /// assert!(y[0] > 0.5, "the vehicle is moving forward: u = {}", y[0]);
+    /// assert!(m.step(&[f32::INFINITY, 0.0, 0.0], &mut y).is_err());
+    /// ```
     pub fn step(&mut self, u: &[T], y: &mut [T]) -> Result<(), StepError> {
         let mut hid = [T::zero(); H];
         let mut hid2 = [T::zero(); H2];

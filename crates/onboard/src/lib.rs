@@ -484,7 +484,30 @@ impl<'n> Controller<'n> {
         out
     }
 
-    /// One control period.
+    /// One control period: stick shaping to τ, sensor validation, the
+    /// model-aided estimate, dead reckoning and the health flags.
+    ///
+    /// ```
+    /// use onboard::{flags, Config, Controller, ModelStorage, Sensors, Sticks};
+    /// let model = include_bytes!("../../../firmware-sim/models/zak110.rvnt");
+    /// let mut storage = ModelStorage::placeholder();
+    /// let mut ctl = Controller::new(Config::ZAK110, &mut storage, model);
+    /// assert!(ctl.has_model());
+    /// let full_ahead = Sticks { surge: 1.0, ..Default::default() };
+    /// let mut out = ctl.tick(&full_ahead, &Sensors::default());
+    /// for _ in 0..50 {
+    ///     // No DVL: the model carries the velocity (and says so).
+    ///     out = ctl.tick(&full_ahead, &Sensors::default());
+    /// }
+    /// assert!(out.tau[0] > 400.0, "full surge thrust: {}", out.tau[0]);
+    /// assert!(out.estimate.nu[0] > 0.5, "moving ahead: {}", out.estimate.nu[0]);
+    /// assert!(out.flags & flags::DVL_STALE != 0);
+    /// // A corrupt reading is rejected, never propagated.
+    /// let bad = Sensors { dvl: Some([f32::NAN, 0.0, 0.0]), ..Default::default() };
+    /// let out = ctl.tick(&full_ahead, &bad);
+    /// assert!(out.flags & flags::DVL_REJECTED != 0);
+    /// assert!(out.estimate.nu.iter().all(|v| v.is_finite()));
+    /// ```
     pub fn tick(&mut self, sticks: &Sticks, sensors: &Sensors) -> Output {
         let c = self.config;
         let mut fl = 0u16;
