@@ -280,6 +280,7 @@ fn draw_mse<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     train: &[f64],
     val: &[f64],
+    stages: &[usize],
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
     let n = train.len().max(val.len()).max(2) as f64;
@@ -312,16 +313,38 @@ fn draw_mse<DB: DrawingBackend>(
         .y_desc("J = ½·MSE (normalised)")
         .x_label_formatter(&|v| format!("{v:.0}"))
         .y_label_formatter(&|v| {
-            if *v >= 0.01 {
-                format!("{v:.2}")
+            // Three significant digits, so no two ticks print alike.
+            if *v >= 0.01 && *v < 1e4 {
+                let d = (2 - v.log10().floor() as i32).max(0) as usize;
+                format!("{v:.d$}")
             } else {
-                format!("{v:.1e}")
+                format!("{v:.2e}")
             }
         })
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
         .draw()
         .map_err(|e| format!("{e:?}"))?;
+    // Where each later stage of the schedule (a longer window, or the
+    // state-space repair) begins: its cost is of another problem, so the
+    // jump there is not a failure.
+    for (k, &at) in stages.iter().enumerate() {
+        let x = at as f64 + 1.0;
+        let s = chart
+            .draw_series(LineSeries::new(
+                [(x, lo * 0.8), (x, hi * 1.2)],
+                RGBColor(220, 110, 0).stroke_width(2),
+            ))
+            .map_err(|e| format!("{e:?}"))?;
+        if k == 0 {
+            s.label("stage boundary").legend(|(x, y)| {
+                PathElement::new(
+                    vec![(x, y), (x + 20, y)],
+                    RGBColor(220, 110, 0).stroke_width(2),
+                )
+            });
+        }
+    }
     chart
         .draw_series(LineSeries::new(
             train.iter().enumerate().map(|(i, v)| (i as f64 + 1.0, *v)),
@@ -348,7 +371,7 @@ fn draw_mse<DB: DrawingBackend>(
     root.present().map_err(|e| format!("{e:?}"))
 }
 
-/// Fig. 11: `stem.png`/`.svg`.
-pub fn mse(stem: &Path, train: &[f64], val: &[f64]) -> Result<Vec<PathBuf>> {
-    png_and_svg!(stem, |root| draw_mse(root, train, val))
+/// Fig. 11: `stem.png`/`.svg`, the stage boundaries (iteration indices) marked.
+pub fn mse(stem: &Path, train: &[f64], val: &[f64], stages: &[usize]) -> Result<Vec<PathBuf>> {
+    png_and_svg!(stem, |root| draw_mse(root, train, val, stages))
 }

@@ -202,7 +202,21 @@ pub(crate) fn draw_figures(
                         .unwrap_or_default()
                 )
             };
-            out.extend(crate::report::figures::mse(&dir.join(stem), &c, &v)?);
+            let stages: Vec<usize> = j["training"]["stage_starts"]
+                .as_array()
+                .map(|v| {
+                    v.iter()
+                        .filter_map(|x| x.as_u64())
+                        .map(|x| x as usize)
+                        .collect()
+                })
+                .unwrap_or_default();
+            out.extend(crate::report::figures::mse(
+                &dir.join(stem),
+                &c,
+                &v,
+                &stages,
+            )?);
         }
     }
     Ok(out)
