@@ -261,6 +261,7 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
             horizon,
             stability: None,
         });
+        all_preds.push(ap);
     }
     let mut figures = vec![];
     if let Some(dir) = &a.plots {

@@ -106,6 +106,29 @@ fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// Decimals a tick label needs so that ticks about `span / 5` apart
+/// print distinctly.
+fn decimals(span: f64) -> usize {
+    let step = (span / 5.0).abs();
+    if !(step > 0.0) || !step.is_finite() {
+        return 2;
+    }
+    (-(step.log10().floor()) as i64).clamp(0, 6) as usize
+}
+
+/// A tick label with `d` decimals, never "-0".
+fn tick(v: f64, d: usize) -> String {
+    let s = format!("{v:.d$}");
+    if s.trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        "0".into()
+    } else {
+        s
+    }
+}
+
 fn draw_panels<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
@@ -117,66 +140,96 @@ fn draw_panels<DB: DrawingBackend>(
     let root = root
         .titled(title, ("sans-serif", 26))
         .map_err(|e| format!("{e:?}"))?;
-    let areas = root.split_evenly((panels.len(), 1));
-    let (t0, t1) = (
-        t.first().copied().unwrap_or(0.0),
-        t.last()
-            .copied()
-            .unwrap_or(1.0)
-            .max(t.first().copied().unwrap_or(0.0) + 1e-9),
-    );
-    for (i, (area, p)) in areas.iter().zip(panels).enumerate() {
-        let (lo, hi) = range(
-            p.measured
+    // The legend in its own strip above the panels, never over the data.
+    let has_models = legend && panels.iter().any(|p| !p.models.is_empty());
+    let (strip, body) = root.split_vertically(if has_models { 28 } else { 0 });
+    if has_models {
+        let mut x = 90i32;
+        let names = std::iter::once(("measured".to_string(), BLACK)).chain(
+            panels[0]
+                .models
                 .iter()
-                .copied()
-                .chain(p.models.iter().flat_map(|m| m.1.iter().copied())),
+                .enumerate()
+                .map(|(k, (n, _))| (n.clone(), MODELS[k % MODELS.len()])),
         );
+        for (name, c) in names {
+            strip
+                .draw(&PathElement::new(
+                    vec![(x, 14), (x + 24, 14)],
+                    c.stroke_width(3),
+                ))
+                .map_err(|e| format!("{e:?}"))?;
+            strip
+                .draw(&Text::new(name.clone(), (x + 30, 6), ("sans-serif", 15)))
+                .map_err(|e| format!("{e:?}"))?;
+            x += 50 + 9 * name.chars().count() as i32;
+        }
+    }
+    let areas = body.split_evenly((panels.len(), 1));
+    // Epoch time stamps read as time since the first sample.
+    let shift = match t.first() {
+        Some(&t0) if t0.abs() > 1e5 => t0,
+        _ => 0.0,
+    };
+    let (t0, t1) = (
+        t.first().copied().unwrap_or(0.0) - shift,
+        (t.last().copied().unwrap_or(1.0) - shift)
+            .max(t.first().copied().unwrap_or(0.0) - shift + 1e-9),
+    );
+    let xd = decimals(t1 - t0);
+    for (i, (area, p)) in areas.iter().zip(panels).enumerate() {
+        // The y-limits follow the measurement; a model that runs off is
+        // clipped at half a span beyond it instead of flattening the data.
+        let (mlo, mhi) = range(p.measured.iter().copied());
+        let span = mhi - mlo;
+        let (lo, hi) = range(
+            p.measured.iter().copied().chain(
+                p.models
+                    .iter()
+                    .flat_map(|m| m.1.iter().copied())
+                    .map(|v| v.clamp(mlo - 0.5 * span, mhi + 0.5 * span)),
+            ),
+        );
+        let yd = decimals(hi - lo);
         let mut chart = ChartBuilder::on(area)
             .margin(8)
+            .margin_right(30)
             .x_label_area_size(if i + 1 == panels.len() { 40 } else { 20 })
             .y_label_area_size(80)
             .build_cartesian_2d(t0..t1, lo..hi)
             .map_err(|e| format!("{e:?}"))?;
         let mut mesh = chart.configure_mesh();
+        let xf = move |v: &f64| tick(*v, xd);
+        let yf = move |v: &f64| tick(*v, yd);
         mesh.y_desc(p.label.as_str())
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .y_label_formatter(&|v| format!("{v:.2}"))
+            .x_label_formatter(&xf)
+            .y_label_formatter(&yf)
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 16))
             .light_line_style(WHITE.mix(0.0));
         if i + 1 == panels.len() {
-            mesh.x_desc("t [s]");
+            mesh.x_desc(if shift != 0.0 {
+                "t − t₀ [s] (time since the first sample)"
+            } else {
+                "t [s]"
+            });
         }
         mesh.draw().map_err(|e| format!("{e:?}"))?;
         chart
             .draw_series(LineSeries::new(
-                t.iter().copied().zip(p.measured.iter().copied()),
+                t.iter().map(|v| v - shift).zip(p.measured.iter().copied()),
                 BLACK.stroke_width(2),
             ))
-            .map_err(|e| format!("{e:?}"))?
-            .label("measured")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-        for (k, (name, m)) in p.models.iter().enumerate() {
+            .map_err(|e| format!("{e:?}"))?;
+        for (k, (_, m)) in p.models.iter().enumerate() {
             let c = MODELS[k % MODELS.len()];
             chart
                 .draw_series(LineSeries::new(
-                    t.iter().copied().zip(m.iter().copied()),
+                    t.iter()
+                        .map(|v| v - shift)
+                        .zip(m.iter().map(|v| v.clamp(lo, hi))),
                     c.stroke_width(2),
                 ))
-                .map_err(|e| format!("{e:?}"))?
-                .label(name.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
-        }
-        if !p.models.is_empty() && legend && i == 0 {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 14))
-                .draw()
                 .map_err(|e| format!("{e:?}"))?;
         }
     }

@@ -351,10 +351,9 @@ fn decode(bytes: &[u8]) -> Result<Decoded<'_>, LoadError> {
     if CRC.checksum(&bytes[..n]) != stored {
         return Err(LoadError::BadCrc);
     }
-    let map = |e| match e {
-        postcard::Error::DeserializeBadCrc => LoadError::BadCrc,
-        _ => LoadError::Malformed,
-    };
+    // The CRC of the whole message has passed: whatever fails now is the
+    // structure (postcard would report a short parse as a CRC error).
+    let map = |_| LoadError::Malformed;
     let d = if version == 1 {
         let w: WireV1<'_> = postcard::from_bytes_crc32(bytes, CRC.digest()).map_err(map)?;
         let inputs = Channels::from_names(w.input_names);
