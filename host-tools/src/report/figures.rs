@@ -243,51 +243,55 @@ pub fn time_panels(stem: &Path, title: &str, t: &[f64], panels: &[Panel]) -> Res
 
 fn draw_trajectory<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
+    t: &[f64],
     measured: &[[f64; 3]],
     models: &[(String, Vec<[f64; 3]>)],
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
-    // Axes: x = east, y = up (−depth), z = north.
-    let all = measured
-        .iter()
-        .chain(models.iter().flat_map(|m| m.1.iter()));
-    let (mut e0, mut e1) = range(all.clone().map(|p| p[1]));
-    let (u0, u1) = range(all.clone().map(|p| -p[2]));
-    let (mut n0, mut n1) = range(all.map(|p| p[0]));
-    // Same scale north and east, so the horizontal path is not distorted.
-    let span = (e1 - e0).max(n1 - n0);
-    let (ec, nc) = (0.5 * (e0 + e1), 0.5 * (n0 + n1));
-    (e0, e1, n0, n1) = (
-        ec - 0.5 * span,
-        ec + 0.5 * span,
-        nc - 0.5 * span,
-        nc + 0.5 * span,
-    );
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Fig. 7 — trajectory: measured vs dead-reckoned from the model",
+    let root = root
+        .titled(
+            "Fig. 7 — trajectory: measured vs dead-reckoned from each model",
             ("sans-serif", 24),
         )
-        .margin(20)
-        .build_cartesian_3d(e0..e1, u0..u1, n0..n1)
         .map_err(|e| format!("{e:?}"))?;
-    chart.with_projection(|mut p| {
-        p.pitch = 0.5;
-        p.yaw = 0.6;
-        p.scale = 0.85;
-        p.into_matrix()
-    });
+    let (plan, depth) = root.split_horizontally(SIZE.0 as i32 * 11 / 20);
+    // Plan view, north up and east right at one scale, fitted to the
+    // measured path (a model that wanders off is clipped at the edge).
+    let (e0, e1) = range(measured.iter().map(|p| p[1]));
+    let (n0, n1) = range(measured.iter().map(|p| p[0]));
+    // One metre is as long east as north: the spans follow the plot
+    // area's aspect (its size less the label areas and margins).
+    let (w, h) = (
+        (SIZE.0 * 11 / 20) as f64 - 60.0 - 30.0,
+        SIZE.1 as f64 - 45.0 - 40.0 - 20.0,
+    );
+    let per_px = ((e1 - e0) / w).max((n1 - n0) / h) * 1.05;
+    let (ec, nc) = (0.5 * (e0 + e1), 0.5 * (n0 + n1));
+    let (se, sn) = (per_px * w, per_px * h);
+    let (e0, e1, n0, n1) = (ec - se / 2.0, ec + se / 2.0, nc - sn / 2.0, nc + sn / 2.0);
+    let d = decimals(se.min(sn));
+    let mut chart = ChartBuilder::on(&plan)
+        .margin(10)
+        .margin_right(20)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(e0..e1, n0..n1)
+        .map_err(|e| format!("{e:?}"))?;
+    let f = move |v: &f64| tick(*v, d);
     chart
-        .configure_axes()
+        .configure_mesh()
+        .x_desc("east [m]")
+        .y_desc("north [m]")
+        .x_label_formatter(&f)
+        .y_label_formatter(&f)
         .label_style(("sans-serif", 13))
-        .x_formatter(&|v| format!("E {v:.0}"))
-        .y_formatter(&|v| format!("{:.1}", -v))
-        .z_formatter(&|v| format!("N {v:.0}"))
+        .axis_desc_style(("sans-serif", 15))
         .draw()
         .map_err(|e| format!("{e:?}"))?;
+    let clip = |p: &[f64; 3]| (p[1].clamp(e0, e1), p[0].clamp(n0, n1));
     chart
         .draw_series(LineSeries::new(
-            measured.iter().map(|p| (p[1], -p[2], p[0])),
+            measured.iter().map(clip),
             BLACK.stroke_width(2),
         ))
         .map_err(|e| format!("{e:?}"))?
@@ -296,37 +300,82 @@ fn draw_trajectory<DB: DrawingBackend>(
     for (k, (name, model)) in models.iter().enumerate() {
         let c = MODELS[k % MODELS.len()];
         chart
-            .draw_series(LineSeries::new(
-                model.iter().map(|p| (p[1], -p[2], p[0])),
-                c.stroke_width(2),
-            ))
+            .draw_series(LineSeries::new(model.iter().map(clip), c.stroke_width(2)))
             .map_err(|e| format!("{e:?}"))?
             .label(format!("{name} (dead reckoning)"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
     chart
         .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
-        .label_font(("sans-serif", 15))
+        .label_font(("sans-serif", 13))
         .draw()
         .map_err(|e| format!("{e:?}"))?;
-    root.draw(&Text::new(
-        "depth [m] vertical, north/east [m]",
-        (20, SIZE.1 as i32 - 30),
-        ("sans-serif", 15),
-    ))
-    .map_err(|e| format!("{e:?}"))?;
+    // Depth over time, down positive (as the vehicle sees it).
+    let shift = match t.first() {
+        Some(&t0) if t0.abs() > 1e5 => t0,
+        _ => 0.0,
+    };
+    let (t0, t1) = (
+        t.first().copied().unwrap_or(0.0) - shift,
+        (t.last().copied().unwrap_or(1.0) - shift)
+            .max(t.first().copied().unwrap_or(0.0) - shift + 1e-9),
+    );
+    let (z0, z1) = range(measured.iter().map(|p| p[2]));
+    let zs = z1 - z0;
+    let (z0, z1) = (z0 - 0.25 * zs, z1 + 0.25 * zs);
+    let (td, zd) = (decimals(t1 - t0), decimals(z1 - z0));
+    let mut chart = ChartBuilder::on(&depth)
+        .margin(10)
+        .margin_right(25)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(t0..t1, z1..z0)
+        .map_err(|e| format!("{e:?}"))?;
+    let tf = move |v: &f64| tick(*v, td);
+    let zf = move |v: &f64| tick(*v, zd);
+    chart
+        .configure_mesh()
+        .x_desc(if shift != 0.0 {
+            "t − t₀ [s]"
+        } else {
+            "t [s]"
+        })
+        .y_desc("depth (down +) [m]")
+        .x_label_formatter(&tf)
+        .y_label_formatter(&zf)
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()
+        .map_err(|e| format!("{e:?}"))?;
+    let series = |path: &[[f64; 3]]| -> Vec<(f64, f64)> {
+        t.iter()
+            .zip(path)
+            .map(|(tk, p)| (tk - shift, p[2].clamp(z0, z1)))
+            .collect()
+    };
+    chart
+        .draw_series(LineSeries::new(series(measured), BLACK.stroke_width(2)))
+        .map_err(|e| format!("{e:?}"))?;
+    for (k, (_, model)) in models.iter().enumerate() {
+        let c = MODELS[k % MODELS.len()];
+        chart
+            .draw_series(LineSeries::new(series(model), c.stroke_width(2)))
+            .map_err(|e| format!("{e:?}"))?;
+    }
     root.present().map_err(|e| format!("{e:?}"))
 }
 
 /// Fig. 7: `stem.png`/`.svg`, positions as NED `[x y z]`.
 pub fn trajectory(
     stem: &Path,
+    t: &[f64],
     measured: &[[f64; 3]],
     models: &[(String, Vec<[f64; 3]>)],
 ) -> Result<Vec<PathBuf>> {
-    png_and_svg!(stem, |root| draw_trajectory(root, measured, models))
+    png_and_svg!(stem, |root| draw_trajectory(root, t, measured, models))
 }
 
 fn draw_mse<DB: DrawingBackend>(

@@ -167,6 +167,7 @@ pub(crate) fn draw_figures(
             .collect();
         out.extend(crate::report::figures::trajectory(
             &dir.join("fig7_trajectory"),
+            &t,
             &measured,
             &tracks,
         )?);
