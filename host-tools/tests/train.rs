@@ -199,7 +199,7 @@ fn zak110_identification_beats_arx_and_meets_the_fit_targets() {
             arx_fit[i]
         );
     }
-    // The state-space model (#8): beats both on every output, in free run
+    // The state-space model beats both on every output, in free run
     // and at the 60 s horizon, and meets its own targets.
     for which in ["free", "60"] {
         let (s, n, a) = (fits(ss, which), fits(net, which), fits(arx, which));

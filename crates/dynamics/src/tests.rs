@@ -1,4 +1,4 @@
-//! Physics tests of the plant (issue #2).
+//! Physics tests of the plant: the structure of M and C, energy, steady speeds, roll and pitch periods, currents, RK4 order, saturation.
 
 use crate::linalg::{asymmetry, cholesky, mat6_vec, V3, V6};
 use crate::*;

@@ -1,4 +1,4 @@
-//! The recurrent neural state-space model (issue #8): the physical state
+//! The recurrent neural state-space model: the physical state
 //! `x` (e.g. `[u v w p q r φ θ]`) is the memory, and one or two tanh layers
 //! give its increment:
 //!

@@ -1,4 +1,4 @@
-//! Training of the recurrent state-space model (issue #8): free-run
+//! Training of the recurrent state-space model: free-run
 //! simulation error over windows that start from the measured state, with
 //! the exact gradient by back-propagation through time. The forward pass is
 //! dynnet's `StateSpace::step_hidden` in f64.
