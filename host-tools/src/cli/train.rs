@@ -452,6 +452,21 @@ fn check_family(a: &TrainArgs) -> Result<()> {
     Ok(())
 }
 
+/// Writes the training report; if that fails, removes the model just
+/// written, so a failed command leaves none of its outputs behind.
+fn write_or_withdraw(report: &Path, json: &str, model: &Path) -> Result<()> {
+    if let Err(e) = crate::atomic::write_bytes(report, json.as_bytes()) {
+        if std::fs::symlink_metadata(model).is_ok_and(|m| m.is_file()) {
+            std::fs::remove_file(model).ok();
+        }
+        return Err(anyhow::Error::new(e).context(format!(
+            "the report could not be written, so {} was removed",
+            model.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Runs `rovnet train`.
 pub fn train_cmd(a: &TrainArgs) -> Result<()> {
     check_family(a)?;
@@ -507,7 +522,7 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
         "training": o.report,
         "validation": { "fit": o.fit_net, "rmse": o.rmse_net, "arx_fit": o.fit_arx, "arx_rmse": o.rmse_arx, "outputs": outputs },
     });
-    crate::atomic::write_bytes(&report, serde_json::to_string_pretty(&json)?.as_bytes())?;
+    write_or_withdraw(&report, &serde_json::to_string_pretty(&json)?, &a.out)?;
     if a.val.is_empty() {
         println!("(no --val given: the scores below are on the training data)");
     } else {
@@ -563,7 +578,7 @@ pub(crate) fn train_state_space(
         .report
         .clone()
         .unwrap_or_else(|| a.out.with_extension("json"));
-    crate::atomic::write_bytes(&rp, serde_json::to_string_pretty(&json)?.as_bytes())?;
+    write_or_withdraw(&rp, &serde_json::to_string_pretty(&json)?, &a.out)?;
     println!("wrote {} and {}", a.out.display(), rp.display());
     interrupted_error(&report, &a.out)
 }

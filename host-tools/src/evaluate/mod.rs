@@ -285,7 +285,13 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
         network_start: a.start,
     };
     if let Some(report) = &a.report {
-        write_report(report, a, &models, &ev)?;
+        if let Err(e) = write_report(report, a, &models, &ev) {
+            // Leave none of this command's outputs behind.
+            for f in &ev.figures {
+                std::fs::remove_file(f).ok();
+            }
+            return Err(e.context("the report could not be written, so the figures were removed"));
+        }
     }
     Ok(ev)
 }
