@@ -2,6 +2,9 @@
 
 use std::process::Command;
 
+mod common;
+use common::interrupt_when_training;
+
 fn rovnet() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_rovnet"));
     c.env_remove("RUST_BACKTRACE");
@@ -162,38 +165,19 @@ fn demo_quick_produces_model_report_and_data() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("does not exist"));
 }
 
-/// Sends SIGINT to the demo once its stderr shows a training iteration.
+/// SIGINT to the demo once its stderr shows a training iteration.
 #[test]
 fn a_stopped_demo_says_so_exits_130_and_writes_no_report() {
-    use std::io::BufRead;
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("demo");
-    let mut child = rovnet()
+    let child = rovnet()
         .args(["demo", "--out"])
         .arg(&out)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let err = child.stderr.take().unwrap();
-    let pid = child.id().to_string();
-    let mut text = String::new();
-    let mut sent = false;
-    for line in std::io::BufReader::new(err).lines() {
-        let line = line.unwrap();
-        if !sent && line.contains(" iter ") {
-            assert!(Command::new("kill")
-                .args(["-INT", &pid])
-                .status()
-                .unwrap()
-                .success());
-            sent = true;
-        }
-        text += &line;
-        text.push('\n');
-    }
-    let status = child.wait().unwrap();
-    assert!(sent, "{text}");
+    let (status, text) = interrupt_when_training(child);
     assert_eq!(status.code(), Some(130), "{text}");
     assert!(
         text.contains("the demo stopped") && text.contains("no report"),

@@ -4,6 +4,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+use common::interrupt_when_training;
+
 fn rovnet() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_rovnet"));
     c.env_remove("RUST_BACKTRACE");
@@ -440,28 +443,6 @@ fn an_unbounded_state_space_fit_is_repaired_before_it_is_written() {
     assert_eq!(ev["models"][0]["stability"]["bounded"], true);
 }
 
-/// Sends SIGINT to `child` once its stderr shows a training iteration,
-/// then waits for it.
-fn interrupt_when_training(mut child: std::process::Child) -> (std::process::ExitStatus, String) {
-    use std::io::BufRead;
-    let err = child.stderr.take().unwrap();
-    let pid = child.id().to_string();
-    let mut text = String::new();
-    let mut sent = false;
-    for line in std::io::BufReader::new(err).lines() {
-        let line = line.unwrap();
-        if !sent && line.contains(" iter ") {
-            let kill = Command::new("kill").args(["-INT", &pid]).status().unwrap();
-            assert!(kill.success());
-            sent = true;
-        }
-        text += &line;
-        text.push('\n');
-    }
-    assert!(sent, "no iteration line:\n{text}");
-    (child.wait().unwrap(), text)
-}
-
 #[test]
 fn ctrl_c_keeps_the_best_model_and_exits_130() {
     let d = tempfile::tempdir().unwrap();
@@ -700,24 +681,4 @@ fn a_one_row_file_and_a_millisecond_time_column_are_named() {
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("milliseconds"), "{err}");
-}
-
-#[test]
-fn iterations_not_the_clock_decide_when_training_ends() {
-    // No default time limit: --iters N runs N iterations (patience off)
-    // however slow the machine.
-    let d = tempfile::tempdir().unwrap();
-    let data = demo_data(d.path());
-    let out = d.path().join("m.rvnt");
-    let o = train_args_with(&data, &out, "7", &["train"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let r: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.with_extension("json")).unwrap()).unwrap();
-    let stop = r["training"]["stop"].as_str().unwrap().to_string();
-    assert_ne!(stop, "time", "{r}");
-    if stop == "max_iters" {
-        assert_eq!(r["training"]["iterations"], 7);
-    }
 }

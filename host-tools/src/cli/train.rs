@@ -582,3 +582,42 @@ pub(crate) fn train_state_space(
     println!("wrote {} and {}", a.out.display(), rp.display());
     interrupted_error(&report, &a.out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        train: TrainArgs,
+    }
+
+    #[test]
+    fn iterations_not_the_clock_decide_when_training_ends() {
+        // No default time limit (a slow machine must not change the
+        // result); one only when the user asks.
+        let c = Cli::try_parse_from(["train", "--data", "x.csv", "--out", "m.rvnt"]).unwrap();
+        assert!(c.train.net.time_limit().is_infinite());
+        assert!(c.train.net.check().is_ok());
+        let c = Cli::try_parse_from([
+            "train",
+            "--data",
+            "x.csv",
+            "--out",
+            "m.rvnt",
+            "--time-limit",
+            "30",
+        ])
+        .unwrap();
+        assert_eq!(c.train.net.time_limit(), 30.0);
+        for model in [ModelFamily::Network, ModelFamily::Statespace] {
+            let net = NetArgs {
+                state_space: model == ModelFamily::Statespace,
+                ..c.train.net.clone()
+            };
+            assert_eq!(net.settings().time_limit, 30.0);
+        }
+    }
+}

@@ -129,6 +129,16 @@ fn tick(v: f64, d: usize) -> String {
     }
 }
 
+/// The time axis of `t`: the shift subtracted from every stamp (the first
+/// stamp when it is an epoch time, else 0) and the shifted range.
+fn time_axis(t: &[f64]) -> (f64, f64, f64) {
+    let first = t.first().copied().unwrap_or(0.0);
+    let shift = if first.abs() > 1e5 { first } else { 0.0 };
+    let t0 = first - shift;
+    let t1 = (t.last().copied().unwrap_or(1.0) - shift).max(t0 + 1e-9);
+    (shift, t0, t1)
+}
+
 fn draw_panels<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
@@ -167,15 +177,7 @@ fn draw_panels<DB: DrawingBackend>(
     }
     let areas = body.split_evenly((panels.len(), 1));
     // Epoch time stamps read as time since the first sample.
-    let shift = match t.first() {
-        Some(&t0) if t0.abs() > 1e5 => t0,
-        _ => 0.0,
-    };
-    let (t0, t1) = (
-        t.first().copied().unwrap_or(0.0) - shift,
-        (t.last().copied().unwrap_or(1.0) - shift)
-            .max(t.first().copied().unwrap_or(0.0) - shift + 1e-9),
-    );
+    let (shift, t0, t1) = time_axis(t);
     let xd = decimals(t1 - t0);
     for (i, (area, p)) in areas.iter().zip(panels).enumerate() {
         // The y-limits follow the measurement; a model that runs off is
@@ -314,15 +316,7 @@ fn draw_trajectory<DB: DrawingBackend>(
         .draw()
         .map_err(|e| format!("{e:?}"))?;
     // Depth over time, down positive (as the vehicle sees it).
-    let shift = match t.first() {
-        Some(&t0) if t0.abs() > 1e5 => t0,
-        _ => 0.0,
-    };
-    let (t0, t1) = (
-        t.first().copied().unwrap_or(0.0) - shift,
-        (t.last().copied().unwrap_or(1.0) - shift)
-            .max(t.first().copied().unwrap_or(0.0) - shift + 1e-9),
-    );
+    let (shift, t0, t1) = time_axis(t);
     let (z0, z1) = range(measured.iter().map(|p| p[2]));
     let zs = z1 - z0;
     let (z0, z1) = (z0 - 0.25 * zs, z1 + 0.25 * zs);
