@@ -210,7 +210,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         iters: Some(if a.quick { 8 } else { 800 }),
         time_limit: None,
         patience: Some(100),
-        activation: Act::Tanh,
+        activation: Act::FastTanh,
         state_space: true,
         ..net.clone()
     };

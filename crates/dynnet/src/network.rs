@@ -91,6 +91,9 @@ pub enum NetError {
         /// Index in the flat parameter vector.
         index: usize,
     },
+    /// An activation the model kind does not support (a state-space model
+    /// takes tanh or the fast rational tanh).
+    Activation,
     /// A filter section has a pole outside [`POLE_RADIUS`], or a first-order
     /// section has non-zero second-order coefficients.
     Unstable {
@@ -121,6 +124,7 @@ impl core::fmt::Display for NetError {
             NetError::NonFinite { index } => write!(f, "parameter {index} is not finite"),
             NetError::OutOfRange { index } => write!(f, "parameter {index} is out of range"),
             NetError::BadScale { index } => write!(f, "normalisation scale {index} is out of range"),
+            NetError::Activation => write!(f, "an activation this kind of model does not support"),
             NetError::Unstable { layer, neuron, section } => write!(
                 f,
                 "layer {layer} neuron {neuron} section {section} is not stable (a pole beyond the allowed radius)"

@@ -4,11 +4,14 @@
 //!
 //! ```text
 //! x̂ = (x − μ_x)/σ_x,   û = clamp((u − μ_u)/σ_u)
-//! z = tanh(W₁ · [x̂; û] + b₁)          (h neurons)
-//! z ← tanh(W₁₂ · z + b₁₂)              (second layer, h₂ neurons, optional)
+//! z = F(W₁ · [x̂; û] + b₁)             (h neurons)
+//! z ← F(W₁₂ · z + b₁₂)                 (second layer, h₂ neurons, optional)
 //! x(k+1) = x(k) + Δt · S ⊙ (W₂ · z + b₂)
 //! y(k)   = x(k)[..n_out]            (the velocity part)
 //! ```
+//!
+//! `F` is `tanh` (libm) or the fast rational tanh
+//! ([`Activation::FastTanh`]: one division, no `exp`, what an MCU wants).
 //!
 //! Because the state is the velocity itself, an estimator can start it from
 //! a DVL fix ([`StateSpace::set_state`]) and correct it at every fix. Same
@@ -16,6 +19,7 @@
 //! `f32`/`f64`, non-finite inputs rejected, and the state is kept within
 //! `μ_x ± STATE_SIGMAS·σ_x`, so it can never diverge to infinity.
 
+use crate::activation::{fast_tanh, Activation};
 use crate::network::{NetError, StepError, INPUT_CLAMP, PARAM_LIMIT, SCALE_LIMIT};
 use crate::real::Real;
 
@@ -24,7 +28,7 @@ pub const STATE_SIGMAS: f64 = 100.0;
 
 /// The shape of a state-space model: `nx` states (the first `n_out` are
 /// the outputs), `nu` inputs, hidden layers of `h` and `h2` neurons
-/// (`h2 = 0`: one hidden layer).
+/// (`h2 = 0`: one hidden layer), and the hidden layers' activation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct StateSpaceShape {
@@ -38,6 +42,9 @@ pub struct StateSpaceShape {
     pub h2: usize,
     /// Outputs: the first `n_out` states.
     pub n_out: usize,
+    /// Activation of both hidden layers: [`Activation::Tanh`] or
+    /// [`Activation::FastTanh`].
+    pub activation: Activation,
 }
 
 impl StateSpaceShape {
@@ -51,6 +58,33 @@ impl StateSpaceShape {
     }
 }
 
+/// The hidden layers of one step ([`StateSpace::step_hidden`]): each
+/// layer's outputs `z` and the activation's derivative `F'` at its
+/// pre-activation.
+#[derive(Clone, Copy, Debug)]
+pub struct Hidden<T, const H: usize, const H2: usize> {
+    /// First layer's outputs.
+    pub z1: [T; H],
+    /// `F'` of the first layer.
+    pub d1: [T; H],
+    /// Second layer's outputs.
+    pub z2: [T; H2],
+    /// `F'` of the second layer.
+    pub d2: [T; H2],
+}
+
+impl<T: Real, const H: usize, const H2: usize> Default for Hidden<T, H, H2> {
+    fn default() -> Self {
+        let z = T::zero();
+        Hidden {
+            z1: [z; H],
+            d1: [z; H],
+            z2: [z; H2],
+            d2: [z; H2],
+        }
+    }
+}
+
 /// A state-space model with capacities `NX` states, `NU` inputs, `H`
 /// neurons in the first hidden layer and `H2` in the optional second one
 /// (which must also fit in `H`; `H2 = 0`: one layer only).
@@ -61,6 +95,7 @@ pub struct StateSpace<T, const NX: usize, const NU: usize, const H: usize, const
     h: usize,
     h2: usize,
     n_out: usize,
+    act: Activation,
     dt: T,
     x_mean: [T; NX],
     x_std: [T; NX],
@@ -105,6 +140,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             h: 1,
             h2: 0,
             n_out: 1,
+            act: Activation::Tanh,
             dt: T::one(),
             x_mean: [z; NX],
             x_std: [T::one(); NX],
@@ -140,7 +176,11 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             h,
             h2,
             n_out,
+            activation,
         } = shape;
+        if !matches!(activation, Activation::Tanh | Activation::FastTanh) {
+            return Err(NetError::Activation);
+        }
         if nx == 0 || nx > NX {
             return Err(NetError::LayerWidth {
                 layer: 0,
@@ -202,6 +242,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         m.h = h;
         m.h2 = h2;
         m.n_out = n_out;
+        m.act = activation;
         m.dt = dt;
         let mut it = p;
         let mut take = || it.next().unwrap_or_else(T::zero);
@@ -305,6 +346,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             h: self.h,
             h2: self.h2,
             n_out: self.n_out,
+            activation: self.act,
         }
     }
 
@@ -370,7 +412,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         if u.iter().any(|v| !v.is_finite()) {
             return Err(StepError::NonFiniteInput);
         }
-        self.advance(x, u, &mut hid, &mut hid2);
+        self.advance(x, u, &mut hid, &mut hid2, None);
         Ok(())
     }
 
@@ -441,18 +483,31 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     pub fn step(&mut self, u: &[T], y: &mut [T]) -> Result<(), StepError> {
         let mut hid = [T::zero(); H];
         let mut hid2 = [T::zero(); H2];
-        self.step_hidden(u, y, &mut hid, &mut hid2)
+        self.step_with(u, y, &mut hid, &mut hid2, None)
     }
 
-    /// [`StateSpace::step`] that also reports the hidden activations of
-    /// both layers (the trainer's back-propagation needs them; `hid2` is
-    /// untouched with one layer).
+    /// [`StateSpace::step`] that also reports the hidden layers (their
+    /// outputs and the activation's derivative, which the trainer's
+    /// back-propagation needs; the second layer's are untouched with one
+    /// layer).
     pub fn step_hidden(
+        &mut self,
+        u: &[T],
+        y: &mut [T],
+        hidden: &mut Hidden<T, H, H2>,
+    ) -> Result<(), StepError> {
+        let Hidden { z1, d1, z2, d2 } = hidden;
+        self.step_with(u, y, z1, z2, Some((d1, d2)))
+    }
+
+    #[inline(always)]
+    fn step_with(
         &mut self,
         u: &[T],
         y: &mut [T],
         hid: &mut [T; H],
         hid2: &mut [T; H2],
+        deriv: Option<(&mut [T; H], &mut [T; H2])>,
     ) -> Result<(), StepError> {
         if u.len() != self.nu || y.len() != self.n_out {
             return Err(StepError::Shape);
@@ -462,15 +517,44 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             return Err(StepError::NonFiniteInput);
         }
         let mut x = self.x;
-        self.advance(&mut x, u, hid, hid2);
+        self.advance(&mut x, u, hid, hid2, deriv);
         self.x = x;
         Ok(())
     }
 
-    /// `x ← clamp(x + Δt·S⊙(W₂·tanh(W₁·[x̂; û] + b₁) + b₂))` for a finite
+    /// `F` over a layer of pre-activations (the match outside the loop),
+    /// and `F'` into `d` if given.
+    #[inline(always)]
+    fn activate(&self, z: &mut [T], d: Option<&mut [T]>) {
+        if let Some(d) = d {
+            for (v, dv) in z.iter_mut().zip(d.iter_mut()) {
+                let a = *v;
+                *v = self.act.apply(a);
+                *dv = self.act.derivative(a, *v);
+            }
+            return;
+        }
+        match self.act {
+            Activation::FastTanh => z.iter_mut().for_each(|v| *v = fast_tanh(*v)),
+            _ => z.iter_mut().for_each(|v| *v = v.tanh_libm()),
+        }
+    }
+
+    /// `x ← clamp(x + Δt·S⊙(W₂·F(W₁·[x̂; û] + b₁) + b₂))` for a finite
     /// input `u` of the right length.
     #[inline(always)]
-    fn advance(&self, x: &mut [T; NX], u: &[T], hid: &mut [T; H], hid2: &mut [T; H2]) {
+    fn advance(
+        &self,
+        x: &mut [T; NX],
+        u: &[T],
+        hid: &mut [T; H],
+        hid2: &mut [T; H2],
+        deriv: Option<(&mut [T; H], &mut [T; H2])>,
+    ) {
+        let (d1, d2) = match deriv {
+            Some((a, b)) => (Some(&mut a[..self.h]), Some(&mut b[..self.h2])),
+            None => (None, None),
+        };
         let c = T::of(INPUT_CLAMP);
         let mut xn = [T::zero(); NX];
         let mut un = [T::zero(); NU];
@@ -495,15 +579,17 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             for (w, v) in self.w1u[j][..self.nu].iter().zip(&un[..self.nu]) {
                 a = a + *w * *v;
             }
-            hid[j] = a.tanh_libm();
+            hid[j] = a;
         }
+        self.activate(&mut hid[..self.h], d1);
         for j in 0..self.h2 {
             let mut a = self.b12[j];
             for (w, v) in self.w12[j][..self.h].iter().zip(&hid[..self.h]) {
                 a = a + *w * *v;
             }
-            hid2[j] = a.tanh_libm();
+            hid2[j] = a;
         }
+        self.activate(&mut hid2[..self.h2], d2);
         let z: &[T] = if self.h2 == 0 {
             &hid[..self.h]
         } else {

@@ -5,7 +5,7 @@ use common::*;
 use dynnet::model::write::{state_space_to_bytes, to_bytes, ChannelInfo, EncodeError, ModelInfo};
 use dynnet::{
     load, load_state_space, Activation, CurrentUse, HostModel, LayerShape, LoadError, McuModel,
-    NetError, RefNetwork, StateSpaceShape,
+    NetError, RefNetwork, StateSpace, StateSpaceShape,
 };
 use proptest::prelude::*;
 
@@ -345,6 +345,7 @@ fn one_loader_for_either_kind() {
         h: 1,
         h2: 0,
         n_out: 1,
+        activation: Activation::Tanh,
     };
     let ss = state_space_to_bytes(
         shape,
@@ -362,4 +363,59 @@ fn one_loader_for_either_kind() {
         McuModel::load(&bad).map(|_| ()).unwrap_err(),
         LoadError::BadMagic
     );
+}
+
+#[test]
+fn state_space_activation_is_recorded_and_checked() {
+    let shape = StateSpaceShape {
+        nx: 2,
+        nu: 1,
+        h: 3,
+        h2: 0,
+        n_out: 1,
+        activation: Activation::FastTanh,
+    };
+    let info = ModelInfo {
+        states: vec!["u".into(), "v".into()],
+        ..ModelInfo::named(0.1, &["tau_x"], &["u"])
+    };
+    let p: Vec<f64> = (0..shape.param_count())
+        .map(|i| if i < 8 { 1.0 } else { 1.5 * (i as f64).sin() })
+        .collect();
+    let fast = state_space_to_bytes(shape, &p, &info).unwrap();
+    let m = dynnet::load_state_space::<9, 4, 32, 32>(&fast)
+        .unwrap()
+        .model;
+    assert_eq!(m.shape(), shape);
+    // The same parameters with tanh: a tanh file has no activation byte
+    // (older readers load it), and the two models step differently.
+    let tanh_shape = StateSpaceShape {
+        activation: Activation::Tanh,
+        ..shape
+    };
+    let slow = state_space_to_bytes(tanh_shape, &p, &info).unwrap();
+    assert_eq!(fast.len(), slow.len() + 2);
+    let mut t = dynnet::load_state_space::<9, 4, 32, 32>(&slow)
+        .unwrap()
+        .model;
+    assert_eq!(t.shape(), tanh_shape);
+    let mut f = m.clone();
+    let (mut yf, mut yt) = ([0.0f32], [0.0f32]);
+    for _ in 0..3 {
+        f.step(&[2.0], &mut yf).unwrap();
+        t.step(&[2.0], &mut yt).unwrap();
+    }
+    assert_ne!(f.state(), t.state());
+    assert!((f.state()[0] - t.state()[0]).abs() < 1e-2);
+    // Logistic is not a state-space activation: refused at load and build.
+    let err = StateSpace::<f32, 9, 4, 32, 32>::from_flat(
+        StateSpaceShape {
+            activation: Activation::Logistic,
+            ..shape
+        },
+        0.1,
+        &p.iter().map(|v| *v as f32).collect::<Vec<_>>(),
+    )
+    .unwrap_err();
+    assert_eq!(err, NetError::Activation);
 }

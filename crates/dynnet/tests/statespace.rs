@@ -58,6 +58,7 @@ fn sh(nx: usize, nu: usize, h: usize, h2: usize, n_out: usize) -> StateSpaceShap
         h,
         h2,
         n_out,
+        activation: dynnet::Activation::Tanh,
     }
 }
 
@@ -345,7 +346,12 @@ fn trained_f64(m: &StateSpace<f32, 9, 4, 32, 32>) -> StateSpace<f64, 9, 4, 32, 3
 fn trained_model_f32_agrees_with_f64_over_10000_steps() {
     let mut a = load_state_space::<9, 4, 32, 32>(TRAINED).unwrap().model;
     let mut b = trained_f64(&a);
-    assert_eq!(a.shape(), sh(8, 3, 32, 0, 6));
+    // The demo trains it with the fast rational tanh (what the MCU flies).
+    let shape = StateSpaceShape {
+        activation: dynnet::Activation::FastTanh,
+        ..sh(8, 3, 32, 0, 6)
+    };
+    assert_eq!(a.shape(), shape);
     a.set_state(&[0.0; 8]).unwrap();
     b.set_state(&[0.0; 8]).unwrap();
     let mut rng = Lcg(21);
@@ -402,4 +408,46 @@ fn trained_model_stays_bounded_for_30_minutes_at_zero_and_full_thrust() {
             );
         }
     }
+}
+
+/// The fast rational tanh against libm's at every pre-activation the
+/// trained model visits over 10,000 steps of operator-style input at the
+/// training thrusts: the approximation error that the model flies with.
+#[test]
+fn trained_model_fast_tanh_is_within_1e_4_of_tanh_where_it_runs() {
+    let m = load_state_space::<9, 4, 32, 32>(TRAINED).unwrap().model;
+    let mut b = trained_f64(&m);
+    let s = b.shape();
+    let (nx, nu, h) = (s.nx, s.nu, s.h);
+    let mut p = vec![0.0f64; b.param_count()];
+    b.to_flat(&mut p).unwrap();
+    // μ_x σ_x μ_u σ_u S, then W₁ (h rows of nx + nu), b₁.
+    let (xm, xs) = (&p[..nx], &p[nx..2 * nx]);
+    let (um, us) = (&p[2 * nx..2 * nx + nu], &p[2 * nx + nu..2 * nx + 2 * nu]);
+    let w1 = &p[3 * nx + 2 * nu..3 * nx + 2 * nu + h * (nx + nu)];
+    let b1 = &p[3 * nx + 2 * nu + h * (nx + nu)..][..h];
+    b.set_state(&[0.0; 8]).unwrap();
+    let mut rng = Lcg(7);
+    let input = operator_input(&mut rng, 10_000, [460.0, 300.0, 120.0]);
+    let (mut worst, mut widest) = (0.0f64, 0.0f64);
+    let mut y = [0.0f64; 6];
+    for u in &input {
+        let x = b.state().to_vec();
+        for j in 0..h {
+            let row = &w1[j * (nx + nu)..(j + 1) * (nx + nu)];
+            let mut a = b1[j];
+            for q in 0..nx {
+                a += row[q] * (x[q] - xm[q]) / xs[q];
+            }
+            for q in 0..nu {
+                a += row[nx + q] * ((u[q] - um[q]) / us[q]).clamp(-1e3, 1e3);
+            }
+            widest = widest.max(a.abs());
+            worst = worst.max((dynnet::fast_tanh(a) - a.tanh()).abs());
+        }
+        b.step(u, &mut y).unwrap();
+    }
+    println!("pre-activations within ±{widest:.2}; fast tanh − tanh ≤ {worst:.1e}");
+    assert!(widest > 0.5, "the layer should be driven (|a| ≤ {widest})");
+    assert!(worst <= 1e-4, "{worst:e}");
 }

@@ -935,20 +935,21 @@ pub mod selftest {
             heave: step(71, &[0.0, 0.5, -0.3, 0.0]),
             yaw: step(37, &[0.0, 0.0, 0.6, 0.0, -0.5, 0.0]),
         };
-        let u = 0.9 * libm::sinf(0.05 * t) + 0.2;
-        let v = 0.1 * libm::sinf(0.13 * t);
-        let w = 0.2 * libm::cosf(0.07 * t);
+        // onboard's own sincosf, so that the image links no libm
+        // trigonometry (arguments up to 18 rad: accurate enough for a
+        // test signal, and the host computes the same bits).
+        let sin = |x: f32| super::sincosf(x).0;
+        let cos = |x: f32| super::sincosf(x).1;
+        let u = 0.9 * sin(0.05 * t) + 0.2;
+        let v = 0.1 * sin(0.13 * t);
+        let w = 0.2 * cos(0.07 * t);
         let in_drop = k >= DROPOUT.0 && k < DROPOUT.1;
         let mut dvl = (k.is_multiple_of(2) && !in_drop).then_some([u, v, w]);
         if k == 120 {
             dvl = Some([f32::NAN, 0.0, 0.0]);
         }
         let mut ahrs = Ahrs {
-            attitude: [
-                0.02 * libm::sinf(0.3 * t),
-                -0.03 * libm::cosf(0.2 * t),
-                0.01 * t,
-            ],
+            attitude: [0.02 * sin(0.3 * t), -0.03 * cos(0.2 * t), 0.01 * t],
             rates: [0.0, 0.0, 0.01],
         };
         if k == 121 {

@@ -113,8 +113,10 @@ pub struct NetArgs {
     /// Filter order of the output neurons.
     #[arg(long, default_value_t = 2)]
     pub output_order: u8,
-    /// Hidden activation.
-    #[arg(long, value_enum, default_value = "tanh")]
+    /// Hidden activation. The default, the fast rational tanh, is what the
+    /// demo trains and the firmware flies (one division, no `exp`; within
+    /// 2e-4 of tanh); the state-space model takes tanh or fast-tanh.
+    #[arg(long, value_enum, default_value = "fast-tanh")]
     pub activation: Act,
     /// Neurons without bias.
     #[arg(long)]
@@ -231,12 +233,17 @@ impl NetArgs {
             .unwrap_or(if self.state_space { 100 } else { 40 })
     }
 
-    pub(crate) fn arch(&self, n_inputs: usize, n_outputs: usize) -> Result<Arch> {
-        let act = match self.activation {
+    /// The hidden activation.
+    pub(crate) fn hidden_activation(&self) -> Activation {
+        match self.activation {
             Act::Tanh => Activation::Tanh,
             Act::Logistic => Activation::Logistic,
             Act::FastTanh => Activation::FastTanh,
-        };
+        }
+    }
+
+    pub(crate) fn arch(&self, n_inputs: usize, n_outputs: usize) -> Result<Arch> {
+        let act = self.hidden_activation();
         let mut shapes: Vec<LayerShape> = self
             .hidden()
             .iter()
@@ -418,8 +425,8 @@ fn check_family(a: &TrainArgs) -> Result<()> {
         if n.burn_in != 0 {
             ignored.push("--burn-in");
         }
-        if !matches!(n.activation, Act::Tanh) {
-            ignored.push("--activation (the state-space model uses tanh)");
+        if matches!(n.activation, Act::Logistic) {
+            anyhow::bail!("--activation logistic: the state-space model takes tanh or fast-tanh");
         }
     } else {
         if a.windows != [6.0, 30.0, 0.0] {

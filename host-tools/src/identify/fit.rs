@@ -295,6 +295,7 @@ pub(crate) fn fit_state_space(
     let ranges = crate::data::signals::Ranges::of(&train_seqs);
     let mut pr = StateProblem::new(to_ss(&train_seqs), h, outputs.len(), dt, 60);
     pr.h2 = h2;
+    pr.activation = net.hidden_activation();
     let g_idx: Vec<usize> = crate::data::sequences::GRAVITY_COLUMNS
         .iter()
         .filter_map(|g| states.iter().position(|s| s == g))
@@ -305,6 +306,7 @@ pub(crate) fn fit_state_space(
     let val_pr = (!val_seqs.is_empty()).then(|| {
         let mut v = StateProblem::new(to_ss(&val_seqs), h, outputs.len(), dt, usize::MAX / 4);
         v.h2 = h2;
+        v.activation = pr.activation;
         v.fixed = pr.fixed.clone(); // the training normalisation
         v
     });
@@ -328,7 +330,10 @@ pub(crate) fn fit_state_space(
         train_seqs.iter().map(|s| s.x.len()).sum::<usize>()
     );
     let opts = net.options_for(
-        &format!("statespace h{h} h2 {h2} states {states:?} windows {windows:?} dt {dt}"),
+        &format!(
+            "statespace h{h} h2 {h2} {:?} states {states:?} windows {windows:?} dt {dt}",
+            pr.activation
+        ),
         &[train_seqs, val_seqs].concat(),
     );
     let mut progress = Progress::new(
@@ -347,6 +352,7 @@ pub(crate) fn fit_state_space(
         h,
         h2,
         n_out,
+        activation: pr.activation,
     };
     let build = |runtime: &[f64], report: &TrainReport, meta: &mut serde_json::Value| {
         meta["seed"] = report.seed.into();

@@ -3,7 +3,8 @@
 //! the exact gradient by back-propagation through time. The forward pass is
 //! dynnet's `StateSpace::step_hidden` in f64.
 //!
-//! `x(k+1) = x(k) + Δt·S⊙(W₂·tanh(W₁·[x̂; û] + b₁) + b₂)`; the trainable
+//! `x(k+1) = x(k) + Δt·S⊙(W₂·F(W₁·[x̂; û] + b₁) + b₂)` (`F`: tanh or the
+//! fast rational tanh, whose exact derivative the step reports); the trainable
 //! parameters θ are `W₁ b₁ W₂ b₂` (the tail of the runtime layout), the
 //! normalisation and the per-state scale `S` (the standard deviation of the
 //! one-step change per second, from the training data) are fixed.
@@ -41,6 +42,8 @@ pub struct StateProblem {
     pub h2: usize,
     /// Outputs.
     pub n_out: usize,
+    /// Activation of the hidden layers (tanh or the fast rational tanh).
+    pub activation: dynnet::Activation,
     /// Sample time, s.
     pub dt: f64,
     /// `μ_x σ_x μ_u σ_u S`, the fixed head of the runtime parameters.
@@ -114,6 +117,7 @@ impl StateProblem {
             h,
             h2: 0,
             n_out,
+            activation: dynnet::Activation::Tanh,
             dt,
             fixed,
             seqs,
@@ -191,6 +195,7 @@ impl StateProblem {
             h: self.h,
             h2: self.h2,
             n_out: self.n_out,
+            activation: self.activation,
         }
     }
 
@@ -378,28 +383,33 @@ impl StateProblem {
         let o_b2 = o_w2 + nx * last;
         let len = b - a;
         let mut y = [0.0; MAX_STATES];
-        let mut hid = [0.0f64; 64];
-        let mut hid2 = [0.0f64; 64];
+        let mut hidden = dynnet::Hidden::<f64, 64, 64>::default();
         if model.set_state(&s.x[a]).is_err() {
             return f64::INFINITY;
         }
         let states = &mut buf.states;
         let hids = &mut buf.hids;
         let hids2 = &mut buf.hids2;
+        let ders = &mut buf.ders;
+        let ders2 = &mut buf.ders2;
         states.clear();
         hids.clear();
         hids2.clear();
+        ders.clear();
+        ders2.clear();
         for k in a..b {
             states.extend_from_slice(model.state());
             if k + 1 < b {
                 if model
-                    .step_hidden(&s.u[k], &mut y[..self.n_out], &mut hid, &mut hid2)
+                    .step_hidden(&s.u[k], &mut y[..self.n_out], &mut hidden)
                     .is_err()
                 {
                     return f64::INFINITY;
                 }
-                hids.extend_from_slice(&hid[..h]);
-                hids2.extend_from_slice(&hid2[..h2]);
+                hids.extend_from_slice(&hidden.z1[..h]);
+                hids2.extend_from_slice(&hidden.z2[..h2]);
+                ders.extend_from_slice(&hidden.d1[..h]);
+                ders2.extend_from_slice(&hidden.d2[..h2]);
             }
         }
         let mut sse = 0.0;
@@ -427,6 +437,7 @@ impl StateProblem {
                     (states[(i + 1) * nx + q] - target(states, i, k, q)) / (xs[q] * xs[q] * total);
             }
             let hk = &hids[i * h..(i + 1) * h];
+            let dk = &ders[i * h..(i + 1) * h];
             let zk = if h2 == 0 {
                 hk
             } else {
@@ -450,13 +461,13 @@ impl StateProblem {
                     dz[j] += w2[j] * dd[q];
                 }
             }
-            // Second layer: z = tanh(W₁₂·h₁ + b₁₂), back to h₁.
+            // Second layer: z = F(W₁₂·h₁ + b₁₂), back to h₁.
             if h2 == 0 {
                 da[..h].copy_from_slice(&dz[..h]);
             } else {
                 da[..h].fill(0.0);
                 for j in 0..h2 {
-                    let d2 = dz[j] * (1.0 - zk[j] * zk[j]);
+                    let d2 = dz[j] * ders2[i * h2 + j];
                     g[o_b12 + j] += d2;
                     let row = o_w12 + j * h;
                     for m in 0..h {
@@ -465,10 +476,10 @@ impl StateProblem {
                     }
                 }
             }
-            // First layer: h₁ = tanh(W₁·[x̂; û] + b₁). x̂(i+1) = x̂(i) + …:
+            // First layer: h₁ = F(W₁·[x̂; û] + b₁). x̂(i+1) = x̂(i) + …:
             // the adjoint passes to x̂(i) unchanged plus this path.
             for j in 0..h {
-                da[j] *= 1.0 - hk[j] * hk[j];
+                da[j] *= dk[j];
                 g[o_b1 + j] += da[j];
                 let row = o_w1 + j * (nx + nu);
                 for q in 0..nx {
@@ -489,6 +500,8 @@ struct Buffers {
     states: Vec<f64>,
     hids: Vec<f64>,
     hids2: Vec<f64>,
+    ders: Vec<f64>,
+    ders2: Vec<f64>,
 }
 
 impl StateProblem {
@@ -565,9 +578,19 @@ mod tests {
                 StateSequence { u, x }
             })
             .collect();
-        for (window, h2) in [(10, 0), (35, 0), (1000, 0), (35, 4), (1000, 3)] {
+        use dynnet::Activation::{FastTanh, Tanh};
+        for (window, h2, act) in [
+            (10, 0, Tanh),
+            (35, 0, Tanh),
+            (1000, 0, Tanh),
+            (35, 4, Tanh),
+            (1000, 3, Tanh),
+            (35, 0, FastTanh),
+            (1000, 3, FastTanh),
+        ] {
             let mut pr = StateProblem::new(seqs.clone(), 5, 2, 0.1, window);
             pr.h2 = h2;
+            pr.activation = act;
             if h2 > 0 {
                 // Hold runs with tight bounds, so the hinge is active.
                 pr.add_holds(&[0.0, 0.0, 0.1], 3.0, 0.1);

@@ -18,12 +18,12 @@
 //! | `kind` | `u8` | 0 = dynamic feedforward network (paper §3), 1 = state-space model |
 //! | `sample_time` | `f32` | s, > 0 |
 //! | `n_inputs` | `u8` | model inputs |
-//! | `layers` | bytes | kind 0: 3 bytes per layer: width, filter order, activation code (0 tanh, 1 logistic, 2 linear, 3 fast tanh); kind 1: `nx, nu, h, n_out[, h2]` |
+//! | `layers` | bytes | kind 0: 3 bytes per layer: width, filter order, activation code (0 tanh, 1 logistic, 2 linear, 3 fast tanh); kind 1: `nx, nu, h, n_out[, h2[, activation]]` (no `h2`: one hidden layer; no activation byte: tanh) |
 //! | `inputs` | bytes: seq of [`Channel`] | one per input: name, unit, training range |
 //! | `outputs` | bytes: seq of [`Channel`] | one per output: name, unit, training range |
 //! | `states` | bytes: seq of str | kind 1: the name of every state (outputs first); kind 0: empty |
 //! | `current` | `u8` | how the ocean current entered training, [`CurrentUse`] |
-//! | `params` | bytes | the runtime parameters as `f32` little-endian, in the layout of [`Network::from_flat`](crate::Network::from_flat) (kind 0) or [`StateSpace::from_flat2`](crate::StateSpace::from_flat2) (kind 1) |
+//! | `params` | bytes | the runtime parameters as `f32` little-endian, in the layout of [`Network::from_flat`](crate::Network::from_flat) (kind 0) or [`StateSpace::from_flat`](crate::StateSpace::from_flat) (kind 1) |
 //! | `notes` | str | free-text training record (the trainer writes JSON: data hashes, flags, seed, costs) |
 //!
 //! A [`Channel`] is `name: str, unit: str, range: Option<[f32; 2]>`: the
@@ -431,8 +431,9 @@ pub fn kind_of(bytes: &[u8]) -> Result<u8, LoadError> {
 }
 
 /// Validates and loads a state-space model file (kind 1): `layers` holds
-/// `[nx, nu, h, n_out]` (one hidden layer) or `[nx, nu, h, n_out, h2]`
-/// (two), `params` the layout of [`StateSpace::from_flat2`].
+/// `[nx, nu, h, n_out]` (one hidden layer, tanh), `[nx, nu, h, n_out, h2]`
+/// (two, tanh) or `[nx, nu, h, n_out, h2, activation]` (`h2` may be 0),
+/// `params` the layout of [`StateSpace::from_flat`].
 pub fn load_state_space<const NX: usize, const NU: usize, const H: usize, const H2: usize>(
     bytes: &[u8],
 ) -> Result<StateSpaceModel<'_, NX, NU, H, H2>, LoadError> {
@@ -457,15 +458,17 @@ pub fn load_state_space_into<
     if d.kind != KIND_STATE_SPACE {
         return Err(wrong_kind(d.kind, KIND_STATE_SPACE));
     }
-    let [nx, nu, h, n_out, h2] = match d.layers {
-        [a, b, c, e] => [*a as usize, *b as usize, *c as usize, *e as usize, 0],
-        [a, b, c, e, g] if *g > 0 => [
-            *a as usize,
-            *b as usize,
-            *c as usize,
-            *e as usize,
-            *g as usize,
-        ],
+    let (nx, nu, h, n_out) = match d.layers {
+        [a, b, c, e, ..] => (*a as usize, *b as usize, *c as usize, *e as usize),
+        _ => return Err(LoadError::Malformed),
+    };
+    let (h2, activation) = match d.layers[4..] {
+        [] => (0, Activation::Tanh),
+        [g] if g > 0 => (g as usize, Activation::Tanh),
+        [g, code] => match Activation::from_code(code) {
+            Some(a @ (Activation::Tanh | Activation::FastTanh)) => (g as usize, a),
+            _ => return Err(LoadError::UnknownActivation { layer: 0 }),
+        },
         _ => return Err(LoadError::Malformed),
     };
     if d.n_inputs as usize != nu
@@ -481,6 +484,7 @@ pub fn load_state_space_into<
         h,
         h2,
         n_out,
+        activation,
     };
     let count = shape.param_count();
     if d.params.len() != 4 * count {

@@ -104,9 +104,14 @@ pub fn state_space_to_bytes(
         h,
         h2,
         n_out,
+        activation,
     } = shape;
     let mut layers = std::vec![byte(nx)?, byte(nu)?, byte(h)?, byte(n_out)?];
-    if h2 > 0 {
+    // Tanh models are written as before (4 or 5 bytes), so that older
+    // readers load them.
+    if activation != crate::Activation::Tanh {
+        layers.extend_from_slice(&[byte(h2)?, activation as u8]);
+    } else if h2 > 0 {
         layers.push(byte(h2)?);
     }
     encode(KIND_STATE_SPACE, nu, &layers, params, info)
