@@ -151,20 +151,59 @@ fn mcu_image_matches_the_host_bit_for_bit() {
 
 #[test]
 #[ignore = "needs qemu-system-arm and the thumbv7em-none-eabihf target; .ci/run runs it with --ignored"]
-fn mcu_image_with_a_corrupted_model_reports_it_and_exits_non_zero() {
+fn mcu_image_refuses_a_corrupted_model_at_build_and_an_unsuitable_one_at_boot() {
     require_tools();
     let ws = workspace();
-    let mut bytes = std::fs::read(ws.join("firmware-sim/models/zak110.rvnt")).unwrap();
+    let good = std::fs::read(ws.join("firmware-sim/models/zak110.rvnt")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let target = ws.join("target/mcu-corrupt-model");
+    // A corrupted file: the build script's loader refuses it, naming the
+    // file and the reason, and no image is made.
+    let mut bytes = good.clone();
     let n = bytes.len();
     bytes[n / 2] ^= 0x20;
-    let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.rvnt");
     std::fs::write(&bad, &bytes).unwrap();
-    let target = ws.join("target/mcu-corrupt-model");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(cargo)
+        .current_dir(&ws)
+        .args([
+            "build",
+            "-p",
+            "mcu",
+            "--profile",
+            "mcu",
+            "--target",
+            "thumbv7em-none-eabihf",
+        ])
+        .env("MCU_MODEL", &bad)
+        .env("CARGO_TARGET_DIR", &target)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "a corrupted model built an image");
+    assert!(
+        err.contains("bad.rvnt (MCU_MODEL)") && err.contains("CRC mismatch"),
+        "{err}"
+    );
+    // A valid network for other signals: it builds, and the image refuses
+    // to fly it at boot (exit status 1).
+    let m = dynnet::load::<2, 16, 160, 1>(&good).unwrap();
+    let mut p = vec![0.0f32; m.network.param_count()];
+    m.network.to_flat(&mut p).unwrap();
+    let p: Vec<f64> = p.iter().map(|v| *v as f64).collect();
+    let info = dynnet::model::write::ModelInfo::named(
+        0.1,
+        &["tau_x", "tau_y", "tau_n"],
+        &["u", "v", "w", "p", "q", "r"],
+    );
+    let other = dynnet::model::write::to_bytes(3, m.network.shapes(), &p, &info).unwrap();
+    let other_path = dir.path().join("other.rvnt");
+    std::fs::write(&other_path, other).unwrap();
     let st = build_image(
         &ws,
         &[
-            ("MCU_MODEL", bad.as_os_str()),
+            ("MCU_MODEL", other_path.as_os_str()),
             ("CARGO_TARGET_DIR", target.as_os_str()),
         ],
     );
@@ -172,5 +211,5 @@ fn mcu_image_with_a_corrupted_model_reports_it_and_exits_non_zero() {
     let out = run_qemu(&target.join("thumbv7em-none-eabihf/mcu/mcu"), 60);
     let text = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(1), "{text}");
-    assert!(text.contains("MODEL INVALID: CRC mismatch"), "{text}");
+    assert!(text.contains("MODEL INVALID for the controller"), "{text}");
 }

@@ -52,10 +52,11 @@ pub use model::{
     CurrentUse, LoadError, Model, ModelMeta, StateSpaceModel, MAGIC, MAX_CHANNELS, VERSION,
 };
 pub use network::{
-    param_count, LayerShape, NetError, Network, NoTrace, StepError, Tracer, INPUT_CLAMP,
+    param_count, LayerShape, NetError, NetParts, NetState, NetWeights, Network, NoTrace, StepError,
+    Tracer, INPUT_CLAMP,
 };
 pub use real::Real;
-pub use statespace::{Hidden, StateSpace, StateSpaceShape, STATE_SIGMAS};
+pub use statespace::{Hidden, SsParts, StateSpace, StateSpaceShape, STATE_SIGMAS};
 
 /// Capacity of the reference network of the controller: 3 inputs → 16 tanh
 /// → 6 linear, filter order 2 (`L = 2`, `N = 16`, `W = 160`, `S = 1`).

@@ -215,8 +215,27 @@ impl<T> Tracer<T> for NoTrace {
 /// net.step(&[1.0], &mut y).unwrap();
 /// assert_eq!(y[0], 0.75);
 /// ```
+///
+/// A `Network` is its weights ([`NetWeights`], never changed by a step)
+/// and its memory ([`NetState`]); an MCU keeps the weights in flash (a
+/// `static` built by [`NetWeights::from_parts`]) and only the state in RAM.
 #[derive(Clone, Debug)]
 pub struct Network<T, const L: usize, const N: usize, const W: usize, const S: usize> {
+    weights: NetWeights<T, L, N, W, S>,
+    state: NetState<T, L, N, S>,
+}
+
+/// The parameters of a [`Network`]: shape, weights, biases, slopes, filter
+/// coefficients and normalisation. Nothing in it changes while the network
+/// runs, so it can live in flash; [`NetWeights::step`] advances a
+/// [`NetState`] kept elsewhere.
+///
+/// If a `NetWeights` exists, its shape fits its capacity, so a step cannot
+/// panic; one built by [`NetWeights::from_flat`] (or loaded from a model
+/// file) is also finite and stable, and [`NetWeights::validate`] checks
+/// the same for one built at compile time by [`NetWeights::from_parts`].
+#[derive(Clone, Debug)]
+pub struct NetWeights<T, const L: usize, const N: usize, const W: usize, const S: usize> {
     n_inputs: usize,
     n_layers: usize,
     shapes: [LayerShape; L],
@@ -224,13 +243,52 @@ pub struct Network<T, const L: usize, const N: usize, const W: usize, const S: u
     bias: [[T; N]; L],
     slope: [[T; N]; L],
     sec: [[[Section<T>; S]; N]; L],
-    st: [[[SectionState<T>; S]; N]; L],
     in_mean: [T; N],
     in_std: [T; N],
     in_inv_std: [T; N],
     out_mean: [T; N],
     out_std: [T; N],
+}
+
+/// The memory of a network: every filter's delay states and the last
+/// output (repeated when an input is rejected).
+#[derive(Clone, Debug)]
+pub struct NetState<T, const L: usize, const N: usize, const S: usize> {
+    st: [[[SectionState<T>; S]; N]; L],
     last_out: [T; N],
+}
+
+/// The fields of a [`NetWeights`], for building one at compile time (a
+/// build script turns a model file into a `static` of these, so that the
+/// weights stay in flash). The layout is that of the struct: `w` holds the
+/// weight rows of every layer one after the other, `sec[l][j][q]` section
+/// `q` of neuron `j` of layer `l`; unused entries are ignored.
+#[derive(Clone, Copy, Debug)]
+pub struct NetParts<T, const L: usize, const N: usize, const W: usize, const S: usize> {
+    /// Number of inputs.
+    pub n_inputs: usize,
+    /// Number of layers used.
+    pub n_layers: usize,
+    /// Layer shapes (the first `n_layers`).
+    pub shapes: [LayerShape; L],
+    /// Weights, layer after layer, one row of `m` inputs per neuron.
+    pub w: [T; W],
+    /// Biases `c`.
+    pub bias: [[T; N]; L],
+    /// Slopes `g_s`.
+    pub slope: [[T; N]; L],
+    /// Filter sections.
+    pub sec: [[[Section<T>; S]; N]; L],
+    /// Input means.
+    pub in_mean: [T; N],
+    /// Input standard deviations.
+    pub in_std: [T; N],
+    /// Their reciprocals (`1 / in_std`, rounded as the loader rounds it).
+    pub in_inv_std: [T; N],
+    /// Output means.
+    pub out_mean: [T; N],
+    /// Output standard deviations.
+    pub out_std: [T; N],
 }
 
 /// The number of runtime parameters of a shape (the flat layout of
@@ -248,7 +306,7 @@ pub fn param_count(n_inputs: usize, shapes: &[LayerShape]) -> usize {
 }
 
 impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
-    Network<T, L, N, W, S>
+    NetWeights<T, L, N, W, S>
 {
     /// Checks a shape against the capacities.
     pub fn check_shape(n_inputs: usize, shapes: &[LayerShape]) -> Result<(), NetError> {
@@ -303,13 +361,90 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         Self::from_flat_iter(n_inputs, shapes, p.iter().copied(), p.len())
     }
 
-    /// A valid, trivial network (1 input → 1 linear neuron of order 1 with
-    /// zero weights): the starting value of storage that
-    /// [`Network::assign_from_flat_iter`] or [`crate::load_into`] fills in
-    /// place.
+    /// Weights from their fields, checking the shape against the capacity
+    /// (so that a step cannot index out of bounds); a `const fn`, so that a
+    /// build script can put a model into a `static` in flash. The values
+    /// are not checked here: call [`NetWeights::validate`] before use.
+    pub const fn from_parts(p: NetParts<T, L, N, W, S>) -> Result<Self, NetError> {
+        if p.n_layers == 0 || p.n_layers > L {
+            return Err(NetError::LayerCount {
+                got: p.n_layers,
+                capacity: L,
+            });
+        }
+        if p.n_inputs == 0 || p.n_inputs > N {
+            return Err(NetError::InputCount {
+                got: p.n_inputs,
+                capacity: N,
+            });
+        }
+        let (mut weights, mut m, mut l) = (0, p.n_inputs, 0);
+        while l < p.n_layers {
+            let s = p.shapes[l];
+            let n = s.width as usize;
+            if n == 0 || n > N {
+                return Err(NetError::LayerWidth {
+                    layer: l,
+                    got: n,
+                    capacity: N,
+                });
+            }
+            if s.order == 0 || s.sections() > S {
+                return Err(NetError::FilterOrder {
+                    layer: l,
+                    got: s.order as usize,
+                    capacity: 2 * S,
+                });
+            }
+            weights += n * m;
+            m = n;
+            l += 1;
+        }
+        if weights > W {
+            return Err(NetError::WeightCount {
+                got: weights,
+                capacity: W,
+            });
+        }
+        Ok(NetWeights {
+            n_inputs: p.n_inputs,
+            n_layers: p.n_layers,
+            shapes: p.shapes,
+            w: p.w,
+            bias: p.bias,
+            slope: p.slope,
+            sec: p.sec,
+            in_mean: p.in_mean,
+            in_std: p.in_std,
+            in_inv_std: p.in_inv_std,
+            out_mean: p.out_mean,
+            out_std: p.out_std,
+        })
+    }
+
+    /// The fields (what a build script writes out as a `static`).
+    pub fn parts(&self) -> NetParts<T, L, N, W, S> {
+        NetParts {
+            n_inputs: self.n_inputs,
+            n_layers: self.n_layers,
+            shapes: self.shapes,
+            w: self.w,
+            bias: self.bias,
+            slope: self.slope,
+            sec: self.sec,
+            in_mean: self.in_mean,
+            in_std: self.in_std,
+            in_inv_std: self.in_inv_std,
+            out_mean: self.out_mean,
+            out_std: self.out_std,
+        }
+    }
+
+    /// Valid, trivial weights (1 input → 1 linear neuron of order 1 with
+    /// zero weights).
     pub fn placeholder() -> Self {
         let z = T::zero();
-        let mut net = Network {
+        let mut net = NetWeights {
             n_inputs: 1,
             n_layers: 1,
             shapes: [LayerShape {
@@ -321,13 +456,11 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             bias: [[z; N]; L],
             slope: [[T::one(); N]; L],
             sec: [[[Section::default(); S]; N]; L],
-            st: [[[SectionState::default(); S]; N]; L],
             in_mean: [z; N],
             in_std: [T::one(); N],
             in_inv_std: [T::one(); N],
             out_mean: [z; N],
             out_std: [T::one(); N],
-            last_out: [z; N],
         };
         net.shapes[0] = LayerShape {
             width: 1,
@@ -337,7 +470,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         net
     }
 
-    /// [`Network::from_flat`] from an iterator of `len` parameters.
+    /// [`NetWeights::from_flat`] from an iterator of `len` parameters.
     pub fn from_flat_iter<I: Iterator<Item = T> + Clone>(
         n_inputs: usize,
         shapes: &[LayerShape],
@@ -349,10 +482,10 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         Ok(net)
     }
 
-    /// Replaces this network, in place, by the one the parameters describe
-    /// (no second copy on the stack: what an MCU wants). Everything is
-    /// validated before anything is written, so on error the network is
-    /// left as it was.
+    /// Replaces these weights, in place, by the ones the parameters
+    /// describe (no second copy on the stack: what an MCU wants).
+    /// Everything is validated before anything is written, so on error the
+    /// weights are left as they were.
     pub fn assign_from_flat_iter<I: Iterator<Item = T> + Clone>(
         &mut self,
         n_inputs: usize,
@@ -396,7 +529,6 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             net.n_inputs = n_inputs;
             net.n_layers = shapes.len();
             net.shapes[..shapes.len()].copy_from_slice(shapes);
-            net.st = [[[SectionState::default(); S]; N]; L];
         }
         for i in 0..n_inputs {
             let v = next()?;
@@ -420,7 +552,6 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             let v = next()?;
             if let Some(net) = target.as_deref_mut() {
                 net.out_mean[i] = v;
-                net.last_out[i] = v;
             }
         }
         for i in 0..n_out {
@@ -484,47 +615,78 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         Ok(())
     }
 
-    /// Writes the runtime parameters in the [`Network::from_flat`] layout;
-    /// returns how many were written, or `None` if `out` is too short.
+    /// Writes the runtime parameters in the [`NetWeights::from_flat`]
+    /// layout; returns how many were written, or `None` if `out` is too
+    /// short.
     pub fn to_flat(&self, out: &mut [T]) -> Option<usize> {
-        let count = param_count(self.n_inputs, self.shapes());
+        let count = self.param_count();
         if out.len() < count {
             return None;
         }
-        let n_out = self.n_outputs();
-        let mut k = 0;
-        for i in 0..self.n_inputs {
-            out[k + i] = self.in_mean[i];
-            out[k + self.n_inputs + i] = self.in_std[i];
+        for (o, v) in out.iter_mut().zip(self.flat()) {
+            *o = v;
         }
-        k += 2 * self.n_inputs;
-        for i in 0..n_out {
-            out[k + i] = self.out_mean[i];
-            out[k + n_out + i] = self.out_std[i];
-        }
-        k += 2 * n_out;
-        let mut woff = 0;
-        let mut m = self.n_inputs;
-        for l in 0..self.n_layers {
-            let s = self.shapes[l];
-            let n = s.width as usize;
-            out[k..k + n * m].copy_from_slice(&self.w[woff..woff + n * m]);
-            woff += n * m;
-            k += n * m;
-            out[k..k + n].copy_from_slice(&self.bias[l][..n]);
-            k += n;
-            out[k..k + n].copy_from_slice(&self.slope[l][..n]);
-            k += n;
-            for j in 0..n {
-                for q in 0..s.sections() {
-                    let c = &self.sec[l][j][q];
-                    out[k..k + 5].copy_from_slice(&[c.b[0], c.b[1], c.b[2], c.a[0], c.a[1]]);
-                    k += 5;
-                }
+        Some(count)
+    }
+
+    /// The runtime parameters in the [`NetWeights::from_flat`] layout, one
+    /// at a time (no buffer: what validating weights in flash needs).
+    pub fn flat(&self) -> impl Iterator<Item = T> + Clone + '_ {
+        let ni = self.n_inputs;
+        let no = self.n_outputs();
+        let width = move |l: usize| -> usize {
+            if l == 0 {
+                ni
+            } else {
+                self.shapes[l - 1].width as usize
             }
-            m = n;
+        };
+        let head = self.in_mean[..ni]
+            .iter()
+            .chain(&self.in_std[..ni])
+            .chain(&self.out_mean[..no])
+            .chain(&self.out_std[..no])
+            .copied();
+        let layers = (0..self.n_layers).flat_map(move |l| {
+            let s = self.shapes[l];
+            let (n, ns, m) = (s.width as usize, s.sections(), width(l));
+            let woff: usize = (0..l)
+                .map(|k| width(k) * self.shapes[k].width as usize)
+                .sum();
+            self.w[woff..woff + n * m]
+                .iter()
+                .chain(&self.bias[l][..n])
+                .chain(&self.slope[l][..n])
+                .copied()
+                .chain(self.sec[l][..n].iter().flat_map(move |neuron| {
+                    neuron[..ns]
+                        .iter()
+                        .flat_map(|c| [c.b[0], c.b[1], c.b[2], c.a[0], c.a[1]])
+                }))
+        });
+        head.chain(layers)
+    }
+
+    /// Checks everything [`NetWeights::from_flat`] checks (shape, finite
+    /// and bounded values, scales, stable filters) and that the stored
+    /// reciprocal scales are the loader's: for weights built at compile
+    /// time with [`NetWeights::from_parts`], before they are used.
+    pub fn validate(&self) -> Result<(), NetError> {
+        Self::fill(
+            None,
+            self.n_inputs,
+            self.shapes(),
+            self.flat(),
+            self.param_count(),
+        )?;
+        for i in 0..self.n_inputs {
+            if self.in_inv_std[i] != T::one() / self.in_std[i] {
+                return Err(NetError::BadScale {
+                    index: self.n_inputs + i,
+                });
+            }
         }
-        Some(k)
+        Ok(())
     }
 
     /// Number of inputs.
@@ -547,12 +709,13 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         param_count(self.n_inputs, self.shapes())
     }
 
-    /// Sets every filter state to zero (zero is *not* rest when inputs are
-    /// normalised; see [`Network::reset_to_rest`]).
-    pub fn reset_zero(&mut self) {
-        self.st = [[[SectionState::default(); S]; N]; L];
-        for i in 0..N {
-            self.last_out[i] = self.out_mean[i];
+    /// A state with every filter at zero and the last output at the output
+    /// mean (zero is *not* rest when inputs are normalised; see
+    /// [`NetWeights::reset_to_rest`]).
+    pub fn zero_state(&self) -> NetState<T, L, N, S> {
+        NetState {
+            st: [[[SectionState::default(); S]; N]; L],
+            last_out: self.out_mean,
         }
     }
 
@@ -574,14 +737,20 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
     /// Puts every filter at the steady state that the constant input `x0`
     /// (physical units) would hold — "from rest" in `SPEC.md` §5 — and
     /// writes the corresponding steady output to `y`.
-    pub fn reset_to_rest(&mut self, x0: &[T], y: &mut [T]) -> Result<(), StepError> {
-        self.reset_to_rest_traced(x0, y, &mut NoTrace)
+    pub fn reset_to_rest(
+        &self,
+        state: &mut NetState<T, L, N, S>,
+        x0: &[T],
+        y: &mut [T],
+    ) -> Result<(), StepError> {
+        self.reset_to_rest_traced(state, x0, y, &mut NoTrace)
     }
 
-    /// [`Network::reset_to_rest`] reporting the steady internals (φ, the
+    /// [`NetWeights::reset_to_rest`] reporting the steady internals (φ, the
     /// sections' steady outputs, y) to a [`Tracer`].
     pub fn reset_to_rest_traced<R: Tracer<T>>(
-        &mut self,
+        &self,
+        state: &mut NetState<T, L, N, S>,
         x0: &[T],
         y: &mut [T],
         tr: &mut R,
@@ -611,7 +780,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
                 let mut u = phi;
                 for q in 0..s.sections() {
                     let (st, out) = self.sec[l][j][q].rest(u);
-                    self.st[l][j][q] = st;
+                    state.st[l][j][q] = st;
                     u = out;
                     outs[q] = u;
                 }
@@ -624,7 +793,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         }
         for i in 0..m {
             let v = a[i] * self.out_std[i] + self.out_mean[i];
-            self.last_out[i] = v;
+            state.last_out[i] = v;
             y[i] = v;
         }
         Ok(())
@@ -641,26 +810,35 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
     /// ```
     /// use dynnet::{StepError, RefNetwork};
     /// let bytes = include_bytes!("../tests/fixtures/reference.rvnt");
-    /// let mut net: RefNetwork<f32> = dynnet::load(bytes).unwrap().network;
+    /// let net: RefNetwork<f32> = dynnet::load(bytes).unwrap().network;
+    /// // The weights never change; the state is the network's memory.
+    /// let w = net.weights();
+    /// let mut state = w.zero_state();
     /// let mut y = [0.0f32; 6];
-    /// net.reset_to_rest(&[0.0; 3], &mut y).unwrap();
-    /// net.step(&[460.0, 0.0, 0.0], &mut y).unwrap();
+    /// w.reset_to_rest(&mut state, &[0.0; 3], &mut y).unwrap();
+    /// w.step(&mut state, &[460.0, 0.0, 0.0], &mut y).unwrap();
     /// let before = y;
     /// // A NaN input is rejected: the states stay, the output repeats.
-    /// assert_eq!(net.step(&[f32::NAN, 0.0, 0.0], &mut y), Err(StepError::NonFiniteInput));
+    /// assert_eq!(w.step(&mut state, &[f32::NAN, 0.0, 0.0], &mut y), Err(StepError::NonFiniteInput));
     /// assert_eq!(y, before);
     /// // A slice of the wrong length is an error, not a panic.
-    /// assert_eq!(net.step(&[1.0], &mut y), Err(StepError::Shape));
+    /// assert_eq!(w.step(&mut state, &[1.0], &mut y), Err(StepError::Shape));
     /// ```
     #[inline]
-    pub fn step(&mut self, x: &[T], y: &mut [T]) -> Result<(), StepError> {
-        self.step_traced(x, y, &mut NoTrace)
+    pub fn step(
+        &self,
+        state: &mut NetState<T, L, N, S>,
+        x: &[T],
+        y: &mut [T],
+    ) -> Result<(), StepError> {
+        self.step_traced(state, x, y, &mut NoTrace)
     }
 
-    /// [`Network::step`] reporting its internals to a [`Tracer`].
+    /// [`NetWeights::step`] reporting its internals to a [`Tracer`].
     #[inline]
     pub fn step_traced<R: Tracer<T>>(
-        &mut self,
+        &self,
+        state: &mut NetState<T, L, N, S>,
         x: &[T],
         y: &mut [T],
         tr: &mut R,
@@ -670,7 +848,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             return Err(StepError::Shape);
         }
         if x.iter().any(|v| !v.is_finite()) {
-            y.copy_from_slice(&self.last_out[..n_out]);
+            y.copy_from_slice(&state.last_out[..n_out]);
             return Err(StepError::NonFiniteInput);
         }
         // Two layer buffers used alternately (no copying between layers).
@@ -694,7 +872,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             let act = s.activation;
             let neurons = self.w[woff..woff + n * m]
                 .chunks_exact(m)
-                .zip(self.sec[l].iter().zip(self.st[l].iter_mut()))
+                .zip(self.sec[l].iter().zip(state.st[l].iter_mut()))
                 .zip(self.bias[l].iter().zip(self.slope[l].iter()))
                 .zip(b.iter_mut());
             if R::ACTIVE {
@@ -743,7 +921,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         let a = &bufs[self.n_layers % 2];
         for i in 0..n_out {
             let v = a[i] * self.out_std[i] + self.out_mean[i];
-            self.last_out[i] = v;
+            state.last_out[i] = v;
             y[i] = v;
         }
         Ok(())
@@ -783,5 +961,164 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             return &[];
         }
         &self.sec[layer][neuron.min(N - 1)][..self.shapes[layer].sections()]
+    }
+}
+
+impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
+    Network<T, L, N, W, S>
+{
+    /// A network of these weights, its filters at zero.
+    pub fn from_weights(weights: NetWeights<T, L, N, W, S>) -> Self {
+        let state = weights.zero_state();
+        Network { weights, state }
+    }
+
+    /// Checks a shape against the capacities.
+    pub fn check_shape(n_inputs: usize, shapes: &[LayerShape]) -> Result<(), NetError> {
+        NetWeights::<T, L, N, W, S>::check_shape(n_inputs, shapes)
+    }
+
+    /// Builds a network from its runtime parameters ([`NetWeights::from_flat`]).
+    /// The filter states start at zero; see [`Network::reset_to_rest`].
+    pub fn from_flat(n_inputs: usize, shapes: &[LayerShape], p: &[T]) -> Result<Self, NetError> {
+        NetWeights::from_flat(n_inputs, shapes, p).map(Self::from_weights)
+    }
+
+    /// A valid, trivial network (1 input → 1 linear neuron of order 1 with
+    /// zero weights): the starting value of storage that
+    /// [`Network::assign_from_flat_iter`] or [`crate::load_into`] fills in
+    /// place.
+    pub fn placeholder() -> Self {
+        Self::from_weights(NetWeights::placeholder())
+    }
+
+    /// [`Network::from_flat`] from an iterator of `len` parameters.
+    pub fn from_flat_iter<I: Iterator<Item = T> + Clone>(
+        n_inputs: usize,
+        shapes: &[LayerShape],
+        p: I,
+        len: usize,
+    ) -> Result<Self, NetError> {
+        NetWeights::from_flat_iter(n_inputs, shapes, p, len).map(Self::from_weights)
+    }
+
+    /// Replaces this network, in place, by the one the parameters describe
+    /// (no second copy on the stack: what an MCU wants), its filters at
+    /// zero. On error the network is left as it was.
+    pub fn assign_from_flat_iter<I: Iterator<Item = T> + Clone>(
+        &mut self,
+        n_inputs: usize,
+        shapes: &[LayerShape],
+        p: I,
+        len: usize,
+    ) -> Result<(), NetError> {
+        self.weights
+            .assign_from_flat_iter(n_inputs, shapes, p, len)?;
+        self.state = self.weights.zero_state();
+        Ok(())
+    }
+
+    /// The weights.
+    pub fn weights(&self) -> &NetWeights<T, L, N, W, S> {
+        &self.weights
+    }
+
+    /// The memory (filter states, last output).
+    pub fn state(&self) -> &NetState<T, L, N, S> {
+        &self.state
+    }
+
+    /// Writes the runtime parameters ([`NetWeights::to_flat`]).
+    pub fn to_flat(&self, out: &mut [T]) -> Option<usize> {
+        self.weights.to_flat(out)
+    }
+
+    /// Number of inputs.
+    pub fn n_inputs(&self) -> usize {
+        self.weights.n_inputs()
+    }
+
+    /// Number of outputs (width of the last layer).
+    pub fn n_outputs(&self) -> usize {
+        self.weights.n_outputs()
+    }
+
+    /// The layer shapes.
+    pub fn shapes(&self) -> &[LayerShape] {
+        self.weights.shapes()
+    }
+
+    /// Total number of runtime parameters.
+    pub fn param_count(&self) -> usize {
+        self.weights.param_count()
+    }
+
+    /// Sets every filter state to zero (zero is *not* rest when inputs are
+    /// normalised; see [`Network::reset_to_rest`]).
+    pub fn reset_zero(&mut self) {
+        self.state = self.weights.zero_state();
+    }
+
+    /// Puts every filter at the steady state that the constant input `x0`
+    /// would hold ([`NetWeights::reset_to_rest`]).
+    pub fn reset_to_rest(&mut self, x0: &[T], y: &mut [T]) -> Result<(), StepError> {
+        self.weights.reset_to_rest(&mut self.state, x0, y)
+    }
+
+    /// [`Network::reset_to_rest`] reporting to a [`Tracer`].
+    pub fn reset_to_rest_traced<R: Tracer<T>>(
+        &mut self,
+        x0: &[T],
+        y: &mut [T],
+        tr: &mut R,
+    ) -> Result<(), StepError> {
+        self.weights
+            .reset_to_rest_traced(&mut self.state, x0, y, tr)
+    }
+
+    /// One time step ([`NetWeights::step`]).
+    ///
+    /// ```
+    /// use dynnet::{StepError, RefNetwork};
+    /// let bytes = include_bytes!("../tests/fixtures/reference.rvnt");
+    /// let mut net: RefNetwork<f32> = dynnet::load(bytes).unwrap().network;
+    /// let mut y = [0.0f32; 6];
+    /// net.reset_to_rest(&[0.0; 3], &mut y).unwrap();
+    /// net.step(&[460.0, 0.0, 0.0], &mut y).unwrap();
+    /// let before = y;
+    /// assert_eq!(net.step(&[f32::NAN, 0.0, 0.0], &mut y), Err(StepError::NonFiniteInput));
+    /// assert_eq!(y, before);
+    /// ```
+    #[inline]
+    pub fn step(&mut self, x: &[T], y: &mut [T]) -> Result<(), StepError> {
+        self.weights.step(&mut self.state, x, y)
+    }
+
+    /// [`Network::step`] reporting its internals to a [`Tracer`].
+    #[inline]
+    pub fn step_traced<R: Tracer<T>>(
+        &mut self,
+        x: &[T],
+        y: &mut [T],
+        tr: &mut R,
+    ) -> Result<(), StepError> {
+        self.weights.step_traced(&mut self.state, x, y, tr)
+    }
+
+    /// The direct-form coefficients of eq. 8 for one neuron
+    /// ([`NetWeights::direct_form`]).
+    pub fn direct_form(
+        &self,
+        layer: usize,
+        neuron: usize,
+        a: &mut [f64],
+        b: &mut [f64],
+    ) -> Option<usize> {
+        self.weights.direct_form(layer, neuron, a, b)
+    }
+
+    /// The sections of one neuron.
+    pub fn sections(&self, layer: usize, neuron: usize) -> &[Section<T>] {
+        self.weights.sections(layer, neuron)
     }
 }

@@ -85,6 +85,33 @@ impl<T: Real, const H: usize, const H2: usize> Default for Hidden<T, H, H2> {
     }
 }
 
+/// The fields of a [`StateSpace`], for building one at compile time (a
+/// build script turns a model file into a `static` of these, so that the
+/// weights stay in flash); see [`StateSpace::from_flat`] for their meaning.
+/// Unused entries are ignored.
+#[derive(Clone, Copy, Debug)]
+#[allow(missing_docs)]
+pub struct SsParts<T, const NX: usize, const NU: usize, const H: usize, const H2: usize> {
+    pub shape: StateSpaceShape,
+    pub dt: T,
+    pub x_mean: [T; NX],
+    pub x_std: [T; NX],
+    /// `1 / x_std`, rounded as the loader rounds it.
+    pub x_inv: [T; NX],
+    pub u_mean: [T; NU],
+    pub u_std: [T; NU],
+    /// `1 / u_std`, rounded as the loader rounds it.
+    pub u_inv: [T; NU],
+    pub scale: [T; NX],
+    pub w1x: [[T; NX]; H],
+    pub w1u: [[T; NU]; H],
+    pub b1: [T; H],
+    pub w12: [[T; H]; H2],
+    pub b12: [T; H2],
+    pub w2: [[T; H]; NX],
+    pub b2: [T; NX],
+}
+
 /// A state-space model with capacities `NX` states, `NU` inputs, `H`
 /// neurons in the first hidden layer and `H2` in the optional second one
 /// (which must also fit in `H`; `H2 = 0`: one layer only).
@@ -170,6 +197,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         p: I,
         len: usize,
     ) -> Result<(), NetError> {
+        Self::check(shape, dt, p.clone(), len)?;
         let StateSpaceShape {
             nx,
             nu,
@@ -178,64 +206,6 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             n_out,
             activation,
         } = shape;
-        if !matches!(activation, Activation::Tanh | Activation::FastTanh) {
-            return Err(NetError::Activation);
-        }
-        if nx == 0 || nx > NX {
-            return Err(NetError::LayerWidth {
-                layer: 0,
-                got: nx,
-                capacity: NX,
-            });
-        }
-        if nu == 0 || nu > NU {
-            return Err(NetError::InputCount {
-                got: nu,
-                capacity: NU,
-            });
-        }
-        if h == 0 || h > H {
-            return Err(NetError::LayerWidth {
-                layer: 1,
-                got: h,
-                capacity: H,
-            });
-        }
-        if h2 > H2 || h2 > H {
-            return Err(NetError::LayerWidth {
-                layer: 2,
-                got: h2,
-                capacity: H2.min(H),
-            });
-        }
-        if n_out == 0 || n_out > nx {
-            return Err(NetError::LayerWidth {
-                layer: 3,
-                got: n_out,
-                capacity: nx,
-            });
-        }
-        let expected = shape.param_count();
-        if len != expected {
-            return Err(NetError::ParamCount { expected, got: len });
-        }
-        if !dt.is_finite() || !(dt > T::zero()) {
-            return Err(NetError::BadScale { index: usize::MAX });
-        }
-        let n_norm = 2 * nx + 2 * nu + nx;
-        for (i, v) in p.clone().enumerate() {
-            if !v.is_finite() {
-                return Err(NetError::NonFinite { index: i });
-            }
-            let limit = if i < n_norm { SCALE_LIMIT } else { PARAM_LIMIT };
-            if v.abs().to_f64() > limit {
-                return Err(NetError::OutOfRange { index: i });
-            }
-            let is_std = (nx..2 * nx).contains(&i) || (2 * nx + nu..2 * nx + 2 * nu).contains(&i);
-            if is_std && !(v.to_f64() >= 1.0 / SCALE_LIMIT) {
-                return Err(NetError::BadScale { index: i });
-            }
-        }
         let m = self;
         m.nx = nx;
         m.nu = nu;
@@ -296,6 +266,204 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         let (mean, x) = (m.x_mean, &mut m.x);
         x[..nx].copy_from_slice(&mean[..nx]);
         Ok(())
+    }
+
+    fn check<I: Iterator<Item = T>>(
+        shape: StateSpaceShape,
+        dt: T,
+        p: I,
+        len: usize,
+    ) -> Result<(), NetError> {
+        let StateSpaceShape {
+            nx,
+            nu,
+            h,
+            h2,
+            n_out,
+            activation,
+        } = shape;
+        if !matches!(activation, Activation::Tanh | Activation::FastTanh) {
+            return Err(NetError::Activation);
+        }
+        if nx == 0 || nx > NX {
+            return Err(NetError::LayerWidth {
+                layer: 0,
+                got: nx,
+                capacity: NX,
+            });
+        }
+        if nu == 0 || nu > NU {
+            return Err(NetError::InputCount {
+                got: nu,
+                capacity: NU,
+            });
+        }
+        if h == 0 || h > H {
+            return Err(NetError::LayerWidth {
+                layer: 1,
+                got: h,
+                capacity: H,
+            });
+        }
+        if h2 > H2 || h2 > H {
+            return Err(NetError::LayerWidth {
+                layer: 2,
+                got: h2,
+                capacity: H2.min(H),
+            });
+        }
+        if n_out == 0 || n_out > nx {
+            return Err(NetError::LayerWidth {
+                layer: 3,
+                got: n_out,
+                capacity: nx,
+            });
+        }
+        let expected = shape.param_count();
+        if len != expected {
+            return Err(NetError::ParamCount { expected, got: len });
+        }
+        if !dt.is_finite() || !(dt > T::zero()) {
+            return Err(NetError::BadScale { index: usize::MAX });
+        }
+        let n_norm = 2 * nx + 2 * nu + nx;
+        for (i, v) in p.enumerate() {
+            if !v.is_finite() {
+                return Err(NetError::NonFinite { index: i });
+            }
+            let limit = if i < n_norm { SCALE_LIMIT } else { PARAM_LIMIT };
+            if v.abs().to_f64() > limit {
+                return Err(NetError::OutOfRange { index: i });
+            }
+            let is_std = (nx..2 * nx).contains(&i) || (2 * nx + nu..2 * nx + 2 * nu).contains(&i);
+            if is_std && !(v.to_f64() >= 1.0 / SCALE_LIMIT) {
+                return Err(NetError::BadScale { index: i });
+            }
+        }
+        Ok(())
+    }
+
+    /// The runtime parameters in the [`StateSpace::from_flat`] layout,
+    /// one at a time (no buffer: what validating weights in flash needs).
+    pub fn flat(&self) -> impl Iterator<Item = T> + Clone + '_ {
+        let (nx, nu, h, h2) = (self.nx, self.nu, self.h, self.h2);
+        let last = if h2 == 0 { h } else { h2 };
+        self.x_mean[..nx]
+            .iter()
+            .chain(&self.x_std[..nx])
+            .chain(&self.u_mean[..nu])
+            .chain(&self.u_std[..nu])
+            .chain(&self.scale[..nx])
+            .chain(
+                self.w1x[..h]
+                    .iter()
+                    .zip(&self.w1u[..h])
+                    .flat_map(move |(a, b)| a[..nx].iter().chain(&b[..nu])),
+            )
+            .chain(&self.b1[..h])
+            .chain(self.w12[..h2].iter().flat_map(move |r| &r[..h]))
+            .chain(&self.b12[..h2])
+            .chain(self.w2[..nx].iter().flat_map(move |r| &r[..last]))
+            .chain(&self.b2[..nx])
+            .copied()
+    }
+
+    /// Checks everything [`StateSpace::from_flat`] checks, and that the
+    /// stored reciprocal scales are the loader's: for a model built at
+    /// compile time with [`StateSpace::from_parts`], before it is used.
+    pub fn validate(&self) -> Result<(), NetError> {
+        Self::check(self.shape(), self.dt, self.flat(), self.param_count())?;
+        for i in 0..self.nx {
+            if self.x_inv[i] != T::one() / self.x_std[i] {
+                return Err(NetError::BadScale { index: self.nx + i });
+            }
+        }
+        for i in 0..self.nu {
+            if self.u_inv[i] != T::one() / self.u_std[i] {
+                return Err(NetError::BadScale {
+                    index: 2 * self.nx + self.nu + i,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// A model from its fields, checking the shape against the capacity
+    /// (so that a step cannot index out of bounds); a `const fn`, so that a
+    /// build script can put a model into a `static` in flash. The values
+    /// are not checked here: call [`StateSpace::validate`] before use. The
+    /// state starts at `μ_x`.
+    pub const fn from_parts(p: SsParts<T, NX, NU, H, H2>) -> Result<Self, NetError> {
+        let sh = p.shape;
+        if sh.nx == 0 || sh.nx > NX || sh.n_out == 0 || sh.n_out > sh.nx {
+            return Err(NetError::LayerWidth {
+                layer: 0,
+                got: sh.nx,
+                capacity: NX,
+            });
+        }
+        if sh.nu == 0 || sh.nu > NU {
+            return Err(NetError::InputCount {
+                got: sh.nu,
+                capacity: NU,
+            });
+        }
+        if sh.h == 0 || sh.h > H || sh.h2 > H2 || sh.h2 > H {
+            return Err(NetError::LayerWidth {
+                layer: 1,
+                got: sh.h,
+                capacity: H,
+            });
+        }
+        if !matches!(sh.activation, Activation::Tanh | Activation::FastTanh) {
+            return Err(NetError::Activation);
+        }
+        Ok(StateSpace {
+            nx: sh.nx,
+            nu: sh.nu,
+            h: sh.h,
+            h2: sh.h2,
+            n_out: sh.n_out,
+            act: sh.activation,
+            dt: p.dt,
+            x_mean: p.x_mean,
+            x_std: p.x_std,
+            x_inv: p.x_inv,
+            u_mean: p.u_mean,
+            u_std: p.u_std,
+            u_inv: p.u_inv,
+            scale: p.scale,
+            w1x: p.w1x,
+            w1u: p.w1u,
+            b1: p.b1,
+            w12: p.w12,
+            b12: p.b12,
+            w2: p.w2,
+            b2: p.b2,
+            x: p.x_mean,
+        })
+    }
+
+    /// The fields (what a build script writes out as a `static`).
+    pub fn parts(&self) -> SsParts<T, NX, NU, H, H2> {
+        SsParts {
+            shape: self.shape(),
+            dt: self.dt,
+            x_mean: self.x_mean,
+            x_std: self.x_std,
+            x_inv: self.x_inv,
+            u_mean: self.u_mean,
+            u_std: self.u_std,
+            u_inv: self.u_inv,
+            scale: self.scale,
+            w1x: self.w1x,
+            w1u: self.w1u,
+            b1: self.b1,
+            w12: self.w12,
+            b12: self.b12,
+            w2: self.w2,
+            b2: self.b2,
+        }
     }
 
     /// Writes the runtime parameters in the [`StateSpace::from_flat`] layout;

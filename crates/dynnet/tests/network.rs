@@ -4,7 +4,9 @@
 mod common;
 use common::*;
 use dynnet::filter::{stable_pair, stable_single};
-use dynnet::{Activation, HostNetwork, LayerShape, Network, RefNetwork, StepError, POLE_RADIUS};
+use dynnet::{
+    Activation, HostNetwork, LayerShape, NetError, Network, RefNetwork, StepError, POLE_RADIUS,
+};
 
 type Net64 = HostNetwork<f64>;
 
@@ -450,5 +452,33 @@ fn shapes_over_capacity_are_errors() {
     assert!(matches!(
         Network::<f32, 2, 16, 160, 1>::from_flat(3, &[], &p),
         Err(dynnet::NetError::LayerCount { .. })
+    ));
+}
+
+/// Weights rebuilt from their parts (what the MCU's build script does)
+/// are the loaded ones; `validate` makes the loader's checks on them.
+#[test]
+fn weights_from_parts_validate_like_the_loader() {
+    let bytes = include_bytes!("fixtures/reference.rvnt");
+    let net: dynnet::RefNetwork<f32> = dynnet::load(bytes).unwrap().network;
+    let w = net.weights();
+    let rebuilt = dynnet::NetWeights::from_parts(w.parts()).unwrap();
+    assert_eq!(rebuilt.validate(), Ok(()));
+    let mut a = vec![0.0f32; w.param_count()];
+    w.to_flat(&mut a).unwrap();
+    assert_eq!(a, rebuilt.flat().collect::<Vec<_>>());
+    let mut p = w.parts();
+    p.bias[1][2] = 1e7;
+    let far = dynnet::NetWeights::from_parts(p).unwrap();
+    assert!(matches!(far.validate(), Err(NetError::OutOfRange { .. })));
+    let mut p = w.parts();
+    p.in_inv_std[0] *= 1.5;
+    let odd = dynnet::NetWeights::from_parts(p).unwrap();
+    assert_eq!(odd.validate(), Err(NetError::BadScale { index: 3 }));
+    let mut p = w.parts();
+    p.shapes[0].width = 17;
+    assert!(matches!(
+        dynnet::NetWeights::from_parts(p),
+        Err(NetError::LayerWidth { .. })
     ));
 }

@@ -187,6 +187,12 @@ impl Config {
 /// network: 3 → 16 → 6, order ≤ 2).
 pub type Net = RefNetwork<f32>;
 
+/// The weights of a [`Net`]: what stays in flash.
+pub type NetWeights = dynnet::NetWeights<f32, 2, 16, 160, 1>;
+
+/// The memory of a [`Net`]: what the controller keeps in RAM.
+pub type NetState = dynnet::NetState<f32, 2, 16, 1>;
+
 /// The state-space model type the controller runs (capacity: 9 states —
 /// u v w p q r and the gravity direction g_x g_y g_z —, 4 inputs, one or
 /// two hidden layers of up to 32 neurons).
@@ -240,15 +246,45 @@ pub enum ModelKind {
     StateSpace,
 }
 
-#[derive(Debug)]
-enum Model<'n> {
-    Network(&'n mut Net),
-    StateSpace(&'n mut SsNet),
+/// A model whose weights live elsewhere, e.g. a `static` in flash that a
+/// build script made from a model file (see the `mcu` crate), with the
+/// names of its inputs and outputs. [`Controller::with_weights`] validates
+/// it before flying it.
+#[derive(Clone, Copy, Debug)]
+pub struct ModelRef<'n> {
+    /// The weights.
+    pub weights: WeightsRef<'n>,
+    /// Input names (must be [`MODEL_INPUTS`]).
+    pub inputs: &'n [&'n str],
+    /// Output names (must be [`MODEL_OUTPUTS`]).
+    pub outputs: &'n [&'n str],
 }
 
-/// The controller state. The network lives in storage the caller owns
-/// (a `static` on the MCU, a `Box` on a desktop) and is loaded into it in
-/// place, so the controller itself is small and never copies the network.
+/// Weights of either kind.
+#[derive(Clone, Copy, Debug)]
+pub enum WeightsRef<'n> {
+    /// The paper's dynamic network.
+    Network(&'n NetWeights),
+    /// The recurrent state-space model.
+    StateSpace(&'n SsNet),
+}
+
+// No allocation on the MCU, and one model at a time: the 328 B variant
+// is the network's filter memory, held in place.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug)]
+enum Model<'n> {
+    /// The weights, and the network's memory.
+    Network(&'n NetWeights, NetState),
+    /// The weights, and the open-loop state (driven by thrust alone).
+    StateSpace(&'n SsNet, [f32; 9]),
+}
+
+/// The controller state. The model's weights live outside it, never
+/// changed: in storage the caller owns and loads a model file into (a
+/// `Box` on a desktop, [`Controller::new`]) or in a `static` in flash
+/// ([`Controller::with_weights`]); the controller holds only their
+/// memory, so it is small and never copies the weights.
 #[derive(Debug)]
 pub struct Controller<'n> {
     config: Config,
@@ -373,18 +409,49 @@ impl<'n> Controller<'n> {
             meta.inputs_are(&MODEL_INPUTS) && meta.outputs_are(&MODEL_OUTPUTS)
         };
         // One decode to find the kind, then the matching in-place loader.
-        let model = match dynnet::model::kind_of(model) {
+        let weights = match dynnet::model::kind_of(model) {
             Ok(dynnet::model::KIND_DYNAMIC) => match dynnet::load_into(model, network) {
-                Ok(meta) if names_fit(&meta) => Some(Model::Network(network)),
+                Ok(meta) if names_fit(&meta) => Some(WeightsRef::Network(network.weights())),
                 _ => None,
             },
             Ok(dynnet::model::KIND_STATE_SPACE) => {
                 match dynnet::load_state_space_into(model, state_space) {
-                    Ok(meta) if names_fit(&meta) && SS_STATES.contains(&state_space.shape().nx) => {
-                        Some(Model::StateSpace(state_space))
-                    }
+                    Ok(meta) if names_fit(&meta) => Some(WeightsRef::StateSpace(state_space)),
                     _ => None,
                 }
+            }
+            _ => None,
+        };
+        Self::flying(config, weights)
+    }
+
+    /// A controller flying weights kept elsewhere (a `static` in flash):
+    /// they are validated first (every check the model-file loader makes
+    /// of the values, and the shape and names the controller needs). An
+    /// invalid or unsuitable model is not an error: the controller runs
+    /// without aiding and reports [`flags::MODEL_INVALID`].
+    pub fn with_weights(config: Config, model: ModelRef<'n>) -> Controller<'n> {
+        let names = model.inputs == MODEL_INPUTS && model.outputs == MODEL_OUTPUTS;
+        let valid = match model.weights {
+            WeightsRef::Network(w) => w.validate().is_ok(),
+            WeightsRef::StateSpace(m) => m.validate().is_ok(),
+        };
+        Self::flying(config, (names && valid).then_some(model.weights))
+    }
+
+    /// The controller with these (validated, correctly named) weights, if
+    /// their shape is one the controller flies.
+    fn flying(config: Config, weights: Option<WeightsRef<'n>>) -> Controller<'n> {
+        let model = match weights {
+            Some(WeightsRef::Network(w)) if w.n_inputs() == 3 && w.n_outputs() == 6 => {
+                Some(Model::Network(w, w.zero_state()))
+            }
+            Some(WeightsRef::StateSpace(m))
+                if SS_STATES.contains(&m.shape().nx)
+                    && m.shape().nu == 3
+                    && m.shape().n_out == 6 =>
+            {
+                Some(Model::StateSpace(m, ss_rest_state(m.shape().nx)))
             }
             _ => None,
         };
@@ -411,24 +478,17 @@ impl<'n> Controller<'n> {
     pub fn model_kind(&self) -> ModelKind {
         match &self.model {
             None => ModelKind::None,
-            Some(Model::Network(_)) => ModelKind::Network,
-            Some(Model::StateSpace(_)) => ModelKind::StateSpace,
+            Some(Model::Network(..)) => ModelKind::Network,
+            Some(Model::StateSpace(..)) => ModelKind::StateSpace,
         }
     }
 
-    /// The loaded network, if it is one.
-    pub fn network_mut(&mut self) -> Option<&mut Net> {
-        match &mut self.model {
-            Some(Model::Network(n)) => Some(n),
-            _ => None,
-        }
-    }
-
-    /// The loaded state-space model, if it is one.
-    pub fn state_space_mut(&mut self) -> Option<&mut SsNet> {
-        match &mut self.model {
-            Some(Model::StateSpace(m)) => Some(m),
-            _ => None,
+    /// The weights flown, if a model is.
+    pub fn weights(&self) -> Option<WeightsRef<'n>> {
+        match &self.model {
+            Some(Model::Network(w, _)) => Some(WeightsRef::Network(w)),
+            Some(Model::StateSpace(m, _)) => Some(WeightsRef::StateSpace(m)),
+            None => None,
         }
     }
 
@@ -574,17 +634,18 @@ impl<'n> Controller<'n> {
         // the model has used it).
         let cur_b = rotate_t(&rot, &self.est.current);
         match self.model.as_mut() {
-            Some(Model::Network(net)) => {
+            Some(Model::Network(w, st)) => {
                 if !started {
-                    let _ = net.reset_to_rest(&tau, &mut net_nu);
+                    // Cannot fail: τ is finite and of the network's width.
+                    let _ = w.reset_to_rest(st, &tau, &mut net_nu);
                 }
-                have_net = net.step(&tau, &mut net_nu).is_ok();
+                have_net = w.step(st, &tau, &mut net_nu).is_ok();
             }
-            Some(Model::StateSpace(m)) => {
+            Some(Model::StateSpace(m, open)) => {
                 let nx = m.shape().nx;
                 if !started {
                     let rest = ss_rest_state(nx);
-                    let _ = m.set_state(&rest[..nx]);
+                    *open = rest;
                     self.fused = rest;
                 }
                 let f = &mut self.fused;
@@ -602,7 +663,7 @@ impl<'n> Controller<'n> {
                     };
                     let n = nx - 3;
                     f[3..3 + n].copy_from_slice(&meas[..n]);
-                    let _ = m.set_states(3, &meas[..n]);
+                    open[3..3 + n].copy_from_slice(&meas[..n]);
                 }
                 if let Some(v) = dvl {
                     let g = c.fix_gain.clamp(0.0, 1.0);
@@ -614,7 +675,7 @@ impl<'n> Controller<'n> {
                 if m.step_state(f, &tau, &mut y).is_ok() {
                     fused_nu = Some(y);
                 }
-                have_net = m.step(&tau, &mut net_nu).is_ok();
+                have_net = m.step_state(open, &tau, &mut net_nu).is_ok();
             }
             None => fl |= flags::MODEL_INVALID,
         }
@@ -712,6 +773,86 @@ mod tests {
 
     const MODEL: &[u8] = include_bytes!("../../dynnet/tests/fixtures/reference.rvnt");
 
+    /// Weights built from their parts (as the MCU's build script does)
+    /// fly exactly as the model file they came from, for both kinds; a
+    /// non-finite or unstable weight, or other names, is refused.
+    #[test]
+    fn weights_kept_elsewhere_fly_bit_for_bit_as_the_loaded_file() {
+        let ss_file: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
+        for file in [MODEL, ss_file] {
+            let mut storage = ModelStorage::placeholder();
+            let mut loaded = Controller::new(Config::ZAK110, &mut storage, file);
+            assert!(loaded.has_model());
+            // Copies built from their parts, as a build script would.
+            let weights = match loaded.weights().unwrap() {
+                WeightsRef::Network(w) => WeightsRef::Network(std::boxed::Box::leak(
+                    std::boxed::Box::new(NetWeights::from_parts(w.parts()).unwrap()),
+                )),
+                WeightsRef::StateSpace(m) => WeightsRef::StateSpace(std::boxed::Box::leak(
+                    std::boxed::Box::new(SsNet::from_parts(m.parts()).unwrap()),
+                )),
+            };
+            let model = ModelRef {
+                weights,
+                inputs: &MODEL_INPUTS,
+                outputs: &MODEL_OUTPUTS,
+            };
+            let mut flown = Controller::with_weights(Config::ZAK110, model);
+            assert_eq!(flown.model_kind(), loaded.model_kind());
+            for k in 0..selftest::TICKS {
+                let (sticks, sensors) = selftest::inputs(k);
+                let (a, b) = (
+                    loaded.tick(&sticks, &sensors),
+                    flown.tick(&sticks, &sensors),
+                );
+                assert_eq!(selftest::record(&a), selftest::record(&b), "tick {k}");
+            }
+            let other = ModelRef {
+                outputs: &["u", "v", "w", "p", "q", "yaw"],
+                ..model
+            };
+            assert!(!Controller::with_weights(Config::ZAK110, other).has_model());
+        }
+        // A NaN weight, an unstable filter, a NaN state-space weight.
+        let mut storage = ModelStorage::placeholder();
+        let _ = Controller::new(Config::ZAK110, &mut storage, MODEL);
+        let mut p = storage.network.weights().parts();
+        p.w[3] = f32::NAN;
+        let nan = NetWeights::from_parts(p).unwrap();
+        let mut p = storage.network.weights().parts();
+        p.sec[0][2][0].a = [-1.99, 0.999];
+        let unstable = NetWeights::from_parts(p).unwrap();
+        let _ = Controller::new(
+            Config::ZAK110,
+            &mut storage,
+            include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt"),
+        );
+        let mut p = storage.state_space.parts();
+        p.w1x[4][1] = f32::INFINITY;
+        let bad_ss = SsNet::from_parts(p).unwrap();
+        for weights in [
+            WeightsRef::Network(&nan),
+            WeightsRef::Network(&unstable),
+            WeightsRef::StateSpace(&bad_ss),
+        ] {
+            let mut c = Controller::with_weights(
+                Config::ZAK110,
+                ModelRef {
+                    weights,
+                    inputs: &MODEL_INPUTS,
+                    outputs: &MODEL_OUTPUTS,
+                },
+            );
+            assert!(!c.has_model());
+            let (sticks, sensors) = selftest::inputs(0);
+            assert!(c.tick(&sticks, &sensors).flags & flags::MODEL_INVALID != 0);
+        }
+        // A shape beyond the capacity cannot even be built.
+        let mut p = storage.network.weights().parts();
+        p.n_layers = 3;
+        assert!(NetWeights::from_parts(p).is_err());
+    }
+
     #[test]
     fn stick_shaping_deadband_expo_saturation_and_rate_limit() {
         let mut cfg = Config::ZAK110;
@@ -790,7 +931,7 @@ mod tests {
         let mut st = ModelStorage::placeholder();
         let mut c = Controller::new(Config::ZAK110, &mut st, SS_MODEL);
         assert_eq!(c.model_kind(), ModelKind::StateSpace);
-        assert!(c.network_mut().is_none() && c.state_space_mut().is_some());
+        assert!(matches!(c.weights(), Some(WeightsRef::StateSpace(_))));
         let full = Sticks {
             surge: 1.0,
             heave: 0.0,
