@@ -48,6 +48,14 @@ fn main() {
         ))
     });
     network(&mut src, &net.network.weights().parts());
+    // The exact-shape kernel's dimensions (a two-layer network; any other
+    // takes the general step).
+    let sh = net.network.shapes();
+    let (i, h, o) = match sh {
+        [a, b] => (net.network.n_inputs(), a.width as usize, b.width as usize),
+        _ => (0, 0, 0),
+    };
+    writeln!(src, "pub const NET_I: usize = {i};\npub const NET_H: usize = {h};\npub const NET_O: usize = {o};").unwrap();
     meta(
         &mut src,
         "NET",
@@ -62,6 +70,13 @@ fn main() {
         ))
     });
     state_space(&mut src, &ss.model.parts());
+    let s = ss.model.shape();
+    writeln!(
+        src,
+        "pub const SS_NX: usize = {};\npub const SS_NU: usize = {};\npub const SS_H: usize = {};\npub const SS_H2: usize = {};",
+        s.nx, s.nu, s.h, s.h2
+    )
+    .unwrap();
     meta(
         &mut src,
         "SS",

@@ -161,7 +161,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         hidden: vec![16],
         order: 2,
         output_order: 2,
-        activation: Act::FastTanh,
+        activation: Some(Act::FastTanh),
         no_bias: false,
         burn_in: 0,
         iters: Some(if a.quick { 15 } else { 400 }),
@@ -210,7 +210,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         iters: Some(if a.quick { 8 } else { 800 }),
         time_limit: None,
         patience: Some(100),
-        activation: Act::FastTanh,
+        activation: Some(Act::FastTanh),
         state_space: true,
         ..net.clone()
     };

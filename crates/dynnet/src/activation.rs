@@ -108,6 +108,23 @@ pub fn fast_tanh<T: Real>(x: T) -> T {
     n / d
 }
 
+/// [`fast_tanh`] for an `x` known to be finite (inside a step, where
+/// every value is bounded): the same bits, without the NaN test.
+#[inline(always)]
+pub(crate) fn fast_tanh_finite<T: Real>(x: T) -> T {
+    let c = T::of(FAST_TANH_CLAMP);
+    if x >= c {
+        return T::one();
+    }
+    if x <= -c {
+        return -T::one();
+    }
+    let x2 = x * x;
+    let n = x * (T::of(135135.0) + x2 * (T::of(17325.0) + x2 * (T::of(378.0) + x2)));
+    let d = T::of(135135.0) + x2 * (T::of(62370.0) + x2 * (T::of(3150.0) + x2 * T::of(28.0)));
+    n / d
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -124,6 +141,10 @@ mod tests {
         std::println!("fast_tanh max error: f64 {worst:e}, f32 {worst32:e}");
         assert!(worst <= FAST_TANH_MAX_ERROR, "{worst}");
         assert!(worst32 <= FAST_TANH_MAX_ERROR + 2e-7, "{worst32}");
+        for i in -200_000..=200_000 {
+            let x = i as f32 * 1e-4 * 1.3;
+            assert_eq!(fast_tanh(x).to_bits(), fast_tanh_finite(x).to_bits());
+        }
         let mut t32: f64 = 0.0;
         for i in -200_000..=200_000 {
             let x = i as f64 * 1e-4;

@@ -851,6 +851,12 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             y.copy_from_slice(&state.last_out[..n_out]);
             return Err(StepError::NonFiniteInput);
         }
+        if !R::ACTIVE {
+            self.forward(state, x, y, self.n_inputs, self.n_layers, |l| {
+                self.shapes[l].width as usize
+            });
+            return Ok(());
+        }
         // Two layer buffers used alternately (no copying between layers).
         let mut bufs = [[T::zero(); N]; 2];
         self.normalise(x, &mut bufs[0]);
@@ -875,45 +881,19 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
                 .zip(self.sec[l].iter().zip(state.st[l].iter_mut()))
                 .zip(self.bias[l].iter().zip(self.slope[l].iter()))
                 .zip(b.iter_mut());
-            if R::ACTIVE {
-                for (j, (((row, (sec, st)), (&c, &g)), out)) in neurons.enumerate() {
-                    let mut phi = c;
-                    for (w, x) in row.iter().zip(inputs) {
-                        phi = phi + *w * *x;
-                    }
-                    let mut u = phi;
-                    for (q, (sq, sst)) in sec[..ns].iter().zip(st[..ns].iter_mut()).enumerate() {
-                        u = sq.step(sst, u);
-                        outs[q] = u;
-                    }
-                    let y = act.apply(g * u);
-                    tr.neuron(l, j, phi, &outs[..ns], y);
-                    *out = y;
+            for (j, (((row, (sec, st)), (&c, &g)), out)) in neurons.enumerate() {
+                let mut phi = c;
+                for (w, x) in row.iter().zip(inputs) {
+                    phi = phi + *w * *x;
                 }
-            } else {
-                // Weighted sums and filters first, then the activation over
-                // the whole layer with the match outside the loop.
-                for (((row, (sec, st)), (&c, &g)), out) in neurons {
-                    let mut u = c;
-                    for (w, x) in row.iter().zip(inputs) {
-                        u = u + *w * *x;
-                    }
-                    for (sq, sst) in sec[..ns].iter().zip(st[..ns].iter_mut()) {
-                        u = sq.step(sst, u);
-                    }
-                    *out = g * u;
+                let mut u = phi;
+                for (q, (sq, sst)) in sec[..ns].iter().zip(st[..ns].iter_mut()).enumerate() {
+                    u = sq.step(sst, u);
+                    outs[q] = u;
                 }
-                let layer = &mut b[..n];
-                match act {
-                    Activation::Linear => {}
-                    Activation::Tanh => layer.iter_mut().for_each(|v| *v = v.tanh_libm()),
-                    Activation::FastTanh => layer
-                        .iter_mut()
-                        .for_each(|v| *v = crate::activation::fast_tanh(*v)),
-                    Activation::Logistic => layer
-                        .iter_mut()
-                        .for_each(|v| *v = Activation::Logistic.apply(*v)),
-                }
+                let y = act.apply(g * u);
+                tr.neuron(l, j, phi, &outs[..ns], y);
+                *out = y;
             }
             woff += n * m;
             m = n;
@@ -925,6 +905,130 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             y[i] = v;
         }
         Ok(())
+    }
+
+    /// Whether the network has `n_inputs` inputs and layers of these
+    /// widths (the shape an exact-shape kernel was compiled for).
+    #[inline]
+    pub fn is_shape(&self, n_inputs: usize, widths: &[usize]) -> bool {
+        n_inputs == self.n_inputs
+            && widths.len() == self.n_layers
+            && widths
+                .iter()
+                .zip(self.shapes())
+                .all(|(w, s)| *w == s.width as usize)
+    }
+
+    /// [`NetWeights::step`] through a kernel compiled for one shape: a
+    /// two-layer network of `I` inputs, `H` hidden and `O` output neurons,
+    /// whose loops the compiler unrolls (what an MCU image built for one
+    /// model wants), computing the same bits as [`NetWeights::step`]. A
+    /// network of another shape is [`StepError::Shape`].
+    #[inline]
+    pub fn step_exact<const I: usize, const H: usize, const O: usize>(
+        &self,
+        state: &mut NetState<T, L, N, S>,
+        x: &[T],
+        y: &mut [T],
+    ) -> Result<(), StepError> {
+        let exact = self.n_layers == 2
+            && self.n_inputs == I
+            && self.shapes[0].width as usize == H
+            && self.shapes[1].width as usize == O
+            && I <= N
+            && H <= N
+            && O <= N
+            && I * H + H * O <= W;
+        if !exact {
+            return Err(StepError::Shape);
+        }
+        if x.len() != I || y.len() != O {
+            return Err(StepError::Shape);
+        }
+        if x.iter().any(|v| !v.is_finite()) {
+            y.copy_from_slice(&state.last_out[..O]);
+            return Err(StepError::NonFiniteInput);
+        }
+        self.forward(state, x, y, I, 2, |l| if l == 0 { H } else { O });
+        Ok(())
+    }
+
+    /// The untraced forward pass for a finite `x` of `n_in` values and `y`
+    /// of the last layer's width, over `n_layers` layers of `width(l)`
+    /// neurons: one code for the general step and the exact-shape kernels
+    /// (with constant arguments the compiler unrolls every loop). Weighted
+    /// sums and filters first, then the activation over the whole layer
+    /// with the match outside the loop.
+    #[inline(always)]
+    fn forward(
+        &self,
+        state: &mut NetState<T, L, N, S>,
+        x: &[T],
+        y: &mut [T],
+        n_in: usize,
+        n_layers: usize,
+        width: impl Fn(usize) -> usize,
+    ) {
+        let c = T::of(INPUT_CLAMP);
+        // Two layer buffers used alternately (no copying between layers).
+        let mut bufs = [[T::zero(); N]; 2];
+        for i in 0..n_in {
+            let v = (x[i] - self.in_mean[i]) * self.in_inv_std[i];
+            bufs[0][i] = if v > c {
+                c
+            } else if v < -c {
+                -c
+            } else {
+                v
+            };
+        }
+        let mut m = n_in;
+        let mut woff = 0;
+        for l in 0..n_layers {
+            let n = width(l);
+            // With one section per neuron of capacity, every layer has one.
+            let ns = if S == 1 { 1 } else { self.shapes[l].sections() };
+            let (lo, hi) = bufs.split_at_mut(1);
+            let (a, b) = if l % 2 == 0 {
+                (&lo[0], &mut hi[0])
+            } else {
+                (&hi[0], &mut lo[0])
+            };
+            let inputs = &a[..m];
+            for j in 0..n {
+                let row = &self.w[woff + j * m..woff + (j + 1) * m];
+                let mut u = self.bias[l][j];
+                for i in 0..m {
+                    u = u + row[i] * inputs[i];
+                }
+                let (sec, st) = (&self.sec[l][j], &mut state.st[l][j]);
+                for q in 0..ns {
+                    u = sec[q].step(&mut st[q], u);
+                }
+                b[j] = self.slope[l][j] * u;
+            }
+            let layer = &mut b[..n];
+            match self.shapes[l].activation {
+                Activation::Linear => {}
+                Activation::Tanh => layer.iter_mut().for_each(|v| *v = v.tanh_libm()),
+                // Every value in a step is finite (inputs checked, weights
+                // and states bounded): the NaN test of `fast_tanh` is moot.
+                Activation::FastTanh => layer
+                    .iter_mut()
+                    .for_each(|v| *v = crate::activation::fast_tanh_finite(*v)),
+                Activation::Logistic => layer
+                    .iter_mut()
+                    .for_each(|v| *v = Activation::Logistic.apply(*v)),
+            }
+            woff += n * m;
+            m = n;
+        }
+        let a = &bufs[n_layers % 2];
+        for i in 0..m {
+            let v = a[i] * self.out_std[i] + self.out_mean[i];
+            state.last_out[i] = v;
+            y[i] = v;
+        }
     }
 
     /// The direct-form coefficients of eq. 8 for one neuron:

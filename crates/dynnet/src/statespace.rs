@@ -19,7 +19,7 @@
 //! `f32`/`f64`, non-finite inputs rejected, and the state is kept within
 //! `μ_x ± STATE_SIGMAS·σ_x`, so it can never diverge to infinity.
 
-use crate::activation::{fast_tanh, Activation};
+use crate::activation::{fast_tanh_finite, Activation};
 use crate::network::{NetError, StepError, INPUT_CLAMP, PARAM_LIMIT, SCALE_LIMIT};
 use crate::real::Real;
 
@@ -531,8 +531,13 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
 
     /// Keeps `x` within `μ_x ± STATE_SIGMAS·σ_x`.
     fn clamp(&self, x: &mut [T; NX]) {
+        self.clamp_n(x, self.nx);
+    }
+
+    #[inline(always)]
+    fn clamp_n(&self, x: &mut [T; NX], nx: usize) {
         let s = T::of(STATE_SIGMAS);
-        for i in 0..self.nx {
+        for i in 0..nx {
             let (lo, hi) = (
                 self.x_mean[i] - s * self.x_std[i],
                 self.x_mean[i] + s * self.x_std[i],
@@ -557,12 +562,64 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     /// state, see [`StateSpace::step_state`]); non-finite values become
     /// `μ_x`.
     pub fn sanitise(&self, x: &mut [T; NX]) {
-        for i in 0..self.nx {
+        self.sanitise_n(x, self.nx);
+    }
+
+    #[inline(always)]
+    fn sanitise_n(&self, x: &mut [T; NX], nx: usize) {
+        for i in 0..nx {
             if !x[i].is_finite() {
                 x[i] = self.x_mean[i];
             }
         }
-        self.clamp(x);
+        self.clamp_n(x, nx);
+    }
+
+    /// Whether the model has these `[nx, nu, h, h2]` (the shape an
+    /// exact-shape kernel was compiled for).
+    pub fn is_shape(&self, dims: [usize; 4]) -> bool {
+        [self.nx, self.nu, self.h, self.h2] == dims
+    }
+
+    /// [`StateSpace::step_state`] through a kernel compiled for one shape
+    /// (`NXE` states, `NUE` inputs, `HE` and `H2E` hidden neurons), whose
+    /// loops the compiler unrolls (what an MCU image built for one model
+    /// wants), computing the same bits as [`StateSpace::step_state`]. A
+    /// model of another shape is [`StepError::Shape`] (so that an image
+    /// with only this kernel links no general one); see
+    /// [`StateSpace::is_shape`].
+    #[inline]
+    pub fn step_state_exact<
+        const NXE: usize,
+        const NUE: usize,
+        const HE: usize,
+        const H2E: usize,
+    >(
+        &self,
+        x: &mut [T; NX],
+        u: &[T],
+        y: &mut [T],
+    ) -> Result<(), StepError> {
+        let exact = [self.nx, self.nu, self.h, self.h2] == [NXE, NUE, HE, H2E]
+            && NXE <= NX
+            && NUE <= NU
+            && HE <= H
+            && H2E <= H2;
+        if !exact {
+            return Err(StepError::Shape);
+        }
+        if u.len() != NUE || y.len() != self.n_out {
+            return Err(StepError::Shape);
+        }
+        self.sanitise_n(x, NXE);
+        y.copy_from_slice(&x[..self.n_out]);
+        if u.iter().any(|v| !v.is_finite()) {
+            return Err(StepError::NonFiniteInput);
+        }
+        let mut hid = [T::zero(); H];
+        let mut hid2 = [T::zero(); H2];
+        self.advance_dims(x, u, &mut hid, &mut hid2, None, [NXE, NUE, HE, H2E]);
+        Ok(())
     }
 
     /// [`StateSpace::step`] on a state the caller owns (the model's own
@@ -702,8 +759,10 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             }
             return;
         }
+        // Pre-activations are finite (bounded state, clamped inputs,
+        // bounded weights): the NaN test of `fast_tanh` is moot.
         match self.act {
-            Activation::FastTanh => z.iter_mut().for_each(|v| *v = fast_tanh(*v)),
+            Activation::FastTanh => z.iter_mut().for_each(|v| *v = fast_tanh_finite(*v)),
             _ => z.iter_mut().for_each(|v| *v = v.tanh_libm()),
         }
     }
@@ -719,17 +778,33 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         hid2: &mut [T; H2],
         deriv: Option<(&mut [T; H], &mut [T; H2])>,
     ) {
+        self.advance_dims(x, u, hid, hid2, deriv, [self.nx, self.nu, self.h, self.h2]);
+    }
+
+    /// [`StateSpace::advance`] with the dimensions `[nx, nu, h, h2]` given
+    /// (the model's own, or the same as constants for an exact-shape
+    /// kernel, whose loops the compiler then unrolls): one code for both.
+    #[inline(always)]
+    fn advance_dims(
+        &self,
+        x: &mut [T; NX],
+        u: &[T],
+        hid: &mut [T; H],
+        hid2: &mut [T; H2],
+        deriv: Option<(&mut [T; H], &mut [T; H2])>,
+        [nx, nu, h, h2]: [usize; 4],
+    ) {
         let (d1, d2) = match deriv {
-            Some((a, b)) => (Some(&mut a[..self.h]), Some(&mut b[..self.h2])),
+            Some((a, b)) => (Some(&mut a[..h]), Some(&mut b[..h2])),
             None => (None, None),
         };
         let c = T::of(INPUT_CLAMP);
         let mut xn = [T::zero(); NX];
         let mut un = [T::zero(); NU];
-        for i in 0..self.nx {
+        for i in 0..nx {
             xn[i] = (x[i] - self.x_mean[i]) * self.x_inv[i];
         }
-        for i in 0..self.nu {
+        for i in 0..nu {
             let v = (u[i] - self.u_mean[i]) * self.u_inv[i];
             un[i] = if v > c {
                 c
@@ -739,37 +814,40 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
                 v
             };
         }
-        for j in 0..self.h {
+        for j in 0..h {
             let mut a = self.b1[j];
-            for (w, v) in self.w1x[j][..self.nx].iter().zip(&xn[..self.nx]) {
-                a = a + *w * *v;
+            let (wx, wu) = (&self.w1x[j], &self.w1u[j]);
+            for i in 0..nx {
+                a = a + wx[i] * xn[i];
             }
-            for (w, v) in self.w1u[j][..self.nu].iter().zip(&un[..self.nu]) {
-                a = a + *w * *v;
+            for i in 0..nu {
+                a = a + wu[i] * un[i];
             }
             hid[j] = a;
         }
-        self.activate(&mut hid[..self.h], d1);
-        for j in 0..self.h2 {
+        self.activate(&mut hid[..h], d1);
+        for j in 0..h2 {
             let mut a = self.b12[j];
-            for (w, v) in self.w12[j][..self.h].iter().zip(&hid[..self.h]) {
-                a = a + *w * *v;
+            let w = &self.w12[j];
+            for i in 0..h {
+                a = a + w[i] * hid[i];
             }
             hid2[j] = a;
         }
-        self.activate(&mut hid2[..self.h2], d2);
-        let z: &[T] = if self.h2 == 0 {
-            &hid[..self.h]
+        self.activate(&mut hid2[..h2], d2);
+        let (z, last): (&[T], usize) = if h2 == 0 {
+            (&hid[..], h)
         } else {
-            &hid2[..self.h2]
+            (&hid2[..], h2)
         };
-        for i in 0..self.nx {
+        for i in 0..nx {
             let mut d = self.b2[i];
-            for (w, v) in self.w2[i].iter().zip(z) {
-                d = d + *w * *v;
+            let w = &self.w2[i];
+            for j in 0..last {
+                d = d + w[j] * z[j];
             }
             x[i] = x[i] + self.dt * self.scale[i] * d;
         }
-        self.clamp(x);
+        self.clamp_n(x, nx);
     }
 }

@@ -482,3 +482,54 @@ fn weights_from_parts_validate_like_the_loader() {
         Err(NetError::LayerWidth { .. })
     ));
 }
+
+/// The exact-shape kernels compute the general step's bits; another
+/// shape is an error, not a wrong answer.
+#[test]
+fn exact_shape_kernels_match_the_general_step_bit_for_bit() {
+    let net: RefNetwork<f32> = dynnet::load(include_bytes!("fixtures/reference.rvnt"))
+        .unwrap()
+        .network;
+    let w = net.weights();
+    assert!(w.is_shape(3, &[16, 6]) && !w.is_shape(3, &[16, 5]));
+    let (mut a, mut b) = (w.zero_state(), w.zero_state());
+    let (mut ya, mut yb) = ([0.0f32; 6], [0.0f32; 6]);
+    let mut rng = Lcg(11);
+    for _ in 0..2000 {
+        let x = [
+            460.0 * (2.0 * rng.uniform() - 1.0) as f32,
+            300.0 * (2.0 * rng.uniform() - 1.0) as f32,
+            120.0 * (2.0 * rng.uniform() - 1.0) as f32,
+        ];
+        w.step(&mut a, &x, &mut ya).unwrap();
+        w.step_exact::<3, 16, 6>(&mut b, &x, &mut yb).unwrap();
+        assert_eq!(ya.map(f32::to_bits), yb.map(f32::to_bits));
+    }
+    assert_eq!(
+        w.step_exact::<3, 8, 6>(&mut b, &[0.0; 3], &mut yb),
+        Err(StepError::Shape)
+    );
+    let ss: dynnet::McuStateSpace<f32> = dynnet::load_state_space(include_bytes!(
+        "../../../firmware-sim/models/zak110_ss.rvnt"
+    ))
+    .unwrap()
+    .model;
+    let dims = [8, 3, 32, 0];
+    assert!(ss.is_shape(dims));
+    let (mut xa, mut xb) = ([0.0f32; 9], [0.0f32; 9]);
+    for _ in 0..2000 {
+        let u = [
+            460.0 * (2.0 * rng.uniform() - 1.0) as f32,
+            300.0 * (2.0 * rng.uniform() - 1.0) as f32,
+            120.0 * (2.0 * rng.uniform() - 1.0) as f32,
+        ];
+        ss.step_state(&mut xa, &u, &mut ya).unwrap();
+        ss.step_state_exact::<8, 3, 32, 0>(&mut xb, &u, &mut yb)
+            .unwrap();
+        assert_eq!(xa.map(f32::to_bits), xb.map(f32::to_bits));
+    }
+    assert_eq!(
+        ss.step_state_exact::<9, 3, 32, 0>(&mut xb, &[0.0; 3], &mut yb),
+        Err(StepError::Shape)
+    );
+}

@@ -57,6 +57,42 @@ mod image {
         Ok(m) => m,
         Err(_) => panic!("the state-space model does not fit the image's capacity"),
     };
+    /// The models' exact-shape kernels (the dimensions from build.rs), so
+    /// that the compiler unrolls their loops inside `Controller::tick`.
+    struct Exact;
+    impl onboard::Kernels for Exact {
+        fn fits(model: WeightsRef<'_>) -> bool {
+            match model {
+                WeightsRef::Network(w) => {
+                    w.is_shape(models::NET_I, &[models::NET_H, models::NET_O])
+                }
+                WeightsRef::StateSpace(m) => {
+                    m.is_shape([models::SS_NX, models::SS_NU, models::SS_H, models::SS_H2])
+                }
+            }
+        }
+        #[inline(always)]
+        fn net_step(
+            w: &onboard::NetWeights,
+            st: &mut onboard::NetState,
+            x: &[f32],
+            y: &mut [f32],
+        ) -> Result<(), dynnet::StepError> {
+            w.step_exact::<{ models::NET_I }, { models::NET_H }, { models::NET_O }>(st, x, y)
+        }
+        #[inline(always)]
+        fn ss_step(
+            m: &onboard::SsNet,
+            x: &mut [f32; 9],
+            u: &[f32],
+            y: &mut [f32],
+        ) -> Result<(), dynnet::StepError> {
+            m.step_state_exact::<{ models::SS_NX }, { models::SS_NU }, { models::SS_H }, { models::SS_H2 }>(
+                x, u, y,
+            )
+        }
+    }
+
     const PAINT: u32 = 0xC0DE_5A5A;
 
     static mut MARK: u32 = 0;
@@ -158,7 +194,7 @@ mod image {
             exit(false);
         }
         {
-            let mut ctl = Controller::with_weights(
+            let mut ctl = Controller::<Exact>::with_kernels(
                 Config::ZAK110,
                 ModelRef {
                     weights: WeightsRef::Network(&NET),
@@ -185,7 +221,7 @@ mod image {
             let _ = NET.reset_to_rest(&mut st, &[0.0; 3], &mut y);
             let x = core::hint::black_box([230.0f32, -60.0, 40.0]);
             bench_net_begin();
-            let r = NET.step(&mut st, &x, &mut y);
+            let r = <Exact as onboard::Kernels>::net_step(&NET, &mut st, &x, &mut y);
             bench_net_end();
             let _ = writeln!(
                 out,
@@ -196,7 +232,7 @@ mod image {
             );
             run(&mut ctl, &mut out, "T", bench_tick_begin, bench_tick_end);
         }
-        let mut ctl = Controller::with_weights(
+        let mut ctl = Controller::<Exact>::with_kernels(
             Config::ZAK110,
             ModelRef {
                 weights: WeightsRef::StateSpace(&SS),
@@ -217,7 +253,7 @@ mod image {
         let mut x = onboard::ss_rest_state(nx);
         let u = core::hint::black_box([230.0f32, -60.0, 40.0]);
         bench_ss_begin();
-        let r = SS.step_state(&mut x, &u, &mut y);
+        let r = <Exact as onboard::Kernels>::ss_step(&SS, &mut x, &u, &mut y);
         bench_ss_end();
         let _ = writeln!(
             out,
@@ -241,7 +277,7 @@ mod image {
     /// The self-test sequence through `ctl`, one `tag` line per tick; tick
     /// 10 between the markers.
     fn run(
-        ctl: &mut Controller,
+        ctl: &mut Controller<Exact>,
         out: &mut hio::HostStream,
         tag: &str,
         begin: extern "C" fn(),

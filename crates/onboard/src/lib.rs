@@ -280,13 +280,55 @@ enum Model<'n> {
     StateSpace(&'n SsNet, [f32; 9]),
 }
 
+/// How the controller steps its model. [`Generic`] runs any shape; an MCU
+/// image built for one model supplies a type whose methods call dynnet's
+/// exact-shape kernels ([`dynnet::NetWeights::step_exact`],
+/// [`dynnet::StateSpace::step_state_exact`]) with that model's dimensions,
+/// so that the compiler unrolls the model's loops inside
+/// [`Controller::tick`]. Both compute the same bits.
+pub trait Kernels {
+    /// Whether these kernels step this model (an exact-shape kernel steps
+    /// one shape only; a controller with a model they do not fit flies
+    /// without it and reports [`flags::MODEL_INVALID`]).
+    fn fits(_model: WeightsRef<'_>) -> bool {
+        true
+    }
+    /// One network step ([`dynnet::NetWeights::step`]).
+    #[inline(always)]
+    fn net_step(
+        w: &NetWeights,
+        st: &mut NetState,
+        x: &[f32],
+        y: &mut [f32],
+    ) -> Result<(), dynnet::StepError> {
+        w.step(st, x, y)
+    }
+    /// One state-space step on a state the controller owns
+    /// ([`dynnet::StateSpace::step_state`]).
+    #[inline(always)]
+    fn ss_step(
+        m: &SsNet,
+        x: &mut [f32; 9],
+        u: &[f32],
+        y: &mut [f32],
+    ) -> Result<(), dynnet::StepError> {
+        m.step_state(x, u, y)
+    }
+}
+
+/// The kernels for any shape.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Generic;
+impl Kernels for Generic {}
+
 /// The controller state. The model's weights live outside it, never
 /// changed: in storage the caller owns and loads a model file into (a
 /// `Box` on a desktop, [`Controller::new`]) or in a `static` in flash
 /// ([`Controller::with_weights`]); the controller holds only their
 /// memory, so it is small and never copies the weights.
 #[derive(Debug)]
-pub struct Controller<'n> {
+pub struct Controller<'n, K: Kernels = Generic> {
+    kernels: core::marker::PhantomData<K>,
     config: Config,
     model: Option<Model<'n>>,
     /// State-space models: the DVL-corrected state.
@@ -431,6 +473,14 @@ impl<'n> Controller<'n> {
     /// invalid or unsuitable model is not an error: the controller runs
     /// without aiding and reports [`flags::MODEL_INVALID`].
     pub fn with_weights(config: Config, model: ModelRef<'n>) -> Controller<'n> {
+        Self::with_kernels(config, model)
+    }
+}
+
+impl<'n, K: Kernels> Controller<'n, K> {
+    /// [`Controller::with_weights`], stepping the model with the kernels
+    /// `K` (e.g. `Controller::<MyKernels>::with_kernels(…)`).
+    pub fn with_kernels(config: Config, model: ModelRef<'n>) -> Controller<'n, K> {
         let names = model.inputs == MODEL_INPUTS && model.outputs == MODEL_OUTPUTS;
         let valid = match model.weights {
             WeightsRef::Network(w) => w.validate().is_ok(),
@@ -441,8 +491,8 @@ impl<'n> Controller<'n> {
 
     /// The controller with these (validated, correctly named) weights, if
     /// their shape is one the controller flies.
-    fn flying(config: Config, weights: Option<WeightsRef<'n>>) -> Controller<'n> {
-        let model = match weights {
+    fn flying(config: Config, weights: Option<WeightsRef<'n>>) -> Controller<'n, K> {
+        let model = match weights.filter(|w| K::fits(*w)) {
             Some(WeightsRef::Network(w)) if w.n_inputs() == 3 && w.n_outputs() == 6 => {
                 Some(Model::Network(w, w.zero_state()))
             }
@@ -456,6 +506,7 @@ impl<'n> Controller<'n> {
             _ => None,
         };
         Controller {
+            kernels: core::marker::PhantomData,
             config,
             model,
             fused: [0.0; 9],
@@ -639,7 +690,7 @@ impl<'n> Controller<'n> {
                     // Cannot fail: τ is finite and of the network's width.
                     let _ = w.reset_to_rest(st, &tau, &mut net_nu);
                 }
-                have_net = w.step(st, &tau, &mut net_nu).is_ok();
+                have_net = K::net_step(w, st, &tau, &mut net_nu).is_ok();
             }
             Some(Model::StateSpace(m, open)) => {
                 let nx = m.shape().nx;
@@ -672,10 +723,10 @@ impl<'n> Controller<'n> {
                     }
                 }
                 let mut y = [0.0f32; 6];
-                if m.step_state(f, &tau, &mut y).is_ok() {
+                if K::ss_step(m, f, &tau, &mut y).is_ok() {
                     fused_nu = Some(y);
                 }
-                have_net = m.step_state(open, &tau, &mut net_nu).is_ok();
+                have_net = K::ss_step(m, open, &tau, &mut net_nu).is_ok();
             }
             None => fl |= flags::MODEL_INVALID,
         }
@@ -706,8 +757,8 @@ impl<'n> Controller<'n> {
                 if have_net {
                     // Track the current as the low-passed DVL − open-loop
                     // model difference, in NED so that it survives turns.
-                    let diff = body_to_ned(
-                        &att,
+                    let diff = rotate(
+                        &rot,
                         &[v[0] - net_nu[0], v[1] - net_nu[1], v[2] - net_nu[2]],
                     );
                     let k = (c.dt / c.current_time_constant.max(c.dt)).clamp(0.0, 1.0);

@@ -113,11 +113,15 @@ pub struct NetArgs {
     /// Filter order of the output neurons.
     #[arg(long, default_value_t = 2)]
     pub output_order: u8,
-    /// Hidden activation. The default, the fast rational tanh, is what the
-    /// demo trains and the firmware flies (one division, no `exp`; within
-    /// 2e-4 of tanh); the state-space model takes tanh or fast-tanh.
-    #[arg(long, value_enum, default_value = "fast-tanh")]
-    pub activation: Act,
+    /// Hidden activation. Default for the network: fast-tanh, the rational
+    /// tanh the demo trains and the firmware flies (one division, no `exp`;
+    /// within 2e-4 of tanh). Default for the state-space model: tanh
+    /// (libm), which scored better on a real-style log (mean free-run FIT
+    /// 62.2 % against 61.2 %); pass fast-tanh to fly it on an MCU at a
+    /// quarter of the instructions per step, as the demo does. The
+    /// state-space model takes tanh or fast-tanh.
+    #[arg(long, value_enum)]
+    pub activation: Option<Act>,
     /// Neurons without bias.
     #[arg(long)]
     pub no_bias: bool,
@@ -235,7 +239,12 @@ impl NetArgs {
 
     /// The hidden activation.
     pub(crate) fn hidden_activation(&self) -> Activation {
-        match self.activation {
+        let default = if self.state_space {
+            Act::Tanh
+        } else {
+            Act::FastTanh
+        };
+        match self.activation.unwrap_or(default) {
             Act::Tanh => Activation::Tanh,
             Act::Logistic => Activation::Logistic,
             Act::FastTanh => Activation::FastTanh,
@@ -425,7 +434,7 @@ fn check_family(a: &TrainArgs) -> Result<()> {
         if n.burn_in != 0 {
             ignored.push("--burn-in");
         }
-        if matches!(n.activation, Act::Logistic) {
+        if matches!(n.activation, Some(Act::Logistic)) {
             anyhow::bail!("--activation logistic: the state-space model takes tanh or fast-tanh");
         }
     } else {
