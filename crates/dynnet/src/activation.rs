@@ -112,12 +112,9 @@ pub fn fast_tanh<T: Real>(x: T) -> T {
 /// every value is bounded): the same bits, without the NaN test.
 #[inline(always)]
 pub(crate) fn fast_tanh_finite<T: Real>(x: T) -> T {
-    let c = T::of(FAST_TANH_CLAMP);
-    if x >= c {
-        return T::one();
-    }
-    if x <= -c {
-        return -T::one();
+    // One test on |x| (the common case), the sign only beyond the clamp.
+    if x.abs() >= T::of(FAST_TANH_CLAMP) {
+        return if x > T::zero() { T::one() } else { -T::one() };
     }
     let x2 = x * x;
     let n = x * (T::of(135135.0) + x2 * (T::of(17325.0) + x2 * (T::of(378.0) + x2)));

@@ -38,12 +38,15 @@ pub const POLE_RADIUS: f64 = 0.999;
 /// Saturates at ±[`STATE_LIMIT`](crate::network::STATE_LIMIT).
 #[inline(always)]
 fn sat<T: Real>(x: T) -> T {
-    // Comparisons rather than min/max: those are library calls on Cortex-M.
+    // Comparisons rather than min/max (library calls on Cortex-M), one on
+    // |x| in the common case: the same result as `x > l → l, x < −l → −l`.
     let l = T::of(crate::network::STATE_LIMIT);
-    if x > l {
-        l
-    } else if x < -l {
-        -l
+    if x.abs() > l {
+        if x > T::zero() {
+            l
+        } else {
+            -l
+        }
     } else {
         x
     }

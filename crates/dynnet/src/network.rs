@@ -949,16 +949,13 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             y.copy_from_slice(&state.last_out[..O]);
             return Err(StepError::NonFiniteInput);
         }
-        self.forward(state, x, y, I, 2, |l| if l == 0 { H } else { O });
+        self.forward_exact::<I, H, O>(state, x, y);
         Ok(())
     }
 
     /// The untraced forward pass for a finite `x` of `n_in` values and `y`
     /// of the last layer's width, over `n_layers` layers of `width(l)`
-    /// neurons: one code for the general step and the exact-shape kernels
-    /// (with constant arguments the compiler unrolls every loop). Weighted
-    /// sums and filters first, then the activation over the whole layer
-    /// with the match outside the loop.
+    /// neurons, with two buffers used alternately.
     #[inline(always)]
     fn forward(
         &self,
@@ -969,65 +966,112 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         n_layers: usize,
         width: impl Fn(usize) -> usize,
     ) {
-        let c = T::of(INPUT_CLAMP);
-        // Two layer buffers used alternately (no copying between layers).
         let mut bufs = [[T::zero(); N]; 2];
-        for i in 0..n_in {
-            let v = (x[i] - self.in_mean[i]) * self.in_inv_std[i];
-            bufs[0][i] = if v > c {
-                c
-            } else if v < -c {
-                -c
-            } else {
-                v
-            };
-        }
+        self.normalise_into(x, &mut bufs[0][..n_in]);
         let mut m = n_in;
         let mut woff = 0;
         for l in 0..n_layers {
             let n = width(l);
-            // With one section per neuron of capacity, every layer has one.
-            let ns = if S == 1 { 1 } else { self.shapes[l].sections() };
             let (lo, hi) = bufs.split_at_mut(1);
             let (a, b) = if l % 2 == 0 {
                 (&lo[0], &mut hi[0])
             } else {
                 (&hi[0], &mut lo[0])
             };
-            let inputs = &a[..m];
-            for j in 0..n {
-                let row = &self.w[woff + j * m..woff + (j + 1) * m];
-                let mut u = self.bias[l][j];
-                for i in 0..m {
-                    u = u + row[i] * inputs[i];
-                }
-                let (sec, st) = (&self.sec[l][j], &mut state.st[l][j]);
-                for q in 0..ns {
-                    u = sec[q].step(&mut st[q], u);
-                }
-                b[j] = self.slope[l][j] * u;
-            }
-            let layer = &mut b[..n];
-            match self.shapes[l].activation {
-                Activation::Linear => {}
-                Activation::Tanh => layer.iter_mut().for_each(|v| *v = v.tanh_libm()),
-                // Every value in a step is finite (inputs checked, weights
-                // and states bounded): the NaN test of `fast_tanh` is moot.
-                Activation::FastTanh => layer
-                    .iter_mut()
-                    .for_each(|v| *v = crate::activation::fast_tanh_finite(*v)),
-                Activation::Logistic => layer
-                    .iter_mut()
-                    .for_each(|v| *v = Activation::Logistic.apply(*v)),
-            }
+            self.layer(l, woff, &a[..m], &mut state.st[l], &mut b[..n]);
             woff += n * m;
             m = n;
         }
-        let a = &bufs[n_layers % 2];
-        for i in 0..m {
-            let v = a[i] * self.out_std[i] + self.out_mean[i];
-            state.last_out[i] = v;
-            y[i] = v;
+        self.output(&bufs[n_layers % 2][..m], y, &mut state.last_out);
+    }
+
+    /// [`NetWeights::forward`] of a two-layer network of `I` inputs, `H`
+    /// hidden and `O` output neurons, with buffers of exactly those sizes
+    /// (nothing to clear): the exact-shape kernel, on the same layer code.
+    #[inline(always)]
+    fn forward_exact<const I: usize, const H: usize, const O: usize>(
+        &self,
+        state: &mut NetState<T, L, N, S>,
+        x: &[T],
+        y: &mut [T],
+    ) {
+        let mut a = [T::zero(); I];
+        let mut h = [T::zero(); H];
+        let mut o = [T::zero(); O];
+        self.normalise_into(x, &mut a);
+        let (st0, st1) = state.st.split_at_mut(1);
+        self.layer(0, 0, &a, &mut st0[0], &mut h);
+        self.layer(1, I * H, &h, &mut st1[0], &mut o);
+        self.output(&o, y, &mut state.last_out);
+    }
+
+    /// `(x − μ)/σ`, clamped to ±[`INPUT_CLAMP`], into `a` (its length).
+    #[inline(always)]
+    fn normalise_into(&self, x: &[T], a: &mut [T]) {
+        let c = T::of(INPUT_CLAMP);
+        for (i, (ai, xi)) in a.iter_mut().zip(x).enumerate() {
+            let v = (*xi - self.in_mean[i]) * self.in_inv_std[i];
+            // One test on |v| in the common case.
+            *ai = if v.abs() > c {
+                if v > T::zero() {
+                    c
+                } else {
+                    -c
+                }
+            } else {
+                v
+            };
+        }
+    }
+
+    /// Layer `l` (weights from `woff`, `inputs.len()` inputs) into `out`
+    /// (its width): weighted sums and filters first, then the activation
+    /// over the whole layer with the match outside the loop.
+    #[inline(always)]
+    fn layer(
+        &self,
+        l: usize,
+        woff: usize,
+        inputs: &[T],
+        st: &mut [[SectionState<T>; S]; N],
+        out: &mut [T],
+    ) {
+        let m = inputs.len();
+        // With one section per neuron of capacity, every layer has one.
+        let ns = if S == 1 { 1 } else { self.shapes[l].sections() };
+        for (j, o) in out.iter_mut().enumerate() {
+            let row = &self.w[woff + j * m..woff + (j + 1) * m];
+            let mut u = self.bias[l][j];
+            for i in 0..m {
+                u = u + row[i] * inputs[i];
+            }
+            let (sec, st) = (&self.sec[l][j], &mut st[j]);
+            for q in 0..ns {
+                u = sec[q].step(&mut st[q], u);
+            }
+            *o = self.slope[l][j] * u;
+        }
+        match self.shapes[l].activation {
+            Activation::Linear => {}
+            Activation::Tanh => out.iter_mut().for_each(|v| *v = v.tanh_libm()),
+            // Every value in a step is finite (inputs checked, weights
+            // and states bounded): the NaN test of `fast_tanh` is moot.
+            Activation::FastTanh => out
+                .iter_mut()
+                .for_each(|v| *v = crate::activation::fast_tanh_finite(*v)),
+            Activation::Logistic => out
+                .iter_mut()
+                .for_each(|v| *v = Activation::Logistic.apply(*v)),
+        }
+    }
+
+    /// `y = a·σ + μ` (physical units), remembered as the last output.
+    #[inline(always)]
+    fn output(&self, a: &[T], y: &mut [T], last: &mut [T; N]) {
+        for (i, (yi, ai)) in y.iter_mut().zip(a).enumerate() {
+            let v = *ai * self.out_std[i] + self.out_mean[i];
+            last[i] = v;
+            *yi = v;
         }
     }
 

@@ -98,17 +98,29 @@ pub struct SsParts<T, const NX: usize, const NU: usize, const H: usize, const H2
     pub x_std: [T; NX],
     /// `1 / x_std`, rounded as the loader rounds it.
     pub x_inv: [T; NX],
+    /// The state's bounds `μ_x ∓ STATE_SIGMAS·σ_x`, rounded as the loader
+    /// rounds them.
+    pub x_lo: [T; NX],
+    /// See `x_lo`.
+    pub x_hi: [T; NX],
     pub u_mean: [T; NU],
     pub u_std: [T; NU],
     /// `1 / u_std`, rounded as the loader rounds it.
     pub u_inv: [T; NU],
     pub scale: [T; NX],
-    pub w1x: [[T; NX]; H],
-    pub w1u: [[T; NU]; H],
+    /// `W₁`'s state part by columns: `w1x[i][j]` weighs state `i` into
+    /// neuron `j` (column-major, so that a step streams it).
+    pub w1x: [[T; H]; NX],
+    /// `W₁`'s input part by columns: `w1u[i][j]` weighs input `i` into
+    /// neuron `j`.
+    pub w1u: [[T; H]; NU],
     pub b1: [T; H],
-    pub w12: [[T; H]; H2],
+    /// `W₁₂` by columns: `w12[i][j]` weighs first-layer neuron `i` into
+    /// second-layer neuron `j`.
+    pub w12: [[T; H2]; H],
     pub b12: [T; H2],
-    pub w2: [[T; H]; NX],
+    /// `W₂` by columns: `w2[j][i]` weighs hidden neuron `j` into state `i`.
+    pub w2: [[T; NX]; H],
     pub b2: [T; NX],
 }
 
@@ -127,16 +139,18 @@ pub struct StateSpace<T, const NX: usize, const NU: usize, const H: usize, const
     x_mean: [T; NX],
     x_std: [T; NX],
     x_inv: [T; NX],
+    x_lo: [T; NX],
+    x_hi: [T; NX],
     u_mean: [T; NU],
     u_std: [T; NU],
     u_inv: [T; NU],
     scale: [T; NX],
-    w1x: [[T; NX]; H],
-    w1u: [[T; NU]; H],
+    w1x: [[T; H]; NX],
+    w1u: [[T; H]; NU],
     b1: [T; H],
-    w12: [[T; H]; H2],
+    w12: [[T; H2]; H],
     b12: [T; H2],
-    w2: [[T; H]; NX],
+    w2: [[T; NX]; H],
     b2: [T; NX],
     x: [T; NX],
 }
@@ -172,16 +186,18 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             x_mean: [z; NX],
             x_std: [T::one(); NX],
             x_inv: [T::one(); NX],
+            x_lo: [-T::of(STATE_SIGMAS); NX],
+            x_hi: [T::of(STATE_SIGMAS); NX],
             u_mean: [z; NU],
             u_std: [T::one(); NU],
             u_inv: [T::one(); NU],
             scale: [z; NX],
-            w1x: [[z; NX]; H],
-            w1u: [[z; NU]; H],
+            w1x: [[z; H]; NX],
+            w1u: [[z; H]; NU],
             b1: [z; H],
-            w12: [[z; H]; H2],
+            w12: [[z; H2]; H],
             b12: [z; H2],
-            w2: [[z; H]; NX],
+            w2: [[z; NX]; H],
             b2: [z; NX],
             x: [z; NX],
         }
@@ -224,6 +240,11 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             m.x_std[i] = s;
             m.x_inv[i] = T::one() / s;
         }
+        let sig = T::of(STATE_SIGMAS);
+        for i in 0..nx {
+            m.x_lo[i] = m.x_mean[i] - sig * m.x_std[i];
+            m.x_hi[i] = m.x_mean[i] + sig * m.x_std[i];
+        }
         for i in 0..nu {
             m.u_mean[i] = take();
         }
@@ -237,10 +258,10 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         }
         for j in 0..h {
             for i in 0..nx {
-                m.w1x[j][i] = take();
+                m.w1x[i][j] = take();
             }
             for i in 0..nu {
-                m.w1u[j][i] = take();
+                m.w1u[i][j] = take();
             }
         }
         for j in 0..h {
@@ -248,7 +269,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         }
         for j in 0..h2 {
             for i in 0..h {
-                m.w12[j][i] = take();
+                m.w12[i][j] = take();
             }
         }
         for j in 0..h2 {
@@ -257,7 +278,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         let last = if h2 == 0 { h } else { h2 };
         for i in 0..nx {
             for j in 0..last {
-                m.w2[i][j] = take();
+                m.w2[j][i] = take();
             }
         }
         for i in 0..nx {
@@ -354,18 +375,17 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             .chain(&self.u_mean[..nu])
             .chain(&self.u_std[..nu])
             .chain(&self.scale[..nx])
-            .chain(
-                self.w1x[..h]
-                    .iter()
-                    .zip(&self.w1u[..h])
-                    .flat_map(move |(a, b)| a[..nx].iter().chain(&b[..nu])),
-            )
-            .chain(&self.b1[..h])
-            .chain(self.w12[..h2].iter().flat_map(move |r| &r[..h]))
-            .chain(&self.b12[..h2])
-            .chain(self.w2[..nx].iter().flat_map(move |r| &r[..last]))
-            .chain(&self.b2[..nx])
             .copied()
+            .chain((0..h).flat_map(move |j| {
+                (0..nx)
+                    .map(move |i| self.w1x[i][j])
+                    .chain((0..nu).map(move |i| self.w1u[i][j]))
+            }))
+            .chain(self.b1[..h].iter().copied())
+            .chain((0..h2).flat_map(move |j| (0..h).map(move |i| self.w12[i][j])))
+            .chain(self.b12[..h2].iter().copied())
+            .chain((0..nx).flat_map(move |i| (0..last).map(move |j| self.w2[j][i])))
+            .chain(self.b2[..nx].iter().copied())
     }
 
     /// Checks everything [`StateSpace::from_flat`] checks, and that the
@@ -373,8 +393,12 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     /// compile time with [`StateSpace::from_parts`], before it is used.
     pub fn validate(&self) -> Result<(), NetError> {
         Self::check(self.shape(), self.dt, self.flat(), self.param_count())?;
+        let sig = T::of(STATE_SIGMAS);
         for i in 0..self.nx {
-            if self.x_inv[i] != T::one() / self.x_std[i] {
+            if self.x_inv[i] != T::one() / self.x_std[i]
+                || self.x_lo[i] != self.x_mean[i] - sig * self.x_std[i]
+                || self.x_hi[i] != self.x_mean[i] + sig * self.x_std[i]
+            {
                 return Err(NetError::BadScale { index: self.nx + i });
             }
         }
@@ -429,6 +453,8 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             x_mean: p.x_mean,
             x_std: p.x_std,
             x_inv: p.x_inv,
+            x_lo: p.x_lo,
+            x_hi: p.x_hi,
             u_mean: p.u_mean,
             u_std: p.u_std,
             u_inv: p.u_inv,
@@ -452,6 +478,8 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             x_mean: self.x_mean,
             x_std: self.x_std,
             x_inv: self.x_inv,
+            x_lo: self.x_lo,
+            x_hi: self.x_hi,
             u_mean: self.u_mean,
             u_std: self.u_std,
             u_inv: self.u_inv,
@@ -469,35 +497,13 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     /// Writes the runtime parameters in the [`StateSpace::from_flat`] layout;
     /// returns how many, or `None` if `out` is too short.
     pub fn to_flat(&self, out: &mut [T]) -> Option<usize> {
-        let (nx, nu, h, h2) = (self.nx, self.nu, self.h, self.h2);
         let count = self.param_count();
         if out.len() < count {
             return None;
         }
-        let mut k = 0;
-        let mut put = |v: T| {
-            out[k] = v;
-            k += 1;
-        };
-        self.x_mean[..nx].iter().for_each(|v| put(*v));
-        self.x_std[..nx].iter().for_each(|v| put(*v));
-        self.u_mean[..nu].iter().for_each(|v| put(*v));
-        self.u_std[..nu].iter().for_each(|v| put(*v));
-        self.scale[..nx].iter().for_each(|v| put(*v));
-        for j in 0..h {
-            self.w1x[j][..nx].iter().for_each(|v| put(*v));
-            self.w1u[j][..nu].iter().for_each(|v| put(*v));
+        for (o, v) in out.iter_mut().zip(self.flat()) {
+            *o = v;
         }
-        self.b1[..h].iter().for_each(|v| put(*v));
-        for j in 0..h2 {
-            self.w12[j][..h].iter().for_each(|v| put(*v));
-        }
-        self.b12[..h2].iter().for_each(|v| put(*v));
-        let last = if h2 == 0 { h } else { h2 };
-        for i in 0..nx {
-            self.w2[i][..last].iter().for_each(|v| put(*v));
-        }
-        self.b2[..nx].iter().for_each(|v| put(*v));
         Some(count)
     }
 
@@ -536,12 +542,8 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
 
     #[inline(always)]
     fn clamp_n(&self, x: &mut [T; NX], nx: usize) {
-        let s = T::of(STATE_SIGMAS);
         for i in 0..nx {
-            let (lo, hi) = (
-                self.x_mean[i] - s * self.x_std[i],
-                self.x_mean[i] + s * self.x_std[i],
-            );
+            let (lo, hi) = (self.x_lo[i], self.x_hi[i]);
             let v = x[i];
             x[i] = if v > hi {
                 hi
@@ -814,40 +816,65 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
                 v
             };
         }
-        for j in 0..h {
-            let mut a = self.b1[j];
-            let (wx, wu) = (&self.w1x[j], &self.w1u[j]);
-            for i in 0..nx {
-                a = a + wx[i] * xn[i];
-            }
-            for i in 0..nu {
-                a = a + wu[i] * un[i];
-            }
-            hid[j] = a;
-        }
+        // Column by column, in blocks of neurons whose sums stay in
+        // registers; each neuron still adds its terms in row order
+        // (states, then inputs), so the bits are those of a row-by-row
+        // product.
+        dense(
+            hid,
+            &self.b1,
+            h,
+            &[(&self.w1x[..], &xn[..nx]), (&self.w1u[..], &un[..nu])],
+        );
         self.activate(&mut hid[..h], d1);
-        for j in 0..h2 {
-            let mut a = self.b12[j];
-            let w = &self.w12[j];
-            for i in 0..h {
-                a = a + w[i] * hid[i];
-            }
-            hid2[j] = a;
+        if h2 > 0 {
+            dense(hid2, &self.b12, h2, &[(&self.w12[..], &hid[..h])]);
+            self.activate(&mut hid2[..h2], d2);
         }
-        self.activate(&mut hid2[..h2], d2);
         let (z, last): (&[T], usize) = if h2 == 0 {
             (&hid[..], h)
         } else {
             (&hid2[..], h2)
         };
+        let mut d = [T::zero(); NX];
+        dense(&mut d, &self.b2, nx, &[(&self.w2[..], &z[..last])]);
         for i in 0..nx {
-            let mut d = self.b2[i];
-            let w = &self.w2[i];
-            for j in 0..last {
-                d = d + w[j] * z[j];
-            }
-            x[i] = x[i] + self.dt * self.scale[i] * d;
+            x[i] = x[i] + self.dt * self.scale[i] * d[i];
         }
         self.clamp_n(x, nx);
+    }
+}
+
+/// Neurons per block of [`dense`]: their sums stay in registers.
+const BLOCK: usize = 16;
+
+/// `out[j] = bias[j] + Σ over the parts, over i, cols[i][j]·v[i]` for
+/// `j < n`, the terms added in the order of the parts and of `i` (so the
+/// result is bit for bit a row-by-row product), computed column by column
+/// in blocks of [`BLOCK`] neurons: each weight is loaded once, the inputs
+/// once per block. With constant `n` and input lengths (an exact-shape
+/// kernel) the compiler unrolls it all.
+#[inline(always)]
+fn dense<T: Real, const M: usize>(
+    out: &mut [T; M],
+    bias: &[T; M],
+    n: usize,
+    parts: &[(&[[T; M]], &[T])],
+) {
+    let mut j0 = 0;
+    while j0 < n {
+        let w = if n - j0 < BLOCK { n - j0 } else { BLOCK };
+        let mut acc = [T::zero(); BLOCK];
+        acc[..w].copy_from_slice(&bias[j0..j0 + w]);
+        for (cols, v) in parts {
+            for (col, &x) in cols.iter().zip(v.iter()) {
+                let c = &col[j0..j0 + w];
+                for k in 0..w {
+                    acc[k] = acc[k] + c[k] * x;
+                }
+            }
+        }
+        out[j0..j0 + w].copy_from_slice(&acc[..w]);
+        j0 += w;
     }
 }

@@ -879,7 +879,7 @@ mod tests {
             include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt"),
         );
         let mut p = storage.state_space.parts();
-        p.w1x[4][1] = f32::INFINITY;
+        p.w1x[1][4] = f32::INFINITY;
         let bad_ss = SsNet::from_parts(p).unwrap();
         for weights in [
             WeightsRef::Network(&nan),
