@@ -90,6 +90,15 @@ fn main() {
         .unwrap_or(false)
     {
         println!("cargo:rustc-link-arg-bins=-Tlink.x");
+        if env::var_os("CARGO_FEATURE_DEFMT").is_some() {
+            println!("cargo:rustc-link-arg-bins=-Tdefmt.x");
+            // The image logs at info (defmt's default is errors only);
+            // DEFMT_LOG overrides it.
+            println!("cargo:rerun-if-env-changed=DEFMT_LOG");
+            if env::var_os("DEFMT_LOG").is_none() {
+                println!("cargo:rustc-env=DEFMT_LOG=info");
+            }
+        }
     }
 }
 

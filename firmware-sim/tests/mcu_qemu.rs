@@ -213,3 +213,100 @@ fn mcu_image_refuses_a_corrupted_model_at_build_and_an_unsuitable_one_at_boot() 
     assert_eq!(out.status.code(), Some(1), "{text}");
     assert!(text.contains("MODEL INVALID for the controller"), "{text}");
 }
+
+#[test]
+#[ignore = "needs qemu-system-arm, the thumbv7em-none-eabihf target and defmt-print; .ci/run runs it with --ignored"]
+fn defmt_image_logs_the_models_and_health_lines_the_host_computes() {
+    require_tools();
+    if Command::new("defmt-print")
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        panic!("cannot run the defmt MCU test: defmt-print is not installed (cargo install defmt-print --locked)");
+    }
+    let ws = workspace();
+    let target = ws.join("target/mcu-defmt");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let st = Command::new(cargo)
+        .current_dir(&ws)
+        .args([
+            "build",
+            "-q",
+            "-p",
+            "mcu",
+            "--profile",
+            "mcu",
+            "--target",
+            "thumbv7em-none-eabihf",
+            "--features",
+            "defmt",
+        ])
+        .env("CARGO_TARGET_DIR", &target)
+        .env_remove("DEFMT_LOG")
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let elf = target.join("thumbv7em-none-eabihf/mcu/mcu");
+    let out = run_qemu(&elf, 120);
+    assert!(out.status.success(), "{:?}", out.status);
+    let mut dec = Command::new("defmt-print")
+        .arg("-e")
+        .arg(&elf)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    use std::io::Write as _;
+    dec.stdin.take().unwrap().write_all(&out.stdout).unwrap();
+    let text = String::from_utf8(dec.wait_with_output().unwrap().stdout).unwrap();
+    assert!(text.contains("boot: network v2, 316 params"), "{text}");
+    assert!(
+        text.contains("inputs [tau_x, tau_z, tau_n] in [N, N, N·m]"),
+        "{text}"
+    );
+    assert!(text.lines().any(|l| l.ends_with("DONE")), "{text}");
+    // Every health line's velocity is the host's, to the bit (defmt prints
+    // the shortest decimal that reads back as the same f32).
+    for (tag, file) in [
+        ("network", "zak110.rvnt"),
+        ("state-space", "zak110_ss.rvnt"),
+    ] {
+        let model = std::fs::read(ws.join("firmware-sim/models").join(file)).unwrap();
+        let mut storage = Box::new(onboard::ModelStorage::placeholder());
+        let mut ctl = Controller::new(Config::ZAK110, &mut storage, &model);
+        let mut lines = 0;
+        for k in 0..selftest::TICKS {
+            let (s, sensors) = selftest::inputs(k);
+            let o = ctl.tick(&s, &sensors);
+            if (k + 1) % 100 != 0 {
+                continue;
+            }
+            let head = format!("health {tag} tick {}:", k + 1);
+            let line = text
+                .lines()
+                .find(|l| l.contains(&head))
+                .unwrap_or_else(|| panic!("no {head}\n{text}"));
+            let uvw: Vec<f32> = line
+                .split("u v w ")
+                .nth(1)
+                .unwrap()
+                .split(" m/s")
+                .next()
+                .unwrap()
+                .split_whitespace()
+                .map(|v| v.parse().unwrap())
+                .collect();
+            assert_eq!(
+                uvw.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                o.estimate.nu[..3]
+                    .iter()
+                    .map(|v| v.to_bits())
+                    .collect::<Vec<_>>(),
+                "{line}"
+            );
+            lines += 1;
+        }
+        assert_eq!(lines, 6);
+    }
+}

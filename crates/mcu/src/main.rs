@@ -33,10 +33,13 @@ mod image {
     // symbols: the only unsafe code in the project, confined here.
     #![allow(unsafe_code)]
 
+    #[cfg(not(feature = "defmt"))]
     use core::fmt::Write as _;
     use core::panic::PanicInfo;
     use cortex_m_rt::entry;
-    use cortex_m_semihosting::{debug, hio};
+    use cortex_m_semihosting::debug;
+    #[cfg(not(feature = "defmt"))]
+    use cortex_m_semihosting::hio;
     use onboard::{selftest, Config, Controller, ModelRef, WeightsRef};
 
     /// The model files as `NetParts` / `SsParts` constants, with their
@@ -177,6 +180,7 @@ mod image {
         loop {}
     }
 
+    #[cfg(not(feature = "defmt"))]
     #[entry]
     fn main() -> ! {
         paint_stack();
@@ -276,6 +280,7 @@ mod image {
 
     /// The self-test sequence through `ctl`, one `tag` line per tick; tick
     /// 10 between the markers.
+    #[cfg(not(feature = "defmt"))]
     fn run(
         ctl: &mut Controller<Exact>,
         out: &mut hio::HostStream,
@@ -302,11 +307,123 @@ mod image {
         }
     }
 
+    #[cfg(not(feature = "defmt"))]
     #[panic_handler]
     fn panic(info: &PanicInfo) -> ! {
         if let Ok(mut out) = hio::hstdout() {
             let _ = writeln!(out, "PANIC at {:?}", info.location().map(|l| l.line()));
         }
+        exit(false)
+    }
+
+    // The defmt image: the same models and self-test, logged as defmt
+    // frames over semihosting (no text, which would corrupt the frames).
+    #[cfg(feature = "defmt")]
+    use defmt_semihosting as _;
+
+    #[cfg(feature = "defmt")]
+    #[entry]
+    fn main() -> ! {
+        paint_stack();
+        if let Err(e) = NET.validate() {
+            defmt::error!("network invalid: {}", e);
+            exit(false);
+        }
+        if let Err(e) = SS.validate() {
+            defmt::error!("state-space model invalid: {}", e);
+            exit(false);
+        }
+        let s = SS.shape();
+        defmt::info!(
+            "boot: network v{=u16}, {=usize} params ({=usize} B file), {=usize} -> {=usize} -> {=usize}, sample time {=f32} s",
+            models::NET_VERSION,
+            models::NET_PARAMS,
+            models::NET_FILE_BYTES,
+            models::NET_I,
+            models::NET_H,
+            models::NET_O,
+            models::NET_SAMPLE_TIME
+        );
+        defmt::info!(
+            "boot: network inputs {=[?]} in {=[?]}, outputs {=[?]}",
+            models::NET_INPUTS,
+            models::NET_INPUT_UNITS,
+            models::NET_OUTPUTS
+        );
+        defmt::info!(
+            "boot: state-space v{=u16}, {=usize} params ({=usize} B file), shape {}, sample time {=f32} s",
+            models::SS_VERSION,
+            models::SS_PARAMS,
+            models::SS_FILE_BYTES,
+            s,
+            models::SS_SAMPLE_TIME
+        );
+        defmt::info!(
+            "boot: state-space inputs {=[?]} in {=[?]}, outputs {=[?]}",
+            models::SS_INPUTS,
+            models::SS_INPUT_UNITS,
+            models::SS_OUTPUTS
+        );
+        for (tag, weights, inputs, outputs) in [
+            (
+                "network",
+                WeightsRef::Network(&NET),
+                &models::NET_INPUTS[..],
+                &models::NET_OUTPUTS[..],
+            ),
+            (
+                "state-space",
+                WeightsRef::StateSpace(&SS),
+                &models::SS_INPUTS[..],
+                &models::SS_OUTPUTS[..],
+            ),
+        ] {
+            let mut ctl = Controller::<Exact>::with_kernels(
+                Config::ZAK110,
+                ModelRef {
+                    weights,
+                    inputs,
+                    outputs,
+                },
+            );
+            if !ctl.has_model() {
+                defmt::error!("{=str} model invalid for the controller", tag);
+                exit(false);
+            }
+            for k in 0..selftest::TICKS {
+                let (sticks, sensors) = selftest::inputs(k);
+                let o = ctl.tick(&sticks, &sensors);
+                if (k + 1) % HEALTH_EVERY == 0 {
+                    let (e, p) = (&o.estimate.nu, &o.estimate.position);
+                    defmt::info!(
+                        "health {=str} tick {=usize}: tau {=[?]} N, u v w {=f32} {=f32} {=f32} m/s, position {=f32} {=f32} {=f32} m, flags {=u16:#06x}",
+                        tag,
+                        k + 1,
+                        o.tau[..],
+                        e[0],
+                        e[1],
+                        e[2],
+                        p[0],
+                        p[1],
+                        p[2],
+                        o.flags
+                    );
+                }
+            }
+        }
+        defmt::info!("stack high-water {=usize} B", stack_used());
+        defmt::info!("DONE");
+        exit(true)
+    }
+
+    /// A health line every this many ticks (10 s at 10 Hz).
+    #[cfg(feature = "defmt")]
+    const HEALTH_EVERY: usize = 100;
+
+    #[cfg(feature = "defmt")]
+    #[panic_handler]
+    fn panic(info: &PanicInfo) -> ! {
+        defmt::error!("panic at line {}", info.location().map(|l| l.line()));
         exit(false)
     }
 }

@@ -342,6 +342,19 @@ pub struct Controller<'n, K: Kernels = Generic> {
     dvl_offset: [f32; 3],
 }
 
+/// `v` limited to ±|l| (±0 for a NaN limit). Unlike `f32::clamp`, it
+/// cannot panic on a configuration whose limit is negative or NaN.
+fn within(v: f32, l: f32) -> f32 {
+    let l = if l.is_nan() { 0.0 } else { libm::fabsf(l) };
+    if v > l {
+        l
+    } else if v < -l {
+        -l
+    } else {
+        v
+    }
+}
+
 /// An angle wrapped to [−π, π).
 pub fn wrap_pi(a: f32) -> f32 {
     let two_pi = 2.0 * core::f32::consts::PI;
@@ -573,8 +586,10 @@ impl<'n, K: Kernels> Controller<'n, K> {
                 if y == 0.0 {
                     let r = *self.heading_ref.get_or_insert(psi);
                     let e = wrap_pi(r - psi);
-                    target = (c.heading_kp * e - c.heading_kd * self.est.nu[5])
-                        .clamp(-c.tau_max[2], c.tau_max[2]);
+                    target = within(
+                        c.heading_kp * e - c.heading_kd * self.est.nu[5],
+                        c.tau_max[2],
+                    );
                 } else {
                     self.heading_ref = None;
                 }
@@ -735,7 +750,7 @@ impl<'n, K: Kernels> Controller<'n, K> {
                 if !(libm::fabsf(*v) <= lim(i)) {
                     fl |= flags::ESTIMATOR_SATURATED;
                     *v = if v.is_finite() {
-                        v.clamp(-lim(i), lim(i))
+                        within(*v, lim(i))
                     } else {
                         0.0
                     };
@@ -746,7 +761,7 @@ impl<'n, K: Kernels> Controller<'n, K> {
             for (i, v) in y.iter_mut().enumerate() {
                 if !(libm::fabsf(*v) <= lim(i)) {
                     fl |= flags::ESTIMATOR_SATURATED;
-                    *v = v.clamp(-lim(i), lim(i));
+                    *v = within(*v, lim(i));
                 }
             }
         }
@@ -823,6 +838,28 @@ mod tests {
     use super::*;
 
     const MODEL: &[u8] = include_bytes!("../../dynnet/tests/fixtures/reference.rvnt");
+
+    /// A configuration with negative or NaN limits is odd but not a
+    /// panic (`f32::clamp` would panic on it).
+    #[test]
+    fn odd_limits_in_the_configuration_do_not_panic() {
+        let ss_file: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
+        for file in [MODEL, ss_file] {
+            for bad in [-1.0f32, f32::NAN] {
+                let mut config = Config::ZAK110;
+                config.max_speed = bad;
+                config.max_rate = bad;
+                config.tau_max = [bad; 3];
+                let mut storage = ModelStorage::placeholder();
+                let mut c = Controller::new(config, &mut storage, file);
+                for k in 0..100 {
+                    let (sticks, sensors) = selftest::inputs(k);
+                    let o = c.tick(&sticks, &sensors);
+                    assert!(o.estimate.nu.iter().all(|v| !v.is_infinite()));
+                }
+            }
+        }
+    }
 
     /// Weights built from their parts (as the MCU's build script does)
     /// fly exactly as the model file they came from, for both kinds; a
