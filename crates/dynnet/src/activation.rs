@@ -122,6 +122,21 @@ pub(crate) fn fast_tanh_finite<T: Real>(x: T) -> T {
     n / d
 }
 
+/// [`fast_tanh_finite`] over a layer, two at a time (the loop overhead
+/// halved; each value computed exactly as alone).
+#[inline(always)]
+pub(crate) fn fast_tanh_layer<T: Real>(z: &mut [T]) {
+    let mut pairs = z.chunks_exact_mut(2);
+    for p in &mut pairs {
+        let (a, b) = (fast_tanh_finite(p[0]), fast_tanh_finite(p[1]));
+        p[0] = a;
+        p[1] = b;
+    }
+    for v in pairs.into_remainder() {
+        *v = fast_tanh_finite(*v);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

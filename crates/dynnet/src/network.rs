@@ -1056,9 +1056,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
             Activation::Tanh => out.iter_mut().for_each(|v| *v = v.tanh_libm()),
             // Every value in a step is finite (inputs checked, weights
             // and states bounded): the NaN test of `fast_tanh` is moot.
-            Activation::FastTanh => out
-                .iter_mut()
-                .for_each(|v| *v = crate::activation::fast_tanh_finite(*v)),
+            Activation::FastTanh => crate::activation::fast_tanh_layer(out),
             Activation::Logistic => out
                 .iter_mut()
                 .for_each(|v| *v = Activation::Logistic.apply(*v)),

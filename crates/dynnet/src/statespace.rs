@@ -19,7 +19,7 @@
 //! `f32`/`f64`, non-finite inputs rejected, and the state is kept within
 //! `μ_x ± STATE_SIGMAS·σ_x`, so it can never diverge to infinity.
 
-use crate::activation::{fast_tanh_finite, Activation};
+use crate::activation::{fast_tanh_layer, Activation};
 use crate::network::{NetError, StepError, INPUT_CLAMP, PARAM_LIMIT, SCALE_LIMIT};
 use crate::real::Real;
 
@@ -764,7 +764,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         // Pre-activations are finite (bounded state, clamped inputs,
         // bounded weights): the NaN test of `fast_tanh` is moot.
         match self.act {
-            Activation::FastTanh => z.iter_mut().for_each(|v| *v = fast_tanh_finite(*v)),
+            Activation::FastTanh => fast_tanh_layer(z),
             _ => z.iter_mut().for_each(|v| *v = v.tanh_libm()),
         }
     }
