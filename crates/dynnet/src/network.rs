@@ -1174,6 +1174,12 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         &self.state
     }
 
+    /// Puts the network back into a memory saved with [`Network::state`]
+    /// (a trainer's checkpoint).
+    pub fn restore_state(&mut self, state: &NetState<T, L, N, S>) {
+        self.state.clone_from(state);
+    }
+
     /// Writes the runtime parameters ([`NetWeights::to_flat`]).
     pub fn to_flat(&self, out: &mut [T]) -> Option<usize> {
         self.weights.to_flat(out)

@@ -100,6 +100,12 @@ pub enum Attitude {
     Euler,
 }
 
+/// Most trainable parameters for which dense BFGS is the default (its
+/// P×P inverse-Hessian is 32 MB at 2,000 parameters).
+pub const DENSE_BFGS_MAX: usize = 2000;
+/// Correction pairs of the default L-BFGS.
+pub const LBFGS_PAIRS: usize = 20;
+
 /// Architecture and solver options.
 #[derive(Debug, Clone, clap::Args)]
 pub struct NetArgs {
@@ -150,6 +156,8 @@ pub struct NetArgs {
     pub patience: Option<usize>,
     /// Use L-BFGS with this many correction pairs instead of dense BFGS
     /// (for large networks: O(m·P) instead of O(P²) per iteration).
+    /// Default: dense BFGS up to 2,000 trainable parameters, L-BFGS with 20
+    /// pairs above (the dense matrix of 5,448 parameters alone is 237 MB).
     #[arg(long, value_name = "M")]
     pub lbfgs: Option<usize>,
     /// Seeded random restarts (seed, seed+1, …); the best on validation is kept.
@@ -288,13 +296,34 @@ impl NetArgs {
         }
     }
 
-    pub(crate) fn options(&self, arch: &Arch, seqs: &[Sequence]) -> TrainOptions {
-        self.options_for(&format!("{arch:?}"), seqs)
+    pub(crate) fn options(&self, arch: &Arch, seqs: &[Sequence], n_params: usize) -> TrainOptions {
+        self.options_for(&format!("{arch:?}"), seqs, n_params)
+    }
+
+    /// The optimiser for `n_params` trainable parameters: `--lbfgs M`, or
+    /// dense BFGS up to [`DENSE_BFGS_MAX`] parameters and L-BFGS above.
+    pub(crate) fn method(&self, n_params: usize) -> Method {
+        match self.lbfgs {
+            Some(m) => Method::Lbfgs(m),
+            None if n_params > DENSE_BFGS_MAX => Method::Lbfgs(LBFGS_PAIRS),
+            None => Method::Bfgs,
+        }
     }
 
     /// Options with a fingerprint of the data, `model` (a description of
     /// the architecture) and the options that change the iterates.
-    pub(crate) fn options_for(&self, model: &str, seqs: &[Sequence]) -> TrainOptions {
+    pub(crate) fn options_for(
+        &self,
+        model: &str,
+        seqs: &[Sequence],
+        n_params: usize,
+    ) -> TrainOptions {
+        let method = self.method(n_params);
+        if self.lbfgs.is_none() && method != Method::Bfgs {
+            eprintln!(
+                "note: {n_params} parameters: L-BFGS with {LBFGS_PAIRS} pairs (dense BFGS above {DENSE_BFGS_MAX} parameters would need a {n_params}×{n_params} matrix; --lbfgs M chooses)"
+            );
+        }
         // FNV-1a over the data bits, the architecture and the options that
         // change the iterates: a checkpoint only resumes the same problem.
         let mut h: u64 = 0xcbf29ce484222325;
@@ -313,12 +342,12 @@ impl NetArgs {
         }
         eat(format!(
             "{model}{}{:?}{}{}{}",
-            self.seed, self.lbfgs, self.scaled_start, self.burn_in, self.restarts
+            self.seed, method, self.scaled_start, self.burn_in, self.restarts
         )
         .as_bytes());
         TrainOptions {
             settings: self.settings(),
-            method: self.lbfgs.map(Method::Lbfgs).unwrap_or(Method::Bfgs),
+            method,
             seed: self.seed,
             patience: self.patience(),
             restarts: self.restarts.max(1),
@@ -608,6 +637,35 @@ mod tests {
     struct Cli {
         #[command(flatten)]
         train: TrainArgs,
+    }
+
+    #[test]
+    fn large_models_default_to_lbfgs_and_the_activation_defaults_per_family() {
+        let c = Cli::try_parse_from(["train", "--data", "x.csv", "--out", "m.rvnt"]).unwrap();
+        let net = &c.train.net;
+        assert_eq!(net.method(648), Method::Bfgs);
+        assert_eq!(net.method(DENSE_BFGS_MAX), Method::Bfgs);
+        assert_eq!(net.method(5448), Method::Lbfgs(LBFGS_PAIRS));
+        assert_eq!(net.hidden_activation(), Activation::FastTanh);
+        let ss = NetArgs {
+            state_space: true,
+            ..net.clone()
+        };
+        assert_eq!(ss.hidden_activation(), Activation::Tanh);
+        let c = Cli::try_parse_from([
+            "train",
+            "--data",
+            "x.csv",
+            "--out",
+            "m.rvnt",
+            "--lbfgs",
+            "5",
+            "--activation",
+            "tanh",
+        ])
+        .unwrap();
+        assert_eq!(c.train.net.method(100), Method::Lbfgs(5));
+        assert_eq!(c.train.net.hidden_activation(), Activation::Tanh);
     }
 
     #[test]

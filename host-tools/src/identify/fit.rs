@@ -63,7 +63,7 @@ pub(crate) fn fit_and_score(
         pr.seqs.iter().map(|s| s.x.len()).sum::<usize>()
     );
     let mut progress = Progress::new((net.iters() * net.restarts.max(1)) as u64, "train");
-    let opts = net.options(&pr.arch, &pr.seqs);
+    let opts = net.options(&pr.arch, &pr.seqs, pr.n_params());
     let (theta, report) = train(&mut pr, val.as_ref(), &opts, None, &mut progress)?;
     eprintln!("{}", report.summary());
     let p = pr.runtime(&theta);
@@ -335,6 +335,7 @@ pub(crate) fn fit_state_space(
             pr.activation
         ),
         &[train_seqs, val_seqs].concat(),
+        pr.n_params(),
     );
     let mut progress = Progress::new(
         (net.iters() * windows.len() * net.restarts.max(1)) as u64,
