@@ -16,6 +16,10 @@ use rayon::prelude::*;
 /// Host capacity: up to [`MAX_STATES`] states, 8 inputs, 64 hidden neurons.
 pub type HostStateSpace = dynnet::HostStateSpace<f64>;
 
+/// Default [`StateProblem::segment`]: 16,384 steps (27 min at 10 Hz; about
+/// 10 MB of internals for 32 hidden neurons).
+pub const SEGMENT: usize = 16_384;
+
 /// Most states of a host state-space model.
 pub const MAX_STATES: usize = 12;
 
@@ -52,6 +56,10 @@ pub struct StateProblem {
     pub seqs: Vec<StateSequence>,
     /// Window length in samples (the whole sequence if longer).
     pub window: usize,
+    /// Steps per segment of the back-propagation through a window: longer
+    /// windows keep one state per segment and re-run one segment at a time
+    /// (the same bits; memory one segment's internals, not the window's).
+    pub segment: usize,
     /// The training schedule: window lengths in seconds, one stage each
     /// (≥ 1e9 s: the whole sequence). Empty: one stage at `window`.
     pub schedule: Vec<f64>,
@@ -118,6 +126,7 @@ impl StateProblem {
             h2: 0,
             n_out,
             activation: dynnet::Activation::Tanh,
+            segment: SEGMENT,
             dt,
             fixed,
             seqs,
@@ -359,9 +368,9 @@ impl StateProblem {
         buf: &mut Buffers,
     ) -> f64 {
         let bounds = &self.bounds;
-        // The target of state q at window sample i + 1 (measured sample k).
-        let target = |states: &[f64], i: usize, k: usize, q: usize| -> f64 {
-            let v = states[(i + 1) * self.nx + q];
+        // The target of state q whose value is `x[q]` at measured sample k.
+        let target = |x: &[f64], q: usize, k: usize| -> f64 {
+            let v = x[q];
             if hinge {
                 v.clamp(bounds[q].0, bounds[q].1)
             } else {
@@ -387,35 +396,25 @@ impl StateProblem {
         if model.set_state(&s.x[a]).is_err() {
             return f64::INFINITY;
         }
-        let states = &mut buf.states;
-        let hids = &mut buf.hids;
-        let hids2 = &mut buf.hids2;
-        let ders = &mut buf.ders;
-        let ders2 = &mut buf.ders2;
-        states.clear();
-        hids.clear();
-        hids2.clear();
-        ders.clear();
-        ders2.clear();
-        for k in a..b {
-            states.extend_from_slice(model.state());
-            if k + 1 < b {
-                if model
-                    .step_hidden(&s.u[k], &mut y[..self.n_out], &mut hidden)
-                    .is_err()
-                {
-                    return f64::INFINITY;
-                }
-                hids.extend_from_slice(&hidden.z1[..h]);
-                hids2.extend_from_slice(&hidden.z2[..h2]);
-                ders.extend_from_slice(&hidden.d1[..h]);
-                ders2.extend_from_slice(&hidden.d2[..h2]);
-            }
-        }
+        // Forward: the error of the free run, one step at a time, and the
+        // state at the start of every segment of the backward pass.
+        let steps = len - 1;
+        let nseg = steps.div_ceil(self.segment.max(1));
+        let seg = self.segment.max(1);
+        let checkpoints = &mut buf.checkpoints;
+        checkpoints.clear();
         let mut sse = 0.0;
-        for (i, k) in (a + 1..b).enumerate() {
+        let mut here = [0.0; MAX_STATES];
+        for (i, k) in (a..b - 1).enumerate() {
+            if !g.is_empty() && i % seg == 0 {
+                checkpoints.extend_from_slice(model.state());
+            }
+            if model.step(&s.u[k], &mut y[..self.n_out]).is_err() {
+                return f64::INFINITY;
+            }
+            here[..nx].copy_from_slice(model.state());
             for q in 0..nx {
-                let e = (states[(i + 1) * nx + q] - target(states, i, k, q)) / xs[q];
+                let e = (here[q] - target(&here[..nx], q, k + 1)) / xs[q];
                 sse += e * e;
             }
         }
@@ -429,65 +428,104 @@ impl StateProblem {
         let mut dd = [0.0f64; MAX_STATES];
         let mut da = [0.0f64; 64];
         let mut dz = [0.0f64; 64];
-        for i in (0..len - 1).rev() {
-            // Adjoint of x̂(i+1): its own error plus what flows back.
-            let k = a + i + 1;
-            for q in 0..nx {
-                lam[q] +=
-                    (states[(i + 1) * nx + q] - target(states, i, k, q)) / (xs[q] * xs[q] * total);
+        let Buffers {
+            states,
+            hids,
+            hids2,
+            ders,
+            ders2,
+            checkpoints,
+        } = buf;
+        for sg in (0..nseg).rev() {
+            // Re-run the segment's steps i0..i1 from its checkpoint (the
+            // same bits as the forward pass), recording the internals.
+            let (i0, i1) = (sg * seg, ((sg + 1) * seg).min(steps));
+            if model
+                .set_state(&checkpoints[sg * nx..(sg + 1) * nx])
+                .is_err()
+            {
+                return f64::INFINITY;
             }
-            let hk = &hids[i * h..(i + 1) * h];
-            let dk = &ders[i * h..(i + 1) * h];
-            let zk = if h2 == 0 {
-                hk
-            } else {
-                &hids2[i * h2..(i + 1) * h2]
-            };
-            for q in 0..nx {
-                xn[q] = (states[i * nx + q] - xm[q]) / xs[q];
-                dd[q] = self.dt * sc[q] * lam[q];
-            }
-            for q in 0..nu {
-                un[q] = ((s.u[a + i][q] - um[q]) / us[q]).clamp(-1e3, 1e3);
-            }
-            // Output layer: d = W₂·z + b₂.
-            dz[..last].fill(0.0);
-            for q in 0..nx {
-                g[o_b2 + q] += dd[q];
-                let w2 = &theta[o_w2 + q * last..o_w2 + (q + 1) * last];
-                let g2 = &mut g[o_w2 + q * last..o_w2 + (q + 1) * last];
-                for j in 0..last {
-                    g2[j] += dd[q] * zk[j];
-                    dz[j] += w2[j] * dd[q];
+            states.clear();
+            hids.clear();
+            hids2.clear();
+            ders.clear();
+            ders2.clear();
+            states.extend_from_slice(model.state());
+            for k in a + i0..a + i1 {
+                if model
+                    .step_hidden(&s.u[k], &mut y[..self.n_out], &mut hidden)
+                    .is_err()
+                {
+                    return f64::INFINITY;
                 }
+                states.extend_from_slice(model.state());
+                hids.extend_from_slice(&hidden.z1[..h]);
+                hids2.extend_from_slice(&hidden.z2[..h2]);
+                ders.extend_from_slice(&hidden.d1[..h]);
+                ders2.extend_from_slice(&hidden.d2[..h2]);
             }
-            // Second layer: z = F(W₁₂·h₁ + b₁₂), back to h₁.
-            if h2 == 0 {
-                da[..h].copy_from_slice(&dz[..h]);
-            } else {
-                da[..h].fill(0.0);
-                for j in 0..h2 {
-                    let d2 = dz[j] * ders2[i * h2 + j];
-                    g[o_b12 + j] += d2;
-                    let row = o_w12 + j * h;
-                    for m in 0..h {
-                        g[row + m] += d2 * hk[m];
-                        da[m] += theta[row + m] * d2;
-                    }
-                }
-            }
-            // First layer: h₁ = F(W₁·[x̂; û] + b₁). x̂(i+1) = x̂(i) + …:
-            // the adjoint passes to x̂(i) unchanged plus this path.
-            for j in 0..h {
-                da[j] *= dk[j];
-                g[o_b1 + j] += da[j];
-                let row = o_w1 + j * (nx + nu);
+            for i in (i0..i1).rev() {
+                // Adjoint of x̂(i+1): its own error plus what flows back.
+                let k = a + i + 1;
+                let li = i - i0;
+                let next = &states[(li + 1) * nx..(li + 2) * nx];
                 for q in 0..nx {
-                    g[row + q] += da[j] * xn[q];
-                    lam[q] += theta[row + q] * da[j] / xs[q];
+                    lam[q] += (next[q] - target(next, q, k)) / (xs[q] * xs[q] * total);
+                }
+                let hk = &hids[li * h..(li + 1) * h];
+                let dk = &ders[li * h..(li + 1) * h];
+                let zk = if h2 == 0 {
+                    hk
+                } else {
+                    &hids2[li * h2..(li + 1) * h2]
+                };
+                for q in 0..nx {
+                    xn[q] = (states[li * nx + q] - xm[q]) / xs[q];
+                    dd[q] = self.dt * sc[q] * lam[q];
                 }
                 for q in 0..nu {
-                    g[row + nx + q] += da[j] * un[q];
+                    un[q] = ((s.u[a + i][q] - um[q]) / us[q]).clamp(-1e3, 1e3);
+                }
+                // Output layer: d = W₂·z + b₂.
+                dz[..last].fill(0.0);
+                for q in 0..nx {
+                    g[o_b2 + q] += dd[q];
+                    let w2 = &theta[o_w2 + q * last..o_w2 + (q + 1) * last];
+                    let g2 = &mut g[o_w2 + q * last..o_w2 + (q + 1) * last];
+                    for j in 0..last {
+                        g2[j] += dd[q] * zk[j];
+                        dz[j] += w2[j] * dd[q];
+                    }
+                }
+                // Second layer: z = F(W₁₂·h₁ + b₁₂), back to h₁.
+                if h2 == 0 {
+                    da[..h].copy_from_slice(&dz[..h]);
+                } else {
+                    da[..h].fill(0.0);
+                    for j in 0..h2 {
+                        let d2 = dz[j] * ders2[li * h2 + j];
+                        g[o_b12 + j] += d2;
+                        let row = o_w12 + j * h;
+                        for m in 0..h {
+                            g[row + m] += d2 * hk[m];
+                            da[m] += theta[row + m] * d2;
+                        }
+                    }
+                }
+                // First layer: h₁ = F(W₁·[x̂; û] + b₁). x̂(i+1) = x̂(i) + …:
+                // the adjoint passes to x̂(i) unchanged plus this path.
+                for j in 0..h {
+                    da[j] *= dk[j];
+                    g[o_b1 + j] += da[j];
+                    let row = o_w1 + j * (nx + nu);
+                    for q in 0..nx {
+                        g[row + q] += da[j] * xn[q];
+                        lam[q] += theta[row + q] * da[j] / xs[q];
+                    }
+                    for q in 0..nu {
+                        g[row + nx + q] += da[j] * un[q];
+                    }
                 }
             }
         }
@@ -502,6 +540,7 @@ struct Buffers {
     hids2: Vec<f64>,
     ders: Vec<f64>,
     ders2: Vec<f64>,
+    checkpoints: Vec<f64>,
 }
 
 impl StateProblem {
@@ -606,7 +645,22 @@ mod tests {
                 pr.holds = holds;
                 assert!(pr.cost(&theta) > without, "hold penalty inactive");
             }
-            let (_, g) = pr.cost_grad(&theta);
+            let (c, g) = pr.cost_grad(&theta);
+            // Segmented back-propagation: the same bits for any segment.
+            for seg in [1, 2, 7, 40] {
+                let mut p2 = StateProblem::new(seqs.clone(), 5, 2, 0.1, window);
+                p2.h2 = pr.h2;
+                p2.activation = pr.activation;
+                p2.holds = pr.holds.clone();
+                p2.bounds = pr.bounds.clone();
+                p2.segment = seg;
+                let (c2, g2) = p2.cost_grad(&theta);
+                assert_eq!(c2.to_bits(), c.to_bits(), "segment {seg}");
+                assert!(
+                    g2.iter().zip(&g).all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "segment {seg}"
+                );
+            }
             let gn = g.iter().map(|v| v * v).sum::<f64>().sqrt();
             let mut worst: f64 = 0.0;
             for i in 0..theta.len() {
