@@ -401,15 +401,40 @@ impl StateProblem {
         let steps = len - 1;
         let nseg = steps.div_ceil(self.segment.max(1));
         let seg = self.segment.max(1);
-        let checkpoints = &mut buf.checkpoints;
-        checkpoints.clear();
+        // One segment: record its internals now, not in a second run.
+        let record = !g.is_empty() && nseg == 1;
+        buf.checkpoints.clear();
+        for v in [
+            &mut buf.states,
+            &mut buf.hids,
+            &mut buf.hids2,
+            &mut buf.ders,
+            &mut buf.ders2,
+        ] {
+            v.clear();
+        }
+        if record {
+            buf.states.extend_from_slice(model.state());
+        }
         let mut sse = 0.0;
         let mut here = [0.0; MAX_STATES];
         for (i, k) in (a..b - 1).enumerate() {
             if !g.is_empty() && i % seg == 0 {
-                checkpoints.extend_from_slice(model.state());
+                buf.checkpoints.extend_from_slice(model.state());
             }
-            if model.step(&s.u[k], &mut y[..self.n_out]).is_err() {
+            if record {
+                if model
+                    .step_hidden(&s.u[k], &mut y[..self.n_out], &mut hidden)
+                    .is_err()
+                {
+                    return f64::INFINITY;
+                }
+                buf.states.extend_from_slice(model.state());
+                buf.hids.extend_from_slice(&hidden.z1[..h]);
+                buf.hids2.extend_from_slice(&hidden.z2[..h2]);
+                buf.ders.extend_from_slice(&hidden.d1[..h]);
+                buf.ders2.extend_from_slice(&hidden.d2[..h2]);
+            } else if model.step(&s.u[k], &mut y[..self.n_out]).is_err() {
                 return f64::INFINITY;
             }
             here[..nx].copy_from_slice(model.state());
@@ -440,30 +465,32 @@ impl StateProblem {
             // Re-run the segment's steps i0..i1 from its checkpoint (the
             // same bits as the forward pass), recording the internals.
             let (i0, i1) = (sg * seg, ((sg + 1) * seg).min(steps));
-            if model
-                .set_state(&checkpoints[sg * nx..(sg + 1) * nx])
-                .is_err()
-            {
-                return f64::INFINITY;
-            }
-            states.clear();
-            hids.clear();
-            hids2.clear();
-            ders.clear();
-            ders2.clear();
-            states.extend_from_slice(model.state());
-            for k in a + i0..a + i1 {
+            if !record {
                 if model
-                    .step_hidden(&s.u[k], &mut y[..self.n_out], &mut hidden)
+                    .set_state(&checkpoints[sg * nx..(sg + 1) * nx])
                     .is_err()
                 {
                     return f64::INFINITY;
                 }
+                states.clear();
+                hids.clear();
+                hids2.clear();
+                ders.clear();
+                ders2.clear();
                 states.extend_from_slice(model.state());
-                hids.extend_from_slice(&hidden.z1[..h]);
-                hids2.extend_from_slice(&hidden.z2[..h2]);
-                ders.extend_from_slice(&hidden.d1[..h]);
-                ders2.extend_from_slice(&hidden.d2[..h2]);
+                for k in a + i0..a + i1 {
+                    if model
+                        .step_hidden(&s.u[k], &mut y[..self.n_out], &mut hidden)
+                        .is_err()
+                    {
+                        return f64::INFINITY;
+                    }
+                    states.extend_from_slice(model.state());
+                    hids.extend_from_slice(&hidden.z1[..h]);
+                    hids2.extend_from_slice(&hidden.z2[..h2]);
+                    ders.extend_from_slice(&hidden.d1[..h]);
+                    ders2.extend_from_slice(&hidden.d2[..h2]);
+                }
             }
             for i in (i0..i1).rev() {
                 // Adjoint of x̂(i+1): its own error plus what flows back.
