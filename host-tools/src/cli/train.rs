@@ -382,11 +382,20 @@ pub(crate) fn stop_flag() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
 
 pub(crate) fn hash_file(path: &Path) -> String {
     // FNV-1a 64: a content fingerprint for the metadata, not security.
-    let bytes = std::fs::read(path).unwrap_or_default();
+    // Read in chunks: a log of many hours is not held in memory.
+    use std::io::Read as _;
     let mut h: u64 = 0xcbf29ce484222325;
-    for b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x100000001b3);
+    if let Ok(mut f) = std::fs::File::open(path) {
+        let mut buf = vec![0u8; 1 << 16];
+        while let Ok(n) = f.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            for &b in &buf[..n] {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x100000001b3);
+            }
+        }
     }
     format!("{h:016x}")
 }

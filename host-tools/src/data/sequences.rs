@@ -301,7 +301,10 @@ pub fn load_sequences(
                 path.display()
             );
         }
-        for (si, rows) in segments.iter().enumerate() {
+        let n_segments = segments.len();
+        // Consume the table's rows as the sequences are built: each row is
+        // freed once used, so a long log is not held twice.
+        for (si, rows) in segments.into_iter().enumerate() {
             let mut x = Vec::with_capacity(rows.len());
             let mut y = Vec::with_capacity(rows.len());
             for r in rows {
@@ -332,7 +335,7 @@ pub fn load_sequences(
                 x.push(xr);
                 y.push(yr);
             }
-            let name = if segments.len() > 1 {
+            let name = if n_segments > 1 {
                 format!("{}#{}", path.display(), si + 1)
             } else {
                 path.display().to_string()

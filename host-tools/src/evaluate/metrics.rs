@@ -86,6 +86,12 @@ pub fn fit(y: &[Vec<f64>], yhat: &[Vec<f64>], out: usize) -> f64 {
         .map(|a| (a[out] - mean).powi(2))
         .sum::<f64>()
         .sqrt();
+    fit_of(num, den)
+}
+
+/// FIT % from ‖y − ŷ‖ and ‖y − ȳ‖ (100 for a constant output fitted
+/// exactly, −∞ for one missed).
+fn fit_of(num: f64, den: f64) -> f64 {
     if den <= 0.0 {
         return if num <= 0.0 { 100.0 } else { f64::NEG_INFINITY };
     }
@@ -102,14 +108,30 @@ pub fn rmse(y: &[Vec<f64>], yhat: &[Vec<f64>], out: usize) -> f64 {
         .sqrt()
 }
 
-/// FIT and RMSE per output over a set of sequences (concatenated).
+/// FIT and RMSE per output over a set of sequences (concatenated), in
+/// place: the same sums, in the same order, as [`fit`] and [`rmse`] over
+/// the concatenation, without copying it.
 pub fn scores(seqs: &[Sequence], preds: &[Vec<Vec<f64>>], n_out: usize) -> (Vec<f64>, Vec<f64>) {
-    let y: Vec<Vec<f64>> = seqs.iter().flat_map(|s| s.y.clone()).collect();
-    let yh: Vec<Vec<f64>> = preds.iter().flat_map(|p| p.clone()).collect();
-    (
-        (0..n_out).map(|o| fit(&y, &yh, o)).collect(),
-        (0..n_out).map(|o| rmse(&y, &yh, o)).collect(),
-    )
+    let pairs = || {
+        seqs.iter()
+            .zip(preds)
+            .flat_map(|(s, p)| s.y.iter().zip(p.iter()))
+    };
+    let n = pairs().count() as f64;
+    let mut fits = Vec::with_capacity(n_out);
+    let mut rmses = Vec::with_capacity(n_out);
+    for o in 0..n_out {
+        let mean = pairs().map(|(a, _)| a[o]).sum::<f64>() / n;
+        let sse = pairs().map(|(a, b)| (a[o] - b[o]).powi(2)).sum::<f64>();
+        let num = sse.sqrt();
+        let den = pairs()
+            .map(|(a, _)| (a[o] - mean).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        fits.push(fit_of(num, den));
+        rmses.push((sse / n).sqrt());
+    }
+    (fits, rmses)
 }
 
 #[cfg(test)]

@@ -69,6 +69,7 @@ pub(crate) fn fit_and_score(
     let p = pr.runtime(&theta);
     let preds: Vec<Vec<Vec<f64>>> = test_seqs.iter().map(|s| pr.simulate(&p, &s.x)).collect();
     let (fit_net, rmse_net) = scores(test_seqs, &preds, outputs.len());
+    drop(preds); // one model's predictions in memory at a time
     let arx_preds: Vec<Vec<Vec<f64>>> = test_seqs
         .iter()
         .map(|s| arx.simulate(&s.x, &s.y[0]))
