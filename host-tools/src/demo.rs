@@ -185,7 +185,16 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         current: dynnet::CurrentUse::Relative,
     };
     let o = fit_and_score(
-        &net, &inputs, &outputs, train_seqs, val_seqs, &test_seqs, dt, &model, &signals, meta,
+        &net,
+        &inputs,
+        &outputs,
+        train_seqs,
+        val_seqs,
+        Some(&test_seqs),
+        dt,
+        &model,
+        &signals,
+        meta,
     )?;
     if o.report.interrupted {
         return Err(Interrupted(format!(

@@ -312,10 +312,10 @@ impl NetArgs {
 
     /// Options with a fingerprint of the data, `model` (a description of
     /// the architecture) and the options that change the iterates.
-    pub(crate) fn options_for(
+    pub(crate) fn options_for<'s>(
         &self,
         model: &str,
-        seqs: &[Sequence],
+        seqs: impl IntoIterator<Item = &'s Sequence>,
         n_params: usize,
     ) -> TrainOptions {
         let method = self.method(n_params);
@@ -555,18 +555,13 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
             s.x.len()
         );
     }
-    let test: Vec<Sequence> = if val_seqs.is_empty() {
-        train_seqs.clone()
-    } else {
-        val_seqs.clone()
-    };
     let meta = serde_json::json!({
         "data": data_meta(&a.data),
         "current": a.current,
         "hidden": a.net.hidden(), "order": a.net.order, "output_order": a.net.output_order,
     });
     let o = fit_and_score(
-        &a.net, &inputs, &outputs, train_seqs, val_seqs, &test, dt, &a.out, &signals, meta,
+        &a.net, &inputs, &outputs, train_seqs, val_seqs, None, dt, &a.out, &signals, meta,
     )?;
     let report = a
         .report

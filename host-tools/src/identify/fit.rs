@@ -27,7 +27,7 @@ pub(crate) fn fit_and_score(
     outputs: &[String],
     train_seqs: Vec<Sequence>,
     val_seqs: Vec<Sequence>,
-    test_seqs: &[Sequence],
+    test_seqs: Option<&[Sequence]>,
     dt: f64,
     model_path: &Path,
     signals: &Signals,
@@ -67,6 +67,13 @@ pub(crate) fn fit_and_score(
     let (theta, report) = train(&mut pr, val.as_ref(), &opts, None, &mut progress)?;
     eprintln!("{}", report.summary());
     let p = pr.runtime(&theta);
+    // Scored on the test data, else the validation data, else the
+    // training data (borrowed, not copied).
+    let test_seqs: &[Sequence] = match (test_seqs, &val) {
+        (Some(t), _) => t,
+        (None, Some(v)) => &v.seqs,
+        (None, None) => &pr.seqs,
+    };
     let preds: Vec<Vec<Vec<f64>>> = test_seqs.iter().map(|s| pr.simulate(&p, &s.x)).collect();
     let (fit_net, rmse_net) = scores(test_seqs, &preds, outputs.len());
     drop(preds); // one model's predictions in memory at a time
@@ -335,7 +342,7 @@ pub(crate) fn fit_state_space(
             "statespace h{h} h2 {h2} {:?} states {states:?} windows {windows:?} dt {dt}",
             pr.activation
         ),
-        &[train_seqs, val_seqs].concat(),
+        train_seqs.iter().chain(&val_seqs),
         pr.n_params(),
     );
     let mut progress = Progress::new(
