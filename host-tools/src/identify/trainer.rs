@@ -73,13 +73,16 @@ pub struct TrainReport {
 impl TrainReport {
     /// One line: iterations, time, why it stopped, the final cost.
     pub fn summary(&self) -> String {
-        format!(
-            "BFGS: {} iterations in {:.1} s, stopped on {}, final cost {:.6}",
-            self.iterations,
-            self.seconds,
-            self.stop,
-            self.cost.last().copied().unwrap_or(f64::NAN)
-        )
+        match self.cost.last() {
+            Some(c) => format!(
+                "BFGS: {} iterations in {:.1} s, stopped on {}, final cost {c:.6}",
+                self.iterations, self.seconds, self.stop
+            ),
+            None => format!(
+                "BFGS: no iteration taken in {:.1} s, stopped on {}",
+                self.seconds, self.stop
+            ),
+        }
     }
 }
 
@@ -269,6 +272,23 @@ pub fn train<P: Objective, V: Objective>(
                     .step(&mut |t: &[f64]| problem.cost_grad(t), &o.settings)
             };
             if let Some(stop) = stop {
+                if stop == Stop::LineSearch && run.state.iter == 0 {
+                    // Seen when an untrained state-space model is run free
+                    // over a long log: the gradient overflows at every trial
+                    // step.
+                    eprintln!(
+                        "note: no step could be taken from the start of {}: the line search found no point along the descent direction that lowers the cost (over long free runs, an untrained model's cost and gradient typically overflow there); for a state-space model, train on shorter windows first, e.g. the default --windows 6,30,0",
+                        if stages > 1 {
+                            format!(
+                                "stage {} ({})",
+                                run.stage + 1,
+                                problem.stage_label(run.stage)
+                            )
+                        } else {
+                            "training".to_string()
+                        }
+                    );
+                }
                 if last {
                     run.stop = Some(stop);
                     break;
