@@ -123,8 +123,8 @@ pub struct NetArgs {
     /// tanh the demo trains and the firmware flies (one division, no `exp`;
     /// within 2e-4 of tanh). Default for the state-space model: tanh
     /// (libm), which scored better on a real-style log (mean free-run FIT
-    /// 62.2 % against 61.2 %); pass fast-tanh to fly it on an MCU at a
-    /// quarter of the instructions per step, as the demo does. The
+    /// 62.2 % against 61.2 %); pass fast-tanh to fly it on an MCU with
+    /// about a quarter fewer instructions per step, as the demo does. The
     /// state-space model takes tanh or fast-tanh.
     #[arg(long, value_enum)]
     pub activation: Option<Act>,
