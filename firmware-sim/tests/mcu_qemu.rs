@@ -42,6 +42,11 @@ fn require_tools() {
 /// Builds the image with `cargo build -p mcu --profile mcu --target
 /// thumbv7em-none-eabihf` and the given environment.
 fn build_image(ws: &std::path::Path, env: &[(&str, &std::ffi::OsStr)]) -> std::process::ExitStatus {
+    image_build(ws, env).status().expect("cargo")
+}
+
+/// The `cargo build` of [`build_image`], to run as the caller needs.
+fn image_build(ws: &std::path::Path, env: &[(&str, &std::ffi::OsStr)]) -> Command {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut c = Command::new(cargo);
     c.current_dir(ws).args([
@@ -57,7 +62,7 @@ fn build_image(ws: &std::path::Path, env: &[(&str, &std::ffi::OsStr)]) -> std::p
     for (k, v) in env {
         c.env(k, v);
     }
-    c.status().expect("cargo")
+    c
 }
 
 /// Boots an image under QEMU's mps2-an386 with semihosting, inside `timeout`.
@@ -164,22 +169,15 @@ fn mcu_image_refuses_a_corrupted_model_at_build_and_an_unsuitable_one_at_boot() 
     bytes[n / 2] ^= 0x20;
     let bad = dir.path().join("bad.rvnt");
     std::fs::write(&bad, &bytes).unwrap();
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = Command::new(cargo)
-        .current_dir(&ws)
-        .args([
-            "build",
-            "-p",
-            "mcu",
-            "--profile",
-            "mcu",
-            "--target",
-            "thumbv7em-none-eabihf",
-        ])
-        .env("MCU_MODEL", &bad)
-        .env("CARGO_TARGET_DIR", &target)
-        .output()
-        .unwrap();
+    let out = image_build(
+        &ws,
+        &[
+            ("MCU_MODEL", bad.as_os_str()),
+            ("CARGO_TARGET_DIR", target.as_os_str()),
+        ],
+    )
+    .output()
+    .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "a corrupted model built an image");
     assert!(
@@ -227,22 +225,8 @@ fn defmt_image_logs_the_models_and_health_lines_the_host_computes() {
     }
     let ws = workspace();
     let target = ws.join("target/mcu-defmt");
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let st = Command::new(cargo)
-        .current_dir(&ws)
-        .args([
-            "build",
-            "-q",
-            "-p",
-            "mcu",
-            "--profile",
-            "mcu",
-            "--target",
-            "thumbv7em-none-eabihf",
-            "--features",
-            "defmt",
-        ])
-        .env("CARGO_TARGET_DIR", &target)
+    let st = image_build(&ws, &[("CARGO_TARGET_DIR", target.as_os_str())])
+        .args(["--features", "defmt"])
         .env_remove("DEFMT_LOG")
         .status()
         .unwrap();

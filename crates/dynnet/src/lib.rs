@@ -61,12 +61,20 @@ pub use statespace::{Hidden, SsParts, StateSpace, StateSpaceShape, STATE_SIGMAS}
 /// Capacity of the reference network of the controller: 3 inputs → 16 tanh
 /// → 6 linear, filter order 2 (`L = 2`, `N = 16`, `W = 160`, `S = 1`).
 pub type RefNetwork<T> = Network<T, 2, 16, 160, 1>;
+/// The weights of a [`RefNetwork`] (what an MCU keeps in flash).
+pub type RefNetWeights<T> = NetWeights<T, 2, 16, 160, 1>;
+/// The memory of a [`RefNetwork`].
+pub type RefNetState<T> = NetState<T, 2, 16, 1>;
+/// The fields of [`RefNetWeights`], for a build script.
+pub type RefNetParts<T> = NetParts<T, 2, 16, 160, 1>;
 /// A generous host-side capacity (trainer): 4 layers of up to 64 neurons,
 /// order up to 4.
 pub type HostNetwork<T> = Network<T, 4, 64, 8192, 2>;
 /// The state-space model the controller flies: up to 9 states, 4 inputs,
 /// two hidden layers of up to 32 neurons.
 pub type McuStateSpace<T> = StateSpace<T, 9, 4, 32, 32>;
+/// The fields of an [`McuStateSpace`], for a build script.
+pub type McuSsParts<T> = SsParts<T, 9, 4, 32, 32>;
 /// A generous host-side state-space capacity (trainer, evaluator): 12
 /// states, 8 inputs, two hidden layers of up to 64 neurons.
 pub type HostStateSpace<T> = StateSpace<T, 12, 8, 64, 64>;

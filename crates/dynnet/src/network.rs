@@ -309,7 +309,9 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
     NetWeights<T, L, N, W, S>
 {
     /// Checks a shape against the capacities.
-    pub fn check_shape(n_inputs: usize, shapes: &[LayerShape]) -> Result<(), NetError> {
+    /// A `const fn`, so that [`NetWeights::from_parts`] checks at compile
+    /// time with the same code.
+    pub const fn check_shape(n_inputs: usize, shapes: &[LayerShape]) -> Result<(), NetError> {
         if shapes.is_empty() || shapes.len() > L {
             return Err(NetError::LayerCount {
                 got: shapes.len(),
@@ -322,65 +324,9 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
                 capacity: N,
             });
         }
-        let mut weights = 0;
-        let mut m = n_inputs;
-        for (l, s) in shapes.iter().enumerate() {
-            let n = s.width as usize;
-            if n == 0 || n > N {
-                return Err(NetError::LayerWidth {
-                    layer: l,
-                    got: n,
-                    capacity: N,
-                });
-            }
-            if s.order == 0 || s.sections() > S {
-                return Err(NetError::FilterOrder {
-                    layer: l,
-                    got: s.order as usize,
-                    capacity: 2 * S,
-                });
-            }
-            weights += n * m;
-            m = n;
-        }
-        if weights > W {
-            return Err(NetError::WeightCount {
-                got: weights,
-                capacity: W,
-            });
-        }
-        Ok(())
-    }
-
-    /// Builds a network from its runtime parameters, in this order:
-    /// input mean and std (n_inputs each), output mean and std (n_outputs
-    /// each), then per layer: weights (row per neuron), biases `c`, slopes
-    /// `g_s`, and per neuron per section `b0 b1 b2 a1 a2`.
-    /// The filter states start at zero; see [`Network::reset_to_rest`].
-    pub fn from_flat(n_inputs: usize, shapes: &[LayerShape], p: &[T]) -> Result<Self, NetError> {
-        Self::from_flat_iter(n_inputs, shapes, p.iter().copied(), p.len())
-    }
-
-    /// Weights from their fields, checking the shape against the capacity
-    /// (so that a step cannot index out of bounds); a `const fn`, so that a
-    /// build script can put a model into a `static` in flash. The values
-    /// are not checked here: call [`NetWeights::validate`] before use.
-    pub const fn from_parts(p: NetParts<T, L, N, W, S>) -> Result<Self, NetError> {
-        if p.n_layers == 0 || p.n_layers > L {
-            return Err(NetError::LayerCount {
-                got: p.n_layers,
-                capacity: L,
-            });
-        }
-        if p.n_inputs == 0 || p.n_inputs > N {
-            return Err(NetError::InputCount {
-                got: p.n_inputs,
-                capacity: N,
-            });
-        }
-        let (mut weights, mut m, mut l) = (0, p.n_inputs, 0);
-        while l < p.n_layers {
-            let s = p.shapes[l];
+        let (mut weights, mut m, mut l) = (0, n_inputs, 0);
+        while l < shapes.len() {
+            let s = shapes[l];
             let n = s.width as usize;
             if n == 0 || n > N {
                 return Err(NetError::LayerWidth {
@@ -405,6 +351,35 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
                 got: weights,
                 capacity: W,
             });
+        }
+        Ok(())
+    }
+
+    /// Builds a network from its runtime parameters, in this order:
+    /// input mean and std (n_inputs each), output mean and std (n_outputs
+    /// each), then per layer: weights (row per neuron), biases `c`, slopes
+    /// `g_s`, and per neuron per section `b0 b1 b2 a1 a2`.
+    /// The filter states start at zero; see [`Network::reset_to_rest`].
+    pub fn from_flat(n_inputs: usize, shapes: &[LayerShape], p: &[T]) -> Result<Self, NetError> {
+        Self::from_flat_iter(n_inputs, shapes, p.iter().copied(), p.len())
+    }
+
+    /// Weights from their fields, checking the shape against the capacity
+    /// (so that a step cannot index out of bounds); a `const fn`, so that a
+    /// build script can put a model into a `static` in flash. The values
+    /// are not checked here: call [`NetWeights::validate`] before use.
+    pub const fn from_parts(p: NetParts<T, L, N, W, S>) -> Result<Self, NetError> {
+        let used = match p.shapes.split_at_checked(p.n_layers) {
+            Some((used, _)) => used,
+            None => {
+                return Err(NetError::LayerCount {
+                    got: p.n_layers,
+                    capacity: L,
+                })
+            }
+        };
+        if let Err(e) = Self::check_shape(p.n_inputs, used) {
+            return Err(e);
         }
         Ok(NetWeights {
             n_inputs: p.n_inputs,
@@ -719,21 +694,6 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         }
     }
 
-    #[inline(always)]
-    fn normalise(&self, x: &[T], a: &mut [T; N]) {
-        let c = T::of(INPUT_CLAMP);
-        for i in 0..self.n_inputs {
-            let v = (x[i] - self.in_mean[i]) * self.in_inv_std[i];
-            a[i] = if v > c {
-                c
-            } else if v < -c {
-                -c
-            } else {
-                v
-            };
-        }
-    }
-
     /// Puts every filter at the steady state that the constant input `x0`
     /// (physical units) would hold — "from rest" in `SPEC.md` §5 — and
     /// writes the corresponding steady output to `y`.
@@ -763,7 +723,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         }
         let mut a = [T::zero(); N];
         let mut b = [T::zero(); N];
-        self.normalise(x0, &mut a);
+        self.normalise_into(x0, &mut a[..self.n_inputs]);
         tr.inputs(&a[..self.n_inputs]);
         let mut m = self.n_inputs;
         let mut woff = 0;
@@ -859,7 +819,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         }
         // Two layer buffers used alternately (no copying between layers).
         let mut bufs = [[T::zero(); N]; 2];
-        self.normalise(x, &mut bufs[0]);
+        self.normalise_into(x, &mut bufs[0][..self.n_inputs]);
         tr.inputs(&bufs[0][..self.n_inputs]);
         let mut m = self.n_inputs;
         let mut woff = 0;

@@ -289,12 +289,10 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         Ok(())
     }
 
-    fn check<I: Iterator<Item = T>>(
-        shape: StateSpaceShape,
-        dt: T,
-        p: I,
-        len: usize,
-    ) -> Result<(), NetError> {
+    /// Checks a shape against the capacities (a `const fn`, so that
+    /// [`StateSpace::from_parts`] checks at compile time with the same
+    /// code).
+    pub const fn check_shape(shape: StateSpaceShape) -> Result<(), NetError> {
         let StateSpaceShape {
             nx,
             nu,
@@ -330,7 +328,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             return Err(NetError::LayerWidth {
                 layer: 2,
                 got: h2,
-                capacity: H2.min(H),
+                capacity: if H2 < H { H2 } else { H },
             });
         }
         if n_out == 0 || n_out > nx {
@@ -340,6 +338,17 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
                 capacity: nx,
             });
         }
+        Ok(())
+    }
+
+    fn check<I: Iterator<Item = T>>(
+        shape: StateSpaceShape,
+        dt: T,
+        p: I,
+        len: usize,
+    ) -> Result<(), NetError> {
+        Self::check_shape(shape)?;
+        let StateSpaceShape { nx, nu, .. } = shape;
         let expected = shape.param_count();
         if len != expected {
             return Err(NetError::ParamCount { expected, got: len });
@@ -419,28 +428,8 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     /// state starts at `μ_x`.
     pub const fn from_parts(p: SsParts<T, NX, NU, H, H2>) -> Result<Self, NetError> {
         let sh = p.shape;
-        if sh.nx == 0 || sh.nx > NX || sh.n_out == 0 || sh.n_out > sh.nx {
-            return Err(NetError::LayerWidth {
-                layer: 0,
-                got: sh.nx,
-                capacity: NX,
-            });
-        }
-        if sh.nu == 0 || sh.nu > NU {
-            return Err(NetError::InputCount {
-                got: sh.nu,
-                capacity: NU,
-            });
-        }
-        if sh.h == 0 || sh.h > H || sh.h2 > H2 || sh.h2 > H {
-            return Err(NetError::LayerWidth {
-                layer: 1,
-                got: sh.h,
-                capacity: H,
-            });
-        }
-        if !matches!(sh.activation, Activation::Tanh | Activation::FastTanh) {
-            return Err(NetError::Activation);
+        if let Err(e) = Self::check_shape(sh) {
+            return Err(e);
         }
         Ok(StateSpace {
             nx: sh.nx,

@@ -188,10 +188,10 @@ impl Config {
 pub type Net = RefNetwork<f32>;
 
 /// The weights of a [`Net`]: what stays in flash.
-pub type NetWeights = dynnet::NetWeights<f32, 2, 16, 160, 1>;
+pub type NetWeights = dynnet::RefNetWeights<f32>;
 
 /// The memory of a [`Net`]: what the controller keeps in RAM.
-pub type NetState = dynnet::NetState<f32, 2, 16, 1>;
+pub type NetState = dynnet::RefNetState<f32>;
 
 /// The state-space model type the controller runs (capacity: 9 states —
 /// u v w p q r and the gravity direction g_x g_y g_z —, 4 inputs, one or

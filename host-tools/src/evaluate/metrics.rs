@@ -73,65 +73,50 @@ pub(crate) fn horizon_metrics(
 
 /// FIT % = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖) per output.
 pub fn fit(y: &[Vec<f64>], yhat: &[Vec<f64>], out: usize) -> f64 {
-    let n = y.len() as f64;
-    let mean = y.iter().map(|r| r[out]).sum::<f64>() / n;
-    let num: f64 = y
-        .iter()
-        .zip(yhat)
-        .map(|(a, b)| (a[out] - b[out]).powi(2))
-        .sum::<f64>()
-        .sqrt();
-    let den: f64 = y
-        .iter()
-        .map(|a| (a[out] - mean).powi(2))
-        .sum::<f64>()
-        .sqrt();
-    fit_of(num, den)
-}
-
-/// FIT % from ‖y − ŷ‖ and ‖y − ȳ‖ (100 for a constant output fitted
-/// exactly, −∞ for one missed).
-fn fit_of(num: f64, den: f64) -> f64 {
-    if den <= 0.0 {
-        return if num <= 0.0 { 100.0 } else { f64::NEG_INFINITY };
-    }
-    100.0 * (1.0 - num / den)
+    fit_rmse(|| y.iter().zip(yhat), out).0
 }
 
 /// RMSE per output, physical units.
 pub fn rmse(y: &[Vec<f64>], yhat: &[Vec<f64>], out: usize) -> f64 {
-    (y.iter()
-        .zip(yhat)
-        .map(|(a, b)| (a[out] - b[out]).powi(2))
-        .sum::<f64>()
-        / y.len() as f64)
-        .sqrt()
+    fit_rmse(|| y.iter().zip(yhat), out).1
 }
 
 /// FIT and RMSE per output over a set of sequences (concatenated), in
-/// place: the same sums, in the same order, as [`fit`] and [`rmse`] over
-/// the concatenation, without copying it.
+/// place: the sums of [`fit`] and [`rmse`] over the concatenation, in the
+/// same order, without copying it.
 pub fn scores(seqs: &[Sequence], preds: &[Vec<Vec<f64>>], n_out: usize) -> (Vec<f64>, Vec<f64>) {
     let pairs = || {
         seqs.iter()
             .zip(preds)
             .flat_map(|(s, p)| s.y.iter().zip(p.iter()))
     };
+    (0..n_out).map(|o| fit_rmse(pairs, o)).unzip()
+}
+
+/// FIT % and RMSE of output `o` over the (measured, predicted) pairs that
+/// `pairs` yields (called once for the mean, once for the sums).
+fn fit_rmse<'a, I>(pairs: impl Fn() -> I, o: usize) -> (f64, f64)
+where
+    I: Iterator<Item = (&'a Vec<f64>, &'a Vec<f64>)>,
+{
     let n = pairs().count() as f64;
-    let mut fits = Vec::with_capacity(n_out);
-    let mut rmses = Vec::with_capacity(n_out);
-    for o in 0..n_out {
-        let mean = pairs().map(|(a, _)| a[o]).sum::<f64>() / n;
-        let sse = pairs().map(|(a, b)| (a[o] - b[o]).powi(2)).sum::<f64>();
-        let num = sse.sqrt();
-        let den = pairs()
-            .map(|(a, _)| (a[o] - mean).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        fits.push(fit_of(num, den));
-        rmses.push((sse / n).sqrt());
-    }
-    (fits, rmses)
+    let mean = pairs().map(|(a, _)| a[o]).sum::<f64>() / n;
+    let sse = pairs().map(|(a, b)| (a[o] - b[o]).powi(2)).sum::<f64>();
+    let den = pairs()
+        .map(|(a, _)| (a[o] - mean).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let num = sse.sqrt();
+    let fit = if den <= 0.0 {
+        if num <= 0.0 {
+            100.0
+        } else {
+            f64::NEG_INFINITY
+        }
+    } else {
+        100.0 * (1.0 - num / den)
+    };
+    (fit, (sse / n).sqrt())
 }
 
 #[cfg(test)]

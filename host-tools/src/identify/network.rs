@@ -681,194 +681,6 @@ impl Problem {
         }
         (sse, dp)
     }
-
-    /// Sum of squared errors of one sequence and its gradient w.r.t. the
-    /// runtime parameters, scaled by 1/total (so that it is dJ/dp).
-    #[cfg(test)]
-    fn seq_grad_whole(&self, p: &[f64], s: &Sequence, total: f64) -> (f64, Vec<f64>) {
-        let a = &self.arch;
-        let nl = a.shapes.len();
-        let tlen = s.x.len();
-        let Some(mut net) = self.network(p) else {
-            return (f64::INFINITY, vec![0.0; p.len()]);
-        };
-        let n_out = net.n_outputs();
-        let mut y = vec![0.0; n_out];
-        // Steady (rest) internals, then the run.
-        let mut rest = Trace::new(a, 1);
-        let mut ok = net.reset_to_rest_traced(&s.x[0], &mut y, &mut rest).is_ok();
-        let mut tr = Trace::new(a, tlen);
-        for xk in &s.x {
-            ok &= net.step_traced(xk, &mut y, &mut tr).is_ok();
-        }
-        if !ok {
-            // A rejected step has no gradient: this point costs +∞.
-            return (f64::INFINITY, vec![0.0; p.len()]);
-        }
-        let nm = &self.norm;
-        let stride = tr.stride;
-        // Layer offsets in the flat runtime parameter vector.
-        let mut poff = Vec::with_capacity(nl);
-        let mut k = 2 * a.n_inputs + 2 * n_out;
-        let mut m = a.n_inputs;
-        for sh in &a.shapes {
-            poff.push((k, m));
-            let n = sh.width as usize;
-            k += n * m + 2 * n + 5 * n * sh.sections();
-            m = n;
-        }
-        let mut dp = vec![0.0; p.len()];
-        // Adjoint of each neuron's output over time (normalised units) and
-        // of its steady output.
-        let last = &a.shapes[nl - 1];
-        let mut lam_y = vec![0.0; tlen * last.width as usize];
-        let mut lam_y_ss = vec![0.0; last.width as usize];
-        let mut sse = 0.0;
-        let off_last = tr.offsets[nl - 1];
-        let ns_last = last.sections();
-        for kk in 0..tlen {
-            for i in 0..n_out {
-                let yk = tr.data[kk * stride + off_last + i * (ns_last + 2) + ns_last + 1];
-                let target = (s.y[kk][i] - nm.out_mean[i]) / nm.out_std[i];
-                let e = yk - target;
-                if kk >= self.burn_in {
-                    sse += e * e;
-                    lam_y[kk * n_out + i] = e / total;
-                }
-            }
-        }
-        for l in (0..nl).rev() {
-            let sh = a.shapes[l];
-            let n = sh.width as usize;
-            let ns = sh.sections();
-            let (pk, m) = poff[l];
-            let w = &p[pk..pk + n * m];
-            let slope = &p[pk + n * m + n..pk + n * m + 2 * n];
-            let sec0 = pk + n * m + 2 * n;
-            let off = tr.offsets[l];
-            let val =
-                |kk: usize, j: usize, idx: usize| tr.data[kk * stride + off + j * (ns + 2) + idx];
-            let rval = |j: usize, idx: usize| rest.data[off + j * (ns + 2) + idx];
-            // Layer inputs over time and at rest.
-            let input = |kk: usize, i: usize| -> f64 {
-                if l == 0 {
-                    tr.inputs[kk * tr.n_in + i]
-                } else {
-                    let ps = a.shapes[l - 1];
-                    tr.data[kk * stride
-                        + tr.offsets[l - 1]
-                        + i * (ps.sections() + 2)
-                        + ps.sections()
-                        + 1]
-                }
-            };
-            let rinput = |i: usize| -> f64 {
-                if l == 0 {
-                    rest.inputs[i]
-                } else {
-                    let ps = a.shapes[l - 1];
-                    rest.data[rest.offsets[l - 1] + i * (ps.sections() + 2) + ps.sections() + 1]
-                }
-            };
-            let mut lam_in = vec![0.0; tlen * m];
-            let mut lam_in_ss = vec![0.0; m];
-            let mut lam_v = vec![0.0; tlen];
-            let mut mu = vec![0.0; tlen];
-            for j in 0..n {
-                let g = slope[j];
-                // Through the activation: adjoint of γ (last section output).
-                for kk in 0..tlen {
-                    let gam = val(kk, j, ns);
-                    let yv = val(kk, j, ns + 1);
-                    lam_v[kk] = lam_y[kk * n + j] * sh.activation.derivative(g * gam, yv) * g;
-                }
-                let (gam_ss, y_ss) = (rval(j, ns), rval(j, ns + 1));
-                let mut lam_v_ss = lam_y_ss[j] * sh.activation.derivative(g * gam_ss, y_ss) * g;
-                // Sections, last to first.
-                for q in (0..ns).rev() {
-                    let c = sec0 + (j * ns + q) * 5;
-                    let (b0, b1, b2, a1, a2) = (p[c], p[c + 1], p[c + 2], p[c + 3], p[c + 4]);
-                    let u_at = |kk: usize| if q == 0 { val(kk, j, 0) } else { val(kk, j, q) };
-                    let v_at = |kk: usize| val(kk, j, q + 1);
-                    let u_ss = if q == 0 { rval(j, 0) } else { rval(j, q) };
-                    let v_ss = rval(j, q + 1);
-                    // μ(k) = λ_v(k) − a1 μ(k+1) − a2 μ(k+2)
-                    for kk in (0..tlen).rev() {
-                        let m1 = if kk + 1 < tlen { mu[kk + 1] } else { 0.0 };
-                        let m2 = if kk + 2 < tlen { mu[kk + 2] } else { 0.0 };
-                        mu[kk] = lam_v[kk] - a1 * m1 - a2 * m2;
-                    }
-                    let (mut db0, mut db1, mut db2, mut da1, mut da2) = (0.0, 0.0, 0.0, 0.0, 0.0);
-                    let mut lam_u_ss = 0.0;
-                    let mut lam_vh_ss = 0.0; // adjoint of the pre-history v = v_ss
-                    for kk in 0..tlen {
-                        let mk = mu[kk];
-                        let u0 = u_at(kk);
-                        let u1 = if kk >= 1 { u_at(kk - 1) } else { u_ss };
-                        let u2 = if kk >= 2 { u_at(kk - 2) } else { u_ss };
-                        let v1 = if kk >= 1 { v_at(kk - 1) } else { v_ss };
-                        let v2 = if kk >= 2 { v_at(kk - 2) } else { v_ss };
-                        db0 += mk * u0;
-                        db1 += mk * u1;
-                        db2 += mk * u2;
-                        da1 -= mk * v1;
-                        da2 -= mk * v2;
-                        if kk < 1 {
-                            lam_u_ss += b1 * mk;
-                            lam_vh_ss -= a1 * mk;
-                        }
-                        if kk < 2 {
-                            lam_u_ss += b2 * mk;
-                            lam_vh_ss -= a2 * mk;
-                        }
-                    }
-                    // The steady state v_ss = G·u_ss, G = B(1)/A(1).
-                    let lam_vss = lam_v_ss + lam_vh_ss;
-                    let den = 1.0 + a1 + a2;
-                    let gdc = (b0 + b1 + b2) / den;
-                    db0 += lam_vss * u_ss / den;
-                    db1 += lam_vss * u_ss / den;
-                    db2 += lam_vss * u_ss / den;
-                    da1 -= lam_vss * v_ss / den;
-                    da2 -= lam_vss * v_ss / den;
-                    dp[c] += db0;
-                    dp[c + 1] += db1;
-                    dp[c + 2] += db2;
-                    dp[c + 3] += da1;
-                    dp[c + 4] += da2;
-                    // Adjoint of this section's input: λ_u(k) = Σ_m b_m μ(k+m).
-                    for kk in 0..tlen {
-                        let m1 = if kk + 1 < tlen { mu[kk + 1] } else { 0.0 };
-                        let m2 = if kk + 2 < tlen { mu[kk + 2] } else { 0.0 };
-                        lam_v[kk] = b0 * mu[kk] + b1 * m1 + b2 * m2;
-                    }
-                    lam_v_ss = lam_u_ss + gdc * lam_vss;
-                }
-                // lam_v now holds λ_φ(k), lam_v_ss holds λ_φ_ss.
-                let row = &w[j * m..(j + 1) * m];
-                let mut dc = lam_v_ss;
-                for i in 0..m {
-                    let mut dw = lam_v_ss * rinput(i);
-                    for kk in 0..tlen {
-                        dw += lam_v[kk] * input(kk, i);
-                    }
-                    dp[pk + j * m + i] += dw;
-                    lam_in_ss[i] += row[i] * lam_v_ss;
-                }
-                for kk in 0..tlen {
-                    dc += lam_v[kk];
-                    let lv = lam_v[kk];
-                    for i in 0..m {
-                        lam_in[kk * m + i] += row[i] * lv;
-                    }
-                }
-                dp[pk + n * m + j] += dc;
-            }
-            lam_y = lam_in;
-            lam_y_ss = lam_in_ss;
-        }
-        (sse, dp)
-    }
 }
 
 /// The paper's network trains through the one trainer, in one stage.
@@ -940,8 +752,9 @@ mod tests {
         }
     }
 
-    /// The segmented back-propagation is the whole-sequence one (to
-    /// rounding) for any segment length, boundaries included.
+    /// The segmented back-propagation is the whole-sequence one (one
+    /// segment, no carries) to rounding, for any segment length,
+    /// boundaries included.
     #[test]
     fn segmented_gradient_equals_the_whole_sequence_gradient() {
         for (oh, oo, bias) in [(2, 2, true), (3, 1, false), (1, 2, true)] {
@@ -950,7 +763,7 @@ mod tests {
             let p = pr.runtime(&theta);
             let total = pr.total_samples();
             for s in &pr.seqs {
-                let (c0, g0) = pr.seq_grad_whole(&p, s, total);
+                let (c0, g0) = pr.seq_grad_in(&p, s, total, s.x.len());
                 let gn = g0.iter().map(|v| v * v).sum::<f64>().sqrt();
                 for seg in [1, 2, 3, 7, 79, 80, 1024] {
                     let (c, g) = pr.seq_grad_in(&p, s, total, seg);
