@@ -807,7 +807,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         if x.len() != self.n_inputs || y.len() != n_out {
             return Err(StepError::Shape);
         }
-        if x.iter().any(|v| !v.is_finite()) {
+        if !crate::real::all_finite(x) {
             y.copy_from_slice(&state.last_out[..n_out]);
             return Err(StepError::NonFiniteInput);
         }
@@ -905,7 +905,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         if x.len() != I || y.len() != O {
             return Err(StepError::Shape);
         }
-        if x.iter().any(|v| !v.is_finite()) {
+        if !crate::real::all_finite(x) {
             y.copy_from_slice(&state.last_out[..O]);
             return Err(StepError::NonFiniteInput);
         }
@@ -946,8 +946,8 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
     }
 
     /// [`NetWeights::forward`] of a two-layer network of `I` inputs, `H`
-    /// hidden and `O` output neurons, with buffers of exactly those sizes
-    /// (nothing to clear): the exact-shape kernel, on the same layer code.
+    /// hidden and `O` output neurons, with layers of exactly those sizes
+    /// (nothing to clear): the exact-shape kernel, on the same neuron code.
     #[inline(always)]
     fn forward_exact<const I: usize, const H: usize, const O: usize>(
         &self,
@@ -956,11 +956,14 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         y: &mut [T],
     ) {
         let mut a = [T::zero(); I];
-        let mut h = [T::zero(); H];
-        let mut o = [T::zero(); O];
         self.normalise_into(x, &mut a);
         let (st0, st1) = state.st.split_at_mut(1);
-        self.layer(0, 0, &a, &mut st0[0], &mut h);
+        // The hidden layer built as an array of its neurons (no buffer to
+        // clear first: zeroing 16 floats is a `memset` call on a
+        // Cortex-M4F).
+        let mut h: [T; H] = core::array::from_fn(|j| self.neuron(0, j, 0, &a, &mut st0[0][j]));
+        self.activate(0, &mut h);
+        let mut o = [T::zero(); O];
         self.layer(1, I * H, &h, &mut st1[0], &mut o);
         self.output(&o, y, &mut state.last_out);
     }
@@ -996,21 +999,41 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         st: &mut [[SectionState<T>; S]; N],
         out: &mut [T],
     ) {
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = self.neuron(l, j, woff, inputs, &mut st[j]);
+        }
+        self.activate(l, out);
+    }
+
+    /// Neuron `j` of layer `l` before its activation: the weighted sum,
+    /// the filter sections, the slope.
+    #[inline(always)]
+    fn neuron(
+        &self,
+        l: usize,
+        j: usize,
+        woff: usize,
+        inputs: &[T],
+        st: &mut [SectionState<T>; S],
+    ) -> T {
         let m = inputs.len();
         // With one section per neuron of capacity, every layer has one.
         let ns = if S == 1 { 1 } else { self.shapes[l].sections() };
-        for (j, o) in out.iter_mut().enumerate() {
-            let row = &self.w[woff + j * m..woff + (j + 1) * m];
-            let mut u = self.bias[l][j];
-            for i in 0..m {
-                u = u + row[i] * inputs[i];
-            }
-            let (sec, st) = (&self.sec[l][j], &mut st[j]);
-            for q in 0..ns {
-                u = sec[q].step(&mut st[q], u);
-            }
-            *o = self.slope[l][j] * u;
+        let row = &self.w[woff + j * m..woff + (j + 1) * m];
+        let mut u = self.bias[l][j];
+        for i in 0..m {
+            u = u + row[i] * inputs[i];
         }
+        let sec = &self.sec[l][j];
+        for q in 0..ns {
+            u = sec[q].step(&mut st[q], u);
+        }
+        self.slope[l][j] * u
+    }
+
+    /// Layer `l`'s activation over its outputs.
+    #[inline(always)]
+    fn activate(&self, l: usize, out: &mut [T]) {
         match self.shapes[l].activation {
             Activation::Linear => {}
             Activation::Tanh => out.iter_mut().for_each(|v| *v = v.tanh_libm()),

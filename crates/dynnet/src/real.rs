@@ -44,3 +44,37 @@ impl Real for f64 {
         libm::tanh(self)
     }
 }
+
+/// Whether every value is finite, in one floating-point test: `v·0` is
+/// `±0` for a finite `v` and NaN for an infinite or NaN one, and a sum of
+/// zeros is NaN only if a term is (one multiply-add per value, where a
+/// test per value is five instructions on a Cortex-M4F).
+#[inline(always)]
+pub(crate) fn all_finite<T: Real>(x: &[T]) -> bool {
+    let Some((first, rest)) = x.split_first() else {
+        return true;
+    };
+    let z = rest
+        .iter()
+        .fold(*first * T::zero(), |acc, v| acc + *v * T::zero());
+    z == z
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn all_finite_rejects_any_nan_or_infinity() {
+        use super::all_finite;
+        assert!(all_finite::<f32>(&[]));
+        assert!(all_finite(&[0.0f32, -0.0, 1e38, -1e38, f32::MIN_POSITIVE]));
+        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            for at in 0..3 {
+                let mut x = [1.0f32, -2.0, 3.0];
+                x[at] = bad;
+                assert!(!all_finite(&x), "{x:?}");
+                let x64: [f64; 3] = x.map(f64::from);
+                assert!(!all_finite(&x64), "{x64:?}");
+            }
+        }
+    }
+}

@@ -108,6 +108,9 @@ pub struct SsParts<T, const NX: usize, const NU: usize, const H: usize, const H2
     /// `1 / u_std`, rounded as the loader rounds it.
     pub u_inv: [T; NU],
     pub scale: [T; NX],
+    /// `Δt·S`, rounded as the loader rounds it (a step's increment is
+    /// `(Δt·S)·d`, bit for bit `Δt·S·d` as written left to right).
+    pub dt_scale: [T; NX],
     /// `W₁`'s state part by columns: `w1x[i][j]` weighs state `i` into
     /// neuron `j` (column-major, so that a step streams it).
     pub w1x: [[T; H]; NX],
@@ -145,6 +148,7 @@ pub struct StateSpace<T, const NX: usize, const NU: usize, const H: usize, const
     u_std: [T; NU],
     u_inv: [T; NU],
     scale: [T; NX],
+    dt_scale: [T; NX],
     w1x: [[T; H]; NX],
     w1u: [[T; H]; NU],
     b1: [T; H],
@@ -192,6 +196,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             u_std: [T::one(); NU],
             u_inv: [T::one(); NU],
             scale: [z; NX],
+            dt_scale: [z; NX],
             w1x: [[z; H]; NX],
             w1u: [[z; H]; NU],
             b1: [z; H],
@@ -255,6 +260,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         }
         for i in 0..nx {
             m.scale[i] = take();
+            m.dt_scale[i] = dt * m.scale[i];
         }
         for j in 0..h {
             for i in 0..nx {
@@ -410,6 +416,11 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             {
                 return Err(NetError::BadScale { index: self.nx + i });
             }
+            if self.dt_scale[i] != self.dt * self.scale[i] {
+                return Err(NetError::BadScale {
+                    index: 2 * self.nx + 2 * self.nu + i,
+                });
+            }
         }
         for i in 0..self.nu {
             if self.u_inv[i] != T::one() / self.u_std[i] {
@@ -448,6 +459,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             u_std: p.u_std,
             u_inv: p.u_inv,
             scale: p.scale,
+            dt_scale: p.dt_scale,
             w1x: p.w1x,
             w1u: p.w1u,
             b1: p.b1,
@@ -473,6 +485,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             u_std: self.u_std,
             u_inv: self.u_inv,
             scale: self.scale,
+            dt_scale: self.dt_scale,
             w1x: self.w1x,
             w1u: self.w1u,
             b1: self.b1,
@@ -591,7 +604,12 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         u: &[T],
         y: &mut [T],
     ) -> Result<(), StepError> {
-        let exact = [self.nx, self.nu, self.h, self.h2] == [NXE, NUE, HE, H2E]
+        // One comparison per dimension (an array comparison compiles to
+        // a `memcmp` call).
+        let exact = self.nx == NXE
+            && self.nu == NUE
+            && self.h == HE
+            && self.h2 == H2E
             && NXE <= NX
             && NUE <= NU
             && HE <= H
@@ -604,12 +622,11 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         }
         self.sanitise_n(x, NXE);
         y.copy_from_slice(&x[..self.n_out]);
-        if u.iter().any(|v| !v.is_finite()) {
+        if !crate::real::all_finite(u) {
             return Err(StepError::NonFiniteInput);
         }
         let mut hid = [T::zero(); H];
-        let mut hid2 = [T::zero(); H2];
-        self.advance_dims(x, u, &mut hid, &mut hid2, None, [NXE, NUE, HE, H2E]);
+        self.advance_dims(x, u, &mut hid, None, None, [NXE, NUE, HE, H2E]);
         Ok(())
     }
 
@@ -619,16 +636,15 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     /// the model's own state.
     pub fn step_state(&self, x: &mut [T; NX], u: &[T], y: &mut [T]) -> Result<(), StepError> {
         let mut hid = [T::zero(); H];
-        let mut hid2 = [T::zero(); H2];
         if u.len() != self.nu || y.len() != self.n_out {
             return Err(StepError::Shape);
         }
         self.sanitise(x);
         y.copy_from_slice(&x[..self.n_out]);
-        if u.iter().any(|v| !v.is_finite()) {
+        if !crate::real::all_finite(u) {
             return Err(StepError::NonFiniteInput);
         }
-        self.advance(x, u, &mut hid, &mut hid2, None);
+        self.advance(x, u, &mut hid, None, None);
         Ok(())
     }
 
@@ -698,8 +714,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     /// ```
     pub fn step(&mut self, u: &[T], y: &mut [T]) -> Result<(), StepError> {
         let mut hid = [T::zero(); H];
-        let mut hid2 = [T::zero(); H2];
-        self.step_with(u, y, &mut hid, &mut hid2, None)
+        self.step_with(u, y, &mut hid, None, None)
     }
 
     /// [`StateSpace::step`] that also reports the hidden layers (their
@@ -713,7 +728,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         hidden: &mut Hidden<T, H, H2>,
     ) -> Result<(), StepError> {
         let Hidden { z1, d1, z2, d2 } = hidden;
-        self.step_with(u, y, z1, z2, Some((d1, d2)))
+        self.step_with(u, y, z1, Some(z2), Some((d1, d2)))
     }
 
     #[inline(always)]
@@ -722,14 +737,14 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         u: &[T],
         y: &mut [T],
         hid: &mut [T; H],
-        hid2: &mut [T; H2],
+        hid2: Option<&mut [T; H2]>,
         deriv: Option<(&mut [T; H], &mut [T; H2])>,
     ) -> Result<(), StepError> {
         if u.len() != self.nu || y.len() != self.n_out {
             return Err(StepError::Shape);
         }
         y.copy_from_slice(&self.x[..self.n_out]);
-        if u.iter().any(|v| !v.is_finite()) {
+        if !crate::real::all_finite(u) {
             return Err(StepError::NonFiniteInput);
         }
         let mut x = self.x;
@@ -766,7 +781,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         x: &mut [T; NX],
         u: &[T],
         hid: &mut [T; H],
-        hid2: &mut [T; H2],
+        hid2: Option<&mut [T; H2]>,
         deriv: Option<(&mut [T; H], &mut [T; H2])>,
     ) {
         self.advance_dims(x, u, hid, hid2, deriv, [self.nx, self.nu, self.h, self.h2]);
@@ -781,7 +796,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         x: &mut [T; NX],
         u: &[T],
         hid: &mut [T; H],
-        hid2: &mut [T; H2],
+        hid2: Option<&mut [T; H2]>,
         deriv: Option<(&mut [T; H], &mut [T; H2])>,
         [nx, nu, h, h2]: [usize; 4],
     ) {
@@ -816,19 +831,20 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             &[(&self.w1x[..], &xn[..nx]), (&self.w1u[..], &un[..nu])],
         );
         self.activate(&mut hid[..h], d1);
+        let mut d = [T::zero(); NX];
         if h2 > 0 {
+            // The second layer's buffer: the caller's (to report it) or
+            // one here (zeroed only when there is a second layer).
+            let mut own = [T::zero(); H2];
+            let hid2 = hid2.unwrap_or(&mut own);
             dense(hid2, &self.b12, h2, &[(&self.w12[..], &hid[..h])]);
             self.activate(&mut hid2[..h2], d2);
-        }
-        let (z, last): (&[T], usize) = if h2 == 0 {
-            (&hid[..], h)
+            dense(&mut d, &self.b2, nx, &[(&self.w2[..], &hid2[..h2])]);
         } else {
-            (&hid2[..], h2)
-        };
-        let mut d = [T::zero(); NX];
-        dense(&mut d, &self.b2, nx, &[(&self.w2[..], &z[..last])]);
+            dense(&mut d, &self.b2, nx, &[(&self.w2[..], &hid[..h])]);
+        }
         for i in 0..nx {
-            x[i] = x[i] + self.dt * self.scale[i] * d[i];
+            x[i] = x[i] + self.dt_scale[i] * d[i];
         }
         self.clamp_n(x, nx);
     }

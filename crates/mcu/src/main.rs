@@ -254,10 +254,11 @@ mod image {
         let _ = writeln!(out, "BOOT ss model {} bytes", models::SS_FILE_BYTES);
         let mut y = [0.0f32; 6];
         let nx = SS.shape().nx;
-        let mut x = onboard::ss_rest_state(nx);
+        let mut x = core::hint::black_box(onboard::ss_rest_state(nx));
         let u = core::hint::black_box([230.0f32, -60.0, 40.0]);
         bench_ss_begin();
-        let r = <Exact as onboard::Kernels>::ss_step(&SS, &mut x, &u, &mut y);
+        let r =
+            <Exact as onboard::Kernels>::ss_step(core::hint::black_box(&SS), &mut x, &u, &mut y);
         bench_ss_end();
         let _ = writeln!(
             out,

@@ -727,9 +727,10 @@ impl<'n, K: Kernels> Controller<'n, K> {
                     } else {
                         [r[0], r[1], r[2], a.attitude[0], a.attitude[1], 0.0]
                     };
-                    let n = nx - 3;
-                    f[3..3 + n].copy_from_slice(&meas[..n]);
-                    open[3..3 + n].copy_from_slice(&meas[..n]);
+                    // All six (a fixed-size copy, not a `memcpy` call):
+                    // past `nx` the model never reads them.
+                    f[3..9].copy_from_slice(&meas);
+                    open[3..9].copy_from_slice(&meas);
                 }
                 if let Some(v) = dvl {
                     let g = c.fix_gain.clamp(0.0, 1.0);
