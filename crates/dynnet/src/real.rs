@@ -57,7 +57,7 @@ pub(crate) fn all_finite<T: Real>(x: &[T]) -> bool {
     let z = rest
         .iter()
         .fold(*first * T::zero(), |acc, v| acc + *v * T::zero());
-    z == z
+    !z.is_nan()
 }
 
 #[cfg(test)]
