@@ -1,18 +1,27 @@
-//! `rovnet demo`: the whole job on the built-in vehicle, end to end.
+//! `rovnet demo`: the whole job on the built-in vehicle, end to end:
+//! simulated logs, both model kinds trained, scored on test manoeuvres of
+//! the training families and on a held-out family in a held-out current,
+//! a data-sufficiency check, the firmware in the loop, and the report.
 
 use crate::cli::train::*;
 use crate::data::sequences::{load_sequences, CurrentMode};
 use crate::data::{write_csv, ALL_COLUMNS};
+use crate::evaluate::Evaluation;
 use crate::identify::fit::*;
+use crate::identify::sufficiency::{arx_val_fit, val_fit, Curve};
 use crate::progress::Progress;
+use crate::report::page::{page_dir, Figure, Page, Section, Table};
 use crate::simulate::excitation::{generate, Excitation};
 use crate::simulate::{run, CurrentSpec, InputRow, SimConfig};
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
 
-/// Run the whole job on the built-in vehicle: simulate zak110 in a current,
-/// train the dynamic network with BFGS, evaluate it on unseen maneuvers
-/// against ARX, and write the model and a report.
+/// Run the whole job on the built-in vehicle: simulate zak110 in currents,
+/// train the paper's dynamic network and the state-space model with BFGS,
+/// score both against ARX on unseen manoeuvres of the training families
+/// and of a held-out family (a survey pattern in a 3-D current), check
+/// whether the data suffice, fly both in the firmware emulator, and write
+/// the models and a report.
 #[derive(Debug, clap::Args)]
 pub struct DemoArgs {
     /// Output directory.
@@ -28,6 +37,17 @@ pub(crate) struct DataSpec {
     kind: Excitation,
     seconds: f64,
     seed: u64,
+}
+
+/// What each simulated file is for.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Role {
+    Train,
+    Val,
+    /// Test manoeuvres of the training families.
+    Test,
+    /// A family and a current regime no training file has.
+    HeldOut,
 }
 
 pub(crate) fn simulate_to(dir: &Path, d: &DataSpec, current: CurrentSpec) -> Result<PathBuf> {
@@ -66,7 +86,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     use Excitation::*;
     let specs = [
         (
-            "train",
+            Role::Train,
             DataSpec {
                 name: "train_operator",
                 kind: Operator,
@@ -76,7 +96,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
             0.1,
         ),
         (
-            "train",
+            Role::Train,
             DataSpec {
                 name: "train_multisine",
                 kind: Multisine,
@@ -86,7 +106,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
             0.25,
         ),
         (
-            "train",
+            Role::Train,
             DataSpec {
                 name: "train_prbs",
                 kind: Prbs,
@@ -96,7 +116,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
             0.0,
         ),
         (
-            "val",
+            Role::Val,
             DataSpec {
                 name: "val_operator",
                 kind: Operator,
@@ -106,7 +126,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
             0.15,
         ),
         (
-            "test",
+            Role::Test,
             DataSpec {
                 name: "test_operator",
                 kind: Operator,
@@ -116,7 +136,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
             0.2,
         ),
         (
-            "test",
+            Role::Test,
             DataSpec {
                 name: "test_multisine",
                 kind: Multisine,
@@ -125,8 +145,18 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
             },
             0.3,
         ),
+        (
+            Role::HeldOut,
+            DataSpec {
+                name: "heldout_survey",
+                kind: Survey,
+                seconds: 600.0 * scale,
+                seed: 41,
+            },
+            0.25,
+        ),
     ];
-    let (mut tr, mut va, mut te) = (vec![], vec![], vec![]);
+    let (mut tr, mut va, mut te, mut ho) = (vec![], vec![], vec![], vec![]);
     for (role, spec, speed) in &specs {
         let gm = dynamics::GaussMarkovParams {
             mean_speed: *speed,
@@ -136,19 +166,28 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
             time_constant: 120.0,
             max_speed: 0.35,
         };
-        let path = simulate_to(&data_dir, spec, CurrentSpec::GaussMarkov(gm))?;
+        // The held-out file's current also moves vertically (σ 0.05 m/s),
+        // which no training file's does.
+        let current = if *role == Role::HeldOut {
+            CurrentSpec::GaussMarkov3D(gm, 0.05)
+        } else {
+            CurrentSpec::GaussMarkov(gm)
+        };
+        let path = simulate_to(&data_dir, spec, current)?;
         eprintln!(
-            "[{:5.1} s] simulated {} ({:.0} s of {:?}, current ≈ {speed} m/s) -> {}",
+            "[{:5.1} s] simulated {} ({:.0} s of {:?}, current ≈ {speed} m/s{}) -> {}",
             start.elapsed().as_secs_f64(),
             spec.name,
             spec.seconds,
             spec.kind,
+            if *role == Role::HeldOut { ", 3-D" } else { "" },
             path.display()
         );
         match *role {
-            "train" => tr.push(path),
-            "val" => va.push(path),
-            _ => te.push(path),
+            Role::Train => tr.push(path),
+            Role::Val => va.push(path),
+            Role::Test => te.push(path),
+            Role::HeldOut => ho.push(path),
         }
     }
     let inputs: Vec<String> = ["tau_x", "tau_z", "tau_n"].map(String::from).to_vec();
@@ -189,7 +228,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         &inputs,
         &outputs,
         train_seqs,
-        val_seqs,
+        val_seqs.clone(),
         Some(&test_seqs),
         dt,
         &model,
@@ -250,19 +289,93 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         .into());
     }
     eprintln!(
-        "[{:5.1} s] evaluating both models and ARX on the test maneuvers (free run, 10 s and 60 s horizons, 30-min boundedness), drawing figures",
+        "[{:5.1} s] evaluating both models and ARX on the test manoeuvres (free run, 10 s and 60 s horizons, the horizon curve, 30-min boundedness), drawing figures",
         start.elapsed().as_secs_f64()
     );
+    let figures = a.out.join("figures");
     let eval_args = crate::cli::evaluate::EvalArgs {
         baseline: Some(crate::cli::evaluate::Baseline::Arx),
         arx_data: tr.clone(),
         arx_val: va.clone(),
-        plots: Some(a.out.join("figures")),
-        report: Some(a.out.join("report.html")),
+        plots: Some(figures.clone()),
         train_report: Some(train_json.clone()),
         ..crate::cli::evaluate::EvalArgs::new(vec![model.clone(), ss_model.clone()], te.clone())
     };
     let ev = crate::evaluate::evaluate(&eval_args)?;
+    eprintln!(
+        "[{:5.1} s] evaluating on the held-out manoeuvres (a survey pattern in a 3-D current)",
+        start.elapsed().as_secs_f64()
+    );
+    let ho_args = crate::cli::evaluate::EvalArgs {
+        data: ho.clone(),
+        plots: Some(figures.join("heldout")),
+        ..eval_args.clone()
+    };
+    let ev_ho = crate::evaluate::evaluate(&ho_args)?;
+    // How much data the models need: the same recipes on 25 % and 50 % of
+    // each training file, scored on the validation file.
+    eprintln!(
+        "[{:5.1} s] data sufficiency: both recipes again on 25 % and 50 % of the training data",
+        start.elapsed().as_secs_f64()
+    );
+    let quiet = |n: &NetArgs| NetArgs {
+        allow_unbounded: true,
+        checkpoint: None,
+        ..n.clone()
+    };
+    let (net_q, ss_q) = (quiet(&net), quiet(&ss_net));
+    let full_train = load_sequences(&tr, &inputs, &outputs, mode, None)?.0;
+    let full = vec![
+        ("network".to_string(), val_fit(&model, &va, mode, None)?),
+        (
+            "statespace".to_string(),
+            val_fit(&ss_model, &va, mode, None)?,
+        ),
+        ("ARX".to_string(), arx_val_fit(&full_train, &val_seqs, None)),
+    ];
+    drop(full_train);
+    let curves = crate::identify::sufficiency::measure(&tr, dt, full, |files, scratch| {
+        let (part, dt) = load_sequences(files, &inputs, &outputs, mode, None)?;
+        let arx = arx_val_fit(&part, &val_seqs, None);
+        fit_and_score(
+            &net_q,
+            &inputs,
+            &outputs,
+            part,
+            val_seqs.clone(),
+            None,
+            dt,
+            scratch,
+            &signals,
+            serde_json::json!({}),
+        )?;
+        let net_fit = val_fit(scratch, &va, mode, None)?;
+        fit_state_space(
+            &ss_q,
+            Attitude::Euler,
+            &[6.0, 30.0, 0.0],
+            &inputs,
+            &outputs,
+            mode,
+            None,
+            files,
+            &va,
+            scratch,
+            &signals,
+            serde_json::json!({}),
+        )?;
+        let ss_fit = val_fit(scratch, &va, mode, None)?;
+        Ok(vec![
+            ("network".to_string(), net_fit),
+            ("statespace".to_string(), ss_fit),
+            ("ARX".to_string(), arx),
+        ])
+    })?;
+    let suff_fig = crate::report::sufficiency_figure(
+        &figures.join("fig13_data_sufficiency"),
+        &curves,
+        "val_operator.csv",
+    )?;
     // The firmware in the loop: the lawn-mower scenario with each model.
     eprintln!(
         "[{:5.1} s] running the onboard controller in the loop (firmware-sim, lawnmower scenario)",
@@ -298,15 +411,22 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         sims.push(sim);
     }
     let report_path = a.out.join("report.html");
-    let html = std::fs::read_to_string(&report_path)?;
-    let section = format!(
-        "<h2>Firmware in the loop (rovnet-sim, {} scenario, each model)</h2>\n<pre>{}</pre>\n</body>",
-        sc.name, sim_text
-    );
-    crate::atomic::write_bytes(&report_path, html.replace("</body>", &section).as_bytes())?;
+    let page = demo_page(
+        &report_path,
+        &eval_args,
+        &ev,
+        &ev_ho,
+        &curves,
+        suff_fig.as_ref(),
+        &sc.name,
+        &sim_text,
+    )?;
+    page.write(&report_path)?;
     let json = serde_json::json!({
         "training": {"network": o.report, "statespace": ss_report},
         "test": ev,
+        "heldout": ev_ho,
+        "sufficiency": curves,
         "firmware_sim": sims,
     });
     crate::atomic::write_bytes(
@@ -314,15 +434,155 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
     println!("\n{}", crate::report::table(&ev));
+    println!("{}", in_family_vs_held_out(&ev, &ev_ho).markdown());
+    for c in &curves {
+        println!("{}", c.sentence);
+    }
+    println!();
     print!("{sim_text}");
     println!(
         "models:  {} (paper's network), {} (state-space)\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
         model.display(),
         ss_model.display(),
-        a.out.join("report.html").display(),
-        a.out.join("figures").display(),
+        report_path.display(),
+        figures.display(),
         data_dir.display(),
         start.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// Each model's free-run FIT per output on the in-family test files and
+/// on the held-out file, side by side.
+fn in_family_vs_held_out(ev: &Evaluation, ho: &Evaluation) -> Table {
+    let mut header = vec!["output".to_string()];
+    for m in &ev.models {
+        header.push(format!("{} in-family", m.label));
+        header.push(format!("{} held-out", m.label));
+    }
+    let rows = ev
+        .outputs
+        .iter()
+        .enumerate()
+        .map(|(i, n)| {
+            let mut r = vec![n.clone()];
+            for (m, h) in ev.models.iter().zip(&ho.models) {
+                r.push(format!("{:.1}", m.free.fit[i]));
+                r.push(format!("{:.1}", h.free.fit[i]));
+            }
+            r
+        })
+        .collect();
+    Table {
+        heading: "FIT % in free run: in-family test and held-out manoeuvres".into(),
+        caption: "In-family: test_operator.csv and test_multisine.csv, new files of the training families (operator, multisine) in horizontal Gauss–Markov currents. Held-out: heldout_survey.csv, the sticks of a survey (legs at cruise surge, turns, depth changes, flown open loop), a family no training file has, in a 3-D Gauss–Markov current (vertical too).".into(),
+        header,
+        rows,
+    }
+}
+
+/// The demo's report page.
+#[allow(clippy::too_many_arguments)]
+fn demo_page(
+    path: &Path,
+    eval_args: &crate::cli::evaluate::EvalArgs,
+    ev: &Evaluation,
+    ho: &Evaluation,
+    curves: &[Curve],
+    suff_fig: Option<&crate::report::FigureFile>,
+    scenario: &str,
+    sim_text: &str,
+) -> Result<Page> {
+    let models: Vec<_> = eval_args
+        .model
+        .iter()
+        .map(|p| crate::evaluate::load_model(p))
+        .collect::<Result<_>>()?;
+    let mut page = crate::report::evaluation_page(
+        path,
+        eval_args,
+        &models,
+        ev,
+        "the in-family test manoeuvres (test_operator.csv and test_multisine.csv)",
+    );
+    let dir = page_dir(path);
+    page.title = "rovnet demo: zak110 identified from simulated logs".into();
+    page.intro.insert(
+        0,
+        "The demo simulates the paper's vehicle (zak110) driven by an operator, multisine and PRBS inputs in Gauss–Markov currents, trains the paper's dynamic network and the recurrent state-space model on those logs, and scores both against a least-squares ARX model on new manoeuvres of the same families and on a held-out family in a held-out current. Figures are in figures/ (PNG and SVG).".into(),
+    );
+    let mut held = Section {
+        heading: "Held-out manoeuvres: a survey pattern in a 3-D current".into(),
+        text: vec![
+            "How each model generalises beyond the manoeuvres and currents it was trained on."
+                .into(),
+        ],
+        tables: vec![in_family_vs_held_out(ev, ho)],
+        ..Default::default()
+    };
+    held.tables.extend(
+        crate::report::score_tables(ho, "heldout_survey.csv")
+            .into_iter()
+            .take(1),
+    );
+    // The held-out figures (its Fig. 11 repeats the in-family one).
+    held.figures = ho
+        .figures
+        .iter()
+        .filter(|f| !f.png.to_string_lossy().contains("fig11"))
+        .map(|f| Figure::of(f, &dir))
+        .collect();
+    let suff = Section {
+        heading: "Is the training data enough?".into(),
+        text: curves.iter().map(|c| c.sentence.clone()).collect(),
+        tables: vec![sufficiency_table(curves)],
+        figures: suff_fig.iter().map(|f| Figure::of(f, &dir)).collect(),
+        ..Default::default()
+    };
+    let sim = Section {
+        heading: format!("Firmware in the loop (rovnet-sim, {scenario} scenario, each model)"),
+        pre: Some(sim_text.to_string()),
+        ..Default::default()
+    };
+    // After the scores: held-out, sufficiency; the firmware before the method.
+    let method = page.sections.pop();
+    page.sections.insert(1, held);
+    page.sections.insert(2, suff);
+    page.sections.push(sim);
+    page.sections.extend(method);
+    Ok(page)
+}
+
+/// The data-sufficiency points as a table.
+fn sufficiency_table(curves: &[Curve]) -> Table {
+    let mut header = vec!["training data".to_string()];
+    header.extend(curves.iter().map(|c| c.label.clone()));
+    let rows = curves
+        .first()
+        .map(|c| {
+            c.points
+                .iter()
+                .enumerate()
+                .map(|(k, p)| {
+                    let mut r = vec![format!(
+                        "{:.0} % ({:.0} min)",
+                        100.0 * p.fraction,
+                        p.minutes
+                    )];
+                    r.extend(curves.iter().map(|c| {
+                        c.points
+                            .get(k)
+                            .map_or("—".into(), |q| format!("{:.1}", q.mean_fit))
+                    }));
+                    r
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    Table {
+        heading: "Mean validation FIT % against the training data used".into(),
+        caption: "Each recipe trained on the first part of each training file, scored in free run on val_operator.csv.".into(),
+        header,
+        rows,
+    }
 }

@@ -10,7 +10,7 @@ use clap::{Parser, Subcommand};
     name = "rovnet",
     version,
     about,
-    after_help = "Start with `rovnet demo`: it simulates the paper's vehicle, trains the network,\nevaluates it against ARX and writes the model, figures and a report into ./rovnet-demo.\n`rovnet <COMMAND> --help` explains each command."
+    after_help = "Start with `rovnet demo`: it simulates the paper's vehicle, trains the paper's network\nand the state-space model, scores both against ARX on in-family and held-out manoeuvres,\nchecks whether the data suffice, and writes the models, figures and a report into\n./rovnet-demo. `rovnet <COMMAND> --help` explains each command."
 )]
 struct Cli {
     #[command(subcommand)]

@@ -53,14 +53,31 @@ fn demo_quick_produces_model_report_and_data() {
         "sim summary in the report"
     );
     assert!(out.join("sim_lawnmower.csv").exists() && out.join("sim_lawnmower_ss.csv").exists());
-    // Every figure exists, is a valid, non-trivial PNG/SVG, and the report shows each PNG.
-    for fig in [
-        "fig7_trajectory",
-        "fig8_control",
-        "fig9_linear_velocities",
-        "fig10_angular_velocities",
-        "fig11_mse",
-    ] {
+    // Every figure exists, is a valid, non-trivial PNG/SVG, and the report
+    // shows each PNG: the paper's figures once per test file (and for the
+    // held-out file), the training curve, the horizon curve and the
+    // data-sufficiency curve once.
+    let mut figs = vec![];
+    for dir in ["test_operator/", "test_multisine/", "heldout/"] {
+        for fig in [
+            "fig7_trajectory",
+            "fig8_control",
+            "fig9_linear_velocities",
+            "fig10_angular_velocities",
+        ] {
+            figs.push(format!("{dir}{fig}"));
+        }
+    }
+    figs.extend(
+        [
+            "fig11_mse",
+            "fig12_horizons",
+            "fig13_data_sufficiency",
+            "heldout/fig12_horizons",
+        ]
+        .map(String::from),
+    );
+    for fig in &figs {
         let png = std::fs::read(out.join("figures").join(format!("{fig}.png"))).unwrap();
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{fig}.png signature");
         let (w, h) = (
@@ -83,7 +100,10 @@ fn demo_quick_produces_model_report_and_data() {
             "report misses {fig}"
         );
     }
-    let svg9 = std::fs::read_to_string(out.join("figures/fig9_linear_velocities.svg")).unwrap();
+    let svg9 =
+        std::fs::read_to_string(out.join("figures/test_operator/fig9_linear_velocities.svg"))
+            .unwrap();
+    assert!(svg9.contains("test_operator.csv"), "titled with its file");
     assert!(svg9.contains("network") && svg9.contains("measured"));
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
@@ -107,6 +127,50 @@ fn demo_quick_produces_model_report_and_data() {
     assert!(svg9.contains("statespace"), "both models in Fig. 9");
     assert!(out.join("ss_model.rvnt").exists() && out.join("ss_model.json").exists());
     assert!(report.contains("statespace 60 s") && report.contains("30-min hold"));
+    // The held-out column, the data-sufficiency check and the horizon
+    // curve, with header cells and captions.
+    assert!(
+        report.contains("<th>network held-out</th>"),
+        "held-out column"
+    );
+    assert!(report.contains("Is the training data enough?") && report.contains("Fig. 13"));
+    assert!(report.contains("Fig. 12") && report.contains("<caption>"));
+    // Links relative to the report's folder (it can be moved whole).
+    assert!(!report.contains("src=\"/") && report.contains("src=\"figures/test_operator/"));
+    let ho = json["heldout"]["models"].as_array().unwrap();
+    assert_eq!(ho.len(), 3);
+    assert_eq!(
+        json["heldout"]["models"][0]["per_file"]
+            .as_array()
+            .unwrap()
+            .len(),
+        1
+    );
+    assert_eq!(
+        json["test"]["models"][0]["per_file"]
+            .as_array()
+            .unwrap()
+            .len(),
+        2
+    );
+    let curve = json["test"]["models"][1]["curve"].as_array().unwrap();
+    assert!(
+        curve.len() >= 3 && curve.last().unwrap()["seconds"].is_null(),
+        "{curve:?}"
+    );
+    assert!(
+        json["test"]["models"][0]["horizon"][0]["windows"]
+            .as_array()
+            .unwrap()
+            .len()
+            > 10
+    );
+    let suff = json["sufficiency"].as_array().unwrap();
+    assert_eq!(suff.len(), 3);
+    for c in suff {
+        assert_eq!(c["points"].as_array().unwrap().len(), 3);
+        assert!(c["sentence"].as_str().unwrap().len() > 40);
+    }
     // Even the quick run learns surge: the cost fell.
     let cost = json["training"]["network"]["cost"].as_array().unwrap();
     assert!(cost.last().unwrap().as_f64().unwrap() < 0.8 * cost[0].as_f64().unwrap());

@@ -227,6 +227,26 @@ fn zak110_identification_beats_arx_and_meets_the_fit_targets() {
             min[i]
         );
     }
+    // On the held-out manoeuvres (another stick family, a 3-D current) the
+    // state-space model still beats both others on the mean free-run FIT.
+    let mean_ho = |label: &str| {
+        let m = json["heldout"]["models"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["label"] == label)
+            .unwrap();
+        let f: Vec<f64> = m["free"]["fit"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        f.iter().sum::<f64>() / f.len() as f64
+    };
+    let (hs, hn, ha) = (mean_ho("statespace"), mean_ho("network"), mean_ho("ARX"));
+    println!("held-out mean FIT: statespace {hs:.1}, network {hn:.1}, ARX {ha:.1}");
+    assert!(hs > hn && hs > ha, "held-out: {hs} vs {hn} / {ha}");
     // The demo is deterministic: the models the firmware tests and the MCU
     // image fly are exactly what it trains.
     let ws = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");

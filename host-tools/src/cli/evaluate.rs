@@ -129,7 +129,7 @@ pub fn evaluate_cmd(a: &EvalArgs) -> Result<()> {
         }
         println!("{}", table(&ev));
         for f in &ev.figures {
-            println!("figure: {}", f.display());
+            println!("figure: {} (and .svg)", f.png.display());
         }
         if let Some(r) = &a.report {
             println!("report: {}", r.display());

@@ -57,8 +57,14 @@ pub struct SimulateArgs {
     )]
     pub current: Option<String>,
     /// Gauss–Markov current MEAN_SPEED,MEAN_DIR_DEG,SIGMA_SPEED,SIGMA_DIR_DEG,TIME_CONSTANT_S
-    /// (e.g. 0.2,45,0.05,20,120); speed clamped to [0, 2·mean+3σ].
-    #[arg(long, value_name = "MEAN,DIR,SD,SD_DIR,T", allow_hyphen_values = true)]
+    /// (e.g. 0.2,45,0.05,20,120); speed clamped to [0, 2·mean+3σ]. A sixth
+    /// value SIGMA_VERTICAL (m/s) adds a zero-mean vertical component with
+    /// the same time constant (a 3-D current).
+    #[arg(
+        long,
+        value_name = "MEAN,DIR,SD,SD_DIR,T[,SD_VERT]",
+        allow_hyphen_values = true
+    )]
     pub current_gm: Option<String>,
     /// Sensor noise on the logged states (not on the dynamics): 0 = none,
     /// 1 = typical DVL/gyro/USBL/AHRS levels, 2 = twice that, ...
@@ -122,9 +128,21 @@ impl SimulateArgs {
             )));
         }
         if let Some(c) = &self.current_gm {
-            let v = numbers(c, "--current-gm", 5)?;
-            if v[0] < 0.0 || v[2] < 0.0 || v[3] < 0.0 || v[4] <= 0.0 {
+            let six = c.split(',').count() == 6;
+            let v = numbers(c, "--current-gm", if six { 6 } else { 5 })?;
+            if v.iter().enumerate().any(|(i, x)| i != 1 && *x < 0.0) || v[4] <= 0.0 {
                 bail!("--current-gm: speeds and deviations must be >= 0 and the time constant > 0 (got {c:?})");
+            }
+            let p = GaussMarkovParams {
+                mean_speed: v[0],
+                mean_direction: v[1].to_radians(),
+                sigma_speed: v[2],
+                sigma_direction: v[3].to_radians(),
+                time_constant: v[4],
+                max_speed: 2.0 * v[0] + 3.0 * v[2],
+            };
+            if six {
+                return Ok(CurrentSpec::GaussMarkov3D(p, v[5]));
             }
             return Ok(CurrentSpec::GaussMarkov(GaussMarkovParams {
                 mean_speed: v[0],

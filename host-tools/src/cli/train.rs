@@ -68,6 +68,14 @@ pub struct TrainArgs {
     /// State-space training windows in seconds, growing (0 = whole sequence).
     #[arg(long, value_delimiter = ',', default_value = "6,30,0")]
     pub windows: Vec<f64>,
+    /// Also check whether the data suffice: train the same recipe again on
+    /// the first 25 % and 50 % of each training file, score every model
+    /// (and ARX) in free run on --val, and report the FIT against the
+    /// amount of data: a sentence per model, "sufficiency" in the JSON
+    /// report, and a figure beside the model (`<out>_data_sufficiency.png`
+    /// and `.svg`). Takes about 1.75× the training time.
+    #[arg(long, requires = "val")]
+    pub sufficiency: bool,
     /// Architecture and solver.
     #[command(flatten)]
     pub net: NetArgs,
@@ -567,10 +575,14 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
         .report
         .clone()
         .unwrap_or_else(|| a.out.with_extension("json"));
-    let json = serde_json::json!({
+    let mut json = serde_json::json!({
         "training": o.report,
         "validation": { "fit": o.fit_net, "rmse": o.rmse_net, "arx_fit": o.fit_arx, "arx_rmse": o.rmse_arx, "outputs": outputs },
     });
+    if a.sufficiency && !o.report.interrupted {
+        json["sufficiency"] =
+            serde_json::to_value(sufficiency(a, &inputs, &outputs, &signals, dt)?)?;
+    }
     write_or_withdraw(&report, &serde_json::to_string_pretty(&json)?, &a.out)?;
     if a.val.is_empty() {
         println!("(no --val given: the scores below are on the training data)");
@@ -612,6 +624,10 @@ pub(crate) fn train_state_space(
         &a.out, signals, meta,
     )?;
     let mut json = serde_json::json!({ "training": report });
+    if a.sufficiency && !report.interrupted {
+        let dt = crate::evaluate::load_model(&a.out)?.sample_time;
+        json["sufficiency"] = serde_json::to_value(sufficiency(a, inputs, outputs, signals, dt)?)?;
+    }
     if !a.val.is_empty() {
         let ev = crate::evaluate::evaluate(&crate::cli::evaluate::EvalArgs {
             json: true,
@@ -630,6 +646,96 @@ pub(crate) fn train_state_space(
     write_or_withdraw(&rp, &serde_json::to_string_pretty(&json)?, &a.out)?;
     println!("wrote {} and {}", a.out.display(), rp.display());
     interrupted_error(&report, &a.out)
+}
+
+/// `--sufficiency`: the recipe of `a` again on 25 % and 50 % of each
+/// training file; every model (and ARX) scored in free run on the
+/// validation files; the sentences printed and the figure written beside
+/// the model.
+fn sufficiency(
+    a: &TrainArgs,
+    inputs: &[String],
+    outputs: &[String],
+    signals: &Signals,
+    dt: f64,
+) -> Result<Vec<crate::identify::sufficiency::Curve>> {
+    use crate::identify::sufficiency::{arx_val_fit, measure, val_fit};
+    let resample = resample_of(a)?;
+    let (val_seqs, _) = load_sequences(&a.val, inputs, outputs, a.current, resample)?;
+    let label = a.model.to_string();
+    let net = NetArgs {
+        allow_unbounded: true,
+        checkpoint: None,
+        resume: false,
+        state_space: a.model == ModelFamily::Statespace,
+        ..a.net.clone()
+    };
+    let full_train = load_sequences(&a.data, inputs, outputs, a.current, resample)?.0;
+    let full = vec![
+        (label.clone(), val_fit(&a.out, &a.val, a.current, resample)?),
+        (
+            "ARX".to_string(),
+            arx_val_fit(&full_train, &val_seqs, a.net.arx_orders),
+        ),
+    ];
+    drop(full_train);
+    let curves = measure(&a.data, dt, full, |files, scratch| {
+        let (part, dt) = load_sequences(files, inputs, outputs, a.current, resample)?;
+        let arx = arx_val_fit(&part, &val_seqs, a.net.arx_orders);
+        match a.model {
+            ModelFamily::Network => {
+                let (val, _) = load_sequences(&a.val, inputs, outputs, a.current, resample)?;
+                fit_and_score(
+                    &net,
+                    inputs,
+                    outputs,
+                    part,
+                    val,
+                    None,
+                    dt,
+                    scratch,
+                    signals,
+                    serde_json::json!({}),
+                )?;
+            }
+            ModelFamily::Statespace => {
+                fit_state_space(
+                    &net,
+                    a.attitude,
+                    &a.windows,
+                    inputs,
+                    outputs,
+                    a.current,
+                    resample,
+                    files,
+                    &a.val,
+                    scratch,
+                    signals,
+                    serde_json::json!({}),
+                )?;
+            }
+        }
+        Ok(vec![
+            (
+                label.clone(),
+                val_fit(scratch, &a.val, a.current, resample)?,
+            ),
+            ("ARX".to_string(), arx),
+        ])
+    })?;
+    for c in &curves {
+        println!("{}", c.sentence);
+    }
+    let stem = a.out.with_file_name(format!(
+        "{}_data_sufficiency",
+        a.out.file_stem().unwrap_or_default().to_string_lossy()
+    ));
+    if let Some(f) =
+        crate::report::sufficiency_figure(&stem, &curves, &crate::evaluate::data_about(&a.val))?
+    {
+        println!("figure: {} (and .svg)", f.png.display());
+    }
+    Ok(curves)
 }
 
 #[cfg(test)]

@@ -19,6 +19,43 @@ pub struct HorizonMetrics {
     /// FIT and RMSE per output over all windows.
     #[serde(flatten)]
     pub metrics: Metrics,
+    /// Each window's RMSE (empty for the points of the horizon curve).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub windows: Vec<WindowScore>,
+}
+
+/// One horizon window's score.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct WindowScore {
+    /// The file (its index in the evaluation's data).
+    pub file: usize,
+    /// Where the window starts, s from the file's first sample.
+    pub start_s: f64,
+    /// RMSE per output over the window's predicted samples.
+    pub rmse: Vec<f64>,
+}
+
+/// One model's scores on one file.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FileScores {
+    /// The data file.
+    pub file: String,
+    /// Free run.
+    pub free: Metrics,
+    /// Horizon-H predictions, per H (the evaluation's horizons).
+    pub horizon: Vec<HorizonMetrics>,
+}
+
+/// A point of the horizon curve: the mean FIT over the outputs of
+/// horizon-H predictions, or of the free run (`seconds` none).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CurvePoint {
+    /// H, s (none: the free run).
+    pub seconds: Option<f64>,
+    /// Mean FIT %, over the outputs.
+    pub mean_fit: f64,
+    /// FIT % per output.
+    pub fit: Vec<f64>,
 }
 
 pub(crate) fn metrics_of(seqs: &[Sequence], preds: &[Vec<Vec<f64>>], n: usize) -> Metrics {
@@ -37,38 +74,128 @@ pub(crate) fn window_starts(n: usize, hs: usize) -> impl Iterator<Item = (usize,
         .map(move |k| (k, (k + hs + 1).min(n)))
 }
 
-/// Horizon-H predictions of `predict(i, k0, end)` (samples `k0..end` of
-/// sequence `i`, predicted from `k0`) over all windows of all sequences,
-/// scored on the predicted samples only: a window's start sample, which
-/// a model may copy from the measurement, is not scored.
+/// Horizon-H predictions over all windows of all sequences, kept per
+/// sequence (the predicted samples only: a window's start sample, which a
+/// model may copy from the measurement, is left out), so that the pooled,
+/// per-file and per-window scores come from one run.
+pub(crate) struct HorizonRun {
+    seconds: f64,
+    targets: Vec<Sequence>,
+    preds: Vec<Vec<Vec<f64>>>,
+    windows: Vec<WindowScore>,
+}
+
+impl HorizonRun {
+    /// H, s.
+    pub(crate) fn seconds(&self) -> f64 {
+        self.seconds
+    }
+
+    /// Runs `predict(i, k0, end)` (samples `k0..end` of sequence `i`,
+    /// predicted from `k0`) over every window of horizon `h_s`.
+    pub(crate) fn new(
+        seqs: &[Sequence],
+        n_out: usize,
+        h_s: f64,
+        dt: f64,
+        mut predict: impl FnMut(usize, usize, usize) -> Vec<Vec<f64>>,
+    ) -> HorizonRun {
+        let hs = ((h_s / dt).round() as usize).max(1);
+        let mut targets = Vec::with_capacity(seqs.len());
+        let mut preds = Vec::with_capacity(seqs.len());
+        let mut windows = vec![];
+        for (i, s) in seqs.iter().enumerate() {
+            let (mut y, mut p) = (vec![], vec![]);
+            for (k0, end) in window_starts(s.y.len(), hs) {
+                let w = predict(i, k0, end);
+                let (wy, wp) = (&s.y[k0 + 1..end], w.get(1..).unwrap_or_default());
+                let rmse = (0..n_out)
+                    .map(|o| {
+                        let sse: f64 = wy.iter().zip(wp).map(|(a, b)| (a[o] - b[o]).powi(2)).sum();
+                        (sse / wy.len().max(1) as f64).sqrt()
+                    })
+                    .collect();
+                windows.push(WindowScore {
+                    file: i,
+                    start_s: k0 as f64 * dt,
+                    rmse,
+                });
+                y.extend_from_slice(wy);
+                p.extend(w.into_iter().skip(1));
+            }
+            targets.push(Sequence {
+                name: s.name.clone(),
+                x: vec![],
+                y,
+            });
+            preds.push(p);
+        }
+        HorizonRun {
+            seconds: h_s,
+            targets,
+            preds,
+            windows,
+        }
+    }
+
+    /// Scores over all windows of all sequences, with each window's.
+    pub(crate) fn pooled(&self, n_out: usize) -> HorizonMetrics {
+        HorizonMetrics {
+            seconds: self.seconds,
+            metrics: metrics_of(&self.targets, &self.preds, n_out),
+            windows: self.windows.clone(),
+        }
+    }
+
+    /// Scores over the windows of sequence `i`.
+    pub(crate) fn of_file(&self, i: usize, n_out: usize) -> HorizonMetrics {
+        HorizonMetrics {
+            seconds: self.seconds,
+            metrics: metrics_of(&self.targets[i..i + 1], &self.preds[i..i + 1], n_out),
+            windows: vec![],
+        }
+    }
+
+    /// The curve's point: the pooled mean FIT.
+    pub(crate) fn point(&self, n_out: usize) -> CurvePoint {
+        let m = metrics_of(&self.targets, &self.preds, n_out);
+        CurvePoint {
+            seconds: Some(self.seconds),
+            mean_fit: mean(&m.fit),
+            fit: m.fit,
+        }
+    }
+}
+
+/// The mean of the values (NaN for none).
+pub(crate) fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// The horizons of the horizon curve that fit data whose longest file is
+/// `longest` samples at `dt`: 1 s to 10 min, at least two samples, shorter
+/// than the file.
+pub(crate) fn curve_horizons(dt: f64, longest: usize) -> Vec<f64> {
+    [1.0, 2.0, 5.0, 10.0, 20.0, 30.0, 60.0, 120.0, 300.0, 600.0]
+        .into_iter()
+        .filter(|h| {
+            let n = (h / dt).round() as usize;
+            n >= 2 && n < longest
+        })
+        .collect()
+}
+
+/// Horizon-H predictions scored over all windows of all sequences (see
+/// [`HorizonRun`]).
+#[cfg(test)]
 pub(crate) fn horizon_metrics(
     seqs: &[Sequence],
     n_out: usize,
     h_s: f64,
     dt: f64,
-    mut predict: impl FnMut(usize, usize, usize) -> Vec<Vec<f64>>,
+    predict: impl FnMut(usize, usize, usize) -> Vec<Vec<f64>>,
 ) -> HorizonMetrics {
-    let hs = ((h_s / dt).round() as usize).max(1);
-    let mut targets = Vec::with_capacity(seqs.len());
-    let mut preds = Vec::with_capacity(seqs.len());
-    for (i, s) in seqs.iter().enumerate() {
-        let (mut y, mut p) = (vec![], vec![]);
-        for (k0, end) in window_starts(s.y.len(), hs) {
-            let w = predict(i, k0, end);
-            y.extend_from_slice(&s.y[k0 + 1..end]);
-            p.extend(w.into_iter().skip(1));
-        }
-        targets.push(Sequence {
-            name: s.name.clone(),
-            x: vec![],
-            y,
-        });
-        preds.push(p);
-    }
-    HorizonMetrics {
-        seconds: h_s,
-        metrics: metrics_of(&targets, &preds, n_out),
-    }
+    HorizonRun::new(seqs, n_out, h_s, dt, predict).pooled(n_out)
 }
 
 /// FIT % = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖) per output.
@@ -148,7 +275,49 @@ mod tests {
         let m = horizon_metrics(std::slice::from_ref(&s), 1, 0.2, 0.1, hold);
         assert!(m.metrics.fit[0] < 99.0, "{:?}", m.metrics.fit);
         let exact = |_: usize, k0: usize, end: usize| y[k0..end].to_vec();
-        let m = horizon_metrics(&[s], 1, 0.2, 0.1, exact);
+        let m = horizon_metrics(std::slice::from_ref(&s), 1, 0.2, 0.1, exact);
         assert!((m.metrics.fit[0] - 100.0).abs() < 1e-9);
+        // Two-sample windows over 49 predicted samples: 25 windows, each
+        // scored alone; the exact model's are all 0.
+        assert_eq!(m.windows.len(), 25);
+        assert!(m.windows.iter().all(|w| w.rmse[0] == 0.0));
+        assert_eq!(m.windows[1].start_s, 0.2);
+    }
+
+    #[test]
+    fn per_file_and_pooled_scores_come_from_the_same_windows() {
+        // Two files, a model off by 1 on the second only.
+        let seq = |name: &str| Sequence {
+            name: name.into(),
+            x: vec![vec![0.0]; 30],
+            y: (0..30).map(|k| vec![(k as f64 * 0.3).sin()]).collect(),
+        };
+        let seqs = [seq("a"), seq("b")];
+        let run = HorizonRun::new(&seqs, 1, 0.5, 0.1, |i, k0, end| {
+            seqs[i].y[k0..end]
+                .iter()
+                .map(|r| vec![r[0] + i as f64])
+                .collect()
+        });
+        assert_eq!(run.of_file(0, 1).metrics.rmse[0], 0.0);
+        assert!((run.of_file(1, 1).metrics.rmse[0] - 1.0).abs() < 1e-12);
+        let pooled = run.pooled(1).metrics.rmse[0];
+        assert!((pooled - 0.5f64.sqrt()).abs() < 1e-12, "{pooled}");
+        assert!(run
+            .pooled(1)
+            .windows
+            .iter()
+            .filter(|w| w.file == 1)
+            .all(|w| (w.rmse[0] - 1.0).abs() < 1e-12));
+    }
+
+    #[test]
+    fn the_curve_keeps_horizons_of_two_samples_up_to_the_file_length() {
+        assert_eq!(curve_horizons(0.1, 100), vec![1.0, 2.0, 5.0]);
+        assert_eq!(
+            curve_horizons(1.0, 1000),
+            vec![2.0, 5.0, 10.0, 20.0, 30.0, 60.0, 120.0, 300.0, 600.0]
+        );
+        assert!(curve_horizons(0.1, 5).is_empty());
     }
 }

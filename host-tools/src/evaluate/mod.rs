@@ -17,7 +17,7 @@ use crate::cli::evaluate::EvalArgs;
 use crate::data::sequences::load_sequences;
 use crate::identify::arx::Arx;
 use crate::identify::network::{Norm, Sequence};
-use crate::report::{draw_figures, write_report};
+use crate::report::{draw_figures, horizon_figure, write_report};
 use anyhow::{anyhow, bail, Result};
 use std::path::PathBuf;
 
@@ -35,8 +35,13 @@ pub struct ModelEval {
     pub params: usize,
     /// Free run of each whole sequence.
     pub free: Metrics,
-    /// Horizon-H predictions, per H.
+    /// Horizon-H predictions, per H (with each window's RMSE).
     pub horizon: Vec<HorizonMetrics>,
+    /// The same scores per data file.
+    pub per_file: Vec<FileScores>,
+    /// Mean FIT against the horizon, 1 s up to the free run (the last
+    /// point): how long the model can be trusted.
+    pub curve: Vec<CurvePoint>,
     /// Boundedness check (trained models only).
     pub stability: Option<Stability>,
 }
@@ -55,8 +60,8 @@ pub struct Evaluation {
     pub burn_in: f64,
     /// The models (ARX last, if asked for).
     pub models: Vec<ModelEval>,
-    /// Figure files written.
-    pub figures: Vec<PathBuf>,
+    /// Figures written, with their captions.
+    pub figures: Vec<crate::report::FigureFile>,
     /// The ARX baseline's orders and how they were chosen.
     pub arx: Option<crate::identify::arx::OrderSelection>,
     /// How the paper's network started each run.
@@ -180,15 +185,9 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
             .collect();
         let preds: Vec<Vec<Vec<f64>>> = full.iter().map(|s| model.run(&s.x, &s.y)).collect();
         let burn = (a.burn_in / dt).round() as usize;
-        let horizon = a
-            .horizons
-            .iter()
-            .map(|&h| {
-                horizon_metrics(&seqs, n_out, h, dt, |i, k0, end| {
-                    model.predict(&full[i].x, &full[i].y, k0, end, burn)
-                })
-            })
-            .collect();
+        let scored = score(&seqs, &preds, n_out, dt, &a.horizons, |i, k0, end| {
+            model.predict(&full[i].x, &full[i].y, k0, end, burn)
+        });
         // Boundedness: the training data's ranges when the file has them.
         let meta_range: Option<Vec<(f64, f64)>> = model
             .input_range
@@ -219,8 +218,10 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
             kind: kind.to_string(),
             file: Some(a.model[mi].clone()),
             params: model.params,
-            free: metrics_of(&seqs, &preds, n_out),
-            horizon,
+            free: scored.free,
+            horizon: scored.horizon,
+            per_file: scored.per_file,
+            curve: scored.curve,
             stability: Some(stab),
         });
         all_preds.push(preds);
@@ -243,55 +244,127 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
         let (arx, sel) = Arx::select(&fit_on, &arx_val, &Norm::from_data(&fit_on), a.arx_orders);
         arx_selection = Some(sel);
         let ap: Vec<Vec<Vec<f64>>> = seqs.iter().map(|s| arx.simulate(&s.x, &s.y[0])).collect();
-        let horizon = a
-            .horizons
-            .iter()
-            .map(|&h| {
-                horizon_metrics(&seqs, n_out, h, dt, |i, k0, end| {
-                    arx.predict(&seqs[i].x, &seqs[i].y, k0, end)
-                })
-            })
-            .collect();
+        let scored = score(&seqs, &ap, n_out, dt, &a.horizons, |i, k0, end| {
+            arx.predict(&seqs[i].x, &seqs[i].y, k0, end)
+        });
         evals.push(ModelEval {
             label: "ARX".into(),
             kind: "arx".into(),
             file: None,
             params: arx.theta.iter().map(|t| t.len()).sum(),
-            free: metrics_of(&seqs, &ap, n_out),
-            horizon,
+            free: scored.free,
+            horizon: scored.horizon,
+            per_file: scored.per_file,
+            curve: scored.curve,
             stability: None,
         });
         all_preds.push(ap);
     }
-    let mut figures = vec![];
-    if let Some(dir) = &a.plots {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| anyhow!("cannot create plot directory {}: {e}", dir.display()))?;
-        let preds0: Vec<(String, &[Vec<f64>])> = evals
-            .iter()
-            .zip(&all_preds)
-            .map(|(e, p)| (e.label.clone(), p[0].as_slice()))
-            .collect();
-        figures = draw_figures(dir, &a.data[0], &seqs[0], &preds0, &models[0], a)?;
-    }
-    let ev = Evaluation {
+    let mut ev = Evaluation {
         units: models[0].output_units.clone(),
         outputs,
         horizons: a.horizons.clone(),
         burn_in: a.burn_in,
         models: evals,
-        figures,
+        figures: vec![],
         arx: arx_selection,
         network_start: a.start,
     };
+    if let Some(dir) = &a.plots {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow!("cannot create plot directory {}: {e}", dir.display()))?;
+        let preds: Vec<(String, &[Vec<Vec<f64>>])> = ev
+            .models
+            .iter()
+            .zip(&all_preds)
+            .map(|(e, p)| (e.label.clone(), p.as_slice()))
+            .collect();
+        let mut figures = draw_figures(dir, &seqs, &preds, &models[0], a)?;
+        figures.extend(horizon_figure(dir, &ev, &data_about(&a.data))?);
+        ev.figures = figures;
+    }
     if let Some(report) = &a.report {
         if let Err(e) = write_report(report, a, &models, &ev) {
             // Leave none of this command's outputs behind.
             for f in &ev.figures {
-                std::fs::remove_file(f).ok();
+                std::fs::remove_file(&f.png).ok();
+                std::fs::remove_file(&f.svg).ok();
             }
             return Err(e.context("the report could not be written, so the figures were removed"));
         }
     }
     Ok(ev)
+}
+
+/// A model's scores: free run, the horizons asked for and the horizon
+/// curve, pooled and per file.
+struct Scored {
+    free: Metrics,
+    horizon: Vec<HorizonMetrics>,
+    per_file: Vec<FileScores>,
+    curve: Vec<CurvePoint>,
+}
+
+/// Scores free-run predictions `preds` of `seqs` and horizon predictions
+/// of `predict(i, k0, end)` (each horizon run once, for the pooled,
+/// per-file, per-window and curve scores alike).
+fn score(
+    seqs: &[Sequence],
+    preds: &[Vec<Vec<f64>>],
+    n_out: usize,
+    dt: f64,
+    horizons: &[f64],
+    mut predict: impl FnMut(usize, usize, usize) -> Vec<Vec<f64>>,
+) -> Scored {
+    let longest = seqs.iter().map(|s| s.y.len()).max().unwrap_or(0);
+    let curve_hs = curve_horizons(dt, longest);
+    let mut runs: Vec<HorizonRun> = vec![];
+    let mut run_of = |h: f64, runs: &mut Vec<HorizonRun>| -> usize {
+        if let Some(i) = runs.iter().position(|r| r.seconds() == h) {
+            return i;
+        }
+        runs.push(HorizonRun::new(seqs, n_out, h, dt, &mut predict));
+        runs.len() - 1
+    };
+    let asked: Vec<usize> = horizons.iter().map(|&h| run_of(h, &mut runs)).collect();
+    let on_curve: Vec<usize> = curve_hs.iter().map(|&h| run_of(h, &mut runs)).collect();
+    let free = metrics_of(seqs, preds, n_out);
+    let per_file = (0..seqs.len())
+        .map(|i| FileScores {
+            file: seqs[i].name.clone(),
+            free: metrics_of(&seqs[i..i + 1], &preds[i..i + 1], n_out),
+            horizon: asked.iter().map(|&r| runs[r].of_file(i, n_out)).collect(),
+        })
+        .collect();
+    let mut curve: Vec<CurvePoint> = on_curve.iter().map(|&r| runs[r].point(n_out)).collect();
+    curve.push(CurvePoint {
+        seconds: None,
+        mean_fit: mean(&free.fit),
+        fit: free.fit.clone(),
+    });
+    Scored {
+        horizon: asked.iter().map(|&r| runs[r].pooled(n_out)).collect(),
+        free,
+        per_file,
+        curve,
+    }
+}
+
+/// The data files in words: "test.csv", "a.csv and b.csv", "4 files".
+pub fn data_about(files: &[PathBuf]) -> String {
+    let names: Vec<String> = files
+        .iter()
+        .map(|f| {
+            f.file_name().map_or(f.display().to_string(), |n| {
+                n.to_string_lossy().into_owned()
+            })
+        })
+        .collect();
+    match names.as_slice() {
+        [] => "no data".into(),
+        [a] => a.clone(),
+        [a, b] => format!("{a} and {b}"),
+        [a, b, c] => format!("{a}, {b} and {c}"),
+        v => format!("{} files", v.len()),
+    }
 }

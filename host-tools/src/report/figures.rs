@@ -1,14 +1,16 @@
 //! The paper's figures (Fig. 7–11) as PNG and SVG with `plotters` and an
 //! embedded DejaVu Sans (no system fonts): measured in black, model in blue.
 
+use super::ticks::{self, Ticks};
 use anyhow::{anyhow, Result};
+use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
 static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 
-fn init_font() {
+pub(crate) fn init_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
@@ -19,6 +21,8 @@ const MODEL: RGBColor = RGBColor(0, 80, 220);
 /// Colours of the model series, in order (blue, orange-red, green).
 const MODELS: [RGBColor; 3] = [MODEL, RGBColor(220, 70, 0), RGBColor(0, 150, 70)];
 const SIZE: (u32, u32) = (1000, 750);
+/// Colour of the stage boundaries in Fig. 11.
+const STAGE: RGBColor = RGBColor(220, 110, 0);
 
 /// One panel of a time plot.
 #[derive(Debug, Clone)]
@@ -93,40 +97,61 @@ macro_rules! png_and_svg {
     }};
 }
 
+/// The range of the finite values with 5 % margins.
 fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for v in vals.filter(|v| v.is_finite()) {
-        lo = lo.min(v);
-        hi = hi.max(v);
-    }
-    if !lo.is_finite() {
-        return (-1.0, 1.0);
-    }
-    let pad = ((hi - lo) * 0.05).max(1e-6);
-    (lo - pad, hi + pad)
+    let v: Vec<f64> = vals.collect();
+    super::ticks::data_limits(&v, &[])
 }
 
-/// Decimals a tick label needs so that ticks about `span / 5` apart
-/// print distinctly.
-fn decimals(span: f64) -> usize {
-    let step = (span / 5.0).abs();
-    if !(step > 0.0) || !step.is_finite() {
-        return 2;
-    }
-    (-(step.log10().floor()) as i64).clamp(0, 6) as usize
+/// A linear axis over `lo..hi` whose key points are exactly our ticks
+/// (major) and minor ticks (plotters' light points).
+#[derive(Clone, Debug)]
+struct Axis {
+    lo: f64,
+    hi: f64,
+    major: Vec<f64>,
+    minor: Vec<f64>,
 }
 
-/// A tick label with `d` decimals, never "-0".
-fn tick(v: f64, d: usize) -> String {
-    let s = format!("{v:.d$}");
-    if s.trim_start_matches('-')
-        .chars()
-        .all(|c| c == '0' || c == '.')
-    {
-        "0".into()
-    } else {
-        s
+impl Axis {
+    fn new(lo: f64, hi: f64, t: &Ticks) -> Axis {
+        Axis {
+            lo,
+            hi,
+            major: t.values.clone(),
+            minor: vec![],
+        }
     }
+}
+
+impl Ranged for Axis {
+    type ValueType = f64;
+    type FormatOption = DefaultFormatting;
+    fn range(&self) -> std::ops::Range<f64> {
+        self.lo..self.hi
+    }
+    fn map(&self, v: &f64, limit: (i32, i32)) -> i32 {
+        let f = (v - self.lo) / (self.hi - self.lo);
+        limit.0 + (f * (limit.1 - limit.0) as f64).round() as i32
+    }
+    fn key_points<H: KeyPointHint>(&self, hint: H) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            self.minor.clone()
+        } else {
+            self.major.clone()
+        }
+    }
+}
+
+/// The label of the tick nearest `v` (the formatter plotters calls for
+/// each of our key points).
+fn label_of(t: &Ticks, v: f64) -> String {
+    t.values
+        .iter()
+        .zip(&t.labels)
+        .min_by(|a, b| (a.0 - v).abs().total_cmp(&(b.0 - v).abs()))
+        .map(|(_, l)| l.clone())
+        .unwrap_or_default()
 }
 
 /// The time axis of `t`: the shift subtracted from every stamp (the first
@@ -137,6 +162,38 @@ fn time_axis(t: &[f64]) -> (f64, f64, f64) {
     let t0 = first - shift;
     let t1 = (t.last().copied().unwrap_or(1.0) - shift).max(t0 + 1e-9);
     (shift, t0, t1)
+}
+
+/// A legend in its own strip: a line sample and the name of each series.
+fn legend_strip<DB: DrawingBackend>(
+    strip: &DrawingArea<DB, Shift>,
+    names: &[(String, RGBColor)],
+) -> Result<(), String> {
+    let mut x = 90i32;
+    for (name, c) in names {
+        strip
+            .draw(&PathElement::new(
+                vec![(x, 14), (x + 24, 14)],
+                c.stroke_width(3),
+            ))
+            .map_err(|e| format!("{e:?}"))?;
+        strip
+            .draw(&Text::new(name.clone(), (x + 30, 6), ("sans-serif", 15)))
+            .map_err(|e| format!("{e:?}"))?;
+        let (w, _) = ticks::label_size(name);
+        x += 30 + (w * 15.0 / ticks::LABEL_PX) as i32 + 30;
+    }
+    Ok(())
+}
+
+/// The width of `area` less `less` px (label areas and margins).
+fn area_width<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, less: u32) -> f64 {
+    area.dim_in_pixel().0.saturating_sub(less).max(1) as f64
+}
+
+/// The height of `area` less `less` px.
+fn area_height<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, less: u32) -> f64 {
+    area.dim_in_pixel().1.saturating_sub(less).max(1) as f64
 }
 
 fn draw_panels<DB: DrawingBackend>(
@@ -154,59 +211,42 @@ fn draw_panels<DB: DrawingBackend>(
     let has_models = legend && panels.iter().any(|p| !p.models.is_empty());
     let (strip, body) = root.split_vertically(if has_models { 28 } else { 0 });
     if has_models {
-        let mut x = 90i32;
-        let names = std::iter::once(("measured".to_string(), BLACK)).chain(
-            panels[0]
-                .models
-                .iter()
-                .enumerate()
-                .map(|(k, (n, _))| (n.clone(), MODELS[k % MODELS.len()])),
-        );
-        for (name, c) in names {
-            strip
-                .draw(&PathElement::new(
-                    vec![(x, 14), (x + 24, 14)],
-                    c.stroke_width(3),
-                ))
-                .map_err(|e| format!("{e:?}"))?;
-            strip
-                .draw(&Text::new(name.clone(), (x + 30, 6), ("sans-serif", 15)))
-                .map_err(|e| format!("{e:?}"))?;
-            x += 50 + 9 * name.chars().count() as i32;
-        }
+        let names: Vec<(String, RGBColor)> = std::iter::once(("measured".to_string(), BLACK))
+            .chain(
+                panels[0]
+                    .models
+                    .iter()
+                    .enumerate()
+                    .map(|(k, (n, _))| (n.clone(), MODELS[k % MODELS.len()])),
+            )
+            .collect();
+        legend_strip(&strip, &names)?;
     }
     let areas = body.split_evenly((panels.len(), 1));
     // Epoch time stamps read as time since the first sample.
     let (shift, t0, t1) = time_axis(t);
-    let xd = decimals(t1 - t0);
+    let xt = ticks::linear(t0, t1, area_width(&body, 80 + 8 + 30), true);
     for (i, (area, p)) in areas.iter().zip(panels).enumerate() {
         // The y-limits follow the measurement; a model that runs off is
         // clipped at half a span beyond it instead of flattening the data.
-        let (mlo, mhi) = range(p.measured.iter().copied());
-        let span = mhi - mlo;
-        let (lo, hi) = range(
-            p.measured.iter().copied().chain(
-                p.models
-                    .iter()
-                    .flat_map(|m| m.1.iter().copied())
-                    .map(|v| v.clamp(mlo - 0.5 * span, mhi + 0.5 * span)),
-            ),
-        );
-        let yd = decimals(hi - lo);
+        let models: Vec<&[f64]> = p.models.iter().map(|m| m.1).collect();
+        let (lo, hi) = ticks::data_limits(p.measured, &models);
+        let bottom = if i + 1 == panels.len() { 40 } else { 20 };
+        let yt = ticks::linear(lo, hi, area_height(area, bottom + 16), false);
         let mut chart = ChartBuilder::on(area)
             .margin(8)
             .margin_right(30)
-            .x_label_area_size(if i + 1 == panels.len() { 40 } else { 20 })
+            .x_label_area_size(bottom)
             .y_label_area_size(80)
-            .build_cartesian_2d(t0..t1, lo..hi)
+            .build_cartesian_2d(Axis::new(t0, t1, &xt), Axis::new(lo, hi, &yt))
             .map_err(|e| format!("{e:?}"))?;
         let mut mesh = chart.configure_mesh();
-        let xf = move |v: &f64| tick(*v, xd);
-        let yf = move |v: &f64| tick(*v, yd);
+        let xf = |v: &f64| label_of(&xt, *v);
+        let yf = |v: &f64| label_of(&yt, *v);
         mesh.y_desc(p.label.as_str())
             .x_label_formatter(&xf)
             .y_label_formatter(&yf)
-            .label_style(("sans-serif", 14))
+            .label_style(("sans-serif", ticks::LABEL_PX))
             .axis_desc_style(("sans-serif", 16))
             .light_line_style(WHITE.mix(0.0));
         if i + 1 == panels.len() {
@@ -245,17 +285,26 @@ pub fn time_panels(stem: &Path, title: &str, t: &[f64], panels: &[Panel]) -> Res
 
 fn draw_trajectory<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
+    title: &str,
     t: &[f64],
     measured: &[[f64; 3]],
     models: &[(String, Vec<[f64; 3]>)],
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
     let root = root
-        .titled(
-            "Fig. 7 — trajectory: measured vs dead-reckoned from each model",
-            ("sans-serif", 24),
-        )
+        .titled(title, ("sans-serif", 24))
         .map_err(|e| format!("{e:?}"))?;
+    // The legend in a strip above both views, never over the data.
+    let (strip, root) = root.split_vertically(28);
+    let names: Vec<(String, RGBColor)> = std::iter::once(("measured".to_string(), BLACK))
+        .chain(
+            models
+                .iter()
+                .enumerate()
+                .map(|(k, (n, _))| (format!("{n} (dead reckoning)"), MODELS[k % MODELS.len()])),
+        )
+        .collect();
+    legend_strip(&strip, &names)?;
     let (plan, depth) = root.split_horizontally(SIZE.0 as i32 * 11 / 20);
     // Plan view, north up and east right at one scale, fitted to the
     // measured path (a model that wanders off is clipped at the edge).
@@ -265,28 +314,32 @@ fn draw_trajectory<DB: DrawingBackend>(
     // area's aspect (its size less the label areas and margins).
     let (w, h) = (
         (SIZE.0 * 11 / 20) as f64 - 60.0 - 30.0,
-        SIZE.1 as f64 - 45.0 - 40.0 - 20.0,
+        SIZE.1 as f64 - 45.0 - 28.0 - 40.0 - 20.0,
     );
     let per_px = ((e1 - e0) / w).max((n1 - n0) / h) * 1.05;
     let (ec, nc) = (0.5 * (e0 + e1), 0.5 * (n0 + n1));
     let (se, sn) = (per_px * w, per_px * h);
     let (e0, e1, n0, n1) = (ec - se / 2.0, ec + se / 2.0, nc - sn / 2.0, nc + sn / 2.0);
-    let d = decimals(se.min(sn));
+    let (et, nt) = (
+        ticks::linear(e0, e1, w, true),
+        ticks::linear(n0, n1, h, false),
+    );
     let mut chart = ChartBuilder::on(&plan)
         .margin(10)
         .margin_right(20)
         .x_label_area_size(40)
         .y_label_area_size(60)
-        .build_cartesian_2d(e0..e1, n0..n1)
+        .build_cartesian_2d(Axis::new(e0, e1, &et), Axis::new(n0, n1, &nt))
         .map_err(|e| format!("{e:?}"))?;
-    let f = move |v: &f64| tick(*v, d);
+    let ef = |v: &f64| label_of(&et, *v);
+    let nf = |v: &f64| label_of(&nt, *v);
     chart
         .configure_mesh()
         .x_desc("east [m]")
         .y_desc("north [m]")
-        .x_label_formatter(&f)
-        .y_label_formatter(&f)
-        .label_style(("sans-serif", 13))
+        .x_label_formatter(&ef)
+        .y_label_formatter(&nf)
+        .label_style(("sans-serif", ticks::LABEL_PX))
         .axis_desc_style(("sans-serif", 15))
         .draw()
         .map_err(|e| format!("{e:?}"))?;
@@ -296,40 +349,30 @@ fn draw_trajectory<DB: DrawingBackend>(
             measured.iter().map(clip),
             BLACK.stroke_width(2),
         ))
-        .map_err(|e| format!("{e:?}"))?
-        .label("measured")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-    for (k, (name, model)) in models.iter().enumerate() {
+        .map_err(|e| format!("{e:?}"))?;
+    for (k, (_, model)) in models.iter().enumerate() {
         let c = MODELS[k % MODELS.len()];
         chart
             .draw_series(LineSeries::new(model.iter().map(clip), c.stroke_width(2)))
-            .map_err(|e| format!("{e:?}"))?
-            .label(format!("{name} (dead reckoning)"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            .map_err(|e| format!("{e:?}"))?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(|e| format!("{e:?}"))?;
     // Depth over time, down positive (as the vehicle sees it).
     let (shift, t0, t1) = time_axis(t);
     let (z0, z1) = range(measured.iter().map(|p| p[2]));
     let zs = z1 - z0;
     let (z0, z1) = (z0 - 0.25 * zs, z1 + 0.25 * zs);
-    let (td, zd) = (decimals(t1 - t0), decimals(z1 - z0));
+    let tt = ticks::linear(t0, t1, area_width(&depth, 60 + 35), true);
+    let zt = ticks::linear(z0, z1, area_height(&depth, 40 + 20), false);
+    // Down positive: the axis runs from z1 at the bottom to z0 at the top.
     let mut chart = ChartBuilder::on(&depth)
         .margin(10)
         .margin_right(25)
         .x_label_area_size(40)
         .y_label_area_size(60)
-        .build_cartesian_2d(t0..t1, z1..z0)
+        .build_cartesian_2d(Axis::new(t0, t1, &tt), Axis::new(z1, z0, &zt))
         .map_err(|e| format!("{e:?}"))?;
-    let tf = move |v: &f64| tick(*v, td);
-    let zf = move |v: &f64| tick(*v, zd);
+    let tf = |v: &f64| label_of(&tt, *v);
+    let zf = |v: &f64| label_of(&zt, *v);
     chart
         .configure_mesh()
         .x_desc(if shift != 0.0 {
@@ -340,7 +383,7 @@ fn draw_trajectory<DB: DrawingBackend>(
         .y_desc("depth (down +) [m]")
         .x_label_formatter(&tf)
         .y_label_formatter(&zf)
-        .label_style(("sans-serif", 13))
+        .label_style(("sans-serif", ticks::LABEL_PX))
         .axis_desc_style(("sans-serif", 15))
         .draw()
         .map_err(|e| format!("{e:?}"))?;
@@ -365,62 +408,79 @@ fn draw_trajectory<DB: DrawingBackend>(
 /// Fig. 7: `stem.png`/`.svg`, positions as NED `[x y z]`.
 pub fn trajectory(
     stem: &Path,
+    title: &str,
     t: &[f64],
     measured: &[[f64; 3]],
     models: &[(String, Vec<[f64; 3]>)],
 ) -> Result<Vec<PathBuf>> {
-    png_and_svg!(stem, |root| draw_trajectory(root, t, measured, models))
+    png_and_svg!(stem, |root| draw_trajectory(
+        root, title, t, measured, models
+    ))
 }
 
 fn draw_mse<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
+    title: &str,
     train: &[f64],
     val: &[f64],
     stages: &[usize],
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
+    let root = root
+        .titled(title, ("sans-serif", 24))
+        .map_err(|e| format!("{e:?}"))?;
+    // The legend in its own strip, never over the curves.
+    let (strip, root) = root.split_vertically(28);
+    let mut names = vec![
+        ("training".to_string(), BLACK),
+        ("validation".to_string(), MODEL),
+    ];
+    if !stages.is_empty() {
+        names.push(("stage boundary (a new window length)".to_string(), STAGE));
+    }
+    legend_strip(&strip, &names)?;
     let n = train.len().max(val.len()).max(2) as f64;
-    let lo = train
-        .iter()
-        .chain(val)
-        .copied()
-        .filter(|v| *v > 0.0)
-        .fold(f64::INFINITY, f64::min)
-        .min(1.0);
-    let hi = train
-        .iter()
-        .chain(val)
-        .copied()
-        .fold(0.0f64, f64::max)
-        .max(lo * 10.0);
+    let pos = || {
+        train
+            .iter()
+            .chain(val)
+            .copied()
+            .filter(|v| *v > 0.0 && v.is_finite())
+    };
+    let lo = pos().fold(f64::INFINITY, f64::min);
+    let hi = pos().fold(0.0f64, f64::max);
+    let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.1, 1.0) };
+    // A log axis drawn as log₁₀ on a linear one: every decade labelled,
+    // 2…9 × each decade as minor ticks.
+    let (a, b, yt, minor) = ticks::decades(lo, hi);
+    let xt = ticks::linear(1.0, n, area_width(&root, 90 + 30), true);
     let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Fig. 11 — mean-square error over BFGS iterations",
-            ("sans-serif", 24),
-        )
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(90)
-        .build_cartesian_2d(1.0..n, (lo * 0.8..hi * 1.2).log_scale())
+        .build_cartesian_2d(
+            Axis::new(1.0, n, &xt),
+            Axis {
+                minor,
+                ..Axis::new(a, b, &yt)
+            },
+        )
         .map_err(|e| format!("{e:?}"))?;
+    let xf = |v: &f64| label_of(&xt, *v);
+    let yf = |v: &f64| label_of(&yt, *v);
     chart
         .configure_mesh()
         .x_desc("iteration")
-        .y_desc("J = ½·MSE (normalised)")
-        .x_label_formatter(&|v| format!("{v:.0}"))
-        .y_label_formatter(&|v| {
-            // Three significant digits, so no two ticks print alike.
-            if *v >= 0.01 && *v < 1e4 {
-                let d = (2 - v.log10().floor() as i32).max(0) as usize;
-                format!("{v:.d$}")
-            } else {
-                format!("{v:.2e}")
-            }
-        })
-        .label_style(("sans-serif", 14))
+        .y_desc("J = ½·MSE (normalised), log scale")
+        .x_label_formatter(&xf)
+        .y_label_formatter(&yf)
+        .label_style(("sans-serif", ticks::LABEL_PX))
         .axis_desc_style(("sans-serif", 16))
+        .bold_line_style(BLACK.mix(0.25))
+        .light_line_style(BLACK.mix(0.08))
         .draw()
         .map_err(|e| format!("{e:?}"))?;
+    let log = |v: f64| if v > 0.0 { v.log10().clamp(a, b) } else { a };
     // Where each later stage of the schedule (a longer window, or the
     // state-space repair) begins: its cost is of another problem, so the
     // jump there is not a failure.
@@ -428,46 +488,271 @@ fn draw_mse<DB: DrawingBackend>(
         let x = at as f64 + 1.0;
         let s = chart
             .draw_series(LineSeries::new(
-                [(x, lo * 0.8), (x, hi * 1.2)],
+                [(x, a), (x, b)],
                 RGBColor(220, 110, 0).stroke_width(2),
             ))
             .map_err(|e| format!("{e:?}"))?;
         if k == 0 {
-            s.label("stage boundary").legend(|(x, y)| {
-                PathElement::new(
-                    vec![(x, y), (x + 20, y)],
-                    RGBColor(220, 110, 0).stroke_width(2),
-                )
-            });
+            s.label("stage boundary (a new window length)")
+                .legend(|(x, y)| {
+                    PathElement::new(
+                        vec![(x, y), (x + 20, y)],
+                        RGBColor(220, 110, 0).stroke_width(2),
+                    )
+                });
         }
     }
     chart
         .draw_series(LineSeries::new(
-            train.iter().enumerate().map(|(i, v)| (i as f64 + 1.0, *v)),
+            train
+                .iter()
+                .enumerate()
+                .map(|(i, v)| (i as f64 + 1.0, log(*v))),
             BLACK.stroke_width(2),
         ))
-        .map_err(|e| format!("{e:?}"))?
-        .label("training")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        .map_err(|e| format!("{e:?}"))?;
     chart
         .draw_series(LineSeries::new(
-            val.iter().enumerate().map(|(i, v)| (i as f64 + 1.0, *v)),
+            val.iter()
+                .enumerate()
+                .map(|(i, v)| (i as f64 + 1.0, log(*v))),
             MODEL.stroke_width(2),
         ))
-        .map_err(|e| format!("{e:?}"))?
-        .label("validation")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], MODEL.stroke_width(2)));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()
         .map_err(|e| format!("{e:?}"))?;
     root.present().map_err(|e| format!("{e:?}"))
 }
 
 /// Fig. 11: `stem.png`/`.svg`, the stage boundaries (iteration indices) marked.
-pub fn mse(stem: &Path, train: &[f64], val: &[f64], stages: &[usize]) -> Result<Vec<PathBuf>> {
-    png_and_svg!(stem, |root| draw_mse(root, train, val, stages))
+pub fn mse(
+    stem: &Path,
+    title: &str,
+    train: &[f64],
+    val: &[f64],
+    stages: &[usize],
+) -> Result<Vec<PathBuf>> {
+    png_and_svg!(stem, |root| draw_mse(root, title, train, val, stages))
+}
+
+/// A line chart of a few series of points (each point marked), with
+/// given x ticks (positions and labels) and the legend in a strip above
+/// the plot, never over the data.
+#[derive(Debug)]
+pub struct LineChart<'a> {
+    /// Title (with the file or data it is about).
+    pub title: &'a str,
+    /// x-axis description.
+    pub x_desc: &'a str,
+    /// y-axis description.
+    pub y_desc: &'a str,
+    /// x range.
+    pub x: (f64, f64),
+    /// x ticks (the caller's: e.g. horizons on a log axis).
+    pub x_ticks: Ticks,
+    /// y range (values beyond are drawn at the limit).
+    pub y: (f64, f64),
+    /// The series: legend label and points.
+    pub series: Vec<(String, Vec<(f64, f64)>)>,
+}
+
+fn draw_lines<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    c: &LineChart,
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
+    let root = root
+        .titled(c.title, ("sans-serif", 24))
+        .map_err(|e| format!("{e:?}"))?;
+    let (strip, body) = root.split_vertically(30);
+    let names: Vec<(String, RGBColor)> = c
+        .series
+        .iter()
+        .enumerate()
+        .map(|(k, (n, _))| (n.clone(), MODELS[k % MODELS.len()]))
+        .collect();
+    legend_strip(&strip, &names)?;
+    let (y0, y1) = c.y;
+    let yt = ticks::linear(y0, y1, area_height(&body, 50 + 30), false);
+    let mut chart = ChartBuilder::on(&body)
+        .margin(15)
+        .margin_right(40)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(Axis::new(c.x.0, c.x.1, &c.x_ticks), Axis::new(y0, y1, &yt))
+        .map_err(|e| format!("{e:?}"))?;
+    let xf = |v: &f64| label_of(&c.x_ticks, *v);
+    let yf = |v: &f64| label_of(&yt, *v);
+    chart
+        .configure_mesh()
+        .x_desc(c.x_desc)
+        .y_desc(c.y_desc)
+        .x_label_formatter(&xf)
+        .y_label_formatter(&yf)
+        .label_style(("sans-serif", ticks::LABEL_PX))
+        .axis_desc_style(("sans-serif", 16))
+        .bold_line_style(BLACK.mix(0.15))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(|e| format!("{e:?}"))?;
+    for (k, (_, pts)) in c.series.iter().enumerate() {
+        let col = MODELS[k % MODELS.len()];
+        let clipped: Vec<(f64, f64)> = pts
+            .iter()
+            .map(|&(x, y)| (x, if y.is_finite() { y.clamp(y0, y1) } else { y0 }))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(
+                clipped.iter().copied(),
+                col.stroke_width(2),
+            ))
+            .map_err(|e| format!("{e:?}"))?;
+        chart
+            .draw_series(clipped.iter().map(|&p| Circle::new(p, 5, col.filled())))
+            .map_err(|e| format!("{e:?}"))?;
+    }
+    root.present().map_err(|e| format!("{e:?}"))
+}
+
+/// Writes `stem.png` and `stem.svg` of a [`LineChart`].
+pub fn line_chart(stem: &Path, chart: &LineChart) -> Result<Vec<PathBuf>> {
+    png_and_svg!(stem, |root| draw_lines(root, chart))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The `<text>` elements of an SVG: x, y, anchor, font size, text.
+    fn texts(svg: &str) -> Vec<(f64, f64, String, f64, String)> {
+        let attr = |tag: &str, name: &str| -> Option<String> {
+            let i = tag.find(&format!(" {name}=\""))? + name.len() + 3;
+            Some(tag[i..].split('"').next()?.to_string())
+        };
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|chunk| {
+                let (tag, rest) = chunk.split_once('>')?;
+                let text = rest.split("</text>").next()?.trim().to_string();
+                Some((
+                    attr(tag, "x")?.parse().ok()?,
+                    attr(tag, "y")?.parse().ok()?,
+                    attr(tag, "text-anchor").unwrap_or_default(),
+                    attr(tag, "font-size")?.parse().ok()?,
+                    text,
+                ))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn drawn_tick_labels_never_overlap_and_the_measurement_fills_its_panel() {
+        let d = tempfile::tempdir().unwrap();
+        let t: Vec<f64> = (0..6001).map(|k| k as f64 * 0.1).collect();
+        let small: Vec<f64> = t
+            .iter()
+            .map(|x| 0.0035 * (x * 0.05).sin() - 0.0005)
+            .collect();
+        let big: Vec<f64> = t.iter().map(|x| 200.0 + 200.0 * (x * 0.02).cos()).collect();
+        let tight: Vec<f64> = t
+            .iter()
+            .map(|x| 12.3 + 0.01 * (x * 0.1).sin().abs())
+            .collect();
+        let wild: Vec<f64> = t.iter().map(|x| x * 1e3).collect();
+        let panels = [
+            Panel {
+                label: "a".into(),
+                measured: &small,
+                models: vec![("diverged".into(), &wild)],
+            },
+            Panel {
+                label: "b".into(),
+                measured: &big,
+                models: vec![],
+            },
+            Panel {
+                label: "c".into(),
+                measured: &tight,
+                models: vec![],
+            },
+        ];
+        let files = time_panels(&d.path().join("f"), "test", &t, &panels).unwrap();
+        let svg = std::fs::read_to_string(&files[1]).unwrap();
+        let tx = texts(&svg);
+        // Tick labels: centred ones on a row (x axis), right-aligned ones in
+        // a column (y axes). Their boxes, measured in the figure's font at
+        // the drawn size, must not touch.
+        let mut rows: std::collections::BTreeMap<i64, Vec<(f64, f64)>> = Default::default();
+        let mut cols: std::collections::BTreeMap<i64, Vec<(f64, f64)>> = Default::default();
+        for (x, y, anchor, fs, text) in &tx {
+            let (w, h) = ticks::label_size(text);
+            let k = fs / (ticks::LABEL_PX * 0.806);
+            match anchor.as_str() {
+                "middle" if text.parse::<f64>().is_ok() => rows
+                    .entry(*y as i64)
+                    .or_default()
+                    .push((x - k * w / 2.0, x + k * w / 2.0)),
+                "end" if text.parse::<f64>().is_ok() => {
+                    cols.entry(*x as i64).or_default().push((*y, y + k * h))
+                }
+                _ => {}
+            }
+        }
+        let mut checked = 0;
+        for boxes in rows.values_mut().chain(cols.values_mut()) {
+            boxes.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for w in boxes.windows(2) {
+                assert!(
+                    w[1].0 >= w[0].1,
+                    "overlapping tick labels {:?} in {:?}",
+                    w,
+                    boxes
+                );
+            }
+            checked += boxes.len();
+        }
+        assert!(checked >= 12, "found {checked} tick labels");
+        // No label reads "-0".
+        assert!(!rows.is_empty() && !cols.is_empty());
+        assert!(!tx.iter().any(|t| t.4 == "-0" || t.4 == "-0.0"));
+        // The measured series (black, 2 px) span most of their panels'
+        // height, the diverged model notwithstanding.
+        let mut spans = vec![];
+        for chunk in svg.split("<polyline").skip(1) {
+            if !(chunk.contains("stroke=\"#000000\"") && chunk.contains("stroke-width=\"2\"")) {
+                continue;
+            }
+            let pts = chunk
+                .split("points=\"")
+                .nth(1)
+                .unwrap()
+                .split('"')
+                .next()
+                .unwrap();
+            let ys: Vec<f64> = pts
+                .split_whitespace()
+                .filter_map(|p| p.split(',').nth(1)?.parse().ok())
+                .collect();
+            let (lo, hi) = ys
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+                    (a.min(*y), b.max(*y))
+                });
+            spans.push((lo, hi));
+        }
+        // A long series may be written as several polylines: merge the
+        // overlapping ones into one per panel.
+        spans.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut merged: Vec<(f64, f64)> = vec![];
+        for (lo, hi) in spans {
+            match merged.last_mut() {
+                Some(m) if lo <= m.1 => m.1 = m.1.max(hi),
+                _ => merged.push((lo, hi)),
+            }
+        }
+        let spans: Vec<f64> = merged.iter().map(|m| m.1 - m.0).collect();
+        assert_eq!(spans.len(), 3, "{spans:?}");
+        // Each panel is about 200 px high with its labels: the data take
+        // at least 120 px of it (a y-axis scaled to the diverged model
+        // would leave the first one flat).
+        assert!(spans.iter().all(|s| *s >= 120.0), "{spans:?}");
+    }
 }

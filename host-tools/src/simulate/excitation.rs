@@ -21,6 +21,12 @@ pub enum Excitation {
     Prbs,
     /// Steps 0 → +a → 0 → −a, 10 s each, one DOF after another.
     Steps,
+    /// The sticks of a survey, the DOFs together: legs of 30–60 s at
+    /// cruise surge with small heading and sway trims, turns of alternating
+    /// sign at the ends with the surge eased off, and now and then a depth
+    /// change at the start of a leg. Flown open loop (no heading hold), so
+    /// on a vehicle that is directionally unstable at speed the legs curve.
+    Survey,
 }
 
 /// Stick speed of a hand, full deflection per second.
@@ -38,12 +44,22 @@ pub fn generate(
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut out = vec![[0.0; 6]; n];
     let dofs: Vec<usize> = (0..6).filter(|&i| tau_max[i] > 0.0).collect();
+    if kind == Excitation::Survey {
+        let d = survey(&mut rng, n, dt);
+        for &i in &dofs {
+            for k in 0..n {
+                out[k][i] = d[i][k].clamp(-1.0, 1.0) * tau_max[i];
+            }
+        }
+        return out;
+    }
     for (slot, &i) in dofs.iter().enumerate() {
         let d = match kind {
             Excitation::Operator => operator(&mut rng, n, dt),
             Excitation::Multisine => multisine(&mut rng, n, dt, slot),
             Excitation::Prbs => prbs(&mut rng, n, dt),
             Excitation::Steps => steps(&mut rng, n, dt, slot, dofs.len()),
+            Excitation::Survey => unreachable!("handled above"),
         };
         for k in 0..n {
             out[k][i] = d[k].clamp(-1.0, 1.0) * tau_max[i];
@@ -147,6 +163,68 @@ fn steps(rng: &mut ChaCha8Rng, n: usize, dt: f64, slot: usize, ndofs: usize) -> 
     out
 }
 
+/// The stick deflections of [`Excitation::Survey`], per DOF (surge, sway,
+/// heave, roll, pitch, yaw), each moved at a hand's rate.
+fn survey(rng: &mut ChaCha8Rng, n: usize, dt: f64) -> [Vec<f64>; 6] {
+    let mut target: [Vec<f64>; 6] = Default::default();
+    let mut turn = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+    let push = |target: &mut [Vec<f64>; 6], secs: f64, level: [f64; 6]| {
+        let len = ((secs / dt).round() as usize).max(1);
+        for (t, l) in target.iter_mut().zip(level) {
+            t.extend(std::iter::repeat_n(l, len));
+        }
+    };
+    while target[0].len() < n {
+        let cruise: f64 = rng.random_range(0.5..0.9);
+        if rng.random_bool(0.35) {
+            // A depth change: heave with the surge eased, 5-10 s.
+            let h = if rng.random_bool(0.5) { 0.6 } else { -0.6 };
+            push(
+                &mut target,
+                rng.random_range(5.0..10.0),
+                [0.3 * cruise, 0.0, h, 0.0, 0.0, 0.0],
+            );
+        }
+        // The leg, in pieces of 10-20 s with small trims.
+        let mut leg = rng.random_range(30.0..60.0);
+        while leg > 0.0 {
+            let piece = rng.random_range(10.0f64..20.0).min(leg);
+            push(
+                &mut target,
+                piece,
+                [
+                    cruise,
+                    rng.random_range(-0.1..0.1),
+                    rng.random_range(-0.05..0.05),
+                    0.0,
+                    0.0,
+                    // Open loop, a yaw trim is a steady turn: only a touch.
+                    rng.random_range(-0.02..0.02),
+                ],
+            );
+            leg -= piece;
+        }
+        // The turn at the end, then the next leg the other way.
+        push(
+            &mut target,
+            rng.random_range(4.0..8.0),
+            [
+                0.3 * cruise,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                turn * rng.random_range(0.6..0.9),
+            ],
+        );
+        turn = -turn;
+    }
+    target.map(|mut t| {
+        t.truncate(n);
+        rate_limit(&t, dt)
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -159,6 +237,7 @@ mod tests {
             Excitation::Multisine,
             Excitation::Prbs,
             Excitation::Steps,
+            Excitation::Survey,
         ] {
             let a = generate(kind, &tmax, 3000, 0.1, 5);
             let b = generate(kind, &tmax, 3000, 0.1, 5);
@@ -190,5 +269,18 @@ mod tests {
             assert!((a[k][0] - a[k - 1][0]).abs() <= STICK_RATE * 0.1 * tmax[0] + 1e-9);
         }
         assert!(a.windows(20).any(|w| w.iter().all(|r| r[0] == 0.0)));
+    }
+
+    #[test]
+    fn survey_legs_hold_a_cruise_surge_and_turn_both_ways() {
+        let tmax = dynamics::ZAK110.actuation.tau_max;
+        let a = generate(Excitation::Survey, &tmax, 6000, 0.1, 3);
+        // Mostly forward at cruise, never astern.
+        let ahead = a.iter().filter(|r| r[0] >= 0.45 * tmax[0]).count();
+        assert!(ahead > a.len() / 2, "{ahead}");
+        assert!(a.iter().all(|r| r[0] >= 0.0));
+        // Turns of both signs.
+        assert!(a.iter().any(|r| r[5] > 0.5 * tmax[5]));
+        assert!(a.iter().any(|r| r[5] < -0.5 * tmax[5]));
     }
 }

@@ -38,6 +38,10 @@ pub enum CurrentSpec {
     Constant([f64; 3]),
     /// Gauss–Markov speed and direction (seeded).
     GaussMarkov(GaussMarkovParams),
+    /// Gauss–Markov speed and direction with a vertical component: a
+    /// zero-mean first-order Gauss–Markov process of this standard
+    /// deviation, m/s, with the same time constant (a 3-D current).
+    GaussMarkov3D(GaussMarkovParams, f64),
 }
 
 /// Standard deviations of the sensor noise added to the logged states at
@@ -89,9 +93,10 @@ pub fn run(
     let mut rng_current = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xC0FF_EE00_0000_0001);
     let mut rng_noise = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x0000_5E45_0000_0002);
     let mut gm = match cfg.current {
-        CurrentSpec::GaussMarkov(p) => Some(GaussMarkov::new(p)),
+        CurrentSpec::GaussMarkov(p) | CurrentSpec::GaussMarkov3D(p, _) => Some(GaussMarkov::new(p)),
         _ => None,
     };
+    let mut vertical = 0.0f64;
     let mut rows = Vec::with_capacity(inputs.len());
     let n = inputs.len();
     for k in 0..n {
@@ -104,8 +109,17 @@ pub fn run(
                     let a: f64 = StandardNormal.sample(&mut rng_current);
                     let b: f64 = StandardNormal.sample(&mut rng_current);
                     g.step(dtk, a, b);
+                    if let CurrentSpec::GaussMarkov3D(p, sigma) = cfg.current {
+                        let c: f64 = StandardNormal.sample(&mut rng_current);
+                        let t = p.time_constant.max(1e-9);
+                        let f = (-dtk / t).exp();
+                        vertical = f * vertical + sigma * (1.0 - f * f).max(0.0).sqrt() * c;
+                        vertical = vertical.clamp(-3.0 * sigma, 3.0 * sigma);
+                    }
                 }
-                g.velocity_ned()
+                let mut c = g.velocity_ned();
+                c[2] = vertical;
+                c
             }
             (None, None, CurrentSpec::Constant(c)) => c,
             _ => [0.0; 3],
