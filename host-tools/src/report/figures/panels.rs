@@ -1,0 +1,101 @@
+//! Stacked time panels (Fig. 8–10): each panel's y-axis from its measurement.
+
+use super::*;
+
+/// One panel of a time plot.
+#[derive(Debug, Clone)]
+pub struct Panel<'a> {
+    /// y-axis label with unit.
+    pub label: String,
+    /// Measured series.
+    pub measured: &'a [f64],
+    /// Model series with their legend labels (none, one or several).
+    pub models: Vec<(String, &'a [f64])>,
+}
+
+fn draw_panels<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    t: &[f64],
+    panels: &[Panel],
+    legend: bool,
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| format!("{e:?}"))?;
+    let root = root
+        .titled(title, ("sans-serif", 26))
+        .map_err(|e| format!("{e:?}"))?;
+    // The legend in its own strip above the panels, never over the data.
+    let has_models = legend && panels.iter().any(|p| !p.models.is_empty());
+    let (strip, body) = root.split_vertically(if has_models { 28 } else { 0 });
+    if has_models {
+        let names: Vec<(String, RGBColor)> = std::iter::once(("measured".to_string(), BLACK))
+            .chain(
+                panels[0]
+                    .models
+                    .iter()
+                    .enumerate()
+                    .map(|(k, (n, _))| (n.clone(), MODELS[k % MODELS.len()])),
+            )
+            .collect();
+        legend_strip(&strip, &names)?;
+    }
+    let areas = body.split_evenly((panels.len(), 1));
+    // Epoch time stamps read as time since the first sample.
+    let (shift, t0, t1) = time_axis(t);
+    let xt = ticks::linear(t0, t1, area_width(&body, 80 + 8 + 30), true);
+    for (i, (area, p)) in areas.iter().zip(panels).enumerate() {
+        // The y-limits follow the measurement; a model that runs off is
+        // clipped at half a span beyond it instead of flattening the data.
+        let models: Vec<&[f64]> = p.models.iter().map(|m| m.1).collect();
+        let (lo, hi) = ticks::data_limits(p.measured, &models);
+        let bottom = if i + 1 == panels.len() { 40 } else { 20 };
+        let yt = ticks::linear(lo, hi, area_height(area, bottom + 16), false);
+        let mut chart = ChartBuilder::on(area)
+            .margin(8)
+            .margin_right(30)
+            .x_label_area_size(bottom)
+            .y_label_area_size(80)
+            .build_cartesian_2d(Axis::new(t0, t1, &xt), Axis::new(lo, hi, &yt))
+            .map_err(|e| format!("{e:?}"))?;
+        let mut mesh = chart.configure_mesh();
+        let xf = |v: &f64| label_of(&xt, *v);
+        let yf = |v: &f64| label_of(&yt, *v);
+        mesh.y_desc(p.label.as_str())
+            .x_label_formatter(&xf)
+            .y_label_formatter(&yf)
+            .label_style(("sans-serif", ticks::LABEL_PX))
+            .axis_desc_style(("sans-serif", 16))
+            .light_line_style(WHITE.mix(0.0));
+        if i + 1 == panels.len() {
+            mesh.x_desc(if shift != 0.0 {
+                "t − t₀ [s] (time since the first sample)"
+            } else {
+                "t [s]"
+            });
+        }
+        mesh.draw().map_err(|e| format!("{e:?}"))?;
+        chart
+            .draw_series(LineSeries::new(
+                t.iter().map(|v| v - shift).zip(p.measured.iter().copied()),
+                BLACK.stroke_width(2),
+            ))
+            .map_err(|e| format!("{e:?}"))?;
+        for (k, (_, m)) in p.models.iter().enumerate() {
+            let c = MODELS[k % MODELS.len()];
+            chart
+                .draw_series(LineSeries::new(
+                    t.iter()
+                        .map(|v| v - shift)
+                        .zip(m.iter().map(|v| v.clamp(lo, hi))),
+                    c.stroke_width(2),
+                ))
+                .map_err(|e| format!("{e:?}"))?;
+        }
+    }
+    root.present().map_err(|e| format!("{e:?}"))
+}
+
+/// Writes `stem.png` and `stem.svg` of stacked time panels.
+pub fn time_panels(stem: &Path, title: &str, t: &[f64], panels: &[Panel]) -> Result<Vec<PathBuf>> {
+    png_and_svg!(stem, |root| draw_panels(root, title, t, panels, true))
+}
