@@ -141,17 +141,11 @@ impl SimulateArgs {
                 time_constant: v[4],
                 max_speed: 2.0 * v[0] + 3.0 * v[2],
             };
-            if six {
-                return Ok(CurrentSpec::GaussMarkov3D(p, v[5]));
-            }
-            return Ok(CurrentSpec::GaussMarkov(GaussMarkovParams {
-                mean_speed: v[0],
-                mean_direction: v[1].to_radians(),
-                sigma_speed: v[2],
-                sigma_direction: v[3].to_radians(),
-                time_constant: v[4],
-                max_speed: 2.0 * v[0] + 3.0 * v[2],
-            }));
+            return Ok(if six {
+                CurrentSpec::GaussMarkov3D(p, v[5])
+            } else {
+                CurrentSpec::GaussMarkov(p)
+            });
         }
         Ok(CurrentSpec::None)
     }

@@ -265,18 +265,28 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         ..net.clone()
     };
     let ss_model = a.out.join("ss_model.rvnt");
-    let ss_report = fit_state_space(
+    // The state-space recipe: Euler angles (zak110 stays near level), the
+    // 6 s → 30 s → whole-sequence window schedule.
+    let fit_ss = |net: &NetArgs, train: &[PathBuf], out: &Path, meta: serde_json::Value| {
+        fit_state_space(
+            net,
+            Attitude::Euler,
+            &[6.0, 30.0, 0.0],
+            &inputs,
+            &outputs,
+            mode,
+            None,
+            train,
+            &va,
+            out,
+            &signals,
+            meta,
+        )
+    };
+    let ss_report = fit_ss(
         &ss_net,
-        Attitude::Euler,
-        &[6.0, 30.0, 0.0],
-        &inputs,
-        &outputs,
-        mode,
-        None,
         &tr,
-        &va,
         &ss_model,
-        &signals,
         serde_json::json!({"demo": true, "vehicle": "zak110", "quick": a.quick}),
     )?;
     crate::atomic::write_bytes(
@@ -352,20 +362,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
             serde_json::json!({}),
         )?;
         let net_fit = val_fit(scratch, &va, mode, None)?;
-        fit_state_space(
-            &ss_q,
-            Attitude::Euler,
-            &[6.0, 30.0, 0.0],
-            &inputs,
-            &outputs,
-            mode,
-            None,
-            files,
-            &va,
-            scratch,
-            &signals,
-            serde_json::json!({}),
-        )?;
+        fit_ss(&ss_q, files, scratch, serde_json::json!({}))?;
         let ss_fit = val_fit(scratch, &va, mode, None)?;
         Ok(vec![
             ("network".to_string(), net_fit),

@@ -375,6 +375,18 @@ fn training_figures(
     Ok(out)
 }
 
+/// The bottom of a FIT axis: 5 points under the lowest finite FIT,
+/// rounded down to 10, but never under −50 (lower values are drawn at the
+/// bottom).
+fn fit_floor(series: &[(String, Vec<(f64, f64)>)]) -> f64 {
+    let lowest = series
+        .iter()
+        .flat_map(|s| s.1.iter().map(|p| p.1))
+        .filter(|v| v.is_finite())
+        .fold(100.0f64, f64::min);
+    ((lowest.max(-50.0) - 5.0) / 10.0).floor() * 10.0
+}
+
 /// The horizon tick labels: seconds, and "free run" at the right.
 fn horizon_ticks(hs: &[f64], free_x: f64) -> Ticks {
     let mut values: Vec<f64> = hs.iter().map(|h| h.log10()).collect();
@@ -419,12 +431,7 @@ pub(crate) fn horizon_figure(
             (display_name(&m.label), pts)
         })
         .collect();
-    let lowest = series
-        .iter()
-        .flat_map(|s| s.1.iter().map(|p| p.1))
-        .filter(|v| v.is_finite())
-        .fold(100.0f64, f64::min);
-    let y0 = ((lowest.max(-50.0) - 5.0) / 10.0).floor() * 10.0;
+    let y0 = fit_floor(&series);
     let chart = LineChart {
         title: &format!("Fig. 12 — FIT against the prediction horizon — {about}"),
         x_desc:
@@ -472,12 +479,7 @@ pub(crate) fn sufficiency_figure(
             )
         })
         .collect();
-    let lowest = series
-        .iter()
-        .flat_map(|s| s.1.iter().map(|p| p.1))
-        .filter(|v| v.is_finite())
-        .fold(100.0f64, f64::min);
-    let y0 = ((lowest.max(-50.0) - 5.0) / 10.0).floor() * 10.0;
+    let y0 = fit_floor(&series);
     let (x0, x1) = (values[0] - 0.3, values[values.len() - 1] + 0.3);
     let chart = LineChart {
         title: &format!("Fig. 13 — validation FIT against the training data — {about}"),

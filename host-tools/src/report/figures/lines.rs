@@ -51,20 +51,15 @@ fn draw_mse<DB: DrawingBackend>(
             },
         )
         .map_err(|e| format!("{e:?}"))?;
-    let xf = |v: &f64| label_of(&xt, *v);
-    let yf = |v: &f64| label_of(&yt, *v);
-    chart
-        .configure_mesh()
-        .x_desc("iteration")
-        .y_desc("J = ½·MSE (normalised), log scale")
-        .x_label_formatter(&xf)
-        .y_label_formatter(&yf)
-        .label_style(("sans-serif", ticks::LABEL_PX))
-        .axis_desc_style(("sans-serif", 16))
-        .bold_line_style(BLACK.mix(0.25))
-        .light_line_style(BLACK.mix(0.08))
-        .draw()
-        .map_err(|e| format!("{e:?}"))?;
+    mesh(
+        &mut chart,
+        (Some("iteration"), "J = ½·MSE (normalised), log scale"),
+        (&xt, &yt),
+        &Grid {
+            bold: BLACK.mix(0.25),
+            light: BLACK.mix(0.08),
+        },
+    )?;
     let log = |v: f64| if v > 0.0 { v.log10().clamp(a, b) } else { a };
     // Where each later stage of the schedule (a longer window, or the
     // state-space repair) begins: its cost is of another problem, so the
@@ -164,20 +159,12 @@ fn draw_lines<DB: DrawingBackend>(
         .y_label_area_size(80)
         .build_cartesian_2d(Axis::new(c.x.0, c.x.1, &c.x_ticks), Axis::new(y0, y1, &yt))
         .map_err(|e| format!("{e:?}"))?;
-    let xf = |v: &f64| label_of(&c.x_ticks, *v);
-    let yf = |v: &f64| label_of(&yt, *v);
-    chart
-        .configure_mesh()
-        .x_desc(c.x_desc)
-        .y_desc(c.y_desc)
-        .x_label_formatter(&xf)
-        .y_label_formatter(&yf)
-        .label_style(("sans-serif", ticks::LABEL_PX))
-        .axis_desc_style(("sans-serif", 16))
-        .bold_line_style(BLACK.mix(0.15))
-        .light_line_style(WHITE.mix(0.0))
-        .draw()
-        .map_err(|e| format!("{e:?}"))?;
+    mesh(
+        &mut chart,
+        (Some(c.x_desc), c.y_desc),
+        (&c.x_ticks, &yt),
+        &GRID,
+    )?;
     for (k, (_, pts)) in c.series.iter().enumerate() {
         let col = MODELS[k % MODELS.len()];
         let clipped: Vec<(f64, f64)> = pts

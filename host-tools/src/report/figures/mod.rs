@@ -160,6 +160,44 @@ pub(super) fn time_axis(t: &[f64]) -> (f64, f64, f64) {
     (shift, t0, t1)
 }
 
+/// How a chart's grid is drawn: the lines at the ticks, and at the minor
+/// ticks (if any).
+pub(super) struct Grid {
+    pub(super) bold: RGBAColor,
+    pub(super) light: RGBAColor,
+}
+
+/// The default grid: plotters' lines at the ticks, none at minor ticks.
+pub(super) const GRID: Grid = Grid {
+    bold: RGBAColor(0, 0, 0, 0.15),
+    light: RGBAColor(255, 255, 255, 0.0),
+};
+
+/// Draws a chart's axes with our ticks: the tick labels from `xt` and
+/// `yt`, the axis descriptions (none for `x_desc` `None`: a panel above
+/// another), the grid.
+pub(super) fn mesh<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<Axis, Axis>>,
+    (x_desc, y_desc): (Option<&str>, &str),
+    (xt, yt): (&Ticks, &Ticks),
+    grid: &Grid,
+) -> Result<(), String> {
+    let xf = |v: &f64| label_of(xt, *v);
+    let yf = |v: &f64| label_of(yt, *v);
+    let mut m = chart.configure_mesh();
+    m.y_desc(y_desc)
+        .x_label_formatter(&xf)
+        .y_label_formatter(&yf)
+        .label_style(("sans-serif", ticks::LABEL_PX))
+        .axis_desc_style(("sans-serif", 16))
+        .bold_line_style(grid.bold)
+        .light_line_style(grid.light);
+    if let Some(d) = x_desc {
+        m.x_desc(d);
+    }
+    m.draw().map_err(|e| format!("{e:?}"))
+}
+
 /// A legend in its own strip: a line sample and the name of each series.
 pub(super) fn legend_strip<DB: DrawingBackend>(
     strip: &DrawingArea<DB, Shift>,

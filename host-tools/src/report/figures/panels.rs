@@ -57,23 +57,17 @@ fn draw_panels<DB: DrawingBackend>(
             .y_label_area_size(80)
             .build_cartesian_2d(Axis::new(t0, t1, &xt), Axis::new(lo, hi, &yt))
             .map_err(|e| format!("{e:?}"))?;
-        let mut mesh = chart.configure_mesh();
-        let xf = |v: &f64| label_of(&xt, *v);
-        let yf = |v: &f64| label_of(&yt, *v);
-        mesh.y_desc(p.label.as_str())
-            .x_label_formatter(&xf)
-            .y_label_formatter(&yf)
-            .label_style(("sans-serif", ticks::LABEL_PX))
-            .axis_desc_style(("sans-serif", 16))
-            .light_line_style(WHITE.mix(0.0));
-        if i + 1 == panels.len() {
-            mesh.x_desc(if shift != 0.0 {
-                "t − t₀ [s] (time since the first sample)"
-            } else {
-                "t [s]"
-            });
-        }
-        mesh.draw().map_err(|e| format!("{e:?}"))?;
+        let x_desc = match (i + 1 == panels.len(), shift != 0.0) {
+            (false, _) => None,
+            (true, true) => Some("t − t₀ [s] (time since the first sample)"),
+            (true, false) => Some("t [s]"),
+        };
+        // The time panels keep plotters' default grid lines at the ticks.
+        let grid = Grid {
+            bold: BLACK.mix(0.2),
+            light: WHITE.mix(0.0),
+        };
+        mesh(&mut chart, (x_desc, p.label.as_str()), (&xt, &yt), &grid)?;
         chart
             .draw_series(LineSeries::new(
                 t.iter().map(|v| v - shift).zip(p.measured.iter().copied()),

@@ -50,18 +50,12 @@ fn draw_trajectory<DB: DrawingBackend>(
         .y_label_area_size(60)
         .build_cartesian_2d(Axis::new(e0, e1, &et), Axis::new(n0, n1, &nt))
         .map_err(|e| format!("{e:?}"))?;
-    let ef = |v: &f64| label_of(&et, *v);
-    let nf = |v: &f64| label_of(&nt, *v);
-    chart
-        .configure_mesh()
-        .x_desc("east [m]")
-        .y_desc("north [m]")
-        .x_label_formatter(&ef)
-        .y_label_formatter(&nf)
-        .label_style(("sans-serif", ticks::LABEL_PX))
-        .axis_desc_style(("sans-serif", 15))
-        .draw()
-        .map_err(|e| format!("{e:?}"))?;
+    mesh(
+        &mut chart,
+        (Some("east [m]"), "north [m]"),
+        (&et, &nt),
+        &GRID,
+    )?;
     let clip = |p: &[f64; 3]| (p[1].clamp(e0, e1), p[0].clamp(n0, n1));
     chart
         .draw_series(LineSeries::new(
@@ -90,22 +84,17 @@ fn draw_trajectory<DB: DrawingBackend>(
         .y_label_area_size(60)
         .build_cartesian_2d(Axis::new(t0, t1, &tt), Axis::new(z1, z0, &zt))
         .map_err(|e| format!("{e:?}"))?;
-    let tf = |v: &f64| label_of(&tt, *v);
-    let zf = |v: &f64| label_of(&zt, *v);
-    chart
-        .configure_mesh()
-        .x_desc(if shift != 0.0 {
-            "t − t₀ [s]"
-        } else {
-            "t [s]"
-        })
-        .y_desc("depth (down +) [m]")
-        .x_label_formatter(&tf)
-        .y_label_formatter(&zf)
-        .label_style(("sans-serif", ticks::LABEL_PX))
-        .axis_desc_style(("sans-serif", 15))
-        .draw()
-        .map_err(|e| format!("{e:?}"))?;
+    let t_desc = if shift != 0.0 {
+        "t − t₀ [s]"
+    } else {
+        "t [s]"
+    };
+    mesh(
+        &mut chart,
+        (Some(t_desc), "depth (down +) [m]"),
+        (&tt, &zt),
+        &GRID,
+    )?;
     let series = |path: &[[f64; 3]]| -> Vec<(f64, f64)> {
         t.iter()
             .zip(path)
