@@ -2,5 +2,6 @@
 //! command that turns them into a job.
 
 pub mod evaluate;
+pub mod net;
 pub mod simulate;
 pub mod train;
