@@ -1,0 +1,92 @@
+//! The state-space objective's gradient against finite differences, and
+//! its segmented form against one segment.
+
+use super::*;
+
+#[test]
+fn gradient_matches_central_differences() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let seqs: Vec<StateSequence> = (0..2)
+        .map(|q| {
+            let n = 90;
+            let u: Vec<Vec<f64>> = (0..n)
+                .map(|k| {
+                    vec![
+                        100.0 * ((k / 15 + q) % 3) as f64 - 100.0,
+                        20.0 * rng.random_range(-1.0..1.0),
+                    ]
+                })
+                .collect();
+            let mut x = vec![vec![0.0, 0.0, 0.1]];
+            for k in 1..n {
+                let p = &x[k - 1];
+                x.push(vec![
+                    0.9 * p[0] + 0.001 * u[k - 1][0],
+                    0.95 * p[1] + 0.3 * p[0] * p[2],
+                    0.1 + 0.05 * (k as f64 * 0.1).sin(),
+                ]);
+            }
+            StateSequence { u, x }
+        })
+        .collect();
+    use dynnet::Activation::{FastTanh, Tanh};
+    for (window, h2, act) in [
+        (10, 0, Tanh),
+        (35, 0, Tanh),
+        (1000, 0, Tanh),
+        (35, 4, Tanh),
+        (1000, 3, Tanh),
+        (35, 0, FastTanh),
+        (1000, 3, FastTanh),
+    ] {
+        let mut pr = StateProblem::new(seqs.clone(), 5, 2, 0.1, window);
+        pr.h2 = h2;
+        pr.activation = act;
+        if h2 > 0 {
+            // Hold runs with tight bounds, so the hinge is active.
+            pr.add_holds(&[0.0, 0.0, 0.1], 3.0, 0.1);
+        }
+        let mut theta = pr.init(3);
+        for t in theta.iter_mut() {
+            *t += rng.random_range(-0.2..0.2);
+        }
+        if !pr.holds.is_empty() {
+            // The hinge must be active for this to test it.
+            let holds = std::mem::take(&mut pr.holds);
+            let without = pr.cost(&theta);
+            pr.holds = holds;
+            assert!(pr.cost(&theta) > without, "hold penalty inactive");
+        }
+        let (c, g) = pr.cost_grad(&theta);
+        // Segmented back-propagation: the same bits for any segment.
+        for seg in [1, 2, 7, 40] {
+            let mut p2 = StateProblem::new(seqs.clone(), 5, 2, 0.1, window);
+            p2.h2 = pr.h2;
+            p2.activation = pr.activation;
+            p2.holds = pr.holds.clone();
+            p2.bounds = pr.bounds.clone();
+            p2.segment = seg;
+            let (c2, g2) = p2.cost_grad(&theta);
+            assert_eq!(c2.to_bits(), c.to_bits(), "segment {seg}");
+            assert!(
+                g2.iter().zip(&g).all(|(a, b)| a.to_bits() == b.to_bits()),
+                "segment {seg}"
+            );
+        }
+        let gn = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let mut worst: f64 = 0.0;
+        for i in 0..theta.len() {
+            let hstep = 1e-6 * (1.0 + theta[i].abs());
+            let mut tp = theta.clone();
+            tp[i] += hstep;
+            let mut tm = theta.clone();
+            tm[i] -= hstep;
+            let fd = (pr.cost(&tp) - pr.cost(&tm)) / (2.0 * hstep);
+            worst = worst.max((fd - g[i]).abs() / g[i].abs().max(fd.abs()).max(1e-3 * gn));
+        }
+        assert!(
+            worst <= 1e-6,
+            "window {window}, h2 {h2}: worst relative error {worst:e}"
+        );
+    }
+}
