@@ -294,7 +294,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
     ///
     /// ```
     /// use dynnet::{StepError, RefNetwork};
-    /// let bytes = include_bytes!("../tests/fixtures/reference.rvnt");
+    /// let bytes = include_bytes!("../../tests/fixtures/reference.rvnt");
     /// let mut net: RefNetwork<f32> = dynnet::load(bytes).unwrap().network;
     /// let mut y = [0.0f32; 6];
     /// net.reset_to_rest(&[0.0; 3], &mut y).unwrap();

@@ -82,7 +82,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
     ///
     /// ```
     /// use dynnet::{StepError, RefNetwork};
-    /// let bytes = include_bytes!("../tests/fixtures/reference.rvnt");
+    /// let bytes = include_bytes!("../../tests/fixtures/reference.rvnt");
     /// let net: RefNetwork<f32> = dynnet::load(bytes).unwrap().network;
     /// // The weights never change; the state is the network's memory.
     /// let w = net.weights();
