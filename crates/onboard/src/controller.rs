@@ -1,0 +1,391 @@
+//! The controller: building it from a model (file bytes or weights in
+//! flash), stick shaping and heading hold, and the tick (sensor
+//! validation, the model-aided estimate, dead reckoning, health flags).
+
+use crate::*;
+
+impl<'n> Controller<'n> {
+    /// A controller with the model file `model` (e.g. `include_bytes!`) of
+    /// either kind, loaded into `storage` (start it as
+    /// [`ModelStorage::placeholder()`]). The model must map τ_X, τ_Z, τ_N to
+    /// u v w p q r (a state-space model: those states first, then
+    /// optionally φ θ). An invalid or unsuitable model is not an error: the
+    /// controller runs without aiding and reports [`flags::MODEL_INVALID`].
+    pub fn new(config: Config, storage: &'n mut ModelStorage, model: &[u8]) -> Controller<'n> {
+        let ModelStorage {
+            network,
+            state_space,
+        } = storage;
+        let names_fit = |meta: &dynnet::ModelMeta<'_>| {
+            meta.inputs_are(&MODEL_INPUTS) && meta.outputs_are(&MODEL_OUTPUTS)
+        };
+        // One decode to find the kind, then the matching in-place loader.
+        let weights = match dynnet::model::kind_of(model) {
+            Ok(dynnet::model::KIND_DYNAMIC) => match dynnet::load_into(model, network) {
+                Ok(meta) if names_fit(&meta) => Some(WeightsRef::Network(network.weights())),
+                _ => None,
+            },
+            Ok(dynnet::model::KIND_STATE_SPACE) => {
+                match dynnet::load_state_space_into(model, state_space) {
+                    Ok(meta) if names_fit(&meta) => Some(WeightsRef::StateSpace(state_space)),
+                    _ => None,
+                }
+            }
+            _ => None,
+        };
+        Self::flying(config, weights)
+    }
+
+    /// A controller flying weights kept elsewhere (a `static` in flash):
+    /// they are validated first (every check the model-file loader makes
+    /// of the values, and the shape and names the controller needs). An
+    /// invalid or unsuitable model is not an error: the controller runs
+    /// without aiding and reports [`flags::MODEL_INVALID`].
+    pub fn with_weights(config: Config, model: ModelRef<'n>) -> Controller<'n> {
+        Self::with_kernels(config, model)
+    }
+}
+
+impl<'n, K: Kernels> Controller<'n, K> {
+    /// [`Controller::with_weights`], stepping the model with the kernels
+    /// `K` (e.g. `Controller::<MyKernels>::with_kernels(…)`).
+    pub fn with_kernels(config: Config, model: ModelRef<'n>) -> Controller<'n, K> {
+        let names = model.inputs == MODEL_INPUTS && model.outputs == MODEL_OUTPUTS;
+        let valid = match model.weights {
+            WeightsRef::Network(w) => w.validate().is_ok(),
+            WeightsRef::StateSpace(m) => m.validate().is_ok(),
+        };
+        Self::flying(config, (names && valid).then_some(model.weights))
+    }
+
+    /// The controller with these (validated, correctly named) weights, if
+    /// their shape is one the controller flies.
+    fn flying(config: Config, weights: Option<WeightsRef<'n>>) -> Controller<'n, K> {
+        let model = match weights.filter(|w| K::fits(*w)) {
+            Some(WeightsRef::Network(w)) if w.n_inputs() == 3 && w.n_outputs() == 6 => {
+                Some(Model::Network(w, w.zero_state()))
+            }
+            Some(WeightsRef::StateSpace(m))
+                if SS_STATES.contains(&m.shape().nx)
+                    && m.shape().nu == 3
+                    && m.shape().n_out == 6 =>
+            {
+                Some(Model::StateSpace(m, ss_rest_state(m.shape().nx)))
+            }
+            _ => None,
+        };
+        Controller {
+            kernels: core::marker::PhantomData,
+            config,
+            model,
+            fused: [0.0; 9],
+            tau: [0.0; 3],
+            est: Estimate::default(),
+            dvl_age: f32::INFINITY,
+            ahrs_age: f32::INFINITY,
+            started: false,
+            heading_ref: None,
+            dvl_offset: [0.0; 3],
+        }
+    }
+
+    /// Whether a valid model is loaded.
+    pub fn has_model(&self) -> bool {
+        self.model.is_some()
+    }
+
+    /// Which model is loaded.
+    pub fn model_kind(&self) -> ModelKind {
+        match &self.model {
+            None => ModelKind::None,
+            Some(Model::Network(..)) => ModelKind::Network,
+            Some(Model::StateSpace(..)) => ModelKind::StateSpace,
+        }
+    }
+
+    /// The weights flown, if a model is.
+    pub fn weights(&self) -> Option<WeightsRef<'n>> {
+        match &self.model {
+            Some(Model::Network(w, _)) => Some(WeightsRef::Network(w)),
+            Some(Model::StateSpace(m, _)) => Some(WeightsRef::StateSpace(m)),
+            None => None,
+        }
+    }
+
+    /// Sets the dead-reckoned position (e.g. from a USBL or GPS fix).
+    pub fn set_position(&mut self, p: [f32; 3]) {
+        if finite3(&p) {
+            self.est.position = p;
+        }
+    }
+
+    /// Stick deflection → τ: clamp, deadband, expo, scale, rate limit.
+    fn shape(&mut self, s: &Sticks, flags: &mut u16) -> [f32; 3] {
+        let c = &self.config;
+        let d = [s.surge, s.heave, s.yaw];
+        let mut out = [0.0; 3];
+        for i in 0..3 {
+            let mut x = d[i];
+            if !x.is_finite() {
+                *flags |= flags::STICK_REJECTED;
+                x = 0.0;
+            }
+            x = x.clamp(-1.0, 1.0);
+            let a = libm::fabsf(x);
+            let db = c.deadband.clamp(0.0, 0.99);
+            let y = if a <= db { 0.0 } else { (a - db) / (1.0 - db) };
+            let e = c.expo.clamp(0.0, 1.0);
+            let y = ((1.0 - e) * y + e * y * y * y) * if x < 0.0 { -1.0 } else { 1.0 };
+            let mut target = y * c.tau_max[i];
+            if i == 2 && c.heading_hold && self.ahrs_age <= c.ahrs_timeout {
+                let psi = self.est.attitude[2];
+                if y == 0.0 {
+                    let r = *self.heading_ref.get_or_insert(psi);
+                    let e = wrap_pi(r - psi);
+                    target = within(
+                        c.heading_kp * e - c.heading_kd * self.est.nu[5],
+                        c.tau_max[2],
+                    );
+                } else {
+                    self.heading_ref = None;
+                }
+            }
+            let step = c.rate_limit * c.tau_max[i] * c.dt;
+            let delta = target - self.tau[i];
+            out[i] = if delta > step {
+                *flags |= flags::TAU_LIMITED;
+                self.tau[i] + step
+            } else if delta < -step {
+                *flags |= flags::TAU_LIMITED;
+                self.tau[i] - step
+            } else {
+                target
+            };
+        }
+        self.tau = out;
+        out
+    }
+
+    /// One control period: stick shaping to τ, sensor validation, the
+    /// model-aided estimate, dead reckoning and the health flags.
+    ///
+    /// ```
+    /// use onboard::{flags, Config, Controller, ModelStorage, Sensors, Sticks};
+    /// let model = include_bytes!("../../../firmware-sim/models/zak110.rvnt");
+    /// let mut storage = ModelStorage::placeholder();
+    /// let mut ctl = Controller::new(Config::ZAK110, &mut storage, model);
+    /// assert!(ctl.has_model());
+    /// let full_ahead = Sticks { surge: 1.0, ..Default::default() };
+    /// let mut out = ctl.tick(&full_ahead, &Sensors::default());
+    /// for _ in 0..50 {
+    ///     // No DVL: the model carries the velocity (and says so).
+    ///     out = ctl.tick(&full_ahead, &Sensors::default());
+    /// }
+    /// assert!(out.tau[0] > 400.0, "full surge thrust: {}", out.tau[0]);
+    /// assert!(out.estimate.nu[0] > 0.5, "moving ahead: {}", out.estimate.nu[0]);
+    /// assert!(out.flags & flags::DVL_STALE != 0);
+    /// // A corrupt reading is rejected, never propagated.
+    /// let bad = Sensors { dvl: Some([f32::NAN, 0.0, 0.0]), ..Default::default() };
+    /// let out = ctl.tick(&full_ahead, &bad);
+    /// assert!(out.flags & flags::DVL_REJECTED != 0);
+    /// assert!(out.estimate.nu.iter().all(|v| v.is_finite()));
+    /// ```
+    pub fn tick(&mut self, sticks: &Sticks, sensors: &Sensors) -> Output {
+        let c = self.config;
+        let mut fl = 0u16;
+        // Sensor validation: reject, never propagate.
+        let dvl = match sensors.dvl {
+            Some(v) if finite3(&v) && v.iter().all(|x| libm::fabsf(*x) <= c.max_speed) => Some(v),
+            Some(_) => {
+                fl |= flags::DVL_REJECTED;
+                None
+            }
+            None => None,
+        };
+        let ahrs = match sensors.ahrs {
+            Some(a)
+                if finite3(&a.attitude)
+                    && finite3(&a.rates)
+                    && libm::fabsf(a.attitude[0]) <= core::f32::consts::PI
+                    && libm::fabsf(a.attitude[1]) < 1.5
+                    && a.rates.iter().all(|x| libm::fabsf(*x) <= c.max_rate) =>
+            {
+                Some(a)
+            }
+            Some(_) => {
+                fl |= flags::AHRS_REJECTED;
+                None
+            }
+            None => None,
+        };
+        let depth = match sensors.depth {
+            Some(z) if z.is_finite() && (-10.0..=c.max_depth).contains(&z) => Some(z),
+            Some(_) => {
+                fl |= flags::DEPTH_REJECTED;
+                None
+            }
+            None => None,
+        };
+        self.dvl_age = if dvl.is_some() {
+            0.0
+        } else {
+            self.dvl_age + c.dt
+        };
+        self.ahrs_age = if ahrs.is_some() {
+            0.0
+        } else {
+            self.ahrs_age + c.dt
+        };
+        if let Some(a) = ahrs {
+            self.est.attitude = [a.attitude[0], a.attitude[1], wrap_pi(a.attitude[2])];
+            self.est.nu[3..6].copy_from_slice(&a.rates);
+        }
+        let att = self.est.attitude;
+        let rot = rotation(&att);
+        let tau = self.shape(sticks, &mut fl);
+        // The model's water-relative prediction: `net_nu` open loop (the
+        // network, or the state-space model driven by thrust alone), and
+        // for the state-space kind `fused_nu`, the state corrected at every
+        // fix and propagated between fixes.
+        let mut net_nu = [0.0f32; 6];
+        let mut fused_nu: Option<[f32; 6]> = None;
+        let mut have_net = false;
+        let lim = |i: usize| if i < 3 { c.max_speed } else { c.max_rate };
+        let started = self.started;
+        // The current estimate in the body frame (updated below, after
+        // the model has used it).
+        let cur_b = rotate_t(&rot, &self.est.current);
+        match self.model.as_mut() {
+            Some(Model::Network(w, st)) => {
+                if !started {
+                    // Cannot fail: τ is finite and of the network's width.
+                    let _ = w.reset_to_rest(st, &tau, &mut net_nu);
+                }
+                have_net = K::net_step(w, st, &tau, &mut net_nu).is_ok();
+            }
+            Some(Model::StateSpace(m, open)) => {
+                let nx = m.shape().nx;
+                if !started {
+                    let rest = ss_rest_state(nx);
+                    *open = rest;
+                    self.fused = rest;
+                }
+                let f = &mut self.fused;
+                if let Some(a) = ahrs {
+                    // Measured states, in both: rates, and the attitude when
+                    // the model has it (roll and pitch as states 6 and 7 of
+                    // 8, or the gravity direction as states 6..9 of 9).
+                    let r = a.rates;
+                    let meas: [f32; 6] = if nx == 9 {
+                        let (sf, cf) = sincosf(a.attitude[0]);
+                        let (st, ct) = sincosf(a.attitude[1]);
+                        [r[0], r[1], r[2], -st, ct * sf, ct * cf]
+                    } else {
+                        [r[0], r[1], r[2], a.attitude[0], a.attitude[1], 0.0]
+                    };
+                    // All six (a fixed-size copy, not a `memcpy` call):
+                    // past `nx` the model never reads them.
+                    f[3..9].copy_from_slice(&meas);
+                    open[3..9].copy_from_slice(&meas);
+                }
+                if let Some(v) = dvl {
+                    let g = c.fix_gain.clamp(0.0, 1.0);
+                    for i in 0..3 {
+                        f[i] += g * ((v[i] - cur_b[i]) - f[i]);
+                    }
+                }
+                let mut y = [0.0f32; 6];
+                if K::ss_step(m, f, &tau, &mut y).is_ok() {
+                    fused_nu = Some(y);
+                }
+                have_net = K::ss_step(m, open, &tau, &mut net_nu).is_ok();
+            }
+            None => fl |= flags::MODEL_INVALID,
+        }
+        if have_net {
+            for (i, v) in net_nu.iter_mut().enumerate() {
+                if !(libm::fabsf(*v) <= lim(i)) {
+                    fl |= flags::ESTIMATOR_SATURATED;
+                    *v = if v.is_finite() {
+                        within(*v, lim(i))
+                    } else {
+                        0.0
+                    };
+                }
+            }
+        }
+        if let Some(y) = fused_nu.as_mut() {
+            for (i, v) in y.iter_mut().enumerate() {
+                if !(libm::fabsf(*v) <= lim(i)) {
+                    fl |= flags::ESTIMATOR_SATURATED;
+                    *v = within(*v, lim(i));
+                }
+            }
+        }
+        self.started = true;
+        // Linear velocity.
+        let lin = match (dvl, fused_nu) {
+            (Some(v), _) => {
+                if have_net {
+                    // Track the current as the low-passed DVL − open-loop
+                    // model difference, in NED so that it survives turns.
+                    let diff = rotate(
+                        &rot,
+                        &[v[0] - net_nu[0], v[1] - net_nu[1], v[2] - net_nu[2]],
+                    );
+                    let k = (c.dt / c.current_time_constant.max(c.dt)).clamp(0.0, 1.0);
+                    for i in 0..3 {
+                        self.est.current[i] += k * (diff[i] - self.est.current[i]);
+                        self.dvl_offset[i] = v[i] - (net_nu[i] + cur_b[i]);
+                    }
+                }
+                v
+            }
+            // State-space kind between fixes: the corrected state,
+            // propagated by the model from the last fix.
+            (None, Some(y)) => [y[0] + cur_b[0], y[1] + cur_b[1], y[2] + cur_b[2]],
+            // Network between fixes: the last fix carried forward by the
+            // network's predicted change.
+            (None, None) if self.dvl_age <= c.dvl_timeout && have_net => [
+                net_nu[0] + cur_b[0] + self.dvl_offset[0],
+                net_nu[1] + cur_b[1] + self.dvl_offset[1],
+                net_nu[2] + cur_b[2] + self.dvl_offset[2],
+            ],
+            (None, None) if self.dvl_age <= c.dvl_timeout => {
+                [self.est.nu[0], self.est.nu[1], self.est.nu[2]]
+            }
+            (None, None) if have_net => [
+                net_nu[0] + cur_b[0],
+                net_nu[1] + cur_b[1],
+                net_nu[2] + cur_b[2],
+            ],
+            (None, None) => [self.est.nu[0], self.est.nu[1], self.est.nu[2]],
+        };
+        if self.dvl_age > c.dvl_timeout {
+            fl |= flags::DVL_STALE;
+        }
+        if self.ahrs_age > c.ahrs_timeout {
+            fl |= flags::AHRS_STALE;
+        }
+        let rates = match (ahrs, fused_nu) {
+            (Some(a), _) => a.rates,
+            (None, Some(y)) => [y[3], y[4], y[5]],
+            (None, None) if have_net => [net_nu[3], net_nu[4], net_nu[5]],
+            (None, None) => [self.est.nu[3], self.est.nu[4], self.est.nu[5]],
+        };
+        self.est.nu = [lin[0], lin[1], lin[2], rates[0], rates[1], rates[2]];
+        // Dead reckoning.
+        let v_ned = rotate(&rot, &lin);
+        for i in 0..3 {
+            self.est.position[i] += c.dt * v_ned[i];
+        }
+        if let Some(z) = depth {
+            self.est.position[2] = z;
+        }
+        Output {
+            tau,
+            estimate: self.est,
+            flags: fl,
+        }
+    }
+}

@@ -1,0 +1,287 @@
+//! The controller's behaviour: shaping, the estimator with either model
+//! kind, rejection of bad readings, flags.
+
+use super::*;
+
+const MODEL: &[u8] = include_bytes!("../../dynnet/tests/fixtures/reference.rvnt");
+
+/// A configuration with negative or NaN limits is odd but not a
+/// panic (`f32::clamp` would panic on it).
+#[test]
+fn odd_limits_in_the_configuration_do_not_panic() {
+    let ss_file: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
+    for file in [MODEL, ss_file] {
+        for bad in [-1.0f32, f32::NAN] {
+            let mut config = Config::ZAK110;
+            config.max_speed = bad;
+            config.max_rate = bad;
+            config.tau_max = [bad; 3];
+            let mut storage = ModelStorage::placeholder();
+            let mut c = Controller::new(config, &mut storage, file);
+            for k in 0..100 {
+                let (sticks, sensors) = selftest::inputs(k);
+                let o = c.tick(&sticks, &sensors);
+                assert!(o.estimate.nu.iter().all(|v| !v.is_infinite()));
+            }
+        }
+    }
+}
+
+/// Weights built from their parts (as the MCU's build script does)
+/// fly exactly as the model file they came from, for both kinds; a
+/// non-finite or unstable weight, or other names, is refused.
+#[test]
+fn weights_kept_elsewhere_fly_bit_for_bit_as_the_loaded_file() {
+    let ss_file: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
+    for file in [MODEL, ss_file] {
+        let mut storage = ModelStorage::placeholder();
+        let mut loaded = Controller::new(Config::ZAK110, &mut storage, file);
+        assert!(loaded.has_model());
+        // Copies built from their parts, as a build script would.
+        let weights = match loaded.weights().unwrap() {
+            WeightsRef::Network(w) => WeightsRef::Network(std::boxed::Box::leak(
+                std::boxed::Box::new(NetWeights::from_parts(w.parts()).unwrap()),
+            )),
+            WeightsRef::StateSpace(m) => WeightsRef::StateSpace(std::boxed::Box::leak(
+                std::boxed::Box::new(SsNet::from_parts(m.parts()).unwrap()),
+            )),
+        };
+        let model = ModelRef {
+            weights,
+            inputs: &MODEL_INPUTS,
+            outputs: &MODEL_OUTPUTS,
+        };
+        let mut flown = Controller::with_weights(Config::ZAK110, model);
+        assert_eq!(flown.model_kind(), loaded.model_kind());
+        for k in 0..selftest::TICKS {
+            let (sticks, sensors) = selftest::inputs(k);
+            let (a, b) = (
+                loaded.tick(&sticks, &sensors),
+                flown.tick(&sticks, &sensors),
+            );
+            assert_eq!(selftest::record(&a), selftest::record(&b), "tick {k}");
+        }
+        let other = ModelRef {
+            outputs: &["u", "v", "w", "p", "q", "yaw"],
+            ..model
+        };
+        assert!(!Controller::with_weights(Config::ZAK110, other).has_model());
+    }
+    // A NaN weight, an unstable filter, a NaN state-space weight.
+    let mut storage = ModelStorage::placeholder();
+    let _ = Controller::new(Config::ZAK110, &mut storage, MODEL);
+    let mut p = storage.network.weights().parts();
+    p.w[3] = f32::NAN;
+    let nan = NetWeights::from_parts(p).unwrap();
+    let mut p = storage.network.weights().parts();
+    p.sec[0][2][0].a = [-1.99, 0.999];
+    let unstable = NetWeights::from_parts(p).unwrap();
+    let _ = Controller::new(
+        Config::ZAK110,
+        &mut storage,
+        include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt"),
+    );
+    let mut p = storage.state_space.parts();
+    p.w1x[1][4] = f32::INFINITY;
+    let bad_ss = SsNet::from_parts(p).unwrap();
+    for weights in [
+        WeightsRef::Network(&nan),
+        WeightsRef::Network(&unstable),
+        WeightsRef::StateSpace(&bad_ss),
+    ] {
+        let mut c = Controller::with_weights(
+            Config::ZAK110,
+            ModelRef {
+                weights,
+                inputs: &MODEL_INPUTS,
+                outputs: &MODEL_OUTPUTS,
+            },
+        );
+        assert!(!c.has_model());
+        let (sticks, sensors) = selftest::inputs(0);
+        assert!(c.tick(&sticks, &sensors).flags & flags::MODEL_INVALID != 0);
+    }
+    // A shape beyond the capacity cannot even be built.
+    let mut p = storage.network.weights().parts();
+    p.n_layers = 3;
+    assert!(NetWeights::from_parts(p).is_err());
+}
+
+#[test]
+fn stick_shaping_deadband_expo_saturation_and_rate_limit() {
+    let mut cfg = Config::ZAK110;
+    cfg.rate_limit = 100.0; // effectively off
+    let mut st = ModelStorage::placeholder();
+    let mut c = Controller::new(cfg, &mut st, MODEL);
+    let s = |x: f32| Sticks {
+        surge: x,
+        heave: -x,
+        yaw: 0.03,
+    };
+    let o = c.tick(&s(0.04), &Sensors::default());
+    assert_eq!(o.tau, [0.0, 0.0, 0.0], "inside the deadband");
+    let o = c.tick(&s(1.0), &Sensors::default());
+    assert_eq!(o.tau[0], 460.0);
+    assert_eq!(o.tau[1], -300.0);
+    let o = c.tick(&s(7.0), &Sensors::default());
+    assert_eq!(o.tau[0], 460.0, "saturated to the limit");
+    let o = c.tick(
+        &Sticks {
+            surge: f32::NAN,
+            heave: 0.0,
+            yaw: 0.0,
+        },
+        &Sensors::default(),
+    );
+    assert_eq!(o.tau[0], 0.0);
+    assert!(o.flags & flags::STICK_REJECTED != 0);
+    // Rate limit: 2 full-scale/s at 10 Hz → 92 N per tick for τ_X.
+    let mut st = ModelStorage::placeholder();
+    let mut c = Controller::new(Config::ZAK110, &mut st, MODEL);
+    let o = c.tick(&s(1.0), &Sensors::default());
+    assert!((o.tau[0] - 92.0).abs() < 1e-3 && o.flags & flags::TAU_LIMITED != 0);
+    // Expo: half stick gives less than half thrust.
+    let mut cfg = Config::ZAK110;
+    cfg.expo = 1.0;
+    cfg.deadband = 0.0;
+    cfg.rate_limit = 100.0;
+    let mut st = ModelStorage::placeholder();
+    let mut c = Controller::new(cfg, &mut st, MODEL);
+    let o = c.tick(&s(0.5), &Sensors::default());
+    assert!((o.tau[0] - 0.125 * 460.0).abs() < 1e-3);
+}
+
+#[test]
+fn sincos_accuracy() {
+    let mut worst: f64 = 0.0;
+    for i in -700_000..=700_000 {
+        let x = i as f32 * 9e-6;
+        let (s, c) = sincosf(x);
+        let xd = x as f64;
+        worst = worst
+            .max((s as f64 - xd.sin()).abs())
+            .max((c as f64 - xd.cos()).abs());
+    }
+    std::println!("sincosf max abs error {worst:e}");
+    assert!(worst < 3e-7, "{worst}");
+    assert!(sincosf(f32::NAN).0.is_nan());
+}
+
+const SS_MODEL: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
+
+fn sensors(dvl: Option<[f32; 3]>) -> Sensors {
+    Sensors {
+        dvl,
+        ahrs: Some(Ahrs {
+            attitude: [0.0, 0.0, 0.3],
+            rates: [0.0, 0.0, 0.0],
+        }),
+        depth: Some(5.0),
+    }
+}
+
+#[test]
+fn state_space_model_is_reset_at_each_fix_and_propagated_between_fixes() {
+    let mut st = ModelStorage::placeholder();
+    let mut c = Controller::new(Config::ZAK110, &mut st, SS_MODEL);
+    assert_eq!(c.model_kind(), ModelKind::StateSpace);
+    assert!(matches!(c.weights(), Some(WeightsRef::StateSpace(_))));
+    let full = Sticks {
+        surge: 1.0,
+        heave: 0.0,
+        yaw: 0.0,
+    };
+    // Accelerate under DVL for 20 s: the estimate is the DVL.
+    let fix = [0.8f32, 0.0, 0.02];
+    let mut o = c.tick(&full, &sensors(Some(fix)));
+    for _ in 0..200 {
+        o = c.tick(&full, &sensors(Some(fix)));
+    }
+    assert_eq!(&o.estimate.nu[..3], &fix[..]);
+    // A fix, then no DVL: the first estimate starts from the fix (the
+    // state was reset to it) and moves with the model's dynamics
+    // (full thrust: faster), not held.
+    let fix2 = [0.5f32, 0.0, 0.0];
+    let att = [0.0f32, 0.0, 0.3];
+    let c_before = c.est.current;
+    let o = c.tick(&full, &sensors(Some(fix2)));
+    let c_after = c.est.current;
+    let a = c.tick(&full, &sensors(None)).estimate.nu;
+    // By hand: the corrected state was reset to the fix minus the
+    // current (in the body frame), then stepped once with this tick's τ.
+    let mut m = dynnet::load_state_space::<9, 4, 32, 32>(SS_MODEL)
+        .unwrap()
+        .model;
+    let cb = ned_to_body(&att, &c_before);
+    m.set_state(&[
+        fix2[0] - cb[0],
+        fix2[1] - cb[1],
+        fix2[2] - cb[2],
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ])
+    .unwrap();
+    let mut y = [0.0f32; 6];
+    m.step(&o.tau, &mut y).unwrap();
+    m.step(&o.tau, &mut y).unwrap();
+    let ca = ned_to_body(&att, &c_after);
+    for i in 0..3 {
+        assert!(
+            (a[i] - (y[i] + ca[i])).abs() < 1e-6,
+            "axis {i}: estimate {} vs the model from the fix {}",
+            a[i],
+            y[i] + ca[i]
+        );
+    }
+    let mut b = a;
+    for _ in 0..20 {
+        b = c.tick(&full, &sensors(None)).estimate.nu;
+    }
+    assert!(
+        b[0] > a[0] + 0.05,
+        "full thrust accelerates: {} → {}",
+        a[0],
+        b[0]
+    );
+    assert!(b.iter().all(|v| v.is_finite()));
+    // Bad readings are rejected and never reach the state.
+    let o = c.tick(&full, &sensors(Some([f32::NAN, 0.0, 0.0])));
+    assert!(o.flags & flags::DVL_REJECTED != 0);
+    assert!(o.estimate.nu.iter().all(|v| v.is_finite()));
+    // A blend instead of a reset: the state moves only part way.
+    let mut cfg = Config::ZAK110;
+    cfg.fix_gain = 0.25;
+    let mut st2 = ModelStorage::placeholder();
+    let mut c2 = Controller::new(cfg, &mut st2, SS_MODEL);
+    let _ = c2.tick(&Sticks::default(), &sensors(Some([1.0, 0.0, 0.0])));
+    let u = c2.tick(&Sticks::default(), &sensors(None)).estimate.nu[0];
+    assert!((0.15..0.35).contains(&u), "blend 0.25 of a 1 m/s fix: {u}");
+}
+
+#[test]
+fn corrupted_model_flags_and_sticks_still_work() {
+    let mut bad = MODEL.to_vec();
+    bad[100] ^= 0x55;
+    let mut cfg = Config::ZAK110;
+    cfg.rate_limit = 100.0;
+    let mut st = ModelStorage::placeholder();
+    let mut c = Controller::new(cfg, &mut st, &bad);
+    assert!(!c.has_model());
+    let o = c.tick(
+        &Sticks {
+            surge: 1.0,
+            heave: 0.0,
+            yaw: 0.0,
+        },
+        &Sensors::default(),
+    );
+    assert!(o.flags & flags::MODEL_INVALID != 0);
+    assert_eq!(o.tau[0], 460.0);
+    assert!(o.estimate.nu.iter().all(|v| v.is_finite()));
+    let mut st2 = ModelStorage::placeholder();
+    let c = Controller::new(cfg, &mut st2, &[]);
+    assert!(!c.has_model());
+}
