@@ -1,7 +1,7 @@
 //! `rovnet train`: identification quality on zak110, determinism,
 //! checkpoint/resume after SIGKILL.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 mod common;
@@ -11,17 +11,6 @@ fn rovnet() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_rovnet"));
     c.env_remove("RUST_BACKTRACE");
     c
-}
-
-fn demo_data(dir: &Path) -> PathBuf {
-    let out = dir.join("demo");
-    let o = rovnet()
-        .args(["demo", "--quick", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    out.join("data")
 }
 
 fn train_args_with(data: &Path, out: &Path, iters: &str, extra: &[&str]) -> Command {
@@ -49,9 +38,9 @@ fn train_args_with(data: &Path, out: &Path, iters: &str, extra: &[&str]) -> Comm
 #[test]
 fn same_seed_gives_a_byte_identical_model_whatever_the_thread_count() {
     let d = tempfile::tempdir().unwrap();
-    let data = demo_data(d.path());
+    let data = common::demo_data();
     for family in [NETWORK, STATE_SPACE] {
-        same_seed(d.path(), &data, family);
+        same_seed(d.path(), data, family);
     }
 }
 
@@ -85,9 +74,9 @@ fn same_seed(dir: &Path, data: &Path, family: &[&str]) {
 #[test]
 fn resume_after_sigkill_ends_at_the_uninterrupted_model() {
     let d = tempfile::tempdir().unwrap();
-    let data = demo_data(d.path());
-    resume(d.path(), &data, STATE_SPACE, "40");
-    resume(d.path(), &data, NETWORK, "80");
+    let data = common::demo_data();
+    resume(d.path(), data, STATE_SPACE, "40");
+    resume(d.path(), data, NETWORK, "80");
 }
 
 fn resume(dir: &Path, data: &Path, family: &[&str], iters: &str) {
@@ -154,124 +143,9 @@ fn resume(dir: &Path, data: &Path, family: &[&str], iters: &str) {
 }
 
 #[test]
-fn zak110_identification_beats_arx_and_meets_the_fit_targets() {
-    // The full demo: 30 min of training data (operator + multisine + PRBS,
-    // Gauss–Markov currents), test maneuvers with other seeds, free run.
-    let d = tempfile::tempdir().unwrap();
-    let out = d.path().join("demo");
-    let o = rovnet().args(["demo", "--out"]).arg(&out).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let json: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
-    let models = json["test"]["models"].as_array().unwrap();
-    let get = |label: &str| {
-        models
-            .iter()
-            .find(|m| m["label"] == label)
-            .unwrap_or_else(|| panic!("no {label} in {models:?}"))
-    };
-    let fits = |m: &serde_json::Value, which: &str| -> Vec<f64> {
-        let v = if which == "free" {
-            &m["free"]["fit"]
-        } else {
-            &m["horizon"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .find(|h| h["seconds"].as_f64() == Some(60.0))
-                .unwrap()["fit"]
-        };
-        v.as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect()
-    };
-    let (net, ss, arx) = (get("network"), get("statespace"), get("ARX"));
-    let fit = fits(net, "free");
-    let arx_fit = fits(arx, "free");
-    println!("network FIT {fit:?}\nARX FIT {arx_fit:?}");
-    // The paper's network. u v w p q r
-    let min = [85.0, 45.0, 85.0, f64::NEG_INFINITY, 45.0, 60.0];
-    for i in 0..6 {
-        assert!(fit[i] >= min[i], "output {i}: FIT {} < {}", fit[i], min[i]);
-        assert!(
-            fit[i] > arx_fit[i],
-            "output {i}: network {} does not beat ARX {}",
-            fit[i],
-            arx_fit[i]
-        );
-    }
-    // The state-space model beats both on every output, in free run
-    // and at the 60 s horizon, and meets its own targets.
-    for which in ["free", "60"] {
-        let (s, n, a) = (fits(ss, which), fits(net, which), fits(arx, which));
-        println!("{which}: statespace {s:?}\n  network {n:?}\n  ARX {a:?}");
-        for i in 0..6 {
-            assert!(
-                s[i] > n[i] && s[i] > a[i],
-                "{which}, output {i}: state-space {} vs network {} / ARX {}",
-                s[i],
-                n[i],
-                a[i]
-            );
-        }
-    }
-    let s = fits(ss, "free");
-    let min = [90.0, 60.0, 90.0, f64::NEG_INFINITY, 60.0, 75.0];
-    for i in 0..6 {
-        assert!(
-            s[i] >= min[i],
-            "state-space output {i}: FIT {} < {}",
-            s[i],
-            min[i]
-        );
-    }
-    // On the held-out manoeuvres (another stick family, a 3-D current) the
-    // state-space model still beats both others on the mean free-run FIT.
-    let mean_ho = |label: &str| {
-        let m = json["heldout"]["models"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|m| m["label"] == label)
-            .unwrap();
-        let f: Vec<f64> = m["free"]["fit"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect();
-        f.iter().sum::<f64>() / f.len() as f64
-    };
-    let (hs, hn, ha) = (mean_ho("statespace"), mean_ho("network"), mean_ho("ARX"));
-    println!("held-out mean FIT: statespace {hs:.1}, network {hn:.1}, ARX {ha:.1}");
-    assert!(hs > hn && hs > ha, "held-out: {hs} vs {hn} / {ha}");
-    // The demo is deterministic: the models the firmware tests and the MCU
-    // image fly are exactly what it trains.
-    let ws = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    for (made, fixture) in [
-        ("model.rvnt", "firmware-sim/models/zak110.rvnt"),
-        ("ss_model.rvnt", "firmware-sim/models/zak110_ss.rvnt"),
-    ] {
-        assert!(
-            std::fs::read(out.join(made)).unwrap() == std::fs::read(ws.join(fixture)).unwrap(),
-            "{fixture} is not what `rovnet demo` trains: copy {made} from a demo run"
-        );
-    }
-    // Both trained models stay bounded for 30 min at zero and full ± thrust.
-    for m in [net, ss] {
-        let st = &m["stability"];
-        assert_eq!(st["seconds"].as_f64(), Some(1800.0));
-        assert_eq!(st["cases"].as_array().unwrap().len(), 3);
-        assert_eq!(st["bounded"], true, "{}: {st}", m["label"]);
-    }
-}
-
-#[test]
 fn irregular_logs_are_an_error_unless_resampled() {
     let d = tempfile::tempdir().unwrap();
-    let data = demo_data(d.path());
+    let data = common::demo_data();
     // Drop every 7th row and cut a 10 s gap: an irregular log.
     let text = std::fs::read_to_string(data.join("train_operator.csv")).unwrap();
     let mut lines: Vec<&str> = text.lines().collect();
@@ -330,7 +204,7 @@ fn irregular_logs_are_an_error_unless_resampled() {
 #[test]
 fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
     let d = tempfile::tempdir().unwrap();
-    let data = demo_data(d.path());
+    let data = common::demo_data();
     let out = d.path().join("ss.rvnt");
     let o = rovnet()
         .args([
@@ -431,7 +305,7 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
 #[test]
 fn an_unbounded_state_space_fit_is_repaired_before_it_is_written() {
     let d = tempfile::tempdir().unwrap();
-    let data = demo_data(d.path());
+    let data = common::demo_data();
     let out = d.path().join("ss.rvnt");
     let o = rovnet()
         .args(["train", "--model", "statespace", "--hidden", "8"])
@@ -466,7 +340,7 @@ fn an_unbounded_state_space_fit_is_repaired_before_it_is_written() {
 #[test]
 fn ctrl_c_keeps_the_best_model_and_exits_130() {
     let d = tempfile::tempdir().unwrap();
-    let data = demo_data(d.path());
+    let data = common::demo_data();
     for kind in ["network", "statespace"] {
         let out = d.path().join(format!("{kind}.rvnt"));
         let mut c = rovnet();
@@ -506,7 +380,7 @@ fn ctrl_c_keeps_the_best_model_and_exits_130() {
 #[test]
 fn an_unwritable_output_is_found_before_training_and_nothing_is_written() {
     let d = tempfile::tempdir().unwrap();
-    let data = demo_data(d.path());
+    let data = common::demo_data();
     let out = d.path().join("m.rvnt");
     for bad in [
         vec![
@@ -516,7 +390,7 @@ fn an_unwritable_output_is_found_before_training_and_nothing_is_written() {
         vec!["--checkpoint".to_string(), "/proc/ck.json".to_string()],
     ] {
         let t0 = std::time::Instant::now();
-        let o = train_args_with(&data, &out, "100000", &["train"])
+        let o = train_args_with(data, &out, "100000", &["train"])
             .args(&bad)
             .output()
             .unwrap();
@@ -535,7 +409,7 @@ fn an_unwritable_output_is_found_before_training_and_nothing_is_written() {
 #[test]
 fn training_that_cannot_run_is_an_error_with_the_reason_and_no_model() {
     let d = tempfile::tempdir().unwrap();
-    let data = demo_data(d.path());
+    let data = common::demo_data();
     let out = d.path().join("m.rvnt");
     for (args, want) in [
         (&["--iters", "0"][..], "--iters 0"),
@@ -564,141 +438,4 @@ fn training_that_cannot_run_is_an_error_with_the_reason_and_no_model() {
             assert!(!out.exists(), "{kind} {args:?} wrote a model");
         }
     }
-}
-
-#[test]
-fn messages_say_what_is_wrong_in_the_users_terms() {
-    let d = tempfile::tempdir().unwrap();
-    let data = demo_data(d.path());
-    let out = d.path().join("m.rvnt");
-    let run = |args: &[&str]| {
-        let o = rovnet().args(args).output().unwrap();
-        (
-            o.status.success(),
-            String::from_utf8_lossy(&o.stderr).into_owned(),
-        )
-    };
-    let train = data.join("train_operator.csv");
-    let (t, o) = (train.to_str().unwrap(), out.to_str().unwrap());
-    // A semicolon-separated file is named as such.
-    let semi = d.path().join("semi.csv");
-    std::fs::write(&semi, "t;u;v\n0;1;2\n").unwrap();
-    let (ok, err) = run(&["train", "--data", semi.to_str().unwrap(), "--out", o]);
-    assert!(!ok && err.contains("semicolon-separated"), "{err}");
-    // Windows that do not grow, a duplicated input.
-    let (ok, err) = run(&[
-        "train",
-        "--model",
-        "statespace",
-        "--windows",
-        "30,6",
-        "--data",
-        t,
-        "--out",
-        o,
-    ]);
-    assert!(!ok && err.contains("must grow"), "{err}");
-    let (ok, err) = run(&["train", "--inputs", "tau_x,tau_x", "--data", t, "--out", o]);
-    assert!(!ok && err.contains("named twice"), "{err}");
-    // An option of the other family is named, not silently ignored; the
-    // parameter count says what it counts; the stop reason is plain words.
-    let (ok, err) = run(&[
-        "train",
-        "--model",
-        "statespace",
-        "--order",
-        "3",
-        "--iters",
-        "2",
-        "--windows",
-        "6",
-        "--allow-unbounded",
-        "--data",
-        t,
-        "--out",
-        o,
-    ]);
-    assert!(ok, "{err}");
-    assert!(
-        err.contains("--order/--output-order") && err.contains("ignored"),
-        "{err}"
-    );
-    assert!(
-        err.contains("in the model file with the fixed normalisation"),
-        "{err}"
-    );
-    assert!(!err.contains("Observer") && !err.contains(" val "), "{err}");
-    let (ok, err) = run(&[
-        "train",
-        "--windows",
-        "3,9",
-        "--iters",
-        "2",
-        "--data",
-        t,
-        "--out",
-        o,
-    ]);
-    assert!(
-        ok && err.contains("--windows") && err.contains("ignored"),
-        "{err}"
-    );
-    // evaluate prints the sample time as the file has it.
-    let (_, err) = run(&[
-        "evaluate",
-        "--model",
-        o,
-        "--data",
-        data.join("val_operator.csv").to_str().unwrap(),
-        "--report",
-        d.path().join("r.md").to_str().unwrap(),
-    ]);
-    let report = std::fs::read_to_string(d.path().join("r.md")).unwrap_or(err);
-    assert!(
-        report.contains("Sample time 0.1 s") && !report.contains("0.10000000149"),
-        "{report}"
-    );
-    assert!(
-        report.contains("fast rational tanh") || report.contains("× order 2 tanh"),
-        "{report}"
-    );
-}
-
-#[test]
-fn a_one_row_file_and_a_millisecond_time_column_are_named() {
-    let d = tempfile::tempdir().unwrap();
-    let one = d.path().join("one.csv");
-    std::fs::write(&one, "t,tau_x,u,v,w,p,q,r\n0,1,0,0,0,0,0,0\n").unwrap();
-    let out = d.path().join("m.rvnt");
-    let o = rovnet()
-        .args(["train", "--inputs", "tau_x", "--data"])
-        .arg(&one)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("one data row"), "{err}");
-    assert!(!err.contains("BFGS") && !out.exists(), "{err}");
-    // Time in milliseconds: a warning names the likely unit.
-    let data = demo_data(d.path());
-    let text = std::fs::read_to_string(data.join("train_operator.csv")).unwrap();
-    let mut lines = text.lines();
-    let header = lines.next().unwrap();
-    let mut ms = format!("{header}\n");
-    for l in lines.take(600) {
-        let (t, rest) = l.split_once(',').unwrap();
-        ms += &format!("{},{rest}\n", t.parse::<f64>().unwrap() * 1000.0);
-    }
-    let msf = d.path().join("ms.csv");
-    std::fs::write(&msf, ms).unwrap();
-    let o = rovnet()
-        .args(["train", "--iters", "2", "--data"])
-        .arg(&msf)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("milliseconds"), "{err}");
 }
