@@ -2,8 +2,8 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use firmware_sim::scenario::Scenario;
-use firmware_sim::sim::{format_summary, run, write_log, RunOptions, Scripted, StickSource};
+use rovnet_scenario::scenario::Scenario;
+use rovnet_scenario::sim::{format_summary, run, write_log, RunOptions, Scripted, StickSource};
 use std::path::PathBuf;
 
 /// rovnet-sim — the firmware's control loop on a desktop: `onboard::tick()`

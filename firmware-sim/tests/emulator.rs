@@ -1,7 +1,7 @@
 //! Desktop emulator tests: the onboard controller in the loop.
 
-use firmware_sim::scenario::Scenario;
-use firmware_sim::sim::{run, write_log, RunOptions, Scripted, LOG_COLUMNS};
+use rovnet_scenario::scenario::Scenario;
+use rovnet_scenario::sim::{run, write_log, RunOptions, Scripted, LOG_COLUMNS};
 use std::path::Path;
 
 const MODEL: &[u8] = include_bytes!("../models/zak110.rvnt");

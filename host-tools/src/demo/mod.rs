@@ -382,7 +382,7 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
     );
     let sc_path =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware-sim/scenarios/lawnmower.toml");
-    let mut sc = firmware_sim::scenario::Scenario::parse(
+    let mut sc = rovnet_scenario::scenario::Scenario::parse(
         include_str!("../../../firmware-sim/scenarios/lawnmower.toml"),
         &sc_path,
     )?;
@@ -398,14 +398,14 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         (&ss_model, "sim_lawnmower_ss.csv"),
     ] {
         let bytes = std::fs::read(path)?;
-        let (rows, sim) = firmware_sim::sim::run(
+        let (rows, sim) = rovnet_scenario::sim::run(
             &sc,
             &bytes,
-            &mut firmware_sim::sim::Scripted(&sc),
+            &mut rovnet_scenario::sim::Scripted(&sc),
             &Default::default(),
         )?;
-        firmware_sim::sim::write_log(&a.out.join(log), &rows)?;
-        sim_text += &firmware_sim::sim::format_summary(&sc.name, &sim);
+        rovnet_scenario::sim::write_log(&a.out.join(log), &rows)?;
+        sim_text += &rovnet_scenario::sim::format_summary(&sc.name, &sim);
         sim_text += &format!("log: {log}\n\n");
         sims.push(sim);
     }
