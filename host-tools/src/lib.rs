@@ -3,16 +3,20 @@
 //!
 //! | job | where | what |
 //! |---|---|---|
-//! | arguments | [`cli`] | clap structs and the commands (`simulate`, `train`, `evaluate`) |
+//! | arguments | [`cli`] | clap structs and the commands (`simulate`, `train`, `evaluate`); the architecture and solver options in [`cli::net`] |
 //! | data | [`data`] | CSV logs: read and validate ([`data`]), sequences, resampling and derived columns ([`data::sequences`]), signal names, units and ranges ([`data::signals`]) |
 //! | simulation | [`simulate`] | the vehicle in the loop with an excitation ([`simulate::excitation`]), real-style logs ([`simulate::real_log`]), vehicle files ([`simulate::vehicle`]) |
 //! | objective | [`identify::network`], [`identify::state_space`] | each model kind's cost and exact gradient |
 //! | trainer | [`identify::trainer`], [`identify::bfgs`] | one training loop over any objective; BFGS / L-BFGS |
 //! | model file | [`identify::fit`] | data → objective → trainer → boundedness check → model file with typed metadata |
 //! | baseline | [`identify::arx`] | ARX with orders chosen on validation |
-//! | evaluation | [`evaluate`] | models loaded in f64, free run and horizons, FIT/RMSE, boundedness, dead reckoning |
-//! | report | [`report`] | the paper's figures, tables, the HTML page |
-//! | demo | [`demo`] | the whole job on the built-in vehicle |
+//! | data sufficiency | [`identify::sufficiency`] | the recipe again on 25 % and 50 % of the data, FIT against the amount |
+//! | evaluation | [`evaluate`] | models loaded in f64 ([`evaluate::model`]), free run, horizons, per-file and per-window scores and the horizon curve ([`evaluate::metrics`]), boundedness, dead reckoning |
+//! | report | [`report`] | ticks ([`report::ticks`]), drawing ([`report::figures`]), an evaluation's figures with captions ([`report::paper`]), the page from a template ([`report::page`]), the score tables |
+//! | demo | [`demo`] | the whole job on the built-in vehicle, its page in `demo`'s `page` module |
+//!
+//! The firmware in the loop (scenario files and the closed-loop runner)
+//! is the `rovnet-scenario` library, which `rovnet-sim` uses too.
 //!
 //! [`atomic`] writes every output (atomic, never replacing a device or
 //! symlink); [`progress`] reports on long jobs. `main.rs` only parses

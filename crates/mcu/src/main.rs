@@ -222,7 +222,10 @@ mod image {
             // One network step between markers, on a state of its own.
             let mut st = NET.zero_state();
             let mut y = [0.0f32; 6];
-            let _ = NET.reset_to_rest(&mut st, &[0.0; 3], &mut y);
+            if let Err(e) = NET.reset_to_rest(&mut st, &[0.0; 3], &mut y) {
+                let _ = writeln!(out, "NET REST FAILED: {e}");
+                exit(false);
+            }
             let x = core::hint::black_box([230.0f32, -60.0, 40.0]);
             bench_net_begin();
             let r = <Exact as onboard::Kernels>::net_step(&NET, &mut st, &x, &mut y);

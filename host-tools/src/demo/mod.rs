@@ -2,7 +2,7 @@
 //! simulated logs, both model kinds trained, scored on test manoeuvres of
 //! the training families and on a held-out family in a held-out current,
 //! a data-sufficiency check, the firmware in the loop, and the report
-//! (assembled in [`page`]).
+//! (assembled in its `page` module).
 
 mod page;
 

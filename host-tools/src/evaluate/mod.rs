@@ -1,6 +1,6 @@
 //! Judging models on logs: each model file loaded in f64 ([`model`]), run
 //! in free run and over horizon windows and scored ([`metrics`]), held at
-//! zero and full ± input ([`stability`]), beside an ARX baseline; the
+//! zero and full ± input ([`mod@stability`]), beside an ARX baseline; the
 //! figures and the report are drawn by [`crate::report`].
 
 pub mod dead_reckoning;

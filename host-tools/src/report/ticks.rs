@@ -113,7 +113,7 @@ fn with_step(lo: f64, hi: f64, step: f64) -> Ticks {
 }
 
 /// Whether the labels, centred on their ticks along an axis `axis_px`
-/// long over `lo..hi`, leave [`GAP_PX`] between neighbours and stay
+/// long over `lo..hi`, leave `GAP_PX` (12 px) between neighbours and stay
 /// inside the axis (ends may overhang by half a label).
 pub fn fits(t: &Ticks, lo: f64, hi: f64, axis_px: f64, horizontal: bool) -> bool {
     let px = |v: f64| (v - lo) / (hi - lo) * axis_px;

@@ -5,7 +5,7 @@
 //! parameters.
 //!
 //! The forward pass is dynnet's own (`Network::step_traced` in f64); this
-//! module only adds the backward pass ([`bptt`]).
+//! module only adds the backward pass (`bptt`).
 
 use dynnet::filter::{stable_pair, stable_single, unstable_pair};
 use dynnet::{HostNetwork, LayerShape, Tracer};

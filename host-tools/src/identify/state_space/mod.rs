@@ -2,7 +2,7 @@
 //! simulation error over windows that start from the measured state, with
 //! the exact gradient by back-propagation through time. The forward pass is
 //! dynnet's `StateSpace::step_hidden` in f64; the backward pass is in
-//! [`bptt`].
+//! `bptt`.
 //!
 //! `x(k+1) = x(k) + Δt·S⊙(W₂·F(W₁·[x̂; û] + b₁) + b₂)` (`F`: tanh or the
 //! fast rational tanh, whose exact derivative the step reports); the trainable

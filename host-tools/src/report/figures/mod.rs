@@ -1,8 +1,8 @@
 //! Drawing the figures as PNG and SVG with `plotters` and an embedded
 //! DejaVu Sans (no system fonts): what every figure shares (colours, the
 //! atomic writer, our own axes and ticks, the legend strip) here; stacked
-//! time panels ([`panels`]), the trajectory ([`trajectory`]), the
-//! training curve and line charts ([`lines`]).
+//! time panels (`panels`), the trajectory (`trajectory`), the
+//! training curve and line charts (`lines`).
 
 pub use lines::{line_chart, mse, LineChart};
 pub use panels::{time_panels, Panel};
