@@ -60,8 +60,12 @@ pub struct EvalArgs {
     /// Resample irregular logs to this sample time, s (inputs held, states
     /// interpolated, angles the short way round), as `rovnet train
     /// --resample`; usually the model's own sample time.
-    #[arg(long, value_name = "DT")]
+    #[arg(long, value_name = "DT", conflicts_with = "dt")]
     pub resample: Option<f64>,
+    /// Files without a time column: their rows are samples DT seconds
+    /// apart, as `rovnet train --dt`.
+    #[arg(long, value_name = "DT")]
+    pub dt: Option<f64>,
     /// How the paper's network starts each run: `measured` (the steady
     /// state whose output best reproduces the first measured output) or
     /// `rest` (the steady state of the first input; horizon windows then
@@ -69,14 +73,9 @@ pub struct EvalArgs {
     #[arg(long, value_enum, default_value = "measured")]
     pub start: Start,
     /// Prediction horizons, s (windows of this length, each predicted from
-    /// its start).
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "10,60",
-        allow_hyphen_values = true
-    )]
-    pub horizons: Vec<f64>,
+    /// its start); default 10,60, those shorter than the longest file.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub horizons: Option<Vec<f64>>,
     /// Seconds of preceding inputs the paper's network runs on (from rest)
     /// before each horizon window, to initialise its filter states.
     #[arg(long, default_value_t = 60.0, allow_negative_numbers = true)]
@@ -107,8 +106,9 @@ impl EvalArgs {
             arx_val: vec![],
             arx_orders: None,
             resample: None,
+            dt: None,
             start: Start::Measured,
-            horizons: vec![10.0, 60.0],
+            horizons: None,
             burn_in: 60.0,
             plots: None,
             report: None,

@@ -44,8 +44,12 @@ pub struct TrainArgs {
     pub current: CurrentMode,
     /// Resample irregular logs to this sample time, s (inputs held, states
     /// interpolated). Without it, irregular sampling is an error.
-    #[arg(long, value_name = "DT")]
+    #[arg(long, value_name = "DT", conflicts_with = "dt")]
     pub resample: Option<f64>,
+    /// Files without a time column: their rows are samples DT seconds
+    /// apart (a file with a `t` column must be sampled at DT).
+    #[arg(long, value_name = "DT")]
+    pub dt: Option<f64>,
     /// With --resample: a gap longer than this (s) splits the log into
     /// separate sequences (default 5·DT).
     #[arg(long, value_name = "S", requires = "resample")]
@@ -170,11 +174,18 @@ pub(crate) fn data_meta(paths: &[PathBuf]) -> Vec<serde_json::Value> {
 }
 
 pub(crate) fn resample_of(a: &TrainArgs) -> Result<Option<Resample>> {
+    if let Some(dt) = a.dt {
+        if !(dt > 0.0) || !dt.is_finite() {
+            bail!("--dt must be > 0 s (got {dt})");
+        }
+        return Ok(Some(Resample::rows(dt)));
+    }
     Ok(match a.resample {
         Some(dt) if !(dt > 0.0) || !dt.is_finite() => bail!("--resample must be > 0 s (got {dt})"),
         Some(dt) => Some(Resample {
             dt,
             max_gap: a.max_gap.unwrap_or(5.0 * dt),
+            rows_are_samples: false,
         }),
         None => None,
     })
@@ -368,6 +379,7 @@ pub(crate) fn train_state_space(
     if !a.val.is_empty() {
         let ev = crate::evaluate::evaluate(&crate::cli::evaluate::EvalArgs {
             json: true,
+            dt: a.dt,
             resample: a.resample,
             ..crate::cli::evaluate::EvalArgs::new(vec![a.out.clone()], a.val.clone())
         })?;

@@ -121,6 +121,17 @@ impl Table {
         self.rows.iter().map(|r| r[idx]).collect()
     }
 
+    /// Adds a time column `t = k·dt` to a table that has none (`--dt`).
+    pub fn add_time(&mut self, dt: f64) {
+        if self.col("t").is_some() {
+            return;
+        }
+        self.columns.push("t".into());
+        for (k, r) in self.rows.iter_mut().enumerate() {
+            r.push(k as f64 * dt);
+        }
+    }
+
     /// Checks that column `t` exists and strictly increases.
     pub fn check_time(&self) -> Result<usize, DataError> {
         let t = self.require(&["t"])?[0];

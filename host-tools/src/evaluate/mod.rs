@@ -68,6 +68,10 @@ pub struct Evaluation {
     pub network_start: Start,
 }
 
+/// The horizons scored when `--horizons` is not given (those that fit the
+/// data), s.
+pub const DEFAULT_HORIZONS: [f64; 2] = [10.0, 60.0];
+
 /// Runs an evaluation.
 pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
     if a.model.is_empty() {
@@ -82,21 +86,31 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
             .map_err(|e| anyhow!("cannot create plot directory {}: {e}", dir.display()))?;
         crate::atomic::check_writable(&dir.join("fig8_control.png"))?;
     }
-    if a.horizons.iter().any(|h| !(*h > 0.0) || !h.is_finite()) {
-        bail!("--horizons must be seconds > 0 (got {:?})", a.horizons);
+    if let Some(hs) = &a.horizons {
+        if hs.iter().any(|h| !(*h > 0.0) || !h.is_finite()) {
+            bail!("--horizons must be seconds > 0 (got {hs:?})");
+        }
     }
+    // The horizons asked for, or the defaults that fit the data (decided
+    // at the first model, whose data and rate set them).
+    let mut horizons: Option<Vec<f64>> = a.horizons.clone();
     if !(a.burn_in >= 0.0) || !a.burn_in.is_finite() {
         bail!("--burn-in must be seconds ≥ 0 (got {})", a.burn_in);
     }
-    let resample = match a.resample {
-        Some(dt) if !(dt > 0.0) || !dt.is_finite() => {
-            bail!("--resample must be > 0 s (got {dt})")
-        }
-        Some(dt) => Some(crate::data::sequences::Resample {
-            dt,
-            max_gap: 5.0 * dt,
-        }),
-        None => None,
+    let resample = match (a.dt, a.resample) {
+        (Some(dt), _) if !(dt > 0.0) || !dt.is_finite() => bail!("--dt must be > 0 s (got {dt})"),
+        (Some(dt), _) => Some(crate::data::sequences::Resample::rows(dt)),
+        (None, r) => match r {
+            Some(dt) if !(dt > 0.0) || !dt.is_finite() => {
+                bail!("--resample must be > 0 s (got {dt})")
+            }
+            Some(dt) => Some(crate::data::sequences::Resample {
+                dt,
+                max_gap: 5.0 * dt,
+                rows_are_samples: false,
+            }),
+            None => None,
+        },
     };
     let mut models: Vec<LoadedModel> = a
         .model
@@ -157,7 +171,24 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
         }
         // A horizon must predict at least two samples and fit in the data.
         let longest = full.iter().map(|s| s.x.len()).max().unwrap_or(0);
-        for &h in &a.horizons {
+        let horizons = horizons.get_or_insert_with(|| {
+            let fit: Vec<f64> = DEFAULT_HORIZONS
+                .into_iter()
+                .filter(|h| {
+                    let n = (h / dt).round() as usize;
+                    n >= 2 && n < longest
+                })
+                .collect();
+            if fit.len() < DEFAULT_HORIZONS.len() {
+                eprintln!(
+                    "note: the data's longest file is {} s, so only the default horizons shorter than that are scored ({:?} s); --horizons chooses",
+                    crate::data::sequences::short(longest as f64 * dt),
+                    fit
+                );
+            }
+            fit
+        });
+        for &h in horizons.iter() {
             let samples = (h / dt).round() as usize;
             if samples < 2 {
                 bail!(
@@ -185,7 +216,7 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
             .collect();
         let preds: Vec<Vec<Vec<f64>>> = full.iter().map(|s| model.run(&s.x, &s.y)).collect();
         let burn = (a.burn_in / dt).round() as usize;
-        let scored = score(&seqs, &preds, n_out, dt, &a.horizons, |i, k0, end| {
+        let scored = score(&seqs, &preds, n_out, dt, horizons, |i, k0, end| {
             model.predict(&full[i].x, &full[i].y, k0, end, burn)
         });
         // Boundedness: the training data's ranges when the file has them.
@@ -227,6 +258,7 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
         all_preds.push(preds);
         target_seqs.get_or_insert(seqs);
     }
+    let horizons = horizons.unwrap_or_default();
     let seqs = target_seqs.unwrap_or_default();
     let want_arx = a.baseline.is_some() || !a.arx_data.is_empty();
     let mut arx_selection = None;
@@ -244,7 +276,7 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
         let (arx, sel) = Arx::select(&fit_on, &arx_val, &Norm::from_data(&fit_on), a.arx_orders);
         arx_selection = Some(sel);
         let ap: Vec<Vec<Vec<f64>>> = seqs.iter().map(|s| arx.simulate(&s.x, &s.y[0])).collect();
-        let scored = score(&seqs, &ap, n_out, dt, &a.horizons, |i, k0, end| {
+        let scored = score(&seqs, &ap, n_out, dt, &horizons, |i, k0, end| {
             arx.predict(&seqs[i].x, &seqs[i].y, k0, end)
         });
         evals.push(ModelEval {
@@ -263,7 +295,7 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
     let mut ev = Evaluation {
         units: models[0].output_units.clone(),
         outputs,
-        horizons: a.horizons.clone(),
+        horizons: horizons.clone(),
         burn_in: a.burn_in,
         models: evals,
         figures: vec![],

@@ -118,7 +118,12 @@ fn file_figures(
     let labels: Vec<String> = preds.iter().map(|p| p.0.clone()).collect();
     let table = read_table(file)?;
     let col = |name: &str| table.col(name).map(|i| table.column(i));
-    let t = col("t").unwrap_or_default();
+    // Files without a time column (`--dt`): sample k at k·Δt.
+    let t = col("t").unwrap_or_else(|| {
+        (0..seq.y.len())
+            .map(|k| k as f64 * model.sample_time)
+            .collect()
+    });
     let rel = model.current == CurrentMode::Relative;
     let mut out = vec![];
     // Fig. 8: the control vector, every input of the model that is a data
@@ -166,19 +171,30 @@ fn file_figures(
             ),
         ));
     }
-    // Fig. 9 and 10: velocities, measured vs the models (free run).
+    // Fig. 9 and 10: velocities, measured vs the models (free run); for
+    // other outputs (not a vehicle's velocities), one figure of them all.
+    let rov = ["u", "v", "w", "p", "q", "r"];
+    let generic: Vec<&str> = if model.outputs.iter().any(|o| rov.contains(&o.as_str())) {
+        vec![]
+    } else {
+        model.outputs.iter().take(6).map(String::as_str).collect()
+    };
     for (fig, names, what) in [
         (
             "fig9_linear_velocities",
-            ["u", "v", "w"],
+            &["u", "v", "w"][..],
             "linear velocities",
         ),
         (
             "fig10_angular_velocities",
-            ["p", "q", "r"],
+            &["p", "q", "r"][..],
             "angular velocities",
         ),
+        ("fig9_outputs", &generic[..], "outputs"),
     ] {
+        if names.is_empty() {
+            continue;
+        }
         // Each panel's series, owned here (panels borrow them).
         let data: Vec<(usize, Vec<f64>, Vec<Vec<f64>>)> = model
             .outputs

@@ -36,6 +36,21 @@ pub struct Resample {
     pub dt: f64,
     /// A gap longer than this splits the log into separate sequences, s.
     pub max_gap: f64,
+    /// The rows are the samples, `dt` apart (`--dt`, for files without a
+    /// `t` column): nothing is resampled; a file that has a `t` column
+    /// must be sampled at `dt`.
+    pub rows_are_samples: bool,
+}
+
+impl Resample {
+    /// `--dt DT`: rows `DT` apart.
+    pub fn rows(dt: f64) -> Resample {
+        Resample {
+            dt,
+            max_gap: f64::INFINITY,
+            rows_are_samples: true,
+        }
+    }
 }
 
 /// Columns that hold angles in (−π, π]: resampling interpolates them the
@@ -248,6 +263,9 @@ pub fn load_sequences(
     let mut dt_all: Option<f64> = resample.map(|r| r.dt);
     for path in paths {
         let mut t = read_table(path)?;
+        if let Some(r) = resample.filter(|r| r.rows_are_samples) {
+            t.add_time(r.dt);
+        }
         let ti = t.check_time()?;
         let names: Vec<&str> = inputs.iter().chain(outputs).map(|s| s.as_str()).collect();
         for &c in &names {
@@ -268,7 +286,7 @@ pub fn load_sequences(
         }
         let idx = t.require(&names)?;
         let (ii, oi) = idx.split_at(inputs.len());
-        let segments = match resample {
+        let segments = match resample.filter(|r| !r.rows_are_samples) {
             Some(r) => {
                 let angles: Vec<usize> = ANGLE_COLUMNS.iter().filter_map(|c| t.col(c)).collect();
                 resample_rows(&t.rows, ti, ii, &angles, r)

@@ -24,6 +24,7 @@ fn resampling_holds_inputs_interpolates_states_and_splits_gaps() {
         &[1],
         &[],
         Resample {
+            rows_are_samples: false,
             dt: 0.1,
             max_gap: 1.0,
         },
@@ -46,6 +47,7 @@ fn resampling_interpolates_angles_the_short_way_round() {
     // columns: t, phi; φ goes from 3.1 to −3.1 (0.083 rad the short way).
     let rows = vec![vec![0.0, 3.1], vec![0.2, -3.1]];
     let r = Resample {
+        rows_are_samples: false,
         dt: 0.1,
         max_gap: 1.0,
     };

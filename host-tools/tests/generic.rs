@@ -1,0 +1,123 @@
+//! Any system, not only an ROV: columns of any name (with units), files
+//! without a time column (`--dt`), both model kinds, and the evaluation's
+//! figures and report labelled with the given names.
+
+use std::path::Path;
+use std::process::Command;
+
+fn rovnet() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_rovnet"));
+    c.env_remove("RUST_BACKTRACE");
+    c
+}
+
+/// A Duffing oscillator `x'' + 0.5x' + x + 2x³ = u` under random steps,
+/// sampled every 0.05 s, as a CSV of `V1` (input) and `V2` (output)
+/// without a time column.
+fn duffing(path: &Path, n: usize, seed: u64) {
+    let mut s = String::from("V1,V2\n");
+    let (mut x, mut v, mut u) = (0.0f64, 0.0f64, 0.0f64);
+    let mut r = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    for k in 0..n {
+        if k % 20 == 0 {
+            r = r
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            u = ((r >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0;
+        }
+        for _ in 0..10 {
+            let h = 0.005;
+            let a = u - 0.5 * v - x - 2.0 * x * x * x;
+            v += h * a;
+            x += h * v;
+        }
+        s += &format!("{u:.6},{x:.6}\n");
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+#[test]
+fn any_columns_and_files_without_time_train_and_evaluate() {
+    let d = tempfile::tempdir().unwrap();
+    let p = |n: &str| d.path().join(n);
+    duffing(&p("train.csv"), 3000, 1);
+    duffing(&p("val.csv"), 800, 2);
+    duffing(&p("test.csv"), 600, 3);
+    // Without --dt, a file without time is an error naming the column.
+    let o = rovnet()
+        .args(["train", "--inputs", "V1", "--outputs", "V2:V", "--data"])
+        .arg(p("train.csv"))
+        .arg("--out")
+        .arg(p("x.rvnt"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing column(s) t"));
+    for (model, extra) in [
+        ("net.rvnt", vec!["--iters", "40"]),
+        ("ss.rvnt", vec!["--model", "statespace", "--iters", "10"]),
+    ] {
+        let o = rovnet()
+            .args([
+                "train",
+                "--dt",
+                "0.05",
+                "--inputs",
+                "V1",
+                "--outputs",
+                "V2:V",
+            ])
+            .args(&extra)
+            .arg("--data")
+            .arg(p("train.csv"))
+            .arg("--val")
+            .arg(p("val.csv"))
+            .arg("--out")
+            .arg(p(model))
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{model}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    let bytes = std::fs::read(p("net.rvnt")).unwrap();
+    let m = dynnet::load::<2, 16, 160, 1>(&bytes).unwrap();
+    assert!(m.meta.inputs_are(&["V1"]) && m.meta.outputs_are(&["V2"]));
+    assert_eq!(m.meta.outputs.get(0).unwrap().unit, "V");
+    assert!((m.meta.sample_time - 0.05).abs() < 1e-6);
+    // The test file is 30 s: the 60 s default horizon is left out, with a
+    // note; the figures and the report use the given names and units.
+    let o = rovnet()
+        .args(["evaluate", "--dt", "0.05", "--model"])
+        .arg(p("net.rvnt"))
+        .arg("--model")
+        .arg(p("ss.rvnt"))
+        .arg("--data")
+        .arg(p("test.csv"))
+        .arg("--arx-data")
+        .arg(p("train.csv"))
+        .arg("--plots")
+        .arg(p("figs"))
+        .arg("--report")
+        .arg(p("report.html"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("only the default horizons shorter"), "{err}");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("| V2 |") && stdout.contains("network 10 s"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("60 s"), "{stdout}");
+    let svg = std::fs::read_to_string(p("figs/fig9_outputs.svg")).unwrap();
+    assert!(svg.contains("V2 [V]") && svg.contains("test.csv"));
+    assert!(p("figs/fig12_horizons.png").exists());
+    let report = std::fs::read_to_string(p("report.html")).unwrap();
+    assert!(report.contains("<td>V2</td>"));
+}
