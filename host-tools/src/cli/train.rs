@@ -328,8 +328,7 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
         "validation": { "fit": o.fit_net, "rmse": o.rmse_net, "arx_fit": o.fit_arx, "arx_rmse": o.rmse_arx, "outputs": outputs },
     });
     if a.sufficiency && !o.report.interrupted {
-        json["sufficiency"] =
-            serde_json::to_value(sufficiency(a, &inputs, &outputs, &signals, dt)?)?;
+        json["sufficiency"] = sufficiency_or_note(sufficiency(a, &inputs, &outputs, &signals, dt));
     }
     write_or_withdraw(&report, &serde_json::to_string_pretty(&json)?, &a.out)?;
     if a.val.is_empty() {
@@ -374,7 +373,7 @@ pub(crate) fn train_state_space(
     let mut json = serde_json::json!({ "training": report });
     if a.sufficiency && !report.interrupted {
         let dt = crate::evaluate::load_model(&a.out)?.sample_time;
-        json["sufficiency"] = serde_json::to_value(sufficiency(a, inputs, outputs, signals, dt)?)?;
+        json["sufficiency"] = sufficiency_or_note(sufficiency(a, inputs, outputs, signals, dt));
     }
     if !a.val.is_empty() {
         let ev = crate::evaluate::evaluate(&crate::cli::evaluate::EvalArgs {
@@ -395,6 +394,19 @@ pub(crate) fn train_state_space(
     write_or_withdraw(&rp, &serde_json::to_string_pretty(&json)?, &a.out)?;
     println!("wrote {} and {}", a.out.display(), rp.display());
     interrupted_error(&report, &a.out)
+}
+
+/// The data-sufficiency result for the JSON report; a failure (e.g. a
+/// quarter of a short file is too short to train on) is said, and the
+/// model already written and its report are kept.
+fn sufficiency_or_note(r: Result<Vec<crate::identify::sufficiency::Curve>>) -> serde_json::Value {
+    match r.and_then(|c| Ok(serde_json::to_value(c)?)) {
+        Ok(v) => v,
+        Err(e) => {
+            eprintln!("note: the data sufficiency could not be measured: {e:#}");
+            serde_json::json!({ "error": format!("{e:#}") })
+        }
+    }
 }
 
 /// `--sufficiency`: the recipe of `a` again on 25 % and 50 % of each
