@@ -354,3 +354,82 @@ pub fn parse_orders(s: &str) -> Result<(usize, usize, usize), String> {
         )),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A SISO ARX(2,2,1) system `y(k) = 1.5y(k−1) − 0.7y(k−2) + 0.5u(k−1)
+    /// + 0.25u(k−2)` driven by pseudo-random steps (noise-free).
+    fn system(n: usize, seed: u64) -> Sequence {
+        let mut r = seed;
+        let mut u = 0.0;
+        let mut x = Vec::with_capacity(n);
+        let mut y = vec![vec![0.0]; n];
+        for k in 0..n {
+            if k % 7 == 0 {
+                r = r
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                u = ((r >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0;
+            }
+            x.push(vec![u]);
+        }
+        for k in 2..n {
+            y[k][0] =
+                1.5 * y[k - 1][0] - 0.7 * y[k - 2][0] + 0.5 * x[k - 1][0] + 0.25 * x[k - 2][0];
+        }
+        Sequence {
+            name: format!("sys{seed}"),
+            x,
+            y,
+        }
+    }
+
+    #[test]
+    fn a_noise_free_arx_system_is_recovered_and_simulated_exactly() {
+        let train = [system(2000, 1)];
+        let norm = Norm::from_data(&train);
+        let arx = Arx::fit(&train, &norm, 2, 2, 1);
+        let test = system(500, 2);
+        let sim = arx.simulate(&test.x, &test.y[0]);
+        // After the start-up transient (the run knows only y(0), not the
+        // outputs and inputs before it), the free run is the system's.
+        let err = sim
+            .iter()
+            .zip(&test.y)
+            .skip(100)
+            .map(|(a, b)| (a[0] - b[0]).abs())
+            .fold(0.0, f64::max);
+        assert!(err < 1e-3, "free-run error {err}");
+        // The coefficients, in normalised units, scale back to the true
+        // ones: the autoregressive part is unit-free.
+        let a = &arx.theta[0];
+        assert!(
+            (a[0] - 1.5).abs() < 1e-3 && (a[1] + 0.7).abs() < 1e-3,
+            "{a:?}"
+        );
+    }
+
+    #[test]
+    fn orders_are_chosen_on_validation_and_a_horizon_starts_from_the_measurement() {
+        let (train, val) = ([system(2000, 3)], [system(600, 4)]);
+        let norm = Norm::from_data(&train);
+        let (arx, sel) = Arx::select(&train, &val, &norm, None);
+        // The true orders (or richer ones that contain them) fit best;
+        // the direct term nk = 0 is not needed.
+        let (na, nb, nk) = sel.chosen;
+        assert!(na >= 2 && nb + nk >= 2 && nk <= 1, "{sel:?}");
+        assert_eq!(sel.tried.len(), order_grid().len());
+        // A 5-sample prediction from sample 100 starts at the measured
+        // output and follows the system.
+        let p = arx.predict(&val[0].x, &val[0].y, 100, 105);
+        assert_eq!(p.len(), 5);
+        assert!((p[0][0] - val[0].y[100][0]).abs() < 1e-9);
+        assert!((p[4][0] - val[0].y[104][0]).abs() < 1e-3, "{p:?}");
+        // Fixed orders are taken as given.
+        let (_, fixed) = Arx::select(&train, &val, &norm, Some((1, 1, 0)));
+        assert_eq!(fixed.chosen, (1, 1, 0));
+        assert!(parse_orders("2,2,0").is_ok() && parse_orders("0,1,1").is_err());
+    }
+}
