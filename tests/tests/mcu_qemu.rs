@@ -8,6 +8,7 @@
 //! a skip.
 
 use onboard::{selftest, Config, Controller};
+use rovnet_tests::workspace;
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -81,13 +82,6 @@ fn run_qemu(elf: &std::path::Path, seconds: u32) -> std::process::Output {
         .arg(elf)
         .output()
         .expect("qemu")
-}
-
-fn workspace() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
 }
 
 #[test]

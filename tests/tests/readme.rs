@@ -4,7 +4,7 @@
 //! rovnet --` and `cargo run … -p firmware-sim --` standing for the built
 //! binaries. Prints each command's time (README quotes them).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
@@ -38,24 +38,6 @@ fn walkthrough_commands(readme: &str) -> Vec<String> {
     cmds
 }
 
-/// `rovnet-sim`, beside `rovnet` (built by `cargo test --workspace`), or
-/// built here.
-fn rovnet_sim(rovnet: &Path) -> PathBuf {
-    let sim = rovnet.with_file_name(format!("rovnet-sim{}", std::env::consts::EXE_SUFFIX));
-    if !sim.exists() {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let release = rovnet.parent().unwrap().ends_with("release");
-        let mut c = Command::new(cargo);
-        c.args(["build", "-p", "firmware-sim", "--bin", "rovnet-sim"]);
-        if release {
-            c.arg("--release");
-        }
-        let st = c.current_dir(env!("CARGO_MANIFEST_DIR")).status().unwrap();
-        assert!(st.success(), "building rovnet-sim");
-    }
-    sim
-}
-
 /// Splits a command line into words (the README uses no quotes).
 fn words(cmd: &str) -> Vec<String> {
     assert!(
@@ -67,12 +49,12 @@ fn words(cmd: &str) -> Vec<String> {
 
 #[test]
 fn the_readme_walkthrough_runs_in_order_in_an_empty_directory() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = rovnet_tests::workspace();
     let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
     let cmds = walkthrough_commands(&readme);
     assert!(cmds.len() >= 8, "{cmds:#?}");
-    let rovnet = PathBuf::from(env!("CARGO_BIN_EXE_rovnet"));
-    let sim = rovnet_sim(&rovnet);
+    let rovnet = rovnet_tests::binary("host-tools", "rovnet");
+    let sim = rovnet_tests::binary("firmware-sim", "rovnet-sim");
     let d = tempfile::tempdir().unwrap();
     // The scenarios are part of the repository the reader cloned.
     let sc = d.path().join("firmware-sim/scenarios");

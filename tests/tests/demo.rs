@@ -1,15 +1,6 @@
 //! `rovnet demo --quick` end to end, and `rovnet train` on its data.
 
-use std::process::Command;
-
-mod common;
-use common::interrupt_when_training;
-
-fn rovnet() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_rovnet"));
-    c.env_remove("RUST_BACKTRACE");
-    c
-}
+use rovnet_tests::{interrupt_when_training, rovnet, workspace};
 
 #[test]
 fn demo_quick_produces_model_report_and_data() {
@@ -256,10 +247,7 @@ fn a_stopped_demo_says_so_exits_130_and_writes_no_report() {
 #[test]
 fn evaluate_checks_its_outputs_before_any_work() {
     let d = tempfile::tempdir().unwrap();
-    let model = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../firmware-sim/models/zak110.rvnt"
-    );
+    let model = workspace().join("firmware-sim/models/zak110.rvnt");
     let data = d.path().join("x.csv");
     let o = rovnet()
         .args(["simulate", "--duration", "30", "--out"])
@@ -269,7 +257,9 @@ fn evaluate_checks_its_outputs_before_any_work() {
     assert!(o.status.success());
     let figs = d.path().join("figs");
     let o = rovnet()
-        .args(["evaluate", "--model", model, "--data"])
+        .args(["evaluate", "--model"])
+        .arg(&model)
+        .arg("--data")
         .arg(&data)
         .arg("--plots")
         .arg(&figs)

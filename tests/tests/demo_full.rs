@@ -2,14 +2,7 @@
 //! in-family and held-out, and the determinism that the firmware's model
 //! fixtures rely on.
 
-use std::path::Path;
-use std::process::Command;
-
-fn rovnet() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_rovnet"));
-    c.env_remove("RUST_BACKTRACE");
-    c
-}
+use rovnet_tests::{rovnet, workspace};
 
 #[test]
 fn zak110_identification_beats_arx_and_meets_the_fit_targets() {
@@ -107,7 +100,7 @@ fn zak110_identification_beats_arx_and_meets_the_fit_targets() {
     assert!(hs > hn && hs > ha, "held-out: {hs} vs {hn} / {ha}");
     // The demo is deterministic: the models the firmware tests and the MCU
     // image fly are exactly what it trains.
-    let ws = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let ws = workspace();
     for (made, fixture) in [
         ("model.rvnt", "firmware-sim/models/zak110.rvnt"),
         ("ss_model.rvnt", "firmware-sim/models/zak110_ss.rvnt"),
