@@ -27,6 +27,7 @@ pub mod atomic;
 pub mod cli;
 pub mod data;
 pub mod demo;
+pub mod error;
 pub mod evaluate;
 pub mod identify;
 pub mod progress;

@@ -37,12 +37,13 @@ fn main() {
         Command::Demo(a) => host_tools::demo::demo(a),
     };
     if let Err(e) = result {
-        if let Some(i) = e.downcast_ref::<host_tools::cli::train::Interrupted>() {
+        if let Some(i) = e.interrupted() {
             eprintln!("{i}");
             std::process::exit(130);
         }
-        // One line, no backtrace: the message says what and where.
-        eprintln!("error: {e:#}");
+        // One line, no backtrace: the message says what and where, with
+        // the context it was found in.
+        eprintln!("error: {}", e.chain());
         std::process::exit(1);
     }
 }

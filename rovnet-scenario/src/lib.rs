@@ -8,5 +8,6 @@
 //! DVL velocity; assume zero velocity), and the log it writes.
 #![warn(missing_docs)]
 
+pub mod error;
 pub mod scenario;
 pub mod sim;

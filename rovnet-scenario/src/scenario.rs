@@ -32,7 +32,7 @@
 //! noise = 0.02                      # m
 //! ```
 
-use anyhow::{anyhow, bail, Context, Result};
+use crate::error::{bail, err, Error, Result};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -184,8 +184,10 @@ fn default_depth() -> f64 {
 impl Scenario {
     /// Reads and checks a scenario file.
     pub fn load(path: &Path) -> Result<Scenario> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read scenario {}", path.display()))?;
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Read {
+            what: format!("cannot read scenario {}", path.display()),
+            source,
+        })?;
         Scenario::parse(&text, path)
     }
 
@@ -197,13 +199,13 @@ impl Scenario {
             match e.span() {
                 Some(sp) => {
                     let line = text[..sp.start.min(text.len())].matches('\n').count() + 1;
-                    anyhow!("{}:{line}: {msg}", path.display())
+                    err!("{}:{line}: {msg}", path.display())
                 }
-                None => anyhow!("{}: {msg}", path.display()),
+                None => err!("{}: {msg}", path.display()),
             }
         })?;
         s.base = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        s.check().map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        s.check().map_err(|e| err!("{}: {e}", path.display()))?;
         Ok(s)
     }
 
@@ -297,13 +299,14 @@ impl Scenario {
             Some(p) => p,
             None => {
                 let p = self.base.join(&self.vehicle);
-                let text = std::fs::read_to_string(&p).with_context(|| {
-                    format!("vehicle {}: not a preset and not readable", p.display())
+                let text = std::fs::read_to_string(&p).map_err(|source| Error::Read {
+                    what: format!("vehicle {}: not a preset and not readable", p.display()),
+                    source,
                 })?;
-                toml::from_str(&text).map_err(|e| anyhow!("{}: {}", p.display(), e.message()))?
+                toml::from_str(&text).map_err(|e| err!("{}: {}", p.display(), e.message()))?
             }
         };
-        dynamics::Vehicle::new(params).map_err(|e| anyhow!("vehicle {}: {e}", self.vehicle))
+        dynamics::Vehicle::new(params).map_err(|e| err!("vehicle {}: {e}", self.vehicle))
     }
 
     /// Stick deflections at time `t` (linear between keyframes).

@@ -1,8 +1,8 @@
 //! The loop: plant at 100 Hz, `onboard::Controller::tick` at the control
 //! rate, sensors, naive estimators, log and summary.
 
+use crate::error::{err, Result};
 use crate::scenario::Scenario;
-use anyhow::{anyhow, Result};
 use dynamics::{current_ned, GaussMarkov, GaussMarkovParams, Plant};
 use onboard::{body_to_ned, Ahrs, Config, Controller, Sensors, Sticks};
 use rand::SeedableRng;
@@ -354,7 +354,7 @@ pub fn run(
         for _ in 0..SUBSTEPS {
             plant
                 .step(&tau, &vc, &[0.0; 3], DT / SUBSTEPS as f64)
-                .map_err(|e| anyhow!("plant at t = {t:.1} s: {e}"))?;
+                .map_err(|e| err!("plant at t = {t:.1} s: {e}"))?;
         }
         if opts.realtime {
             let target = Duration::from_secs_f64((k + 1) as f64 * DT);

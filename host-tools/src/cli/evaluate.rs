@@ -1,8 +1,8 @@
 //! `rovnet evaluate`: its arguments and the command.
 
+use crate::error::Result;
 use crate::evaluate::*;
 use crate::report::*;
-use anyhow::Result;
 use std::path::PathBuf;
 
 /// A baseline model scored beside the given ones.

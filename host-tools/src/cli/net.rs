@@ -2,10 +2,10 @@
 //! demo ([`NetArgs`]), and their conversion into the trainer's settings.
 
 use crate::cli::train::stop_flag;
+use crate::error::{bail, Result};
 use crate::identify::bfgs::{Method, Settings};
 use crate::identify::network::{Arch, Sequence};
 use crate::identify::trainer::TrainOptions;
-use anyhow::{bail, Result};
 use dynnet::{Activation, LayerShape};
 use std::path::PathBuf;
 
@@ -185,7 +185,7 @@ impl NetArgs {
             activation: Activation::Linear,
         });
         dynnet::HostNetwork::<f64>::check_shape(n_inputs, &shapes).map_err(|e| {
-            anyhow::anyhow!(
+            crate::error::err!(
                 "--hidden/--order: the network does not fit dynnet's host capacity: {e}"
             )
         })?;

@@ -1,10 +1,10 @@
 //! Arguments and driver of `rovnet simulate`.
 
 use crate::data::{read_table, write_csv, ALL_COLUMNS};
+use crate::error::{bail, Result};
 use crate::progress::Progress;
 use crate::simulate::excitation::{generate, Excitation};
 use crate::simulate::{inputs_from_table, run, CurrentSpec, InputRow, SimConfig};
-use anyhow::{bail, Context, Result};
 use dynamics::{current_ned, GaussMarkovParams, State};
 use std::path::PathBuf;
 
@@ -105,8 +105,10 @@ fn numbers(s: &str, what: &str, n: usize) -> Result<Vec<f64>> {
     let v: Vec<f64> = s
         .split(',')
         .map(|x| x.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .with_context(|| format!("{what}: expected {n} comma-separated numbers, got {s:?}"))?;
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| {
+            crate::error::err!("{what}: expected {n} comma-separated numbers, got {s:?}")
+        })?;
     if v.len() != n || v.iter().any(|x| !x.is_finite()) {
         bail!("{what}: expected {n} finite comma-separated numbers, got {s:?}");
     }

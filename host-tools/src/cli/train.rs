@@ -2,9 +2,9 @@
 
 pub use crate::cli::net::*;
 use crate::data::sequences::{load_sequences, CurrentMode, Resample};
+use crate::error::{bail, Result};
 use crate::identify::fit::*;
 use crate::identify::trainer::TrainReport;
-use anyhow::{bail, Result};
 use std::path::{Path, PathBuf};
 
 /// Identify a dynamic neural network from CSV logs with BFGS.
@@ -229,7 +229,9 @@ fn check_family(a: &TrainArgs) -> Result<()> {
             ignored.push("--burn-in");
         }
         if matches!(n.activation, Some(Act::Logistic)) {
-            anyhow::bail!("--activation logistic: the state-space model takes tanh or fast-tanh");
+            crate::error::bail!(
+                "--activation logistic: the state-space model takes tanh or fast-tanh"
+            );
         }
     } else {
         if a.windows != [6.0, 30.0, 0.0] {
@@ -269,10 +271,13 @@ fn write_or_withdraw(report: &Path, json: &str, model: &Path) -> Result<()> {
         if std::fs::symlink_metadata(model).is_ok_and(|m| m.is_file()) {
             std::fs::remove_file(model).ok();
         }
-        return Err(anyhow::Error::new(e).context(format!(
-            "the report could not be written, so {} was removed",
-            model.display()
-        )));
+        return Err(crate::error::Error::Context {
+            context: format!(
+                "the report could not be written, so {} was removed",
+                model.display()
+            ),
+            source: Box::new(e.into()),
+        });
     }
     Ok(())
 }

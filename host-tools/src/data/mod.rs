@@ -8,7 +8,7 @@
 pub mod sequences;
 pub mod signals;
 
-use anyhow::Result;
+use crate::error::Result;
 use std::path::{Path, PathBuf};
 
 /// Every column the tools write, in order.

@@ -2,8 +2,8 @@
 //! ranges, and how they go into the model file's typed metadata.
 
 use crate::data::sequences::CurrentMode;
+use crate::error::{bail, Result};
 use crate::identify::network::Sequence;
-use anyhow::{bail, Result};
 use dynnet::model::write::ChannelInfo;
 use dynnet::CurrentUse;
 use std::path::PathBuf;

@@ -9,12 +9,12 @@ mod page;
 use crate::cli::train::*;
 use crate::data::sequences::{load_sequences, CurrentMode};
 use crate::data::{write_csv, ALL_COLUMNS};
+use crate::error::{Context, Result};
 use crate::identify::fit::*;
 use crate::identify::sufficiency::{arx_val_fit, val_fit};
 use crate::progress::Progress;
 use crate::simulate::excitation::{generate, Excitation};
 use crate::simulate::{run, CurrentSpec, InputRow, SimConfig};
-use anyhow::{Context, Result};
 use page::{demo_page, in_family_vs_held_out};
 use std::path::{Path, PathBuf};
 
@@ -53,7 +53,8 @@ enum Role {
 }
 
 pub(crate) fn simulate_to(dir: &Path, d: &DataSpec, current: CurrentSpec) -> Result<PathBuf> {
-    let vehicle = dynamics::Vehicle::new(dynamics::ZAK110).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let vehicle =
+        dynamics::Vehicle::new(dynamics::ZAK110).map_err(|e| crate::error::err!("{e}"))?;
     let n = (d.seconds / 0.1).round() as usize + 1;
     let taus = generate(d.kind, &vehicle.params().actuation.tau_max, n, 0.1, d.seed);
     let inputs: Vec<InputRow> = taus

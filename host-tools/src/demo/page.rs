@@ -2,10 +2,10 @@
 //! comparison, the data-sufficiency check and the firmware-in-the-loop
 //! summaries added.
 
+use crate::error::Result;
 use crate::evaluate::Evaluation;
 use crate::identify::sufficiency::Curve;
 use crate::report::page::{page_dir, Figure, Page, Section, Table};
-use anyhow::Result;
 use std::path::Path;
 
 /// Each model's free-run FIT per output on the in-family test files and

@@ -15,10 +15,10 @@ pub use stability::*;
 
 use crate::cli::evaluate::EvalArgs;
 use crate::data::sequences::load_sequences;
+use crate::error::{bail, err, Result};
 use crate::identify::arx::Arx;
 use crate::identify::network::{Norm, Sequence};
 use crate::report::{draw_figures, horizon_figure, write_report};
-use anyhow::{anyhow, bail, Result};
 use std::path::PathBuf;
 
 /// One model's scores.
@@ -83,7 +83,7 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
     }
     if let Some(dir) = &a.plots {
         std::fs::create_dir_all(dir)
-            .map_err(|e| anyhow!("cannot create plot directory {}: {e}", dir.display()))?;
+            .map_err(|e| err!("cannot create plot directory {}: {e}", dir.display()))?;
         crate::atomic::check_writable(&dir.join("fig8_control.png"))?;
     }
     if let Some(hs) = &a.horizons {
@@ -304,7 +304,7 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
     };
     if let Some(dir) = &a.plots {
         std::fs::create_dir_all(dir)
-            .map_err(|e| anyhow!("cannot create plot directory {}: {e}", dir.display()))?;
+            .map_err(|e| err!("cannot create plot directory {}: {e}", dir.display()))?;
         let preds: Vec<(String, &[Vec<Vec<f64>>])> = ev
             .models
             .iter()
@@ -322,7 +322,10 @@ pub fn evaluate(a: &EvalArgs) -> Result<Evaluation> {
                 std::fs::remove_file(&f.png).ok();
                 std::fs::remove_file(&f.svg).ok();
             }
-            return Err(e.context("the report could not be written, so the figures were removed"));
+            return Err(crate::error::Error::Context {
+                context: "the report could not be written, so the figures were removed".into(),
+                source: Box::new(e),
+            });
         }
     }
     Ok(ev)

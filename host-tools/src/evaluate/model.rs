@@ -2,7 +2,7 @@
 //! measured state, and its holds for the boundedness check.
 
 use crate::data::sequences::CurrentMode;
-use anyhow::{anyhow, bail, Context, Result};
+use crate::error::{bail, err, Context, Result};
 use dynnet::HostNetwork;
 use std::path::Path;
 
@@ -328,7 +328,7 @@ pub fn load_model(path: &Path) -> Result<LoadedModel> {
 /// Loads and validates a model file's bytes (`path` names it in errors).
 pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
     let any = dynnet::HostModel::load(bytes)
-        .map_err(|e| anyhow!("{}: invalid model file: {e}", path.display()))?;
+        .map_err(|e| err!("{}: invalid model file: {e}", path.display()))?;
     let meta = any.meta().clone();
     // Version 1 kept these in its free-text JSON; version 2 has typed
     // fields, and its notes are the training record.
@@ -336,7 +336,7 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
         serde_json::Value::Null
     } else {
         serde_json::from_str(meta.notes).map_err(|e| {
-            anyhow!(
+            err!(
                 "{}: the model's training notes are not valid JSON: {e}",
                 path.display()
             )
@@ -398,7 +398,7 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
             let flat64: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
             Kind::Network(Box::new(
                 HostNetwork::<f64>::from_flat(m.network.n_inputs(), m.network.shapes(), &flat64)
-                    .map_err(|e| anyhow!("{}: {e}", path.display()))?,
+                    .map_err(|e| err!("{}: {e}", path.display()))?,
             ))
         }
         dynnet::AnyModel::StateSpace(m) => {
@@ -411,7 +411,7 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
                 meta.sample_time as f64,
                 &flat64,
             )
-            .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+            .map_err(|e| err!("{}: {e}", path.display()))?;
             let states: Vec<String> = if meta.version >= 2 {
                 meta.states.iter().map(|s| s.to_string()).collect()
             } else {

@@ -4,12 +4,12 @@
 
 use crate::cli::train::*;
 use crate::data::sequences::{load_sequences, CurrentMode, Resample};
+use crate::error::{bail, Result};
 use crate::evaluate::metrics::scores;
 use crate::identify::arx::Arx;
 use crate::identify::network::{Norm, Problem, Sequence};
 use crate::identify::trainer::{train, TrainOptions, TrainReport};
 use crate::progress::Progress;
-use anyhow::{bail, Result};
 use std::path::{Path, PathBuf};
 
 /// The trained network and ARX, evaluated.
@@ -219,7 +219,7 @@ pub(crate) fn state_names(
     let mut states = outputs.to_vec();
     let first = data
         .first()
-        .ok_or_else(|| anyhow::anyhow!("no training data given"))?;
+        .ok_or_else(|| crate::error::err!("no training data given"))?;
     let columns = crate::data::read_header(first)?;
     let has_attitude = ["phi", "theta"]
         .iter()
@@ -376,7 +376,7 @@ pub(crate) fn fit_state_space(
             notes: meta.to_string(),
         };
         dynnet::model::write::state_space_to_bytes(shape, runtime, &info)
-            .map_err(|e| anyhow::anyhow!("cannot encode the model: {e}"))
+            .map_err(|e| crate::error::err!("cannot encode the model: {e}"))
     };
     meta["kind"] = "statespace".into();
     meta["hidden"] = serde_json::json!(hidden);
@@ -442,7 +442,7 @@ pub(crate) fn fit_state_space(
     }
     // Never write what the controller could not load.
     dynnet::HostModel::load(&bytes)
-        .map_err(|e| anyhow::anyhow!("internal error: the model does not validate: {e}"))?;
+        .map_err(|e| crate::error::err!("internal error: the model does not validate: {e}"))?;
     require_bounded(&st, &text, net.allow_unbounded)?;
     crate::atomic::write_bytes(out, &bytes)?;
     Ok(report)
@@ -457,9 +457,9 @@ pub fn model_bytes(
     let p = problem.runtime(theta);
     let bytes =
         dynnet::model::write::to_bytes(problem.arch.n_inputs, &problem.arch.shapes, &p, info)
-            .map_err(|e| anyhow::anyhow!("cannot encode the model: {e}"))?;
+            .map_err(|e| crate::error::err!("cannot encode the model: {e}"))?;
     // Never write what the controller could not load.
     dynnet::HostModel::load(&bytes)
-        .map_err(|e| anyhow::anyhow!("internal error: the model does not validate: {e}"))?;
+        .map_err(|e| crate::error::err!("internal error: the model does not validate: {e}"))?;
     Ok(bytes)
 }

@@ -4,9 +4,9 @@
 //! sentence on what more data would likely gain.
 
 use crate::data::sequences::{load_sequences, CurrentMode, Resample};
+use crate::error::{Context, Result};
 use crate::evaluate::metrics::{mean, scores};
 use crate::evaluate::model::load_model;
-use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
 
 /// The shares of the training data the curve is measured at (the full

@@ -5,9 +5,9 @@
 //! network ([`crate::identify::network::Problem`], one stage) and the state-space model
 //! ([`crate::identify::state_space::StateProblem`], one stage per window length).
 
+use crate::error::{bail, err, Result};
 use crate::identify::bfgs::{Method, Settings, State, Stop};
 use crate::progress::Progress;
-use anyhow::{anyhow, bail, Result};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -159,9 +159,9 @@ fn read_checkpoint(o: &TrainOptions) -> Result<(Checkpoint, &Path)> {
     let path = o
         .checkpoint
         .as_ref()
-        .ok_or_else(|| anyhow!("--resume needs --checkpoint FILE"))?;
-    let bytes = std::fs::read(path)
-        .map_err(|e| anyhow!("cannot read checkpoint {}: {e}", path.display()))?;
+        .ok_or_else(|| err!("--resume needs --checkpoint FILE"))?;
+    let bytes =
+        std::fs::read(path).map_err(|e| err!("cannot read checkpoint {}: {e}", path.display()))?;
     let format = serde_json::from_slice::<serde_json::Value>(&bytes)
         .ok()
         .and_then(|v| v["format"].as_u64());
@@ -172,7 +172,7 @@ fn read_checkpoint(o: &TrainOptions) -> Result<(Checkpoint, &Path)> {
         );
     }
     let c: Checkpoint = serde_json::from_slice(&bytes)
-        .map_err(|e| anyhow!("{}: not a rovnet checkpoint: {e}", path.display()))?;
+        .map_err(|e| err!("{}: not a rovnet checkpoint: {e}", path.display()))?;
     if c.fingerprint != o.fingerprint {
         bail!(
             "{}: the checkpoint is of another problem (data, model or options differ)",
@@ -367,7 +367,7 @@ pub fn train<P: Objective, V: Objective>(
         .iter()
         .enumerate()
         .min_by(|a, b| a.1.best_val.total_cmp(&b.1.best_val))
-        .ok_or_else(|| anyhow!("no training run finished"))?;
+        .ok_or_else(|| err!("no training run finished"))?;
     let report = TrainReport {
         n_params: problem.n_params(),
         iterations: best.costs.len(),

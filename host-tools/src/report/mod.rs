@@ -9,8 +9,8 @@ pub mod paper;
 pub mod ticks;
 
 use crate::cli::evaluate::EvalArgs;
+use crate::error::Result;
 use crate::evaluate::*;
-use anyhow::Result;
 use page::{Figure, ModelLine, Page, Section, Table};
 pub use paper::{display_name, FigureFile};
 use std::path::Path;

@@ -5,7 +5,7 @@
 //! relative to the report's folder, so the folder can be moved whole.
 
 use super::paper::FigureFile;
-use anyhow::{Context, Result};
+use crate::error::{Context, Result};
 use std::path::{Component, Path, PathBuf};
 
 static TEMPLATE: &str = include_str!("report.html.j2");

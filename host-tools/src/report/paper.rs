@@ -9,10 +9,10 @@ use super::ticks::{self, Ticks};
 use crate::cli::evaluate::EvalArgs;
 use crate::data::read_table;
 use crate::data::sequences::CurrentMode;
+use crate::error::{err, Result};
 use crate::evaluate::*;
 use crate::identify::network::Sequence;
 use crate::identify::sufficiency::Curve;
-use anyhow::{anyhow, Result};
 use std::path::{Path, PathBuf};
 
 /// A figure written as PNG and SVG, with its caption.
@@ -92,7 +92,7 @@ pub(crate) fn draw_figures(
             dir.join(stem)
         };
         std::fs::create_dir_all(&sub)
-            .map_err(|e| anyhow!("cannot create plot directory {}: {e}", sub.display()))?;
+            .map_err(|e| err!("cannot create plot directory {}: {e}", sub.display()))?;
         let p: Vec<(String, &[Vec<f64>])> = preds
             .iter()
             .map(|(l, v)| (l.clone(), v[j].as_slice()))

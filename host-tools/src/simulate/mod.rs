@@ -11,8 +11,8 @@ pub mod real_log;
 pub mod vehicle;
 
 use crate::data::ALL_COLUMNS;
+use crate::error::{bail, Result};
 use crate::progress::Progress;
-use anyhow::{bail, Result};
 use dynamics::{GaussMarkov, GaussMarkovParams, Plant, State, Vehicle};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -145,7 +145,7 @@ pub fn run(
             let h = span / steps as f64;
             for _ in 0..steps {
                 plant.step(&row.tau, &current, &[0.0; 3], h).map_err(|e| {
-                    anyhow::anyhow!("in the interval starting at t = {} s: {e}", row.t)
+                    crate::error::err!("in the interval starting at t = {} s: {e}", row.t)
                 })?;
             }
         }

@@ -20,8 +20,8 @@
 //! - **no current columns**.
 
 use crate::data::sequences::wrap_angle;
+use crate::error::Result;
 use crate::simulate::excitation::rate_limit;
-use anyhow::Result;
 use dynamics::Vehicle;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -98,11 +98,12 @@ const STABILISE: [(f64, f64); 2] = [(0.15, 0.07), (0.22, 0.10)];
 /// for 4.5 s of a firm roll command, then rights the vehicle the short way,
 /// completing the roll through ±π).
 pub fn generate(vehicle: &Vehicle, spec: &RealLogSpec) -> Result<Vec<Vec<f64>>> {
-    anyhow::ensure!(
-        spec.duration.is_finite() && spec.duration >= 1.0 && spec.duration <= 1e6,
-        "a real-style log lasts 1 s to 1e6 s (got {})",
-        spec.duration
-    );
+    if !(spec.duration.is_finite() && spec.duration >= 1.0 && spec.duration <= 1e6) {
+        crate::error::bail!(
+            "a real-style log lasts 1 s to 1e6 s (got {})",
+            spec.duration
+        );
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed ^ 0x5EA1_0000_0000_0017);
     let n = (spec.duration / CONTROL_DT).round() as usize + 1;
     let tau_max = vehicle.params().actuation.tau_max;
@@ -182,7 +183,7 @@ pub fn generate(vehicle: &Vehicle, spec: &RealLogSpec) -> Result<Vec<Vec<f64>>> 
         let tau: [f64; 6] = core::array::from_fn(|i| d[i] * tau_max[i]);
         for _ in 0..sub {
             plant.step(&tau, &[0.0; 3], &[0.0; 3], h).map_err(|e| {
-                anyhow::anyhow!("real-style log at t = {:.1} s: {e}", k as f64 * CONTROL_DT)
+                crate::error::err!("real-style log at t = {:.1} s: {e}", k as f64 * CONTROL_DT)
             })?;
         }
     }

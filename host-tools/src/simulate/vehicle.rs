@@ -2,7 +2,7 @@
 //! `SPEC.md` §3.1. Errors are one line that names the file, the line and
 //! column, and the field.
 
-use anyhow::{anyhow, Result};
+use crate::error::{err, Result};
 use dynamics::{Vehicle, VehicleParams};
 use std::path::Path;
 
@@ -44,30 +44,30 @@ pub fn parse(text: &str, origin: &str) -> Result<Vehicle> {
         match e.span() {
             Some(span) => {
                 let (l, c) = line_col(text, span.start);
-                anyhow!("{origin}:{l}:{c}: {msg}")
+                err!("{origin}:{l}:{c}: {msg}")
             }
-            None => anyhow!("{origin}: {msg}"),
+            None => err!("{origin}: {msg}"),
         }
     })?;
     Vehicle::new(params).map_err(|e| match locate(text, e.field) {
-        Some((l, c)) => anyhow!("{origin}:{l}:{c}: {e}"),
-        None => anyhow!("{origin}: {e}"),
+        Some((l, c)) => err!("{origin}:{l}:{c}: {e}"),
+        None => err!("{origin}: {e}"),
     })
 }
 
 /// A preset (`zak110`, `bluerov2-heavy`) or a path to a TOML file.
 pub fn load(spec: &str) -> Result<Vehicle> {
     if let Some(p) = dynamics::preset(spec) {
-        return Vehicle::new(p).map_err(|e| anyhow!("preset {spec}: {e}"));
+        return Vehicle::new(p).map_err(|e| err!("preset {spec}: {e}"));
     }
     let path = Path::new(spec);
     if !path.exists() {
-        return Err(anyhow!(
+        return Err(err!(
             "vehicle {spec:?}: not a preset ({}) and no such file",
             dynamics::PRESET_NAMES.join(", ")
         ));
     }
-    let text = std::fs::read_to_string(path).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path).map_err(|e| err!("{}: {e}", path.display()))?;
     parse(&text, &path.display().to_string())
 }
 

@@ -2,8 +2,8 @@
 //! metrics (`SPEC.md` §7), the training loop with progress, model export.
 
 use crate::data::{read_table, CURRENT_COLUMNS};
+use crate::error::{bail, Result};
 use crate::identify::network::Sequence;
-use anyhow::{bail, Result};
 
 /// How the ocean current enters the identification.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
@@ -192,7 +192,7 @@ pub(crate) fn add_gravity_columns(t: &mut crate::data::Table) -> Result<()> {
         return Ok(());
     }
     let idx = t.require(&["phi", "theta"]).map_err(|e| {
-        anyhow::anyhow!("{e} (the state-space model's gravity-direction states g_x g_y g_z are derived from phi and theta)")
+        crate::error::err!("{e} (the state-space model's gravity-direction states g_x g_y g_z are derived from phi and theta)")
     })?;
     for row in t.rows.iter_mut() {
         row.extend_from_slice(&gravity_direction(row[idx[0]], row[idx[1]]));

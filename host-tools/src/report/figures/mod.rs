@@ -9,7 +9,7 @@ pub use panels::{time_panels, Panel};
 pub use trajectory::trajectory;
 
 use super::ticks::{self, Ticks};
-use anyhow::{anyhow, Result};
+use crate::error::{err, Result};
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -31,8 +31,8 @@ pub(super) const SIZE: (u32, u32) = (1000, 750);
 /// Colour of the stage boundaries in Fig. 11.
 pub(super) const STAGE: RGBColor = RGBColor(220, 110, 0);
 
-pub(super) fn err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> anyhow::Error + '_ {
-    move |e| anyhow!("cannot draw {}: {e:?}", path.display())
+pub(super) fn err<E: std::fmt::Debug>(path: &Path) -> impl Fn(E) -> crate::error::Error + '_ {
+    move |e| err!("cannot draw {}: {e:?}", path.display())
 }
 
 /// Draws into a temporary file beside `path` (same extension, so plotters
@@ -44,7 +44,7 @@ pub(super) fn atomic<F: FnOnce(&Path) -> Result<(), String>>(path: &Path, draw: 
         .filter(|d| !d.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     if !dir.is_dir() {
-        return Err(anyhow!(
+        return Err(err!(
             "cannot write {}: directory {} does not exist",
             path.display(),
             dir.display()
@@ -63,13 +63,13 @@ pub(super) fn atomic<F: FnOnce(&Path) -> Result<(), String>>(path: &Path, draw: 
     let result = draw(&tmp).map_err(err(path));
     if result.is_err() || !tmp.exists() {
         let _ = std::fs::remove_file(&tmp);
-        return result.and(Err(anyhow!("cannot write {}", path.display())));
+        return result.and(Err(err!("cannot write {}", path.display())));
     }
     // Through the shared writer: atomic, and never replacing a device,
     // FIFO or symlink at `path`.
     let bytes = std::fs::read(&tmp);
     let _ = std::fs::remove_file(&tmp);
-    let bytes = bytes.map_err(|e| anyhow!("cannot write {}: {e}", path.display()))?;
+    let bytes = bytes.map_err(|e| err!("cannot write {}: {e}", path.display()))?;
     Ok(crate::atomic::write_bytes(path, &bytes)?)
 }
 

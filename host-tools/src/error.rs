@@ -1,0 +1,161 @@
+//! The library's errors, typed (`thiserror`): bad input in the user's
+//! terms (what and where), the data reader's, the model file's and the
+//! writer's errors, a stopped job, and context added on the way up. Only
+//! `main` turns them into a message and an exit code.
+
+use std::fmt::Display;
+
+/// What went wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// Bad input or arguments, or a job that cannot run on them: the
+    /// message says what and where, in the user's terms.
+    #[error("{0}")]
+    Input(String),
+    /// A data file could not be read (file, line, column).
+    #[error(transparent)]
+    Data(#[from] crate::data::DataError),
+    /// An output could not be written (nothing half-written is left).
+    #[error(transparent)]
+    Write(#[from] rovnet_io::atomic::WriteError),
+    /// Reading or listing a file.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    /// A JSON report or model metadata.
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
+    /// A model file that does not load.
+    #[error(transparent)]
+    Load(#[from] dynnet::LoadError),
+    /// Parameters that do not make a model.
+    #[error(transparent)]
+    Net(#[from] dynnet::NetError),
+    /// The report's template.
+    #[error(transparent)]
+    Template(#[from] minijinja::Error),
+    /// A scenario or the closed loop (`rovnet-scenario`).
+    #[error(transparent)]
+    Scenario(#[from] rovnet_scenario::error::Error),
+    /// A job stopped by Ctrl-C, and what it kept.
+    #[error(transparent)]
+    Interrupted(#[from] crate::cli::train::Interrupted),
+    /// An error with what was being done when it happened.
+    #[error("{context}: {source}")]
+    Context {
+        /// What was being done.
+        context: String,
+        /// The error.
+        #[source]
+        source: Box<Error>,
+    },
+}
+
+impl Error {
+    /// The message with every cause below it that it does not already say
+    /// (e.g. the system's reason a file could not be created): what `main`
+    /// prints.
+    pub fn chain(&self) -> String {
+        let mut s = self.to_string();
+        let mut cur = std::error::Error::source(self);
+        while let Some(e) = cur {
+            let m = e.to_string();
+            if !s.contains(&m) {
+                s += ": ";
+                s += &m;
+            }
+            cur = e.source();
+        }
+        s
+    }
+
+    /// The Ctrl-C stop inside this error's chain, if it is one.
+    pub fn interrupted(&self) -> Option<&crate::cli::train::Interrupted> {
+        match self {
+            Error::Interrupted(i) => Some(i),
+            Error::Context { source, .. } => source.interrupted(),
+            _ => None,
+        }
+    }
+}
+
+/// The library's result.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// An [`Error::Input`] from a format string.
+macro_rules! err_ {
+    ($($t:tt)*) => {
+        $crate::error::Error::Input(format!($($t)*))
+    };
+}
+pub(crate) use err_ as err;
+
+/// Returns an [`Error::Input`] from a format string.
+macro_rules! bail_ {
+    ($($t:tt)*) => {
+        return Err($crate::error::Error::Input(format!($($t)*)))
+    };
+}
+pub(crate) use bail_ as bail;
+
+/// Context for an error on the way up: what was being done.
+pub trait Context<T> {
+    /// With the context `c`.
+    fn context<C: Display>(self, c: C) -> Result<T>;
+    /// With the context `f()`, computed only on an error.
+    fn with_context<C: Display, F: FnOnce() -> C>(self, f: F) -> Result<T>;
+}
+
+impl<T, E: Into<Error>> Context<T> for std::result::Result<T, E> {
+    fn context<C: Display>(self, c: C) -> Result<T> {
+        self.map_err(|e| Error::Context {
+            context: c.to_string(),
+            source: Box::new(e.into()),
+        })
+    }
+    fn with_context<C: Display, F: FnOnce() -> C>(self, f: F) -> Result<T> {
+        self.map_err(|e| Error::Context {
+            context: f().to_string(),
+            source: Box::new(e.into()),
+        })
+    }
+}
+
+impl<T> Context<T> for Option<T> {
+    fn context<C: Display>(self, c: C) -> Result<T> {
+        self.ok_or_else(|| Error::Input(c.to_string()))
+    }
+    fn with_context<C: Display, F: FnOnce() -> C>(self, f: F) -> Result<T> {
+        self.ok_or_else(|| Error::Input(f().to_string()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn context_keeps_the_chain_and_a_stop_is_found_inside_it() {
+        let e: Result<()> = Err(crate::cli::train::Interrupted("kept m.rvnt".into()).into());
+        let e = e.context("training").unwrap_err();
+        assert_eq!(e.to_string(), "training: interrupted (Ctrl-C): kept m.rvnt");
+        assert!(e.interrupted().is_some());
+        let e: Result<()> = Err(err!("--dt must be > 0 s (got {})", -1));
+        let e = e.with_context(|| "reading a.csv").unwrap_err();
+        assert_eq!(e.to_string(), "reading a.csv: --dt must be > 0 s (got -1)");
+        assert!(e.interrupted().is_none());
+        assert!(None::<u8>.context("no model given").is_err());
+        // The system's reason below a writer's error is printed once.
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file or directory");
+        let w = rovnet_io::atomic::WriteError::Create {
+            path: "/x/y/m.rvnt".into(),
+            dir: "/x/y".into(),
+            source: io,
+        };
+        let e: Result<()> = Err(Error::from(w));
+        let e = e.context("writing the model").unwrap_err();
+        assert_eq!(
+            e.chain(),
+            "writing the model: cannot write /x/y/m.rvnt: cannot create a file in /x/y: No such file or directory"
+        );
+    }
+}
