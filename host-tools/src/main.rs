@@ -23,6 +23,7 @@ enum Command {
     Train(host_tools::cli::train::TrainArgs),
     Evaluate(host_tools::cli::evaluate::EvalArgs),
     Demo(host_tools::demo::DemoArgs),
+    BenchData(host_tools::cli::bench_data::BenchDataArgs),
 }
 
 fn main() {
@@ -35,6 +36,7 @@ fn main() {
         Command::Train(a) => host_tools::cli::train::train_cmd(a),
         Command::Evaluate(a) => host_tools::cli::evaluate::evaluate_cmd(a),
         Command::Demo(a) => host_tools::demo::demo(a),
+        Command::BenchData(a) => host_tools::cli::bench_data::bench_data(a),
     };
     if let Err(e) = result {
         if let Some(i) = e.interrupted() {

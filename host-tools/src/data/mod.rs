@@ -5,6 +5,7 @@
 //! file, the line and the column: short rows, fields that are not finite
 //! numbers, time that does not increase.
 
+pub mod bench;
 pub mod sequences;
 pub mod signals;
 
