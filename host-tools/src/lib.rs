@@ -18,6 +18,9 @@
 //! The firmware in the loop (scenario files and the closed-loop runner)
 //! is the `rovnet-scenario` library, which `rovnet-sim` uses too.
 //!
+//! [`error`] holds the library's typed errors (only `main` turns them
+//! into a message and an exit code); [`data::bench`] turns the public
+//! nonlinear benchmarks into rovnet CSV (`rovnet bench-data`).
 //! [`atomic`] writes every output (atomic, never replacing a device or
 //! symlink); [`progress`] reports on long jobs. `main.rs` only parses
 //! arguments and maps errors to exit codes.
