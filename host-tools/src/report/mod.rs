@@ -51,7 +51,10 @@ pub fn score_tables(ev: &Evaluation, about: &str) -> Vec<Table> {
                 format!(
                     "{:.4} {}",
                     m.free.rmse[i],
-                    ev.units.get(i).map_or("", |u| u)
+                    // "1" is a unitless value: no unit after the number.
+                    ev.units
+                        .get(i)
+                        .map_or("", |u| if u == "1" { "" } else { u })
                 )
                 .trim_end()
                 .to_string()
