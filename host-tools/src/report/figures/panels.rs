@@ -1,6 +1,7 @@
 //! Stacked time panels (Fig. 8–10): each panel's y-axis from its measurement.
 
 use super::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// One panel of a time plot.
 #[derive(Debug, Clone)]
@@ -74,7 +75,8 @@ fn draw_panels<DB: DrawingBackend>(
                 BLACK.stroke_width(2),
             ))
             .map_err(|e| format!("{e:?}"))?;
-        for (k, (_, m)) in p.models.iter().enumerate() {
+        let mut clipped = vec![];
+        for (k, (name, m)) in p.models.iter().enumerate() {
             let c = MODELS[k % MODELS.len()];
             chart
                 .draw_series(LineSeries::new(
@@ -84,6 +86,25 @@ fn draw_panels<DB: DrawingBackend>(
                     c.stroke_width(2),
                 ))
                 .map_err(|e| format!("{e:?}"))?;
+            if m.iter().any(|v| !(lo..=hi).contains(v)) {
+                clipped.push((name.as_str(), c));
+            }
+        }
+        // A model that leaves the panel is drawn at its edge, and said so.
+        let mut y = hi - 0.03 * (hi - lo);
+        for (name, c) in clipped {
+            let style = ("sans-serif", ticks::LABEL_PX)
+                .into_font()
+                .color(&c)
+                .pos(Pos::new(HPos::Right, VPos::Top));
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("{name}: beyond the axis, drawn at its edge"),
+                    (t1 - 0.01 * (t1 - t0), y),
+                    style,
+                )))
+                .map_err(|e| format!("{e:?}"))?;
+            y -= 0.12 * (hi - lo);
         }
     }
     root.present().map_err(|e| format!("{e:?}"))

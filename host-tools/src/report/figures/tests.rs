@@ -94,6 +94,13 @@ fn drawn_tick_labels_never_overlap_and_the_measurement_fills_its_panel() {
     // No label reads "-0".
     assert!(!rows.is_empty() && !cols.is_empty());
     assert!(!tx.iter().any(|t| t.4 == "-0" || t.4 == "-0.0"));
+    // The diverged model is marked where it is clipped, the others not.
+    let marks: Vec<&str> = tx
+        .iter()
+        .filter(|t| t.4.contains("beyond the axis"))
+        .map(|t| t.4.as_str())
+        .collect();
+    assert_eq!(marks, ["diverged: beyond the axis, drawn at its edge"]);
     // The measured series (black, 2 px) span most of their panels'
     // height, the diverged model notwithstanding.
     let mut spans = vec![];
