@@ -160,7 +160,7 @@ pub struct Scenario {
     /// DVL.
     #[serde(default)]
     pub dvl: Dvl,
-    /// AHRS.
+    /// The AHRS: attitude and rate noise.
     #[serde(default)]
     pub ahrs: Ahrs,
     /// Depth sensor.

@@ -69,7 +69,7 @@ pub struct Ahrs {
 pub struct Sensors {
     /// DVL body velocity over ground u, v, w, m/s.
     pub dvl: Option<[f32; 3]>,
-    /// AHRS.
+    /// Attitude and rates from the AHRS, if it gave a reading this tick.
     pub ahrs: Option<Ahrs>,
     /// Depth from the pressure sensor, m (down +).
     pub depth: Option<f32>,

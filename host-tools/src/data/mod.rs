@@ -52,7 +52,7 @@ pub enum DataError {
     /// The file could not be opened or read.
     #[error("{path}: {source}")]
     Io {
-        /// File.
+        /// The data file.
         path: PathBuf,
         /// Cause.
         source: std::io::Error,
@@ -60,7 +60,7 @@ pub enum DataError {
     /// A problem at a line (and maybe a column).
     #[error("{path}:{line}:{}{msg}", column.as_ref().map(|c| format!(" column `{c}`:")).unwrap_or_default())]
     At {
-        /// File.
+        /// The data file.
         path: PathBuf,
         /// 1-based line.
         line: u64,
@@ -72,7 +72,7 @@ pub enum DataError {
     /// Columns a command needs are absent.
     #[error("{path}: missing column(s) {missing} (the file has: {have})")]
     MissingColumns {
-        /// File.
+        /// The data file.
         path: PathBuf,
         /// Comma-separated names.
         missing: String,

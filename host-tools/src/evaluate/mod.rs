@@ -31,7 +31,7 @@ pub struct ModelEval {
     pub kind: String,
     /// Model file (none for ARX).
     pub file: Option<PathBuf>,
-    /// Parameters.
+    /// Parameters in the model file.
     pub params: usize,
     /// Free run of each whole sequence.
     pub free: Metrics,

@@ -40,7 +40,7 @@ pub struct ModelLine {
 /// optional preformatted block.
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct Section {
-    /// Heading.
+    /// The heading it is shown under.
     pub heading: String,
     /// Things the reader must not miss (e.g. why there are no figures).
     pub notes: Vec<String>,
@@ -57,7 +57,7 @@ pub struct Section {
 /// A table with its heading, caption and header row.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Table {
-    /// Heading.
+    /// The heading it is shown under.
     pub heading: String,
     /// What it shows, on which data.
     pub caption: String,

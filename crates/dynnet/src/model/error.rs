@@ -35,7 +35,7 @@ pub enum LoadError {
     },
     /// An activation code this build does not know.
     UnknownActivation {
-        /// Layer index.
+        /// The layer (0 is the first hidden layer).
         layer: usize,
     },
     /// The sample time is not a finite number > 0.

@@ -6,48 +6,48 @@
 pub enum NetError {
     /// No layers, or more than the capacity `L`.
     LayerCount {
-        /// Requested.
+        /// How many the parameters ask for.
         got: usize,
-        /// Capacity.
+        /// How many this build's capacity holds.
         capacity: usize,
     },
     /// Zero inputs, or more than the width capacity `N`.
     InputCount {
-        /// Requested.
+        /// How many the parameters ask for.
         got: usize,
-        /// Capacity.
+        /// How many this build's capacity holds.
         capacity: usize,
     },
     /// A layer with zero neurons or more than `N`.
     LayerWidth {
-        /// Layer index.
+        /// The layer (0 is the first hidden layer).
         layer: usize,
-        /// Requested.
+        /// How many the parameters ask for.
         got: usize,
-        /// Capacity.
+        /// How many this build's capacity holds.
         capacity: usize,
     },
     /// A filter order of 0 or above `2·S`.
     FilterOrder {
-        /// Layer index.
+        /// The layer (0 is the first hidden layer).
         layer: usize,
-        /// Requested.
+        /// How many the parameters ask for.
         got: usize,
-        /// Capacity.
+        /// How many this build's capacity holds.
         capacity: usize,
     },
     /// More weights in total than the capacity `W`.
     WeightCount {
-        /// Requested.
+        /// How many the parameters ask for.
         got: usize,
-        /// Capacity.
+        /// How many this build's capacity holds.
         capacity: usize,
     },
     /// The flat parameter slice has the wrong length.
     ParamCount {
         /// Expected from the shape.
         expected: usize,
-        /// Given.
+        /// How many were given.
         got: usize,
     },
     /// A parameter is NaN or infinite.
@@ -73,7 +73,7 @@ pub enum NetError {
     /// A filter section has a pole outside [`POLE_RADIUS`], or a first-order
     /// section has non-zero second-order coefficients.
     Unstable {
-        /// Layer index.
+        /// The layer (0 is the first hidden layer).
         layer: usize,
         /// Neuron index.
         neuron: usize,

@@ -32,9 +32,9 @@ pub const STATE_SIGMAS: f64 = 100.0;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct StateSpaceShape {
-    /// States.
+    /// States (the first `n_out` are the outputs).
     pub nx: usize,
-    /// Inputs.
+    /// Inputs (thrust or commands).
     pub nu: usize,
     /// Neurons of the first hidden layer.
     pub h: usize,

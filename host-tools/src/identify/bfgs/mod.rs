@@ -82,11 +82,11 @@ impl std::fmt::Display for Stop {
 pub struct Iter<'a> {
     /// Iteration number (1-based).
     pub iter: usize,
-    /// Cost.
+    /// The cost at `x`.
     pub cost: f64,
     /// ‖∇J‖∞.
     pub grad_inf: f64,
-    /// Parameters.
+    /// The current parameters.
     pub x: &'a [f64],
 }
 

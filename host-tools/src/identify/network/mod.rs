@@ -125,7 +125,7 @@ pub struct Problem {
     pub arch: Arch,
     /// Normalisation.
     pub norm: Norm,
-    /// Sequences.
+    /// The training sequences.
     pub seqs: Vec<Sequence>,
     /// Samples at the start of each sequence excluded from the cost.
     pub burn_in: usize,

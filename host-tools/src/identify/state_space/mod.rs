@@ -38,14 +38,14 @@ pub struct StateSequence {
 pub struct StateProblem {
     /// States, inputs, hidden neurons, outputs (leading states).
     pub nx: usize,
-    /// Inputs.
+    /// Inputs per sample.
     pub nu: usize,
     /// Hidden neurons (first layer).
     pub h: usize,
     /// Neurons of the second hidden layer (0: one layer). Set before
     /// [`StateProblem::init`].
     pub h2: usize,
-    /// Outputs.
+    /// Outputs: the leading states.
     pub n_out: usize,
     /// Activation of the hidden layers (tanh or the fast rational tanh).
     pub activation: dynnet::Activation,
@@ -53,7 +53,7 @@ pub struct StateProblem {
     pub dt: f64,
     /// `μ_x σ_x μ_u σ_u S`, the fixed head of the runtime parameters.
     pub fixed: Vec<f64>,
-    /// Sequences.
+    /// The training sequences (inputs and measured states).
     pub seqs: Vec<StateSequence>,
     /// Window length in samples (the whole sequence if longer).
     pub window: usize,
