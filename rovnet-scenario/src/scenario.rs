@@ -157,7 +157,7 @@ pub struct Scenario {
     /// Stick script.
     #[serde(default)]
     pub keyframes: Vec<Keyframe>,
-    /// DVL.
+    /// The DVL: rate, noise and scripted dropouts.
     #[serde(default)]
     pub dvl: Dvl,
     /// The AHRS: attitude and rate noise.
