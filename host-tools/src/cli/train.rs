@@ -333,7 +333,10 @@ pub fn train_cmd(a: &TrainArgs) -> Result<()> {
         "validation": { "fit": o.fit_net, "rmse": o.rmse_net, "arx_fit": o.fit_arx, "arx_rmse": o.rmse_arx, "outputs": outputs },
     });
     if a.sufficiency && !o.report.interrupted {
-        json["sufficiency"] = sufficiency_or_note(sufficiency(a, &inputs, &outputs, &signals, dt));
+        // ARX on the full data was scored on the validation files above.
+        let arx = Some(o.fit_arx.clone());
+        json["sufficiency"] =
+            sufficiency_or_note(sufficiency(a, &inputs, &outputs, &signals, dt, arx));
     }
     write_or_withdraw(&report, &serde_json::to_string_pretty(&json)?, &a.out)?;
     if a.val.is_empty() {
@@ -378,7 +381,8 @@ pub(crate) fn train_state_space(
     let mut json = serde_json::json!({ "training": report });
     if a.sufficiency && !report.interrupted {
         let dt = crate::evaluate::load_model(&a.out)?.sample_time;
-        json["sufficiency"] = sufficiency_or_note(sufficiency(a, inputs, outputs, signals, dt));
+        json["sufficiency"] =
+            sufficiency_or_note(sufficiency(a, inputs, outputs, signals, dt, None));
     }
     if !a.val.is_empty() {
         let ev = crate::evaluate::evaluate(&crate::cli::evaluate::EvalArgs {
@@ -424,6 +428,7 @@ fn sufficiency(
     outputs: &[String],
     signals: &Signals,
     dt: f64,
+    arx_full: Option<Vec<f64>>,
 ) -> Result<Vec<crate::identify::sufficiency::Curve>> {
     use crate::identify::sufficiency::{arx_val_fit, measure, val_fit};
     let resample = resample_of(a)?;
@@ -436,27 +441,30 @@ fn sufficiency(
         state_space: a.model == ModelFamily::Statespace,
         ..a.net.clone()
     };
-    let full_train = load_sequences(&a.data, inputs, outputs, a.current, resample)?.0;
+    // ARX on the full data: the caller's when it has it (the network's
+    // training scores it), else fitted here.
+    let arx_full = match arx_full {
+        Some(f) => f,
+        None => {
+            let train = load_sequences(&a.data, inputs, outputs, a.current, resample)?.0;
+            arx_val_fit(&train, &val_seqs, a.net.arx_orders)
+        }
+    };
     let full = vec![
         (label.clone(), val_fit(&a.out, &a.val, a.current, resample)?),
-        (
-            "ARX".to_string(),
-            arx_val_fit(&full_train, &val_seqs, a.net.arx_orders),
-        ),
+        ("ARX".to_string(), arx_full),
     ];
-    drop(full_train);
     let curves = measure(&a.data, dt, full, |files, scratch| {
         let (part, dt) = load_sequences(files, inputs, outputs, a.current, resample)?;
         let arx = arx_val_fit(&part, &val_seqs, a.net.arx_orders);
         match a.model {
             ModelFamily::Network => {
-                let (val, _) = load_sequences(&a.val, inputs, outputs, a.current, resample)?;
                 fit_and_score(
                     &net,
                     inputs,
                     outputs,
                     part,
-                    val,
+                    val_seqs.clone(),
                     None,
                     dt,
                     scratch,

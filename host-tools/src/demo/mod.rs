@@ -226,6 +226,9 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         units: vec![],
         current: dynnet::CurrentUse::Relative,
     };
+    // ARX on all the training data, for the data-sufficiency curve below
+    // (before the network's training takes the sequences).
+    let arx_full = arx_val_fit(&train_seqs, &val_seqs, None);
     let o = fit_and_score(
         &net,
         &inputs,
@@ -337,16 +340,14 @@ pub fn demo(a: &DemoArgs) -> Result<()> {
         ..n.clone()
     };
     let (net_q, ss_q) = (quiet(&net), quiet(&ss_net));
-    let full_train = load_sequences(&tr, &inputs, &outputs, mode, None)?.0;
     let full = vec![
         ("network".to_string(), val_fit(&model, &va, mode, None)?),
         (
             "statespace".to_string(),
             val_fit(&ss_model, &va, mode, None)?,
         ),
-        ("ARX".to_string(), arx_val_fit(&full_train, &val_seqs, None)),
+        ("ARX".to_string(), arx_full),
     ];
-    drop(full_train);
     let curves = crate::identify::sufficiency::measure(&tr, dt, full, |files, scratch| {
         let (part, dt) = load_sequences(files, &inputs, &outputs, mode, None)?;
         let arx = arx_val_fit(&part, &val_seqs, None);

@@ -76,36 +76,52 @@ fn sentence(label: &str, p: &[Point]) -> String {
     }
 }
 
-/// Copies of `files` holding the first `fraction` of each file's data
-/// rows (at least two), in `dir`; returns their paths.
-pub fn truncated_copies(files: &[PathBuf], fraction: f64, dir: &Path) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    files
-        .iter()
-        .enumerate()
-        .map(|(i, f)| {
-            let t = crate::data::read_table(f)?;
-            let n = ((t.rows.len() as f64 * fraction).round() as usize).clamp(2, t.rows.len());
-            let name = f
-                .file_name()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| format!("data{i}.csv"));
-            let out = dir.join(format!("{i}_{name}"));
-            let header: Vec<&str> = t.columns.iter().map(String::as_str).collect();
-            crate::data::write_csv(&out, &header, &t.rows[..n])?;
-            Ok(out)
-        })
-        .collect()
+/// Truncated copies of the training files, one set per share in
+/// [`FRACTIONS`], and the rows each set and the whole data hold.
+#[derive(Debug)]
+pub struct Parts {
+    /// Per share, the copies (the first part of each file's data rows).
+    pub files: Vec<Vec<PathBuf>>,
+    /// Per share, the rows of its copies.
+    pub rows: Vec<usize>,
+    /// The rows of the files themselves.
+    pub total: usize,
 }
 
-/// Minutes of data in `files` at the sample time `dt`.
-pub fn minutes(files: &[PathBuf], fraction: f64, dt: f64) -> Result<f64> {
-    let mut rows = 0usize;
-    for f in files {
-        let t = crate::data::read_table(f)?;
-        rows += ((t.rows.len() as f64 * fraction).round() as usize).clamp(2, t.rows.len());
+/// The rows kept of `n` for the share `fraction` (at least two).
+fn kept(n: usize, fraction: f64) -> usize {
+    ((n as f64 * fraction).round() as usize).clamp(2, n)
+}
+
+/// Copies of `files` for every share in [`FRACTIONS`] in `dir`, each file
+/// read once (and one in memory at a time).
+pub fn truncated_copies(files: &[PathBuf], dir: &Path) -> Result<Parts> {
+    let mut parts = Parts {
+        files: vec![vec![]; FRACTIONS.len()],
+        rows: vec![0; FRACTIONS.len()],
+        total: 0,
+    };
+    for (k, _) in FRACTIONS.iter().enumerate() {
+        let d = dir.join(format!("part{k}"));
+        std::fs::create_dir_all(&d).with_context(|| format!("cannot create {}", d.display()))?;
     }
-    Ok(rows as f64 * dt / 60.0)
+    for (i, f) in files.iter().enumerate() {
+        let t = crate::data::read_table(f)?;
+        let name = f
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| format!("data{i}.csv"));
+        let header: Vec<&str> = t.columns.iter().map(String::as_str).collect();
+        parts.total += t.rows.len();
+        for (k, &fr) in FRACTIONS.iter().enumerate() {
+            let n = kept(t.rows.len(), fr);
+            let out = dir.join(format!("part{k}")).join(format!("{i}_{name}"));
+            crate::data::write_csv(&out, &header, &t.rows[..n])?;
+            parts.files[k].push(out);
+            parts.rows[k] += n;
+        }
+    }
+    Ok(parts)
 }
 
 /// The free-run validation FIT per output of a model file on `val`.
@@ -152,21 +168,21 @@ pub fn measure(
         .context("cannot create a scratch directory for the data-sufficiency runs")?;
     let mut pts: Vec<(String, Vec<Point>)> =
         full.iter().map(|(l, _)| (l.clone(), vec![])).collect();
+    let parts = truncated_copies(train, tmp.path())?;
+    let minutes = |rows: usize| rows as f64 * dt / 60.0;
     for (k, &f) in FRACTIONS.iter().enumerate() {
         eprintln!(
             "data sufficiency: the same recipe on the first {:.0} % of each training file",
             100.0 * f
         );
-        let files = truncated_copies(train, f, &tmp.path().join(format!("part{k}")))?;
-        let fits = fit_on(&files, &tmp.path().join(format!("part{k}.rvnt")))?;
-        let m = minutes(train, f, dt)?;
+        let fits = fit_on(&parts.files[k], &tmp.path().join(format!("part{k}.rvnt")))?;
         for (label, fit) in fits {
             if let Some((_, v)) = pts.iter_mut().find(|(l, _)| *l == label) {
-                v.push(point(f, m, fit));
+                v.push(point(f, minutes(parts.rows[k]), fit));
             }
         }
     }
-    let m = minutes(train, 1.0, dt)?;
+    let m = minutes(parts.total);
     Ok(pts
         .into_iter()
         .zip(full)
@@ -239,10 +255,11 @@ mod tests {
         let f = d.path().join("a.csv");
         let rows: Vec<Vec<f64>> = (0..40).map(|k| vec![k as f64 * 0.1, 1.0]).collect();
         crate::data::write_csv(&f, &["t", "tau_x"], &rows).unwrap();
-        let out = truncated_copies(std::slice::from_ref(&f), 0.25, &d.path().join("q")).unwrap();
-        let t = crate::data::read_table(&out[0]).unwrap();
+        let parts = truncated_copies(std::slice::from_ref(&f), &d.path().join("q")).unwrap();
+        let t = crate::data::read_table(&parts.files[0][0]).unwrap();
         assert_eq!(t.columns, ["t", "tau_x"]);
         assert_eq!(t.rows, rows[..10].to_vec());
-        assert!((minutes(&[f], 0.5, 0.1).unwrap() - 2.0 / 60.0).abs() < 1e-12);
+        assert_eq!(parts.rows, [10, 20]);
+        assert_eq!(parts.total, 40);
     }
 }
