@@ -117,7 +117,7 @@ fn demo_quick_produces_model_report_and_data() {
     }
     assert!(svg9.contains("statespace"), "both models in Fig. 9");
     assert!(out.join("ss_model.rvnt").exists() && out.join("ss_model.json").exists());
-    assert!(report.contains("statespace 60 s") && report.contains("30-min hold"));
+    assert!(report.contains("statespace 60 s") && report.contains("30-min runs at 0"));
     // The held-out column, the data-sufficiency check and the horizon
     // curve, with header cells and captions.
     assert!(

@@ -110,11 +110,21 @@ fn zak110_identification_beats_arx_and_meets_the_fit_targets() {
             "{fixture} is not what `rovnet demo` trains: copy {made} from a demo run"
         );
     }
-    // Both trained models stay bounded for 30 min at zero and full ± thrust.
+    // Both trained models stay bounded for 30 min at zero and full ±
+    // thrust, and under three random inputs.
     for m in [net, ss] {
         let st = &m["stability"];
         assert_eq!(st["seconds"].as_f64(), Some(1800.0));
-        assert_eq!(st["cases"].as_array().unwrap().len(), 3);
+        let cases: Vec<&str> = st["cases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c["case"].as_str().unwrap())
+            .collect();
+        assert_eq!(
+            cases,
+            ["zero", "full+", "full-", "random 1", "random 2", "random 3"]
+        );
         assert_eq!(st["bounded"], true, "{}: {st}", m["label"]);
     }
 }

@@ -27,8 +27,8 @@ pub enum Baseline {
 ///   scored on the predicted samples only (not the start).
 ///
 /// With --arx-data (or --baseline arx), a linear ARX model is scored too.
-/// Each model's 30-minute free run at zero and full ± input is checked for
-/// boundedness.
+/// Each model's 30-minute free runs at zero, full ± and random input are
+/// checked for boundedness.
 ///
 /// Example:
 ///

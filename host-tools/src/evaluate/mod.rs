@@ -1,6 +1,6 @@
 //! Judging models on logs: each model file loaded in f64 ([`model`]), run
 //! in free run and over horizon windows and scored ([`metrics`]), held at
-//! zero and full ± input ([`mod@stability`]), beside an ARX baseline; the
+//! zero, full ± and random input ([`mod@stability`]), beside an ARX baseline; the
 //! figures and the report are drawn by [`crate::report`].
 
 pub mod config;
@@ -218,7 +218,12 @@ pub fn evaluate(a: &EvalConfig) -> Result<Evaluation> {
             .filter(|r| r.len() == plain_inputs.len())
             .unwrap_or(data_range);
         let absmax = meta_abs.filter(|v| v.len() == n_out).unwrap_or(data_abs);
-        let stab = stability(model, &range, &absmax, 1800.0);
+        let levels = model
+            .input_levels
+            .clone()
+            .filter(|l| l.len() == plain_inputs.len())
+            .unwrap_or_else(|| input_levels(full.iter().flat_map(|s| s.x.clone())));
+        let stab = stability(model, &range, &levels, &absmax, 1800.0);
         let kind = kinds[mi];
         let label = if kinds.iter().filter(|k| **k == kind).count() > 1 {
             format!(

@@ -173,6 +173,10 @@ pub struct LoadedModel {
     pub input_range: Option<Vec<[f64; 2]>>,
     /// Each output's largest training magnitude, when the file records it.
     pub output_absmax: Option<Vec<f64>>,
+    /// The training inputs' quantiles (`input_levels` in the metadata;
+    /// [`crate::evaluate::input_levels`]), for the boundedness check's
+    /// random-input runs.
+    pub input_levels: Option<Vec<Vec<f64>>>,
     /// The model file's format version.
     pub version: u16,
     /// Training record (the file's notes, JSON by convention).
@@ -290,17 +294,31 @@ impl LoadedModel {
     /// (velocities zero; the state-space model's other states zero too),
     /// every output's largest magnitude, and the spread of the last 10 %.
     pub fn hold(&mut self, u: &[f64], steps: usize) -> (Vec<f64>, Vec<f64>) {
+        self.drive_with(steps, |_| u)
+    }
+
+    /// [`LoadedModel::hold`] under the input `u[k]` at step `k`.
+    pub fn drive(&mut self, u: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>) {
+        self.drive_with(u.len(), |k| &u[k])
+    }
+
+    fn drive_with<'u>(
+        &mut self,
+        steps: usize,
+        input: impl Fn(usize) -> &'u [f64],
+    ) -> (Vec<f64>, Vec<f64>) {
         let n_out = self.outputs.len();
         let mut y = vec![0.0; n_out];
         let mut max_abs = vec![0.0f64; n_out];
         let (mut lo, mut hi) = (vec![f64::INFINITY; n_out], vec![f64::NEG_INFINITY; n_out]);
         let tail = steps - steps / 10;
-        let zero = vec![0.0; u.len()];
+        let zero = vec![0.0; self.inputs.len()];
         let started = match &mut self.kind {
             Kind::Network(net) => net.reset_to_rest(&zero, &mut y).is_ok(),
             Kind::StateSpace(m, names) => m.set_state(&rest_state(names)).is_ok(),
         };
         for k in 0..steps {
+            let u = input(k);
             let ok = started
                 && match &mut self.kind {
                     Kind::Network(net) => net.step(u, &mut y).is_ok(),
@@ -397,6 +415,15 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
             .map(|v| v.iter().filter_map(|x| x.as_f64()).collect());
         (range, abs)
     };
+    let input_levels = notes["input_levels"].as_array().map(|v| {
+        v.iter()
+            .map(|q| {
+                q.as_array()
+                    .map(|q| q.iter().filter_map(|x| x.as_f64()).collect())
+                    .unwrap_or_default()
+            })
+            .collect()
+    });
     let current = match meta.current {
         dynnet::CurrentUse::Input => CurrentMode::Input,
         dynnet::CurrentUse::Relative => CurrentMode::Relative,
@@ -470,6 +497,7 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
         output_units: units(&meta.outputs),
         input_range,
         output_absmax,
+        input_levels,
         version: meta.version,
         inputs,
         metadata: notes,

@@ -86,6 +86,7 @@ pub(crate) fn fit_and_score(
     meta["bfgs_iterations"] = report.iterations.into();
     meta["final_cost"] = report.cost.last().copied().unwrap_or(f64::NAN).into();
     meta["seed"] = recipe.seed.into();
+    meta["input_levels"] = input_levels_json(pr.seqs.iter().flat_map(|s| &s.x), inputs.len());
     let mut in_names = inputs.to_vec();
     if n_in > inputs.len() {
         in_names.extend(["current_bx", "current_by", "current_bz"].map(String::from));
@@ -136,15 +137,29 @@ pub(crate) fn table(outputs: &[String], o: &Outcome) -> String {
 pub(crate) fn stability_of<'a>(
     bytes: &[u8],
     out: &Path,
-    inputs: impl Iterator<Item = &'a Vec<f64>>,
+    inputs: impl Iterator<Item = &'a Vec<f64>> + Clone,
     outputs: impl Iterator<Item = &'a [f64]>,
 ) -> Result<(crate::evaluate::Stability, String)> {
     let mut m = crate::evaluate::load_model_bytes(out, bytes)?;
-    let (range, _) = crate::evaluate::ranges(inputs.cloned());
+    let (range, _) = crate::evaluate::ranges(inputs.clone().cloned());
+    let levels = m
+        .input_levels
+        .clone()
+        .unwrap_or_else(|| crate::evaluate::input_levels(inputs.cloned()));
     let (_, absmax) = crate::evaluate::ranges(outputs.map(<[f64]>::to_vec));
-    let st = crate::evaluate::stability(&mut m, &range, &absmax, 1800.0);
+    let st = crate::evaluate::stability(&mut m, &range, &levels, &absmax, 1800.0);
     let text = crate::evaluate::stability_text(&st, &m.outputs, &m.output_units);
     Ok((st, text))
+}
+
+/// The quantiles of the first `n` columns of the training inputs
+/// ([`crate::evaluate::input_levels`]) as the model file's metadata
+/// records them (`input_levels`): the boundedness check draws its
+/// random-input runs from them, in training and in `rovnet evaluate`.
+fn input_levels_json<'a>(rows: impl Iterator<Item = &'a Vec<f64>>, n: usize) -> serde_json::Value {
+    let mut levels = crate::evaluate::input_levels(rows.cloned());
+    levels.truncate(n);
+    serde_json::json!(levels)
 }
 
 /// [`stability_of`], and an error (no model written) when the model fails
@@ -152,7 +167,7 @@ pub(crate) fn stability_of<'a>(
 pub(crate) fn check_bounded<'a>(
     bytes: &[u8],
     out: &Path,
-    inputs: impl Iterator<Item = &'a Vec<f64>>,
+    inputs: impl Iterator<Item = &'a Vec<f64>> + Clone,
     outputs: impl Iterator<Item = &'a [f64]>,
     allow: bool,
 ) -> Result<crate::evaluate::Stability> {
@@ -190,7 +205,7 @@ pub(crate) fn require_bounded(
             eprintln!("warning: the model is {text}; written anyway (--allow-unbounded)");
         } else {
             bail!(
-                "the trained model is {text} in the 30-minute check at zero and full ± input: not written (--allow-unbounded writes it anyway; more data, --restarts or a smaller --hidden usually help)"
+                "the trained model is {text} in the 30-minute check at zero, full ± and random input: not written (--allow-unbounded writes it anyway; more data, --restarts or a smaller --hidden usually help)"
             );
         }
     }
@@ -313,11 +328,29 @@ pub(crate) fn fit_state_space(
     if g_idx.len() == 3 {
         pr.share_scale(&g_idx);
     }
+    // The trainer keeps the best validation iterate that does not run
+    // away under random input (the boundedness check's random runs, of
+    // other seeds).
+    let (_, absmax) = crate::evaluate::ranges(
+        train_seqs
+            .iter()
+            .flat_map(|s| s.y.iter().map(|r| r[..outputs.len()].to_vec())),
+    );
+    pr.run_away = Some(crate::identify::state_space::RunAway {
+        levels: crate::evaluate::input_levels(train_seqs.iter().flat_map(|s| s.x.clone())),
+        bound: absmax
+            .iter()
+            .map(|a| crate::evaluate::RANDOM_BOUND * a.max(1e-3))
+            .collect(),
+        rest: rest.clone(),
+        seconds: 1800.0,
+    });
     let val_pr = (!val_seqs.is_empty()).then(|| {
         let mut v = StateProblem::new(to_ss(&val_seqs), h, outputs.len(), dt, usize::MAX / 4);
         v.h2 = h2;
         v.activation = pr.activation;
         v.set_fixed(pr.fixed.clone()); // the training normalisation
+        v.run_away = pr.run_away.clone();
         v
     });
     let windows: Vec<f64> = windows_s
@@ -491,6 +524,7 @@ pub(crate) fn fit_state_space(
                 .map_err(|e| crate::error::err!("cannot encode the model: {e}"))
         };
     meta["kind"] = "statespace".into();
+    meta["input_levels"] = input_levels_json(pr.seqs.iter().flat_map(|s| &s.u), inputs.len());
     meta["hidden"] = serde_json::json!(hidden);
     meta["windows"] = serde_json::json!(windows_s);
     if latent > 0 {
@@ -500,7 +534,7 @@ pub(crate) fn fit_state_space(
     let mut bytes;
     let (mut st, mut text);
     // Repair: continue the last stage from this model with a hinge penalty
-    // on free runs at zero and full ± input, beyond 80 % of the check's
+    // on free runs at zero, full ± and random input, beyond 80 % of the check's
     // bound, selected on the penalised training cost (the validation cost
     // knows nothing of boundedness). The runs grow from 2 minutes to the
     // check's 30: over 30 minutes of an unstable run the gradient explodes
@@ -526,7 +560,7 @@ pub(crate) fn fit_state_space(
                 break;
             }
             eprintln!(
-            "the model is {text}: continuing the last stage with a penalty on {hold_s:.0}-s free runs at zero and full ± input"
+            "the model is {text}: continuing the last stage with a penalty on {hold_s:.0}-s free runs at zero, full ± and random input"
         );
             pr.add_holds(&crate::evaluate::rest_state(&states), hold_s, 0.8);
             let (t2, r2) = {

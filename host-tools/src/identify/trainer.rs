@@ -39,6 +39,30 @@ pub trait Objective {
     fn comparable(&self, stage: usize) -> bool {
         stage + 1 == self.stages()
     }
+    /// Whether θ may be the result (of the validation objective, else the
+    /// training one): the trainer keeps the best validation iterate that
+    /// is, walking back through earlier best iterates when the best is not
+    /// (the state-space model: one that runs away under random input).
+    fn acceptable(&self, _theta: &[f64]) -> bool {
+        true
+    }
+}
+
+/// Earlier best iterates a run keeps for [`Objective::acceptable`]: the
+/// latest half as they came, the older thinned to every other.
+const HISTORY: usize = 32;
+
+/// Records a new best iterate in `h`, thinning the older half when full.
+fn remember(h: &mut Vec<(f64, Vec<f64>)>, val: f64, theta: &[f64]) {
+    if h.len() >= HISTORY {
+        let old = h.len() / 2;
+        let mut i = 0;
+        h.retain(|_| {
+            i += 1;
+            i > old || i % 2 == 0
+        });
+    }
+    h.push((val, theta.to_vec()));
 }
 
 /// Training result.
@@ -151,6 +175,10 @@ struct Run {
     stop: Option<Stop>,
     /// Seconds spent in this run before a resume.
     seconds: f64,
+    /// Earlier best iterates ([`remember`]; not checkpointed: after a
+    /// resume, those since).
+    #[serde(skip)]
+    history: Vec<(f64, Vec<f64>)>,
 }
 
 /// A checkpoint file: the finished runs and the current one.
@@ -274,6 +302,7 @@ pub fn train<P: Objective, V: Objective>(
                     since_best: 0,
                     stop: None,
                     seconds: 0.0,
+                    history: vec![],
                 }
             }
         };
@@ -326,8 +355,13 @@ pub fn train<P: Objective, V: Objective>(
             run.vals.push(vc);
             let comparable = val.is_some() || problem.comparable(run.stage);
             if comparable && vc < run.best_val {
+                if run.history.is_empty() && run.best_val.is_finite() {
+                    // The warm start, a candidate too.
+                    remember(&mut run.history, run.best_val, &run.best_theta);
+                }
                 run.best_val = vc;
                 run.best_theta = run.state.x.clone();
+                remember(&mut run.history, vc, &run.best_theta);
                 run.since_best = 0;
             } else if last {
                 run.since_best += 1;
@@ -369,6 +403,35 @@ pub fn train<P: Objective, V: Objective>(
             // No comparable iterate (e.g. stopped in an early stage).
             run.best_theta = run.state.x.clone();
             run.best_val = val.map(|v| v.cost(&run.state.x)).unwrap_or(run.state.f);
+        }
+        let acceptable = |t: &[f64]| match val {
+            Some(v) => v.acceptable(t),
+            None => problem.acceptable(t),
+        };
+        if !interrupted && !acceptable(&run.best_theta) {
+            // The latest earlier best that is acceptable, if any.
+            let n = run.history.len();
+            let back = run
+                .history
+                .iter()
+                .rev()
+                .enumerate()
+                .filter(|(_, (_, t))| *t != run.best_theta)
+                .find(|(_, (_, t))| acceptable(t));
+            match back {
+                Some((k, (v, t))) => {
+                    progress.println(&format!(
+                        "the best validation iterate (cost {:.6}) runs away under random input: kept the best before it that does not ({k} of {n} earlier bests back, validation cost {v:.6})",
+                        run.best_val
+                    ));
+                    run.best_val = *v;
+                    run.best_theta = t.clone();
+                }
+                None => progress.println(&format!(
+                    "the best validation iterate (cost {:.6}) runs away under random input, and so do the {n} earlier bests kept: kept it",
+                    run.best_val
+                )),
+            }
         }
         run.seconds = elapsed();
         ck.finished.push(run);
@@ -525,5 +588,66 @@ mod tests {
         let best = rep.val_cost.iter().cloned().fold(f64::INFINITY, f64::min);
         assert!((v.cost(&theta) - best).abs() < 1e-12);
         assert!(v.cost(&theta) < v.cost(&b.init(3)));
+    }
+
+    /// [`Bowl`], but θ whose first component exceeds `limit` is not
+    /// acceptable.
+    struct Picky {
+        bowl: Bowl,
+        limit: f64,
+    }
+
+    impl Objective for Picky {
+        fn n_params(&self) -> usize {
+            self.bowl.n_params()
+        }
+        fn init(&self, seed: u64) -> Vec<f64> {
+            self.bowl.init(seed)
+        }
+        fn cost(&self, t: &[f64]) -> f64 {
+            self.bowl.cost(t)
+        }
+        fn cost_grad(&self, t: &[f64]) -> (f64, Vec<f64>) {
+            self.bowl.cost_grad(t)
+        }
+        fn acceptable(&self, t: &[f64]) -> bool {
+            t[0] <= self.limit
+        }
+    }
+
+    #[test]
+    fn the_best_acceptable_iterate_is_kept_when_the_best_is_not() {
+        let bowl = |c: f64| Bowl {
+            centres: [vec![c; 2], vec![c; 2]],
+            stage: 0,
+            stages: 1,
+        };
+        // From θ = 0 towards the optimum at 1: validation prefers 1 too,
+        // but only θ₀ ≤ 0.9 is acceptable.
+        let mut b = bowl(1.0);
+        let v = Picky {
+            bowl: bowl(1.0),
+            limit: 0.9,
+        };
+        let mut o = options(1);
+        o.seed = 0;
+        o.patience = 5;
+        o.method = Method::Lbfgs(1);
+        o.settings.first_step = Some(0.05);
+        let (theta, rep) = train(&mut b, Some(&v), &o, None, &mut Progress::hidden()).unwrap();
+        assert!(theta[0] <= 0.9, "{theta:?}");
+        let best = rep.val_cost.iter().cloned().fold(f64::INFINITY, f64::min);
+        assert!(v.cost(&theta) > best, "not the best iterate");
+        // The best acceptable one among those seen: no acceptable
+        // iterate with a lower validation cost came before it.
+        assert!(theta[0] > 0.0, "an iterate, not the start");
+        // Everything acceptable: the best iterate, as before.
+        let v = Picky {
+            bowl: bowl(1.0),
+            limit: f64::INFINITY,
+        };
+        let (theta, rep) = train(&mut b, Some(&v), &o, None, &mut Progress::hidden()).unwrap();
+        let best = rep.val_cost.iter().cloned().fold(f64::INFINITY, f64::min);
+        assert_eq!(v.cost(&theta), best);
     }
 }

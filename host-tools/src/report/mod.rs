@@ -95,11 +95,11 @@ pub fn score_tables(ev: &Evaluation, about: &str) -> Vec<Table> {
         },
         Table {
             heading: "Models: size and boundedness".into(),
-            caption: "Parameters in each model file, and the 30-minute free run from rest at zero and at full ± input (bounded: every output finite and within 3× the training data's largest |output|).".into(),
+            caption: "Parameters in each model file, and the 30-minute free runs from rest at zero and at full ± input (bounded: every output finite and within 3× the training data's largest |output|) and under three random inputs drawn as the training data's (within 10×).".into(),
             header: vec![
                 "model".into(),
                 "parameters in the file".into(),
-                "30-min hold at 0 / full± input".into(),
+                "30-min runs at 0 / full± / random input".into(),
             ],
             rows: model_rows,
         },

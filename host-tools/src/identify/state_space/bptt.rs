@@ -181,9 +181,9 @@ impl StateProblem {
     /// Free run over samples `a..b` of `s` from the measured `x(a)` (and
     /// the latent states from the encoder): adds the window's gradient to
     /// `g` (if non-empty), returns its squared normalised error. With
-    /// `hinge`, the error of a state is its distance outside
-    /// [`StateProblem::bounds`] (a hold run, from rest: latent states zero)
-    /// instead of its distance from `s.x`.
+    /// `hinge` (a hold run, from rest: latent states zero), the error of a
+    /// state is its distance outside [`StateProblem::bounds`] times the
+    /// hold's scale, instead of its distance from `s.x`.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub(super) fn window(
@@ -193,17 +193,18 @@ impl StateProblem {
         s: &StateSequence,
         a: usize,
         b: usize,
-        hinge: bool,
+        hinge: Option<f64>,
         g: &mut [f64],
         buf: &mut Buffers,
     ) -> f64 {
         let (theta, total) = (w.theta, w.total);
         let bounds = &self.bounds;
+        let (hinge, scale) = (hinge.is_some(), hinge.unwrap_or(1.0));
         // The target of state q whose value is `x[q]` at measured sample k.
         let target = |x: &[f64], q: usize, k: usize| -> f64 {
             let v = x[q];
             if hinge {
-                v.clamp(bounds[q].0, bounds[q].1)
+                v.clamp(scale * bounds[q].0, scale * bounds[q].1)
             } else {
                 s.x[k][q]
             }

@@ -78,6 +78,9 @@ pub struct StateProblem {
     /// Per state, the (low, high) range outside which hold runs are
     /// penalised.
     pub bounds: Vec<(f64, f64)>,
+    /// Per hold run, the factor on [`StateProblem::bounds`] (missing: 1):
+    /// the random-input runs are held to the check's looser bound.
+    pub hold_scale: Vec<f64>,
     /// Run the windows through the kernel compiled for AVX2 (set by
     /// [`StateProblem::new`] when the CPU has it; the same bits as
     /// without, only faster).
@@ -95,6 +98,25 @@ pub struct StateProblem {
     /// Per measured state, the weight of its error in the cost (empty:
     /// all 1). [`StateProblem::state_costs`] and the guard stay unweighted.
     pub weights: Vec<f64>,
+    /// The run-away test of [`StateProblem::runs_away`] (`None`: none).
+    pub run_away: Option<RunAway>,
+}
+
+/// What [`StateProblem::runs_away`] tests: free runs from rest under
+/// random piecewise-constant input ([`crate::evaluate::random_inputs`],
+/// seeds [`crate::evaluate::REPAIR_SEEDS`]: not the boundedness check's),
+/// against the check's random-input bound.
+#[derive(Clone, Debug)]
+pub struct RunAway {
+    /// Per input, the training inputs' quantiles.
+    pub levels: Vec<Vec<f64>>,
+    /// Per output, the bound ([`crate::evaluate::RANDOM_BOUND`]× the
+    /// largest training |output|).
+    pub bound: Vec<f64>,
+    /// The measured states at rest (latent states start at 0).
+    pub rest: Vec<f64>,
+    /// Length of each run, s.
+    pub seconds: f64,
 }
 
 /// The windows one task runs: `(sequence, start, end)`, sequences past
@@ -170,9 +192,13 @@ impl StateProblem {
         let mut sse = 0.0;
         for &(i, a, b) in w.tasks {
             let (seq, hinge) = if i < n_data {
-                (&self.seqs[i], false)
+                (&self.seqs[i], None)
             } else {
-                (&self.holds[i - n_data], true)
+                let j = i - n_data;
+                (
+                    &self.holds[j],
+                    Some(self.hold_scale.get(j).copied().unwrap_or(1.0)),
+                )
             };
             sse += self.window(w, model, seq, a, b, hinge, g, buf);
         }
@@ -240,11 +266,13 @@ impl StateProblem {
             schedule: vec![],
             holds: vec![],
             bounds: vec![],
+            hold_scale: vec![],
             wide: wide_available(),
             n_meas: nx,
             encoder: None,
             guard: None,
             weights: vec![],
+            run_away: None,
         }
     }
 
@@ -328,9 +356,12 @@ impl StateProblem {
 
     /// Adds hold runs of `seconds` from `rest` at zero and at each input's
     /// training extremes (all inputs at once, as the boundedness check
-    /// holds them), each state penalised beyond `fraction` of the bound
-    /// that check enforces (3× the state's largest training magnitude), so
-    /// the penalty acts before a model fails it.
+    /// holds them), and under random piecewise-constant inputs drawn as the
+    /// training inputs (seeds [`crate::evaluate::REPAIR_SEEDS`], not the
+    /// check's), each state penalised beyond `fraction` of the bound
+    /// that check enforces (3× the state's largest training magnitude, the
+    /// random runs [`crate::evaluate::RANDOM_BOUND`]×), so the penalty acts
+    /// before a model fails it.
     pub fn add_holds(&mut self, rest: &[f64], seconds: f64, fraction: f64) {
         let (nx, nu) = (self.nx, self.nu);
         let mut lo_u = vec![f64::INFINITY; nu];
@@ -362,10 +393,20 @@ impl StateProblem {
                 (-b, b)
             })
             .collect();
+        let levels = crate::evaluate::input_levels(self.seqs.iter().flat_map(|s| s.u.clone()));
+        let random = crate::evaluate::REPAIR_SEEDS
+            .iter()
+            .map(|&seed| crate::evaluate::random_inputs(&levels, &[], steps, self.dt, seed));
+        self.hold_scale = [1.0; 3]
+            .into_iter()
+            .chain(crate::evaluate::REPAIR_SEEDS.map(|_| crate::evaluate::RANDOM_BOUND / 3.0))
+            .collect();
         self.holds = [vec![0.0; nu], hi_u, lo_u]
             .into_iter()
+            .map(|u| vec![u; steps])
+            .chain(random)
             .map(|u| StateSequence {
-                u: vec![u; steps],
+                u,
                 x: vec![rest.to_vec()],
             })
             .collect();
@@ -470,6 +511,38 @@ impl StateProblem {
         HostStateSpace::from_flat(self.shape(), self.dt, &self.runtime(theta))
             .ok()
             .map(Box::new)
+    }
+
+    /// Whether the model at θ, as its file will hold it (parameters and
+    /// sample time rounded to f32), leaves [`RunAway::bound`] in a free run
+    /// from rest under any of the [`RunAway`] test's random inputs (false
+    /// without a test).
+    pub fn runs_away(&self, theta: &[f64]) -> bool {
+        let Some(c) = &self.run_away else {
+            return false;
+        };
+        let p: Vec<f64> = self
+            .runtime(theta)
+            .iter()
+            .map(|v| *v as f32 as f64)
+            .collect();
+        let dt = self.dt as f32 as f64;
+        let Ok(m) = HostStateSpace::from_flat(self.shape(), dt, &p) else {
+            return true;
+        };
+        let mut m = Box::new(m);
+        let steps = ((c.seconds / dt).round() as usize).max(10);
+        let mut x0 = c.rest.clone();
+        x0.resize(self.nx, 0.0);
+        let mut y = vec![0.0; self.n_out];
+        crate::evaluate::REPAIR_SEEDS.iter().any(|&seed| {
+            let u = crate::evaluate::random_inputs(&c.levels, &[], steps, dt, seed);
+            m.set_state(&x0).is_err()
+                || u.iter().any(|uk| {
+                    m.step(uk, &mut y).is_err()
+                        || y.iter().zip(&c.bound).any(|(v, b)| !(v.abs() <= *b))
+                })
+        })
     }
 
     /// Window start indices of a sequence of length `n`.
@@ -666,6 +739,9 @@ impl crate::identify::trainer::Objective for StateProblem {
         if let Some(w) = self.schedule.get(stage) {
             self.window = self.stage_window(*w);
         }
+    }
+    fn acceptable(&self, theta: &[f64]) -> bool {
+        !self.runs_away(theta)
     }
     fn stage_label(&self, stage: usize) -> String {
         match self.schedule.get(stage) {

@@ -101,6 +101,7 @@ fn gradient_matches_central_differences() {
             p2.set_latent(latent, 4, &[0.0, 0.0, 0.1]);
             p2.holds = pr.holds.clone();
             p2.bounds = pr.bounds.clone();
+            p2.hold_scale = pr.hold_scale.clone();
             p2.weights = pr.weights.clone();
             p2.segment = seg;
             let (c2, g2) = p2.cost_grad(&theta);
@@ -246,4 +247,38 @@ fn a_warm_start_with_latent_states_costs_what_the_model_without_them_costs() {
             "window {window}: {c1} vs {c0}"
         );
     }
+}
+
+#[test]
+fn a_model_that_drifts_away_under_random_input_runs_away_and_a_still_one_does_not() {
+    let n = 200;
+    let u: Vec<Vec<f64>> = (0..n).map(|k| vec![((k / 20) % 3) as f64 - 1.0]).collect();
+    let mut x = vec![vec![0.0]];
+    for k in 1..n {
+        let p = x[k - 1][0];
+        x.push(vec![0.9 * p + 0.1 * u[k - 1][0]]);
+    }
+    let mut pr = StateProblem::new(vec![StateSequence { u: u.clone(), x }], 4, 1, 0.1, 1000);
+    let theta = pr.init(1);
+    assert!(!pr.runs_away(&theta), "without a test nothing runs away");
+    pr.run_away = Some(RunAway {
+        levels: crate::evaluate::input_levels(u.into_iter()),
+        bound: vec![10.0],
+        rest: vec![0.0],
+        seconds: 60.0,
+    });
+    // W₂ = 0 and b₂ = 0: the state never moves from rest.
+    let mut still = theta.clone();
+    let nb2 = pr.n_params() - 1;
+    let w2 = nb2 - pr.h;
+    still[w2..].fill(0.0);
+    assert!(!pr.runs_away(&still));
+    use crate::identify::trainer::Objective;
+    assert!(pr.acceptable(&still));
+    // b₂ > 0: a constant drift of S·b₂ per second, out of the bound
+    // within the minute.
+    let mut drift = still.clone();
+    drift[nb2] = 5.0;
+    assert!(pr.runs_away(&drift));
+    assert!(!pr.acceptable(&drift));
 }
