@@ -49,17 +49,19 @@ pub trait Objective {
 }
 
 /// Earlier best iterates a run keeps for [`Objective::acceptable`]: the
-/// latest half as they came, the older thinned to every other.
+/// first (a warm start, when there is one), the latest half as they came,
+/// the older thinned to every other.
 const HISTORY: usize = 32;
 
-/// Records a new best iterate in `h`, thinning the older half when full.
+/// Records a new best iterate in `h`, thinning the older half (but the
+/// first) when full.
 fn remember(h: &mut Vec<(f64, Vec<f64>)>, val: f64, theta: &[f64]) {
     if h.len() >= HISTORY {
         let old = h.len() / 2;
         let mut i = 0;
         h.retain(|_| {
             i += 1;
-            i > old || i % 2 == 0
+            i == 1 || i > old || i % 2 == 1
         });
     }
     h.push((val, theta.to_vec()));
@@ -408,7 +410,7 @@ pub fn train<P: Objective, V: Objective>(
             Some(v) => v.acceptable(t),
             None => problem.acceptable(t),
         };
-        if !interrupted && !acceptable(&run.best_theta) {
+        if !interrupted && run.best_val.is_finite() && !acceptable(&run.best_theta) {
             // The latest earlier best that is acceptable, if any.
             let n = run.history.len();
             let back = run
@@ -649,5 +651,23 @@ mod tests {
         let (theta, rep) = train(&mut b, Some(&v), &o, None, &mut Progress::hidden()).unwrap();
         let best = rep.val_cost.iter().cloned().fold(f64::INFINITY, f64::min);
         assert_eq!(v.cost(&theta), best);
+    }
+
+    #[test]
+    fn the_history_keeps_the_first_and_the_latest_bests() {
+        let mut h = vec![];
+        for k in 0..200 {
+            remember(&mut h, k as f64, &[k as f64]);
+            assert!(h.len() <= HISTORY);
+        }
+        let v: Vec<f64> = h.iter().map(|(v, _)| *v).collect();
+        assert_eq!(v[0], 0.0, "the first (a warm start) stays: {v:?}");
+        assert_eq!(*v.last().unwrap(), 199.0);
+        assert!(v.windows(2).all(|w| w[0] < w[1]), "in order: {v:?}");
+        // The latest ones as they came.
+        assert!(
+            v[v.len() - 8..].windows(2).all(|w| w[1] - w[0] == 1.0),
+            "{v:?}"
+        );
     }
 }
