@@ -229,6 +229,13 @@ fn a_published_benchmark_excerpt_converts_trains_and_evaluates() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The suggested command gives the tanks' units, not the ROV meanings
+    // of `u` and `y`.
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        said.contains("rovnet train --inputs u:V --outputs y:V --data"),
+        "{said}"
+    );
     let rows = |f: &str| -> Vec<Vec<String>> {
         std::fs::read_to_string(out.join(f))
             .unwrap()
@@ -255,7 +262,7 @@ fn a_published_benchmark_excerpt_converts_trains_and_evaluates() {
             "--model",
             "network",
             "--inputs",
-            "u",
+            "u:V",
             "--outputs",
             "y:V",
             "--iters",

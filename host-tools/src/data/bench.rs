@@ -137,6 +137,15 @@ pub fn convert(b: Benchmark, from: &[PathBuf], out: &Path) -> Result<Converted> 
             from.len()
         );
     }
+    // Units of the columns as the published records give them (the EMPS
+    // copy is scaled: unitless). Given on the command line, they label the
+    // model file, the figures and the report, instead of the ROV meanings
+    // of `u` (m/s) and `y` (m).
+    let units: [&str; 2] = match b {
+        Benchmark::Silverbox | Benchmark::CascadedTanks => ["V", "V"],
+        Benchmark::Emps => ["1", "1"],
+        Benchmark::BoucWen => ["N", "m"],
+    };
     let (names, dt, train, test): (&[&str], f64, Record, Record) = match b {
         Benchmark::Silverbox => {
             let c = columns(&from[0], &["V1", "V2"])?;
@@ -212,7 +221,10 @@ pub fn convert(b: Benchmark, from: &[PathBuf], out: &Path) -> Result<Converted> 
         samples: [tu.len(), vu.len(), test.0.len().min(test.1.len())],
         files,
         dt,
-        columns: format!("--inputs {} --outputs {}", names[0], names[1]),
+        columns: format!(
+            "--inputs {}:{} --outputs {}:{}",
+            names[0], units[0], names[1], units[1]
+        ),
     })
 }
 
@@ -260,7 +272,7 @@ mod tests {
         let c = convert(Benchmark::BoucWen, &[tr.clone(), te], &d.path().join("out")).unwrap();
         assert_eq!(c.samples, [32_768, 8_192, 8_192]);
         assert!((1.0 / c.dt - 750.0).abs() < 1e-9);
-        assert_eq!(c.columns, "--inputs u --outputs y");
+        assert_eq!(c.columns, "--inputs u:N --outputs y:m");
         let e = convert(Benchmark::BoucWen, &[tr], d.path()).unwrap_err();
         assert!(e.to_string().contains("takes 2"), "{e}");
     }
