@@ -552,6 +552,11 @@ pub(crate) fn fit_state_space(
         ..opts.clone()
     };
     let last = [*windows.last().unwrap_or(&1e9)];
+    // The model chosen before any repair: when it is the model without
+    // latent states itself (no iterate with them did better on validation
+    // under the guard), falling back to that model would repeat the same
+    // repair.
+    let chosen = theta.clone();
     loop {
         bytes = build(&pr, &theta, &report, &mut meta)?;
         (st, text) = ss_stability(&bytes, out, &pr, n_out)?;
@@ -598,6 +603,14 @@ pub(crate) fn fit_state_space(
                 .map(|q| states[q].clone())
                 .collect();
             let unbounded = !st.bounded && !recipe.allow_unbounded;
+            if (unbounded || !worse.is_empty()) && chosen == start {
+                eprintln!(
+                    "the latent states did not improve on validation: kept the model without them{}",
+                    if meta["repaired"] == true { ", as repaired" } else { "" }
+                );
+                meta["latent_inert"] = (meta["repaired"] != true).into();
+                break;
+            }
             if unbounded || !worse.is_empty() {
                 eprintln!(
                 "the latent states {}: kept the model without them (its latent states inert, starting at zero and never acting)",

@@ -282,3 +282,40 @@ fn a_model_that_drifts_away_under_random_input_runs_away_and_a_still_one_does_no
     assert!(pr.runs_away(&drift));
     assert!(!pr.acceptable(&drift));
 }
+
+#[test]
+fn a_warm_start_runs_free_exactly_as_the_model_without_latent_states() {
+    // Its latent states move (their W₂ rows are seeded) but never act: a
+    // 30-minute hold from rest gives the same bits.
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let n = 400;
+    let u: Vec<Vec<f64>> = (0..n)
+        .map(|k| vec![((k / 25) % 2) as f64 * 2.0 - 1.0 + 0.1 * rng.random_range(-1.0..1.0)])
+        .collect();
+    let (mut x, mut v) = (vec![vec![0.0, 0.0]], 0.0);
+    for k in 1..n {
+        let p = x[k - 1][0];
+        v = 0.9 * v + 0.05 * u[k - 1][0] - 0.05 * p - 0.02 * p * p * p;
+        x.push(vec![p + v, v]);
+    }
+    let mut pr = StateProblem::new(vec![StateSequence { u, x }], 6, 2, 0.1, 60);
+    let mut theta = pr.init(1);
+    for t in theta.iter_mut() {
+        *t += rng.random_range(-0.5..0.5);
+    }
+    let mut base = pr.model(&theta).unwrap();
+    pr.set_latent(2, 4, &[0.0, 0.0]);
+    let mut lat = pr.model(&pr.warm_start(&theta, 3)).unwrap();
+    base.set_state(&[0.0, 0.0]).unwrap();
+    lat.set_state(&[0.0; 4]).unwrap();
+    let (mut y1, mut y2) = (vec![0.0; 2], vec![0.0; 2]);
+    for k in 0..18_000 {
+        base.step(&[-1.0], &mut y1).unwrap();
+        lat.step(&[-1.0], &mut y2).unwrap();
+        assert_eq!(y1, y2, "step {k}");
+    }
+    assert!(
+        lat.state()[2..].iter().any(|v| *v != 0.0),
+        "latent states moved"
+    );
+}
