@@ -396,10 +396,116 @@ pub(crate) fn fit_state_space(
         crate::identify::trainer::train(&mut pr, val_pr.as_ref(), &opts, None, &mut progress)?;
     eprintln!("{}", report.summary());
     let mut val_pr = val_pr;
+    let n_out = outputs.len();
+    let mut meta = metadata;
+    let build =
+        |pr: &StateProblem, theta: &[f64], report: &TrainReport, meta: &mut serde_json::Value| {
+            let runtime = pr.runtime(theta);
+            if let Some(e) = &pr.encoder {
+                meta["encoder"] = e.to_json(pr.encoder_weights(theta));
+            }
+            meta["seed"] = report.seed.into();
+            meta["bfgs_iterations"] = report.iterations.into();
+            meta["final_cost"] = report.cost.last().copied().unwrap_or(f64::NAN).into();
+            let info = dynnet::model::write::ModelInfo {
+                sample_time: dt as f32,
+                inputs: crate::data::signals::channels(inputs, &ranges.inputs, &signals.units),
+                outputs: crate::data::signals::channels(outputs, &ranges.targets, &signals.units),
+                states: states
+                    .iter()
+                    .cloned()
+                    .chain(crate::identify::state_space::encoder::latent_names(
+                        pr.nx - states.len(),
+                    ))
+                    .collect(),
+                current: signals.current,
+                notes: meta.to_string(),
+            };
+            dynnet::model::write::state_space_to_bytes(pr.shape(), &runtime, &info)
+                .map_err(|e| crate::error::err!("cannot encode the model: {e}"))
+        };
+    meta["kind"] = "statespace".into();
+    meta["input_levels"] = input_levels_json(pr.seqs.iter().flat_map(|s| &s.u), inputs.len());
+    meta["hidden"] = serde_json::json!(hidden);
+    meta["windows"] = serde_json::json!(windows_s);
+    if latent > 0 {
+        meta["latent"] = latent.into();
+        meta["past"] = recipe.past.into();
+    }
+    // Repair: continue the last stage from this model with a hinge penalty
+    // on free runs at zero, full ± and random input, beyond 80 % of the
+    // check's bound, selected on the penalised training cost (the
+    // validation cost knows nothing of boundedness). The runs grow from 2
+    // minutes to the check's 30: over 30 minutes of an unstable run the
+    // gradient explodes and no step is accepted, while a model bounded over
+    // a shorter run has a tame gradient over the longer one.
+    let repair = TrainOptions {
+        restarts: 1,
+        checkpoint: None,
+        resume: false,
+        fingerprint: format!("{}-repair", opts.fingerprint),
+        settings: crate::identify::bfgs::Settings {
+            first_step: Some(0.01),
+            ..opts.settings.clone()
+        },
+        ..opts.clone()
+    };
+    let last = [*windows.last().unwrap_or(&1e9)];
+    // The model file for θ and its boundedness check, repaired until it
+    // passes (or the repair gives up): the problem's schedule is restored
+    // and its hold runs dropped afterwards.
+    let bound = |pr: &mut StateProblem,
+                 theta: &mut Vec<f64>,
+                 report: &mut TrainReport,
+                 meta: &mut serde_json::Value,
+                 progress: &mut Progress|
+     -> Result<(Vec<u8>, crate::evaluate::Stability, String)> {
+        let mut bytes = build(pr, theta, report, meta)?;
+        let (mut st, mut text) = ss_stability(&bytes, out, pr, n_out)?;
+        let schedule = pr.schedule.clone();
+        for hold_s in [120.0, 600.0, st.seconds] {
+            if st.bounded || opts.interrupted() {
+                break;
+            }
+            eprintln!(
+                "the model is {text}: continuing the last stage with a penalty on {hold_s:.0}-s free runs at zero, full ± and random input"
+            );
+            pr.add_holds(&rest, hold_s, 0.8);
+            pr.schedule = last.to_vec();
+            let (t2, r2) = crate::identify::trainer::train::<_, StateProblem>(
+                pr,
+                None,
+                &repair,
+                Some(theta),
+                progress,
+            )?;
+            pr.schedule = schedule.clone();
+            eprintln!(
+                "repair: {} iterations in {:.1} s, final penalised cost {:.6}",
+                r2.iterations,
+                r2.seconds,
+                r2.cost.last().copied().unwrap_or(f64::NAN)
+            );
+            if r2.iterations == 0 {
+                continue;
+            }
+            *theta = t2;
+            report.append(&r2);
+            meta["repaired"] = true.into();
+            bytes = build(pr, theta, report, meta)?;
+            (st, text) = ss_stability(&bytes, out, pr, n_out)?;
+        }
+        pr.holds.clear();
+        Ok((bytes, st, text))
+    };
     // With latent states and validation data: the model without them
     // (its latent states inert), to fall back on.
     let mut fallback: Option<Vec<f64>> = None;
     if latent > 0 && !report.interrupted {
+        // The model without latent states, bounded first: the latent
+        // states start from it, and it is what a fallback writes (the
+        // model `--states 0` writes, its latent states inert).
+        bound(&mut pr, &mut theta, &mut report, &mut meta, &mut progress)?;
         // Latent states: from the model just trained without them (the
         // latent states not yet feeding back), the whole schedule again
         // with them: training starts where the model without latent
@@ -483,7 +589,7 @@ pub(crate) fn fit_state_space(
             let (s2, s3) = (score(&mut pr, &t2), score(&mut pr, &t3));
             if s3 < s2 {
                 eprintln!(
-                    "kept the fresh start's model (validation cost {s3:.6} against {s2:.6} from the model without latent states)"
+                    "kept the fresh start's model (validation cost {s3:.6} against {s2:.6} from the warm start)"
                 );
                 theta = t3;
                 report.append(&r3);
@@ -493,126 +599,20 @@ pub(crate) fn fit_state_space(
             }
         }
     }
-    let mut meta = metadata;
-    let n_out = outputs.len();
-    let shape = dynnet::StateSpaceShape {
-        nx: all_states.len(),
-        nu: inputs.len(),
-        h,
-        h2,
-        n_out,
-        activation: pr.activation,
-    };
-    let build =
-        |pr: &StateProblem, theta: &[f64], report: &TrainReport, meta: &mut serde_json::Value| {
-            let runtime = pr.runtime(theta);
-            if let Some(e) = &pr.encoder {
-                meta["encoder"] = e.to_json(pr.encoder_weights(theta));
-            }
-            meta["seed"] = report.seed.into();
-            meta["bfgs_iterations"] = report.iterations.into();
-            meta["final_cost"] = report.cost.last().copied().unwrap_or(f64::NAN).into();
-            let info = dynnet::model::write::ModelInfo {
-                sample_time: dt as f32,
-                inputs: crate::data::signals::channels(inputs, &ranges.inputs, &signals.units),
-                outputs: crate::data::signals::channels(outputs, &ranges.targets, &signals.units),
-                states: all_states.clone(),
-                current: signals.current,
-                notes: meta.to_string(),
-            };
-            dynnet::model::write::state_space_to_bytes(shape, &runtime, &info)
-                .map_err(|e| crate::error::err!("cannot encode the model: {e}"))
-        };
-    meta["kind"] = "statespace".into();
-    meta["input_levels"] = input_levels_json(pr.seqs.iter().flat_map(|s| &s.u), inputs.len());
-    meta["hidden"] = serde_json::json!(hidden);
-    meta["windows"] = serde_json::json!(windows_s);
-    if latent > 0 {
-        meta["latent"] = latent.into();
-        meta["past"] = recipe.past.into();
-    }
-    let mut bytes;
-    let (mut st, mut text);
-    // Repair: continue the last stage from this model with a hinge penalty
-    // on free runs at zero, full ± and random input, beyond 80 % of the check's
-    // bound, selected on the penalised training cost (the validation cost
-    // knows nothing of boundedness). The runs grow from 2 minutes to the
-    // check's 30: over 30 minutes of an unstable run the gradient explodes
-    // and no step is accepted, while a model bounded over a shorter run
-    // has a tame gradient over the longer one.
-    let repair = TrainOptions {
-        restarts: 1,
-        checkpoint: None,
-        resume: false,
-        fingerprint: format!("{}-repair", opts.fingerprint),
-        settings: crate::identify::bfgs::Settings {
-            first_step: Some(0.01),
-            ..opts.settings.clone()
-        },
-        ..opts.clone()
-    };
-    let last = [*windows.last().unwrap_or(&1e9)];
-    // The model chosen before any repair: when it is the model without
-    // latent states itself (no iterate with them did better on validation
-    // under the guard), falling back to that model would repeat the same
-    // repair.
-    let chosen = theta.clone();
-    loop {
-        bytes = build(&pr, &theta, &report, &mut meta)?;
-        (st, text) = ss_stability(&bytes, out, &pr, n_out)?;
-        for hold_s in [120.0, 600.0, st.seconds] {
-            if st.bounded || opts.interrupted() {
-                break;
-            }
+    let (mut bytes, mut st, mut text) =
+        bound(&mut pr, &mut theta, &mut report, &mut meta, &mut progress)?;
+    // Latent states that, once bounded, make an output worse on validation
+    // than the model without them: that model instead (already bounded; its
+    // latent states inert, starting at zero and never acting).
+    if let (Some(start), Some(v)) = (fallback, val_pr.as_ref()) {
+        let worse: Vec<String> = v
+            .over_guard(&v.state_costs(&theta))
+            .into_iter()
+            .map(|q| states[q].clone())
+            .collect();
+        let unbounded = !st.bounded && !recipe.allow_unbounded;
+        if unbounded || !worse.is_empty() {
             eprintln!(
-            "the model is {text}: continuing the last stage with a penalty on {hold_s:.0}-s free runs at zero, full ± and random input"
-        );
-            pr.add_holds(&crate::evaluate::rest_state(&states), hold_s, 0.8);
-            let (t2, r2) = {
-                pr.schedule = last.to_vec();
-                crate::identify::trainer::train::<_, crate::identify::state_space::StateProblem>(
-                    &mut pr,
-                    None,
-                    &repair,
-                    Some(&theta),
-                    &mut progress,
-                )?
-            };
-            eprintln!(
-                "repair: {} iterations in {:.1} s, final penalised cost {:.6}",
-                r2.iterations,
-                r2.seconds,
-                r2.cost.last().copied().unwrap_or(f64::NAN)
-            );
-            if r2.iterations == 0 {
-                continue;
-            }
-            theta = t2;
-            report.append(&r2);
-            meta["repaired"] = true.into();
-            bytes = build(&pr, &theta, &report, &mut meta)?;
-            (st, text) = ss_stability(&bytes, out, &pr, n_out)?;
-        }
-        // Latent states that, once bounded, make an output worse on
-        // validation than the model without them: that model instead (its
-        // latent states inert), checked and repaired as any.
-        if let (Some(start), Some(v)) = (fallback.take(), val_pr.as_ref()) {
-            let worse: Vec<String> = v
-                .over_guard(&v.state_costs(&theta))
-                .into_iter()
-                .map(|q| states[q].clone())
-                .collect();
-            let unbounded = !st.bounded && !recipe.allow_unbounded;
-            if (unbounded || !worse.is_empty()) && chosen == start {
-                eprintln!(
-                    "the latent states did not improve on validation: kept the model without them{}",
-                    if meta["repaired"] == true { ", as repaired" } else { "" }
-                );
-                meta["latent_inert"] = (meta["repaired"] != true).into();
-                break;
-            }
-            if unbounded || !worse.is_empty() {
-                eprintln!(
                 "the latent states {}: kept the model without them (its latent states inert, starting at zero and never acting)",
                 if !unbounded {
                     format!("made {} worse on validation", worse.join(", "))
@@ -620,13 +620,11 @@ pub(crate) fn fit_state_space(
                     format!("left the model {text}")
                 }
             );
-                theta = start;
-                pr.holds.clear();
-                meta["latent_inert"] = true.into();
-                continue;
-            }
+            theta = start;
+            meta["latent_inert"] = true.into();
+            bytes = build(&pr, &theta, &report, &mut meta)?;
+            (st, text) = ss_stability(&bytes, out, &pr, n_out)?;
         }
-        break;
     }
     // Never write what the controller could not load.
     dynnet::HostModel::load(&bytes)
