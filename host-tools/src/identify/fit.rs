@@ -330,13 +330,16 @@ pub(crate) fn fit_state_space(
     }
     // The trainer keeps the best validation iterate that does not run
     // away under random input (the boundedness check's random runs, of
-    // other seeds).
+    // other seeds); not with --allow-unbounded, which says that the system
+    // itself does not stay bounded (an integrator, as EMPS's position of
+    // its force): there every faithful iterate "runs away", and the test
+    // would walk back to an untrained one.
     let (_, absmax) = crate::evaluate::ranges(
         train_seqs
             .iter()
             .flat_map(|s| s.y.iter().map(|r| r[..outputs.len()].to_vec())),
     );
-    pr.run_away = Some(crate::identify::state_space::RunAway {
+    pr.run_away = (!recipe.allow_unbounded).then(|| crate::identify::state_space::RunAway {
         levels: crate::evaluate::input_levels(train_seqs.iter().flat_map(|s| s.x.clone())),
         bound: absmax
             .iter()
