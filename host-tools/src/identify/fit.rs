@@ -339,8 +339,11 @@ pub(crate) fn fit_state_space(
             .iter()
             .flat_map(|s| s.y.iter().map(|r| r[..outputs.len()].to_vec())),
     );
+    // The training inputs' quantiles: the model file records them for the
+    // boundedness check, and the run-away test draws from them.
+    let levels = crate::evaluate::input_levels(train_seqs.iter().flat_map(|s| s.x.clone()));
     pr.run_away = (!recipe.allow_unbounded).then(|| crate::identify::state_space::RunAway {
-        levels: crate::evaluate::input_levels(train_seqs.iter().flat_map(|s| s.x.clone())),
+        levels: levels.clone(),
         bound: absmax
             .iter()
             .map(|a| crate::evaluate::RANDOM_BOUND * a.max(1e-3))
@@ -428,7 +431,7 @@ pub(crate) fn fit_state_space(
                 .map_err(|e| crate::error::err!("cannot encode the model: {e}"))
         };
     meta["kind"] = "statespace".into();
-    meta["input_levels"] = input_levels_json(pr.seqs.iter().flat_map(|s| &s.u), inputs.len());
+    meta["input_levels"] = serde_json::json!(levels);
     meta["hidden"] = serde_json::json!(hidden);
     meta["windows"] = serde_json::json!(windows_s);
     if latent > 0 {
