@@ -53,6 +53,14 @@ pub trait Objective {
 /// the older thinned to every other.
 const HISTORY: usize = 32;
 
+/// How far the walk-back may go: an earlier best is kept only if it keeps
+/// at least this share of the run's improvement (from its first best to
+/// its best). Further back, a run away is what the run has learned, not a
+/// late accident: the best is kept, and the boundedness check and repair
+/// deal with it (a walk-back had gone 30 bests back, to cost 0.35 from
+/// 0.019, and undone a repair stage).
+const WALK_BACK_KEEP: f64 = 0.5;
+
 /// Records a new best iterate in `h`, thinning the older half (but the
 /// first) when full.
 fn remember(h: &mut Vec<(f64, Vec<f64>)>, val: f64, theta: &[f64]) {
@@ -411,14 +419,17 @@ pub fn train<P: Objective, V: Objective>(
             None => problem.acceptable(t),
         };
         if !interrupted && run.best_val.is_finite() && !acceptable(&run.best_theta) {
-            // The latest earlier best that is acceptable, if any.
+            // The latest earlier best that is acceptable, if any, within
+            // WALK_BACK_KEEP of the run's improvement.
             let n = run.history.len();
+            let first = run.history.first().map_or(run.best_val, |h| h.0);
+            let worst = run.best_val + (1.0 - WALK_BACK_KEEP) * (first - run.best_val).max(0.0);
             let back = run
                 .history
                 .iter()
                 .rev()
                 .enumerate()
-                .filter(|(_, (_, t))| *t != run.best_theta)
+                .filter(|(_, (v, t))| *t != run.best_theta && *v <= worst)
                 .find(|(_, (_, t))| acceptable(t));
             match back {
                 Some((k, (v, t))) => {
@@ -430,7 +441,7 @@ pub fn train<P: Objective, V: Objective>(
                     run.best_theta = t.clone();
                 }
                 None => progress.println(&format!(
-                    "the best validation iterate (cost {:.6}) runs away under random input, and so do the {n} earlier bests kept: kept it",
+                    "the best validation iterate (cost {:.6}) runs away under random input, and so do the earlier bests kept that are within half its improvement (cost up to {worst:.6}; {n} kept in all): kept it",
                     run.best_val
                 )),
             }
@@ -617,6 +628,28 @@ mod tests {
         }
     }
 
+    /// `Σ (θᵢ − 1)⁴`: quasi-Newton steps close in on its optimum a
+    /// fraction at a time, so a run has many best iterates.
+    struct Quartic;
+
+    impl Objective for Quartic {
+        fn n_params(&self) -> usize {
+            2
+        }
+        fn init(&self, seed: u64) -> Vec<f64> {
+            vec![seed as f64; 2]
+        }
+        fn cost(&self, t: &[f64]) -> f64 {
+            t.iter().map(|a| (a - 1.0).powi(4)).sum()
+        }
+        fn cost_grad(&self, t: &[f64]) -> (f64, Vec<f64>) {
+            (
+                self.cost(t),
+                t.iter().map(|a| 4.0 * (a - 1.0).powi(3)).collect(),
+            )
+        }
+    }
+
     #[test]
     fn the_best_acceptable_iterate_is_kept_when_the_best_is_not() {
         let bowl = |c: f64| Bowl {
@@ -626,7 +659,7 @@ mod tests {
         };
         // From θ = 0 towards the optimum at 1: validation prefers 1 too,
         // but only θ₀ ≤ 0.9 is acceptable.
-        let mut b = bowl(1.0);
+        let mut b = Quartic;
         let v = Picky {
             bowl: bowl(1.0),
             limit: 0.9,
@@ -650,6 +683,32 @@ mod tests {
         };
         let (theta, rep) = train(&mut b, Some(&v), &o, None, &mut Progress::hidden()).unwrap();
         let best = rep.val_cost.iter().cloned().fold(f64::INFINITY, f64::min);
+        assert_eq!(v.cost(&theta), best);
+    }
+
+    #[test]
+    fn the_walk_back_gives_up_no_more_than_half_the_runs_improvement() {
+        let bowl = || Bowl {
+            centres: [vec![1.0; 2], vec![1.0; 2]],
+            stage: 0,
+            stages: 1,
+        };
+        // Only θ₀ ≤ 0.2 is acceptable: such iterates keep less than half
+        // of the improvement from θ = 0 (cost ≥ 1.28 of 2), so the best
+        // is kept (for the check and repair), not one of them.
+        let mut b = Quartic;
+        let v = Picky {
+            bowl: bowl(),
+            limit: 0.2,
+        };
+        let mut o = options(1);
+        o.seed = 0;
+        o.patience = 5;
+        o.method = Method::Lbfgs(1);
+        o.settings.first_step = Some(0.05);
+        let (theta, rep) = train(&mut b, Some(&v), &o, None, &mut Progress::hidden()).unwrap();
+        let best = rep.val_cost.iter().cloned().fold(f64::INFINITY, f64::min);
+        assert!(theta[0] > 0.2, "{theta:?}");
         assert_eq!(v.cost(&theta), best);
     }
 
