@@ -218,6 +218,17 @@ pub fn stability(
 }
 
 impl Stability {
+    /// Whether the constant-input runs (zero, full ±) stay within their
+    /// bound (the random-input runs aside).
+    pub fn constant_bounded(&self) -> bool {
+        self.cases.iter().filter(|c| !c.input.is_empty()).all(|c| {
+            c.max_abs
+                .iter()
+                .zip(&self.bound)
+                .all(|(m, b)| m.is_finite() && m <= b)
+        })
+    }
+
     /// The bound a case is held to.
     pub fn bound_of(&self, case: &HoldCase) -> &[f64] {
         if case.input.is_empty() {
