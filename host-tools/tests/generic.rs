@@ -166,6 +166,14 @@ fn a_latent_state_carries_what_the_output_alone_cannot() {
     train("plain.rvnt", "0");
     let log = train("latent.rvnt", "1");
     assert!(log.contains("adding 1 latent states"), "{log}");
+    // One output of a second-order system is not a full state: the pull
+    // towards the model without the latent state holds it back, and a
+    // model trained without the pull is kept.
+    assert!(
+        log.contains("kept the warm start's model without the pull")
+            || log.contains("kept the fresh start's model"),
+        "{log}"
+    );
     let bytes = std::fs::read(p("latent.rvnt")).unwrap();
     let m = dynnet::HostModel::load(&bytes).unwrap();
     let states: Vec<&str> = m.meta().states.iter().collect();
@@ -200,6 +208,24 @@ fn a_latent_state_carries_what_the_output_alone_cannot() {
         err.contains("at most 12 states") && err.contains("12 latent"),
         "{err}"
     );
+    // A pull that is not a number ≥ 0.
+    for bad in ["-1", "nan"] {
+        let o = rovnet()
+            .args(["train", "--model", "statespace", "--dt", "0.05"])
+            .args(["--states", "1", "--anchor", bad])
+            .args(["--inputs", "V1", "--outputs", "V2", "--data"])
+            .arg(p("train.csv"))
+            .arg("--out")
+            .arg(p("x.rvnt"))
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains("--anchor ") && err.contains(": the pull towards the model without"),
+            "{err}"
+        );
+    }
     let o = rovnet()
         .args(["train", "--dt", "0.05", "--states", "2", "--iters", "2"])
         .args(["--inputs", "V1", "--outputs", "V2", "--data"])

@@ -253,6 +253,18 @@ pub(crate) fn state_names(
     Ok(states)
 }
 
+/// How much better on validation a model with latent states trained
+/// without the pull towards the model without them (`--anchor`) must be
+/// than the pulled one to be kept instead: its cost under this share of the
+/// pulled one's. Measured: on the demo's held-out survey the pulled model
+/// (seed 1) was better on every output (v +54, p +31 FIT points over the
+/// model without latent states), the free one worse on w and q, at a
+/// validation cost 0.86–1.1× the pulled one's (seeds 1–3); where the
+/// measured states are not a full state (the cascaded tanks' one level),
+/// the pull keeps the latent states from acting and the free model's cost
+/// is 0.12× the pulled one's.
+const ANCHOR_MARGIN: f64 = 0.5;
+
 /// Trains a state-space model on `train` (selected on `val`) and writes it
 /// to `out`; returns the training report.
 pub(crate) fn fit_state_space(
@@ -392,7 +404,11 @@ pub(crate) fn fit_state_space(
         train_seqs.iter().chain(&val_seqs),
         pr.n_params(),
     );
-    let phases = if latent > 0 { 3 } else { 1 };
+    let phases = match (latent > 0, recipe.anchor > 0.0) {
+        (false, _) => 1,
+        (true, false) => 3,
+        (true, true) => 4,
+    };
     let mut progress = Progress::new(
         (recipe.iters * windows.len() * recipe.restarts.max(1) * phases) as u64,
         "train",
@@ -437,6 +453,7 @@ pub(crate) fn fit_state_space(
     if latent > 0 {
         meta["latent"] = latent.into();
         meta["past"] = recipe.past.into();
+        meta["anchor"] = recipe.anchor.into();
     }
     // Repair: continue the last stage from this model with a hinge penalty
     // on free runs at zero, full ± and random input, beyond 80 % of the
@@ -469,14 +486,28 @@ pub(crate) fn fit_state_space(
         let mut bytes = build(pr, theta, report, meta)?;
         let (mut st, mut text) = ss_stability(&bytes, out, pr, n_out)?;
         let schedule = pr.schedule.clone();
+        // With --allow-unbounded (the system itself need not stay bounded,
+        // as EMPS's position, which integrates its force) the repair holds
+        // only constant inputs, as the run-away selection is off, and stops
+        // once they are bounded: the 30-minute random runs, at the data's
+        // rate (EMPS 1 kHz: 1.8 M steps each), had cost over 1,000 s in a
+        // single stage, for a bound the flag says the truth need not have.
+        let random = !recipe.allow_unbounded;
         for hold_s in [120.0, 600.0, st.seconds] {
             if st.bounded || opts.interrupted() {
                 break;
             }
+            if !random && st.constant_bounded() {
+                eprintln!(
+                    "the model is {text}, bounded at zero and full ± input: no repair under random input (--allow-unbounded)"
+                );
+                break;
+            }
             eprintln!(
-                "the model is {text}: continuing the last stage with a penalty on {hold_s:.0}-s free runs at zero, full ± and random input"
+                "the model is {text}: continuing the last stage with a penalty on {hold_s:.0}-s free runs at zero, full ±{} input",
+                if random { " and random" } else { "" }
             );
-            pr.add_holds(&rest, hold_s, 0.8);
+            pr.add_holds(&rest, hold_s, 0.8, random);
             pr.schedule = last.to_vec();
             let (t2, r2) = crate::identify::trainer::train::<_, StateProblem>(
                 pr,
@@ -529,6 +560,25 @@ pub(crate) fn fit_state_space(
             .iter()
             .map(|c| if *c > 0.0 { mean / c } else { 1.0 })
             .collect();
+        // The pull towards the start (the model without latent states):
+        // relative to its cost and the size of its weights, so that the
+        // same --anchor means the same on any data. The encoder is not
+        // pulled (it only starts the latent states).
+        if recipe.anchor > 0.0 {
+            let n = pr.n_model_params();
+            let c0 = {
+                use crate::identify::trainer::Objective;
+                pr.set_stage(pr.stages() - 1);
+                Objective::cost(&pr, &start)
+            };
+            let norm = start[..n].iter().map(|t| t * t).sum::<f64>();
+            if c0.is_finite() && c0 > 0.0 && norm > 0.0 {
+                pr.anchor = Some(crate::identify::state_space::Anchor {
+                    theta0: start[..n].to_vec(),
+                    k: recipe.anchor * c0 / norm,
+                });
+            }
+        }
         if let Some(v) = val_pr.as_mut() {
             v.set_latent(latent, recipe.past, &rest);
             v.set_fixed(pr.fixed.clone());
@@ -545,7 +595,7 @@ pub(crate) fn fit_state_space(
         );
         let with = TrainOptions {
             restarts: 1,
-            fingerprint: format!("{}-latent", opts.fingerprint),
+            fingerprint: format!("{}-latent-anchor{}", opts.fingerprint, recipe.anchor),
             ..opts.clone()
         };
         let (t2, r2) = crate::identify::trainer::train(
@@ -555,35 +605,65 @@ pub(crate) fn fit_state_space(
             Some(&start),
             &mut progress,
         )?;
-        eprintln!("with latent states: {}", r2.summary());
-        // A second candidate: the model with latent states trained from a
-        // fresh start over the whole schedule (as SUBNET trains it). The
-        // warm start can stall where the measured states alone are not a
-        // full state: its latent states' W₁ columns are zero, so their
-        // encoder and W₂ rows get no first-order gradient, and a model
-        // trained on whole sequences is far worse on the short windows
-        // the schedule restarts on (Bouc–Wen: 1.9 on 0.08-s windows, 98 on
-        // 0.8-s ones, against 0.36 on the whole sequence). The better on
-        // validation (under the guard) is kept; without validation data,
-        // the lower training cost.
-        let fresh = TrainOptions {
-            restarts: 1,
-            fingerprint: format!("{}-latent-fresh", opts.fingerprint),
-            ..opts.clone()
-        };
+        let pulled = pr.anchor.take().is_some();
+        eprintln!(
+            "with latent states{}: {}",
+            if pulled {
+                " (pulled towards the model without them)"
+            } else {
+                ""
+            },
+            r2.summary()
+        );
+        // The other candidates, trained without the pull: from the warm
+        // start (when the first was pulled), and from a fresh start over
+        // the whole schedule (as SUBNET trains it). The warm start can
+        // stall where the measured states alone are not a full state: its
+        // latent states' W₁ columns are zero, so their encoder and W₂ rows
+        // get no first-order gradient, and a model trained on whole
+        // sequences is far worse on the short windows the schedule
+        // restarts on (Bouc–Wen: 1.9 on 0.08-s windows, 98 on 0.8-s ones,
+        // against 0.36 on the whole sequence).
         report.n_params = r2.n_params;
         if r2.interrupted {
             theta = t2;
             report.append(&r2);
         } else {
-            let (t3, r3) = crate::identify::trainer::train(
-                &mut pr,
-                val_pr.as_ref(),
-                &fresh,
-                None,
-                &mut progress,
-            )?;
-            eprintln!("with latent states, from a fresh start: {}", r3.summary());
+            let mut free = vec![];
+            if pulled {
+                let o = TrainOptions {
+                    restarts: 1,
+                    fingerprint: format!("{}-latent", opts.fingerprint),
+                    ..opts.clone()
+                };
+                let (t, r) = crate::identify::trainer::train(
+                    &mut pr,
+                    val_pr.as_ref(),
+                    &o,
+                    Some(&start),
+                    &mut progress,
+                )?;
+                eprintln!("with latent states, not pulled: {}", r.summary());
+                free.push(("the warm start's model without the pull", t, r));
+            }
+            if !report.interrupted && !free.iter().any(|c| c.2.interrupted) {
+                let fresh = TrainOptions {
+                    restarts: 1,
+                    fingerprint: format!("{}-latent-fresh", opts.fingerprint),
+                    ..opts.clone()
+                };
+                let (t, r) = crate::identify::trainer::train(
+                    &mut pr,
+                    val_pr.as_ref(),
+                    &fresh,
+                    None,
+                    &mut progress,
+                )?;
+                eprintln!("with latent states, from a fresh start: {}", r.summary());
+                free.push(("the fresh start's model", t, r));
+            }
+            // On validation (under the guard); without validation data,
+            // the last stage's training cost.
             let score = |pr: &mut StateProblem, t: &[f64]| match val_pr.as_ref() {
                 Some(v) => v.cost(t),
                 None => {
@@ -592,38 +672,75 @@ pub(crate) fn fit_state_space(
                     pr.cost(t)
                 }
             };
-            let (s2, s3) = (score(&mut pr, &t2), score(&mut pr, &t3));
-            if s3 < s2 {
-                eprintln!(
-                    "kept the fresh start's model (validation cost {s3:.6} against {s2:.6} from the warm start)"
-                );
-                theta = t3;
-                report.append(&r3);
-            } else {
-                theta = t2;
-                report.append(&r2);
+            let s2 = score(&mut pr, &t2);
+            let scored: Vec<f64> = free.iter().map(|c| score(&mut pr, &c.1)).collect();
+            let best = (0..free.len()).min_by(|&i, &j| scored[i].total_cmp(&scored[j]));
+            // The candidates without the pull beat the first one only
+            // by ANCHOR_MARGIN if it was pulled (a model that departs
+            // freely from the one without latent states must earn it:
+            // on manoeuvres unlike the validation data's it flies worse),
+            // by anything if it was not.
+            let need = if pulled { ANCHOR_MARGIN } else { 1.0 };
+            match best {
+                Some(i) if scored[i] < need * s2 => {
+                    let (what, t, r) = free.swap_remove(i);
+                    eprintln!(
+                        "kept {what} (validation cost {:.6} against {s2:.6} from the {})",
+                        scored[i],
+                        if pulled {
+                            "pulled warm start: under the half it must beat"
+                        } else {
+                            "warm start"
+                        }
+                    );
+                    theta = t;
+                    report.append(&r);
+                }
+                _ => {
+                    if let (true, Some(i)) = (pulled, best) {
+                        eprintln!(
+                            "kept the pulled warm start's model (validation cost {s2:.6}; the best without the pull, {:.6}, is not under half of it)",
+                            scored[i]
+                        );
+                    }
+                    theta = t2;
+                    report.append(&r2);
+                }
             }
         }
     }
     let (mut bytes, mut st, mut text) =
         bound(&mut pr, &mut theta, &mut report, &mut meta, &mut progress)?;
     // Latent states that, once bounded, make an output worse on validation
-    // than the model without them: that model instead (already bounded; its
-    // latent states inert, starting at zero and never acting).
+    // or on the training data (the last stage's windows) than the model
+    // without them: that model instead (already bounded; its latent states
+    // inert, starting at zero and never acting). The validation guard alone
+    // had let through a model whose w was better on the 300-s validation
+    // file and worse on two of the three training files, on both test files
+    // and on the held-out survey (the demo, seed 3).
     if let (Some(start), Some(v)) = (fallback, val_pr.as_ref()) {
-        let worse: Vec<String> = v
-            .over_guard(&v.state_costs(&theta))
-            .into_iter()
-            .map(|q| states[q].clone())
-            .collect();
+        let names = |q: Vec<usize>| q.into_iter().map(|q| states[q].clone()).collect::<Vec<_>>();
+        let worse = names(v.over_guard(&v.state_costs(&theta)));
+        let worse_train = {
+            use crate::identify::trainer::Objective;
+            pr.set_stage(pr.stages() - 1);
+            let (now, before) = (pr.state_costs(&theta), pr.state_costs(&start));
+            names(
+                (0..now.len().min(before.len()))
+                    .filter(|&q| now[q] > before[q] * (1.0 + 1e-12))
+                    .collect(),
+            )
+        };
         let unbounded = !st.bounded && !recipe.allow_unbounded;
-        if unbounded || !worse.is_empty() {
+        if unbounded || !worse.is_empty() || !worse_train.is_empty() {
             eprintln!(
                 "the latent states {}: kept the model without them (its latent states inert, starting at zero and never acting)",
-                if !unbounded {
+                if unbounded {
+                    format!("left the model {text}")
+                } else if !worse.is_empty() {
                     format!("made {} worse on validation", worse.join(", "))
                 } else {
-                    format!("left the model {text}")
+                    format!("made {} worse on the training data", worse_train.join(", "))
                 }
             );
             theta = start;

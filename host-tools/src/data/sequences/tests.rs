@@ -92,7 +92,7 @@ fn cost_and_gradient_never_panic_at_extreme_parameters_and_data() {
             dt,
             10,
         );
-        pr.add_holds(&[0.0, 1.0], 3.0 * dt, 0.5);
+        pr.add_holds(&[0.0, 1.0], 3.0 * dt, 0.5, true);
         let seqs = vec![Sequence {
             name: "s".into(),
             x: u.clone(),

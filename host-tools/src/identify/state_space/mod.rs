@@ -100,6 +100,18 @@ pub struct StateProblem {
     pub weights: Vec<f64>,
     /// The run-away test of [`StateProblem::runs_away`] (`None`: none).
     pub run_away: Option<RunAway>,
+    /// A pull towards a reference model (`None`: none): the cost adds
+    /// `k·Σ(θᵢ − θ₀ᵢ)²` over the model's parameters (not the encoder's).
+    pub anchor: Option<Anchor>,
+}
+
+/// The reference of [`StateProblem::anchor`].
+#[derive(Clone, Debug)]
+pub struct Anchor {
+    /// The reference model's parameters (the first `theta0.len()` of θ).
+    pub theta0: Vec<f64>,
+    /// The penalty's weight.
+    pub k: f64,
 }
 
 /// What [`StateProblem::runs_away`] tests: free runs from rest under
@@ -273,6 +285,7 @@ impl StateProblem {
             guard: None,
             weights: vec![],
             run_away: None,
+            anchor: None,
         }
     }
 
@@ -335,7 +348,7 @@ impl StateProblem {
     }
 
     /// Parameters of the model itself (θ without the encoder).
-    fn n_model_params(&self) -> usize {
+    pub(crate) fn n_model_params(&self) -> usize {
         self.shape().param_count() - self.fixed.len()
     }
 
@@ -361,8 +374,8 @@ impl StateProblem {
     /// check's), each state penalised beyond `fraction` of the bound
     /// that check enforces (3× the state's largest training magnitude, the
     /// random runs [`crate::evaluate::RANDOM_BOUND`]×), so the penalty acts
-    /// before a model fails it.
-    pub fn add_holds(&mut self, rest: &[f64], seconds: f64, fraction: f64) {
+    /// before a model fails it. Without `random`, only the constant holds.
+    pub fn add_holds(&mut self, rest: &[f64], seconds: f64, fraction: f64, random: bool) {
         let (nx, nu) = (self.nx, self.nu);
         let mut lo_u = vec![f64::INFINITY; nu];
         let mut hi_u = vec![f64::NEG_INFINITY; nu];
@@ -394,12 +407,17 @@ impl StateProblem {
             })
             .collect();
         let levels = crate::evaluate::input_levels(self.seqs.iter().flat_map(|s| s.u.clone()));
-        let random = crate::evaluate::REPAIR_SEEDS
+        let seeds: &[u64] = if random {
+            &crate::evaluate::REPAIR_SEEDS
+        } else {
+            &[]
+        };
+        let random = seeds
             .iter()
             .map(|&seed| crate::evaluate::random_inputs(&levels, &[], steps, self.dt, seed));
         self.hold_scale = [1.0; 3]
             .into_iter()
-            .chain(crate::evaluate::REPAIR_SEEDS.map(|_| crate::evaluate::RANDOM_BOUND / 3.0))
+            .chain(seeds.iter().map(|_| crate::evaluate::RANDOM_BOUND / 3.0))
             .collect();
         self.holds = [vec![0.0; nu], hi_u, lo_u]
             .into_iter()
@@ -700,7 +718,19 @@ impl StateProblem {
                 *a += b;
             }
         }
-        (0.5 * j / total, g)
+        let mut c = 0.5 * j / total;
+        if let Some(a) = &self.anchor {
+            let mut pen = 0.0;
+            for (i, (t, t0)) in theta.iter().zip(&a.theta0).enumerate() {
+                let d = t - t0;
+                pen += d * d;
+                if grad {
+                    g[i] += 2.0 * a.k * d;
+                }
+            }
+            c += a.k * pen;
+        }
+        (c, g)
     }
 }
 

@@ -55,13 +55,27 @@ fn gradient_matches_central_differences() {
         }
         if h2 > 0 {
             // Hold runs with tight bounds, so the hinge is active.
-            pr.add_holds(&[0.0, 0.0, 0.1], 3.0, 0.1);
+            pr.add_holds(&[0.0, 0.0, 0.1], 3.0, 0.1, true);
         }
         let mut theta = pr.init(3);
         for t in theta.iter_mut() {
             *t += rng.random_range(-0.2..0.2);
         }
         assert_eq!(theta.len(), pr.n_params());
+        if latent > 0 {
+            // The pull towards the model without latent states
+            // (`fit_state_space`): on the model's weights, not the
+            // encoder's.
+            let n = pr.n_model_params();
+            let theta0: Vec<f64> = theta[..n].iter().map(|t| t + 0.3).collect();
+            let without = pr.cost(&theta);
+            pr.anchor = Some(Anchor { theta0, k: 0.01 });
+            let expected = without + 0.01 * 0.09 * n as f64;
+            assert!(
+                (pr.cost(&theta) - expected).abs() <= 1e-9 * expected,
+                "the anchor's penalty"
+            );
+        }
         if latent > 0 {
             // The encoder's weights are in θ and the latent states start
             // from them: the cost depends on them.
@@ -103,6 +117,7 @@ fn gradient_matches_central_differences() {
             p2.bounds = pr.bounds.clone();
             p2.hold_scale = pr.hold_scale.clone();
             p2.weights = pr.weights.clone();
+            p2.anchor = pr.anchor.clone();
             p2.segment = seg;
             let (c2, g2) = p2.cost_grad(&theta);
             assert_eq!(c2.to_bits(), c.to_bits(), "segment {seg}");
