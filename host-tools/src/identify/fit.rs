@@ -593,18 +593,20 @@ pub(crate) fn fit_state_space(
             recipe.past,
             pr.n_params()
         );
-        let with = TrainOptions {
-            restarts: 1,
-            fingerprint: format!("{}-latent-anchor{}", opts.fingerprint, recipe.anchor),
-            ..opts.clone()
-        };
-        let (t2, r2) = crate::identify::trainer::train(
-            &mut pr,
-            val_pr.as_ref(),
-            &with,
-            Some(&start),
-            &mut progress,
-        )?;
+        // One candidate: one run over the whole schedule from `from` (a
+        // fresh start if none), selected on validation; `tag` keeps each
+        // candidate's checkpoint apart.
+        let candidate =
+            |pr: &mut StateProblem, progress: &mut Progress, tag: &str, from: Option<&[f64]>| {
+                let o = TrainOptions {
+                    restarts: 1,
+                    fingerprint: format!("{}-{tag}", opts.fingerprint),
+                    ..opts.clone()
+                };
+                crate::identify::trainer::train(pr, val_pr.as_ref(), &o, from, progress)
+            };
+        let tag = format!("latent-anchor{}", recipe.anchor);
+        let (t2, r2) = candidate(&mut pr, &mut progress, &tag, Some(&start))?;
         let pulled = pr.anchor.take().is_some();
         eprintln!(
             "with latent states{}: {}",
@@ -631,34 +633,12 @@ pub(crate) fn fit_state_space(
         } else {
             let mut free = vec![];
             if pulled {
-                let o = TrainOptions {
-                    restarts: 1,
-                    fingerprint: format!("{}-latent", opts.fingerprint),
-                    ..opts.clone()
-                };
-                let (t, r) = crate::identify::trainer::train(
-                    &mut pr,
-                    val_pr.as_ref(),
-                    &o,
-                    Some(&start),
-                    &mut progress,
-                )?;
+                let (t, r) = candidate(&mut pr, &mut progress, "latent", Some(&start))?;
                 eprintln!("with latent states, not pulled: {}", r.summary());
                 free.push(("the warm start's model without the pull", t, r));
             }
-            if !report.interrupted && !free.iter().any(|c| c.2.interrupted) {
-                let fresh = TrainOptions {
-                    restarts: 1,
-                    fingerprint: format!("{}-latent-fresh", opts.fingerprint),
-                    ..opts.clone()
-                };
-                let (t, r) = crate::identify::trainer::train(
-                    &mut pr,
-                    val_pr.as_ref(),
-                    &fresh,
-                    None,
-                    &mut progress,
-                )?;
+            if !free.iter().any(|c| c.2.interrupted) {
+                let (t, r) = candidate(&mut pr, &mut progress, "latent-fresh", None)?;
                 eprintln!("with latent states, from a fresh start: {}", r.summary());
                 free.push(("the fresh start's model", t, r));
             }

@@ -650,26 +650,32 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_best_acceptable_iterate_is_kept_when_the_best_is_not() {
-        let bowl = |c: f64| Bowl {
-            centres: [vec![c; 2], vec![c; 2]],
-            stage: 0,
-            stages: 1,
-        };
-        // From θ = 0 towards the optimum at 1: validation prefers 1 too,
-        // but only θ₀ ≤ 0.9 is acceptable.
-        let mut b = Quartic;
+    /// Trains [`Quartic`] from θ = 0 towards its optimum at 1, validated on
+    /// a bowl centred there of which only θ₀ ≤ `limit` is acceptable:
+    /// the result, the report and the validation objective.
+    fn picky_run(limit: f64) -> (Vec<f64>, TrainReport, Picky) {
         let v = Picky {
-            bowl: bowl(1.0),
-            limit: 0.9,
+            bowl: Bowl {
+                centres: [vec![1.0; 2], vec![1.0; 2]],
+                stage: 0,
+                stages: 1,
+            },
+            limit,
         };
         let mut o = options(1);
         o.seed = 0;
         o.patience = 5;
         o.method = Method::Lbfgs(1);
         o.settings.first_step = Some(0.05);
-        let (theta, rep) = train(&mut b, Some(&v), &o, None, &mut Progress::hidden()).unwrap();
+        let (theta, rep) =
+            train(&mut Quartic, Some(&v), &o, None, &mut Progress::hidden()).unwrap();
+        (theta, rep, v)
+    }
+
+    #[test]
+    fn the_best_acceptable_iterate_is_kept_when_the_best_is_not() {
+        // Validation prefers 1 too, but only θ₀ ≤ 0.9 is acceptable.
+        let (theta, rep, v) = picky_run(0.9);
         assert!(theta[0] <= 0.9, "{theta:?}");
         let best = rep.val_cost.iter().cloned().fold(f64::INFINITY, f64::min);
         assert!(v.cost(&theta) > best, "not the best iterate");
@@ -677,36 +683,17 @@ mod tests {
         // iterate with a lower validation cost came before it.
         assert!(theta[0] > 0.0, "an iterate, not the start");
         // Everything acceptable: the best iterate, as before.
-        let v = Picky {
-            bowl: bowl(1.0),
-            limit: f64::INFINITY,
-        };
-        let (theta, rep) = train(&mut b, Some(&v), &o, None, &mut Progress::hidden()).unwrap();
+        let (theta, rep, v) = picky_run(f64::INFINITY);
         let best = rep.val_cost.iter().cloned().fold(f64::INFINITY, f64::min);
         assert_eq!(v.cost(&theta), best);
     }
 
     #[test]
     fn the_walk_back_gives_up_no_more_than_half_the_runs_improvement() {
-        let bowl = || Bowl {
-            centres: [vec![1.0; 2], vec![1.0; 2]],
-            stage: 0,
-            stages: 1,
-        };
         // Only θ₀ ≤ 0.2 is acceptable: such iterates keep less than half
         // of the improvement from θ = 0 (cost ≥ 1.28 of 2), so the best
         // is kept (for the check and repair), not one of them.
-        let mut b = Quartic;
-        let v = Picky {
-            bowl: bowl(),
-            limit: 0.2,
-        };
-        let mut o = options(1);
-        o.seed = 0;
-        o.patience = 5;
-        o.method = Method::Lbfgs(1);
-        o.settings.first_step = Some(0.05);
-        let (theta, rep) = train(&mut b, Some(&v), &o, None, &mut Progress::hidden()).unwrap();
+        let (theta, rep, v) = picky_run(0.2);
         let best = rep.val_cost.iter().cloned().fold(f64::INFINITY, f64::min);
         assert!(theta[0] > 0.2, "{theta:?}");
         assert_eq!(v.cost(&theta), best);
