@@ -185,34 +185,12 @@ fn a_latent_state_carries_what_the_output_alone_cannot() {
     let (f0, f1) = (fit("plain.rvnt"), fit("latent.rvnt"));
     println!("Duffing free-run FIT: no latent state {f0:.1} %, one latent state {f1:.1} %");
     assert!(f1 > f0 + 10.0, "latent {f1:.1} vs {f0:.1}");
-    // More states than the model holds; latent states on the network.
-    let o = rovnet()
-        .args([
-            "train",
-            "--model",
-            "statespace",
-            "--dt",
-            "0.05",
-            "--states",
-            "12",
-        ])
-        .args(["--inputs", "V1", "--outputs", "V2", "--data"])
-        .arg(p("train.csv"))
-        .arg("--out")
-        .arg(p("x.rvnt"))
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("at most 12 states") && err.contains("12 latent"),
-        "{err}"
-    );
-    // A pull that is not a number ≥ 0.
-    for bad in ["-1", "nan"] {
+    // More states than the model holds; a pull that is not a number ≥ 0:
+    // errors naming the flag. (Then latent states on the network.)
+    let refused = |flags: &[&str]| {
         let o = rovnet()
             .args(["train", "--model", "statespace", "--dt", "0.05"])
-            .args(["--states", "1", "--anchor", bad])
+            .args(flags)
             .args(["--inputs", "V1", "--outputs", "V2", "--data"])
             .arg(p("train.csv"))
             .arg("--out")
@@ -220,7 +198,15 @@ fn a_latent_state_carries_what_the_output_alone_cannot() {
             .output()
             .unwrap();
         assert!(!o.status.success());
-        let err = String::from_utf8_lossy(&o.stderr);
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    let err = refused(&["--states", "12"]);
+    assert!(
+        err.contains("at most 12 states") && err.contains("12 latent"),
+        "{err}"
+    );
+    for bad in ["-1", "nan"] {
+        let err = refused(&["--states", "1", "--anchor", bad]);
         assert!(
             err.contains("--anchor ") && err.contains(": the pull towards the model without"),
             "{err}"

@@ -208,12 +208,7 @@ pub fn stability(
         cases,
         bounded: false,
     };
-    st.bounded = st.cases.iter().all(|c| {
-        c.max_abs
-            .iter()
-            .zip(st.bound_of(c))
-            .all(|(m, b)| m.is_finite() && m <= b)
-    });
+    st.bounded = st.cases.iter().all(|c| st.within(c));
     st
 }
 
@@ -221,12 +216,18 @@ impl Stability {
     /// Whether the constant-input runs (zero, full ±) stay within their
     /// bound (the random-input runs aside).
     pub fn constant_bounded(&self) -> bool {
-        self.cases.iter().filter(|c| !c.input.is_empty()).all(|c| {
-            c.max_abs
-                .iter()
-                .zip(&self.bound)
-                .all(|(m, b)| m.is_finite() && m <= b)
-        })
+        self.cases
+            .iter()
+            .filter(|c| !c.input.is_empty())
+            .all(|c| self.within(c))
+    }
+
+    /// Whether every output of a case stays finite and within its bound.
+    pub fn within(&self, case: &HoldCase) -> bool {
+        case.max_abs
+            .iter()
+            .zip(self.bound_of(case))
+            .all(|(m, b)| m.is_finite() && m <= b)
     }
 
     /// The bound a case is held to.

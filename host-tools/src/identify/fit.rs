@@ -259,10 +259,11 @@ pub(crate) fn state_names(
 /// pulled one's. Measured: on the demo's held-out survey the pulled model
 /// (seed 1) was better on every output (v +54, p +31 FIT points over the
 /// model without latent states), the free one worse on w and q, at a
-/// validation cost 0.86–1.1× the pulled one's (seeds 1–3); where the
-/// measured states are not a full state (the cascaded tanks' one level),
-/// the pull keeps the latent states from acting and the free model's cost
-/// is 0.12× the pulled one's.
+/// validation cost 0.88, 1.12 and 0.91× the pulled one's (seeds 1–3; the
+/// real log, seed 1: 0.83); where the measured states are not a full state
+/// the pull keeps the latent states from acting, and the free model's cost
+/// is 0.125× the pulled one's (the cascaded tanks' one level), 0.004×
+/// (Silverbox), 0.0003× (Bouc–Wen).
 const ANCHOR_MARGIN: f64 = 0.5;
 
 /// Trains a state-space model on `train` (selected on `val`) and writes it
@@ -704,12 +705,10 @@ pub(crate) fn fit_state_space(
         let worse_train = {
             use crate::identify::trainer::Objective;
             pr.set_stage(pr.stages() - 1);
-            let (now, before) = (pr.state_costs(&theta), pr.state_costs(&start));
-            names(
-                (0..now.len().min(before.len()))
-                    .filter(|&q| now[q] > before[q] * (1.0 + 1e-12))
-                    .collect(),
-            )
+            names(crate::identify::state_space::worse_than(
+                &pr.state_costs(&theta),
+                &pr.state_costs(&start),
+            ))
         };
         let unbounded = !st.bounded && !recipe.allow_unbounded;
         if unbounded || !worse.is_empty() || !worse_train.is_empty() {

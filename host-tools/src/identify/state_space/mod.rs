@@ -114,6 +114,13 @@ pub struct Anchor {
     pub k: f64,
 }
 
+/// The states whose costs `per` exceed `limit`'s (beyond rounding).
+pub fn worse_than(per: &[f64], limit: &[f64]) -> Vec<usize> {
+    (0..per.len().min(limit.len()))
+        .filter(|&q| per[q] > limit[q] * (1.0 + 1e-12))
+        .collect()
+}
+
 /// What [`StateProblem::runs_away`] tests: free runs from rest under
 /// random piecewise-constant input ([`crate::evaluate::random_inputs`],
 /// seeds [`crate::evaluate::REPAIR_SEEDS`]: not the boundedness check's),
@@ -611,10 +618,7 @@ impl StateProblem {
     /// [`StateProblem::state_costs`] gives them) exceed the
     /// [`StateProblem::guard`] (none without one).
     pub fn over_guard(&self, per: &[f64]) -> Vec<usize> {
-        let limit = self.guard.as_deref().unwrap_or_default();
-        (0..per.len().min(limit.len()))
-            .filter(|&q| per[q] > limit[q] * (1.0 + 1e-12))
-            .collect()
+        worse_than(per, self.guard.as_deref().unwrap_or_default())
     }
 
     /// Each measured state's part of [`StateProblem::cost`] (they add up to

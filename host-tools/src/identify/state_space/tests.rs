@@ -233,19 +233,27 @@ fn per_state_costs_add_up_and_the_guard_refuses_a_worse_state() {
     assert_eq!(pr.state_costs(&theta), per, "per-state costs unweighted");
 }
 
-#[test]
-fn a_warm_start_with_latent_states_costs_what_the_model_without_them_costs() {
-    let mut rng = ChaCha8Rng::seed_from_u64(5);
+/// 400 samples of a damped cubic oscillator under a noisy square wave:
+/// inputs, and per sample the position and the velocity.
+fn toy_oscillator(rng: &mut ChaCha8Rng) -> (Vec<Vec<f64>>, Vec<[f64; 2]>) {
     let n = 400;
     let u: Vec<Vec<f64>> = (0..n)
         .map(|k| vec![((k / 25) % 2) as f64 * 2.0 - 1.0 + 0.1 * rng.random_range(-1.0..1.0)])
         .collect();
-    let (mut x, mut v) = (vec![vec![0.0]], 0.0);
+    let (mut x, mut v) = (vec![[0.0, 0.0]], 0.0);
     for k in 1..n {
         let p = x[k - 1][0];
         v = 0.9 * v + 0.05 * u[k - 1][0] - 0.05 * p - 0.02 * p * p * p;
-        x.push(vec![p + v]);
+        x.push([p + v, v]);
     }
+    (u, x)
+}
+
+#[test]
+fn a_warm_start_with_latent_states_costs_what_the_model_without_them_costs() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (u, x) = toy_oscillator(&mut rng);
+    let x = x.iter().map(|r| vec![r[0]]).collect();
     let seqs = vec![StateSequence { u, x }];
     for window in [10, 60, 1000] {
         let mut pr = StateProblem::new(seqs.clone(), 6, 1, 0.1, window);
@@ -303,16 +311,8 @@ fn a_warm_start_runs_free_exactly_as_the_model_without_latent_states() {
     // Its latent states move (their W₂ rows are seeded) but never act: a
     // 30-minute hold from rest gives the same bits.
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let n = 400;
-    let u: Vec<Vec<f64>> = (0..n)
-        .map(|k| vec![((k / 25) % 2) as f64 * 2.0 - 1.0 + 0.1 * rng.random_range(-1.0..1.0)])
-        .collect();
-    let (mut x, mut v) = (vec![vec![0.0, 0.0]], 0.0);
-    for k in 1..n {
-        let p = x[k - 1][0];
-        v = 0.9 * v + 0.05 * u[k - 1][0] - 0.05 * p - 0.02 * p * p * p;
-        x.push(vec![p + v, v]);
-    }
+    let (u, x) = toy_oscillator(&mut rng);
+    let x = x.iter().map(|r| r.to_vec()).collect();
     let mut pr = StateProblem::new(vec![StateSequence { u, x }], 6, 2, 0.1, 60);
     let mut theta = pr.init(1);
     for t in theta.iter_mut() {
