@@ -6,6 +6,7 @@
 //! | arguments | [`cli`] | clap structs only, each converted into a plain config: [`cli::train::TrainArgs`] → [`commands::train::TrainConfig`] with its [`identify::recipe::Recipe`] ([`cli::net`]), [`cli::evaluate::EvalArgs`] → [`evaluate::EvalConfig`], [`cli::simulate::SimulateArgs`] → [`commands::simulate::SimulateConfig`], [`cli::demo::DemoArgs`] → [`demo::DemoConfig`] |
 //! | command | [`commands`] | what each command does with its config: check the outputs, read, fit or simulate, write, print |
 //! | data | [`data`] | CSV logs: read and validate ([`data`]), sequences, resampling and derived columns ([`data::sequences`]), signal names, units and ranges ([`data::signals`]); the column names are `rovnet_io::columns` |
+//! | import | [`import`] | vehicle logs (DataFlash, MAVLink telemetry, ROS 2 bags) into data CSV: readers, the thruster map, the grid, the summary; [`cli::import::ImportArgs`] → [`commands::import::ImportConfig`] |
 //! | simulation | [`simulate`] | the vehicle in the loop with an excitation ([`simulate::excitation`]), real-style logs ([`simulate::real_log`]), vehicle files ([`simulate::vehicle`]) |
 //! | objective | [`identify::network`], [`identify::state_space`] (latent states: [`identify::state_space::encoder`]) | each model kind's cost and exact gradient |
 //! | trainer | [`identify::trainer`], [`identify::bfgs`] | one training loop over any objective; BFGS / L-BFGS |
@@ -35,6 +36,7 @@ pub mod demo;
 pub mod error;
 pub mod evaluate;
 pub mod identify;
+pub mod import;
 pub mod progress;
 pub mod report;
 pub mod simulate;

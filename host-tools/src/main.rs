@@ -24,6 +24,7 @@ enum Command {
     Simulate(host_tools::cli::simulate::SimulateArgs),
     Train(host_tools::cli::train::TrainArgs),
     Evaluate(host_tools::cli::evaluate::EvalArgs),
+    Import(host_tools::cli::import::ImportArgs),
     Demo(host_tools::cli::demo::DemoArgs),
     BenchData(host_tools::cli::bench_data::BenchDataArgs),
 }
@@ -41,6 +42,7 @@ fn main() {
         Command::Evaluate(a) => a
             .config()
             .and_then(|c| commands::evaluate::evaluate(&c, a.json)),
+        Command::Import(a) => a.config().and_then(|c| commands::import::import(&c)),
         Command::Demo(a) => host_tools::demo::demo(&a.config()),
         Command::BenchData(a) => commands::bench_data::bench_data(a.benchmark, &a.from, &a.out),
     };

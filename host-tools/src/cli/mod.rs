@@ -5,6 +5,7 @@
 pub mod bench_data;
 pub mod demo;
 pub mod evaluate;
+pub mod import;
 pub mod net;
 pub mod simulate;
 pub mod train;

@@ -4,5 +4,6 @@
 
 pub mod bench_data;
 pub mod evaluate;
+pub mod import;
 pub mod simulate;
 pub mod train;
