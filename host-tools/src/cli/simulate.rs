@@ -90,6 +90,20 @@ pub struct SimulateArgs {
     /// Output CSV (written atomically).
     #[arg(long, short)]
     pub out: PathBuf,
+    /// Also write the run as the MAVLink telemetry log (.tlog) an ArduSub
+    /// vehicle flying it would record: motor PWM, attitude, gyro rates, DVL
+    /// position deltas, depth, and the frame's parameters; `rovnet import`
+    /// reads it back. The vehicle (it needs a [thrusters] section) then
+    /// flies the τ its thrusters deliver: each command's least-norm
+    /// thrusts, scaled down together where a T200 cannot give them,
+    /// through the inverse T200 map at the file's voltage and
+    /// MOT_n_DIRECTION, in whole µs; the CSV records that τ.
+    #[arg(long, value_name = "FILE")]
+    pub tlog: Option<PathBuf>,
+    /// Also write the run as a DataFlash log (.BIN), with the same content
+    /// as --tlog.
+    #[arg(long, value_name = "FILE")]
+    pub bin: Option<PathBuf>,
 }
 
 /// Layout of the simulated log.
@@ -236,6 +250,8 @@ impl SimulateArgs {
             noise: a.noise,
             initial,
             out: a.out.clone(),
+            tlog: a.tlog.clone(),
+            bin: a.bin.clone(),
         })
     }
 }

@@ -28,6 +28,10 @@ pub struct SimulateConfig {
     pub initial: State,
     /// Output CSV.
     pub out: PathBuf,
+    /// Also a synthetic MAVLink telemetry log of the run.
+    pub tlog: Option<PathBuf>,
+    /// Also a synthetic DataFlash log of the run.
+    pub bin: Option<PathBuf>,
 }
 
 /// What drives a simulated vehicle.
@@ -53,10 +57,62 @@ pub enum Drive {
     },
 }
 
+/// Writes the synthetic `.tlog` and `.BIN` of a run's rows, flown with the
+/// motor PWM `pwm` (one per row).
+fn export_logs(
+    a: &SimulateConfig,
+    rows: &[Vec<f64>],
+    pwm: &[[u16; 8]],
+    layout: &dynamics::thrusters::ThrusterLayout,
+) -> Result<()> {
+    use crate::import::export;
+    let sim: Vec<export::SimRow> = rows
+        .iter()
+        .zip(pwm)
+        .map(|(r, p)| export::SimRow {
+            t: r[0],
+            pwm: *p,
+            nu: core::array::from_fn(|i| r[7 + i]),
+            eta: core::array::from_fn(|i| r[13 + i]),
+        })
+        .collect();
+    if let Some(p) = &a.tlog {
+        export::write(p, &export::tlog(&sim, layout)?)?;
+        eprintln!(
+            "wrote the synthetic telemetry log {} ({} rows)",
+            p.display(),
+            sim.len()
+        );
+    }
+    if let Some(p) = &a.bin {
+        export::write(p, &export::bin(&sim, layout)?)?;
+        eprintln!(
+            "wrote the synthetic DataFlash log {} ({} rows)",
+            p.display(),
+            sim.len()
+        );
+    }
+    Ok(())
+}
+
 /// Runs a simulation and writes its log.
 pub fn simulate(a: &SimulateConfig) -> Result<()> {
     crate::atomic::check_writable(&a.out)?;
+    for p in a.tlog.iter().chain(&a.bin) {
+        crate::atomic::check_writable(p)?;
+    }
     let vehicle = crate::simulate::vehicle::load(&a.vehicle)?;
+    let layout = match (&a.tlog, &a.bin, vehicle.params().thrusters) {
+        (None, None, _) => None,
+        (_, _, Some(l)) => Some(l),
+        _ => bail!(
+            "--tlog/--bin: vehicle {} has no [thrusters] section to turn τ into motor PWM (see vehicles/bluerov2-heavy.toml)",
+            a.vehicle
+        ),
+    };
+    if layout.is_some() && matches!(a.drive, Drive::RealStyle { .. }) {
+        bail!("--tlog/--bin export a run of τ in N and N·m: not with --log-style real (unitless commands)");
+    }
     let inputs: Vec<InputRow> = match &a.drive {
         Drive::RealStyle {
             duration,
@@ -108,6 +164,26 @@ pub fn simulate(a: &SimulateConfig) -> Result<()> {
                 .collect()
         }
     };
+    // With a synthetic log to write, the vehicle flies what its thrusters
+    // deliver for each commanded τ.
+    let mut inputs = inputs;
+    let mut pwm = vec![];
+    if let Some(layout) = &layout {
+        let tau_max = vehicle.params().actuation.tau_max;
+        let mut scaled = 0;
+        for row in &mut inputs {
+            let (tau, _) = vehicle.saturate(&row.tau);
+            let (p, got, s) = crate::import::export::realise(&tau, layout, &tau_max);
+            row.tau = got;
+            pwm.push(p);
+            scaled += s as usize;
+        }
+        eprintln!(
+            "flying the τ the thrusters deliver at {} V (whole-µs PWM); {scaled} of {} commands asked for more than the T200s give and were scaled down",
+            layout.voltage,
+            inputs.len()
+        );
+    }
     let cfg = SimConfig {
         dt: a.dt,
         current: a.current,
@@ -120,6 +196,9 @@ pub fn simulate(a: &SimulateConfig) -> Result<()> {
     let out = run(&vehicle, &inputs, &cfg, &mut progress)?;
     let sim_time = start.elapsed();
     write_csv(&a.out, &ALL_COLUMNS, &out.rows)?;
+    if let Some(layout) = layout {
+        export_logs(a, &out.rows, &pwm, &layout)?;
+    }
     let span =
         inputs.last().map(|r| r.t).unwrap_or(0.0) - inputs.first().map(|r| r.t).unwrap_or(0.0);
     eprintln!(

@@ -23,6 +23,7 @@
 pub mod ardupilot;
 pub mod bag;
 pub mod dataflash;
+pub mod export;
 pub mod rows;
 pub mod summary;
 pub mod tlog;

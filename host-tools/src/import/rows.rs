@@ -80,8 +80,10 @@ impl<'a, const N: usize> Cursor<'a, N> {
         Cursor { s, j: 0 }
     }
 
+    /// Moves to the last sample at or before `t`; a sample less than half
+    /// a µs after `t` counts as at `t` (logs stamp in whole µs).
     fn seek(&mut self, t: f64) {
-        while self.j + 1 < self.s.t.len() && self.s.t[self.j + 1] <= t {
+        while self.j + 1 < self.s.t.len() && self.s.t[self.j + 1] <= t + 5e-7 {
             self.j += 1;
         }
     }
