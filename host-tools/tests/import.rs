@@ -219,3 +219,88 @@ fn bad_input_is_a_clear_error_or_a_counted_skip_and_never_a_partial_csv() {
     assert!(!o.status.success());
     assert_eq!(std::fs::read_to_string(&out).unwrap(), "t\n0\n");
 }
+
+/// A ROS 2 bag written by another implementation (the `rosbags` package,
+/// `scripts/bag_fixtures.py`) in MCAP and in sqlite3, in ROS's axes (ENU
+/// world, FLU body): every value comes back in rovnet's (NED, FRD), and τ
+/// is the thruster map's of the published PWM at the published voltage.
+#[test]
+fn ros2_bags_in_mcap_and_sqlite3_read_as_written() {
+    let d = tempfile::tempdir().unwrap();
+    let bags = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/bags");
+    let (eh, er) = read_csv(&bags.join("expected.csv"));
+    let ecol = |name: &str| eh.iter().position(|c| c == name).unwrap();
+    for bag in ["tank_mcap", "tank_db3", "tank_db3/tank_db3.db3"] {
+        let out = d.path().join("bag.csv");
+        let (o, err) = run(rovnet()
+            .arg("import")
+            .arg(bags.join(bag))
+            .args(["--frame", "vectored-6dof", "--out"])
+            .arg(&out));
+        assert!(o.status.success(), "{err}");
+        assert!(
+            err.contains("armed (/mavros/state): 7.0 s in 1.0–8.0 s"),
+            "{err}"
+        );
+        assert!(err.contains("u v w from /mocap/rov/twist"), "{err}");
+        let (h, rows) = read_csv(&out);
+        assert_eq!(rows.len(), 71, "1.0–8.0 s at 0.1 s");
+        let g = |r: &Vec<String>, name: &str| {
+            r[h.iter().position(|c| c == name).unwrap()]
+                .parse::<f64>()
+                .unwrap()
+        };
+        for r in &rows {
+            let t = g(r, "t");
+            let k = (t * 10.0).round() as usize;
+            let e = |name: &str| er[k][ecol(name)].parse::<f64>().unwrap();
+            assert!((e("t") - t).abs() < 1e-6, "{bag}: t {t}");
+            for name in [
+                "u", "v", "w", "p", "q", "r", "x", "y", "z", "phi", "theta", "psi",
+            ] {
+                assert!(
+                    (g(r, name) - e(name)).abs() < 1e-6,
+                    "{bag} t = {t} {name}: {} vs {}",
+                    g(r, name),
+                    e(name)
+                );
+            }
+            let pwm: Vec<f64> = (1..=8).map(|i| e(&format!("pwm{i}"))).collect();
+            let t200 = dynamics::thrusters::T200::at(e("volts"));
+            let tau = dynamics::HEAVY_THRUSTERS.wrench_from_pwm(&pwm, &[1; 8], &t200);
+            for (i, name) in ["tau_x", "tau_y", "tau_z", "tau_k", "tau_m", "tau_n"]
+                .iter()
+                .enumerate()
+            {
+                assert!(
+                    (g(r, name) - tau[i]).abs() < 1e-3,
+                    "{bag} t = {t} {name}: {} vs {}",
+                    g(r, name),
+                    tau[i]
+                );
+            }
+        }
+    }
+    // A bag without motor outputs says what is missing.
+    let bag = std::fs::read(bags.join("tank_mcap/tank_mcap.mcap")).unwrap();
+    let p = d.path().join("cut.mcap");
+    std::fs::write(&p, &bag[..bag.len() / 3]).unwrap();
+    let (o, err) = run(rovnet()
+        .arg("import")
+        .arg(&p)
+        .args(["--frame", "vectored-6dof", "--span", "all", "--out"])
+        .arg(d.path().join("cut.csv")));
+    assert!(
+        o.status.success() && err.contains("stops being readable after"),
+        "{err}"
+    );
+    let (o, err) = run(rovnet()
+        .arg("import")
+        .arg(bags.join("tank_mcap"))
+        .args(["--out"])
+        .arg(d.path().join("x.csv")));
+    assert!(
+        !o.status.success() && err.contains("does not record FRAME_CONFIG: give --frame"),
+        "{err}"
+    );
+}

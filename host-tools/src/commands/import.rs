@@ -68,8 +68,31 @@ pub struct Imported {
     pub notes: Vec<String>,
 }
 
+/// The bag file of a ROS 2 bag directory (its first `.mcap` or `.db3`).
+fn bag_file(dir: &Path) -> Result<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| err!("{}: {e}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap" || x == "db3"))
+        .collect();
+    files.sort();
+    files.into_iter().next().ok_or_else(|| {
+        err!(
+            "{}: a directory without a .mcap or .db3 bag file",
+            dir.display()
+        )
+    })
+}
+
 /// Reads one log whole.
 pub fn read_log(path: &Path) -> Result<(Recording, Messages)> {
+    let file;
+    let path = if path.is_dir() {
+        file = bag_file(path)?;
+        file.as_path()
+    } else {
+        path
+    };
     let bytes = std::fs::read(path).map_err(|e| err!("{}: {e}", path.display()))?;
     let name = path
         .file_name()

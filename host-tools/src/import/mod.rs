@@ -22,6 +22,7 @@
 
 pub mod ardupilot;
 pub mod bag;
+pub mod cdr;
 pub mod dataflash;
 pub mod export;
 pub mod rows;
@@ -71,6 +72,8 @@ pub struct Problems {
     pub bad_formats: usize,
     /// Frames of message ids the reader does not know.
     pub unknown: usize,
+    /// Other things the reader met, each a sentence.
+    pub notes: Vec<String>,
     /// Samples dropped because their time went back, per channel.
     pub backwards: BTreeMap<String, usize>,
     /// Samples dropped because they repeat the time of the one before,

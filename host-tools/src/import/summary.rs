@@ -112,6 +112,7 @@ pub fn summary(name: &str, rec: &Recording, rows: Option<&Rows>, dt: f64) -> Vec
                 "{n} sample(s) of {ch} dropped: their time stamp goes back"
             ));
         }
+        s.extend(p.notes.iter().cloned());
         for (ch, n) in &p.repeated {
             s.push(format!(
                 "{n} sample(s) of {ch} repeat the time stamp before them (the first kept)"
