@@ -10,9 +10,14 @@ use std::time::Instant;
 
 /// The walk-through's commands, continuation lines joined.
 fn walkthrough_commands(readme: &str) -> Vec<String> {
+    section_commands(readme, "## Walk-through")
+}
+
+/// The commands of the `sh` blocks of one README section.
+fn section_commands(readme: &str, title: &str) -> Vec<String> {
     let start = readme
-        .find("## Walk-through")
-        .expect("README has a Walk-through");
+        .find(title)
+        .unwrap_or_else(|| panic!("README has a section {title}"));
     let end = readme[start..]
         .find("\n## ")
         .map_or(readme.len(), |e| start + e);
@@ -125,6 +130,66 @@ fn the_readme_walkthrough_runs_in_order_in_an_empty_directory() {
         report.contains("src=\"figs/fig12_horizons.png\""),
         "relative links"
     );
+}
+
+/// README's "From your vehicle's logs", run as written in an empty
+/// directory holding only the public log excerpts of the repository.
+#[test]
+fn the_readme_logs_section_runs_in_order() {
+    let root = rovnet_tests::workspace();
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let cmds = section_commands(&readme, "## From your vehicle's logs");
+    assert!(cmds.len() >= 5, "{cmds:#?}");
+    let rovnet = rovnet_tests::binary("host-tools", "rovnet");
+    let d = tempfile::tempdir().unwrap();
+    let fx = "host-tools/tests/fixtures/ardusub";
+    std::fs::create_dir_all(d.path().join(fx)).unwrap();
+    for f in ["small_excerpt.tlog", "small_excerpt.BIN", "LICENSE"] {
+        std::fs::copy(root.join(fx).join(f), d.path().join(fx).join(f)).unwrap();
+    }
+    let mut said = String::new();
+    for cmd in &cmds {
+        let w = words(cmd);
+        assert!(
+            cmd.starts_with("cargo run --release --bin rovnet -- "),
+            "README command of an unknown form: {cmd}"
+        );
+        let t = Instant::now();
+        let o = Command::new(&rovnet)
+            .args(&w[6..])
+            .current_dir(d.path())
+            .env_remove("RUST_BACKTRACE")
+            .output()
+            .unwrap();
+        eprintln!("[{:6.1} s] {cmd}", t.elapsed().as_secs_f64());
+        said += &String::from_utf8_lossy(&o.stderr);
+        assert!(
+            o.status.success(),
+            "README command failed: {cmd}\n{}\n{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    // What the section says the commands print and write.
+    for s in [
+        "armed (HEARTBEAT): 16.0 s",
+        "4 corrupt",
+        "missing: no DVL or position source: velocities cannot be measured; use a motion-capture bag or a DVL",
+    ] {
+        assert!(said.contains(s), "the section quotes {s:?}; the commands said:\n{said}");
+    }
+    for f in [
+        "heavy.csv",
+        "heavy.tlog",
+        "heavy.BIN",
+        "heavy_val.tlog",
+        "heavy_imported.csv",
+        "small.csv",
+        "small_messages/SERVO_OUTPUT_RAW.csv",
+        "heavy.rvnt",
+    ] {
+        assert!(d.path().join(f).exists(), "the section did not write {f}");
+    }
 }
 
 #[test]

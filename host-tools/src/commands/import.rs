@@ -358,7 +358,16 @@ pub fn import(c: &ImportConfig) -> Result<()> {
 /// A log as a data table with the default import (`--data LOG` on train
 /// and evaluate).
 pub fn table(path: &Path) -> Result<crate::data::Table> {
-    let imp = import_one(path, &ImportConfig::defaults(path))?;
+    let c = ImportConfig::defaults(path);
+    let imp = import_one(path, &c)?;
+    for line in summary::summary(
+        &path.display().to_string(),
+        &imp.recording,
+        Some(&imp.rows),
+        c.dt,
+    ) {
+        eprintln!("{line}");
+    }
     Ok(crate::data::Table {
         path: path.to_path_buf(),
         columns: imp.rows.columns.iter().map(|s| s.to_string()).collect(),

@@ -47,6 +47,15 @@ pub enum DataError {
         /// What is wrong.
         msg: String,
     },
+    /// A vehicle log given as data that `rovnet import`'s defaults cannot
+    /// read.
+    #[error("{path}: read as a vehicle log with rovnet import's defaults: {msg} (run rovnet import with the options it needs)")]
+    Log {
+        /// The log.
+        path: PathBuf,
+        /// Why.
+        msg: String,
+    },
     /// Columns a command needs are absent.
     #[error("{path}: missing column(s) {missing} (the file has: {have})")]
     MissingColumns {
@@ -147,8 +156,35 @@ fn csv_reader<R: std::io::Read>(r: R) -> csv::Reader<R> {
         .from_reader(r)
 }
 
+/// Whether `path` is a vehicle log (`.BIN`, `.tlog`, ROS 2 bag) rather
+/// than a CSV: `--data LOG` imports it with `rovnet import`'s defaults.
+pub fn is_log(path: &Path) -> bool {
+    if path.is_dir() {
+        return true;
+    }
+    let mut head = [0u8; 64];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .unwrap_or(0);
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    crate::import::sniff(&head[..n], &name).is_some()
+}
+
+fn log_table(path: &Path) -> Result<Table, DataError> {
+    crate::commands::import::table(path).map_err(|e| DataError::Log {
+        path: path.to_owned(),
+        msg: e.to_string(),
+    })
+}
+
 /// The column names of a CSV data file, without reading its rows.
 pub fn read_header(path: &Path) -> Result<Vec<String>, DataError> {
+    if is_log(path) {
+        return Ok(log_table(path)?.columns);
+    }
     check_header_length(path)?;
     let mut rdr = reader(path)?;
     let h = rdr.headers().map_err(|e| DataError::At {
@@ -194,8 +230,12 @@ fn check_header_length(path: &Path) -> Result<(), DataError> {
     Ok(())
 }
 
-/// Reads a CSV file with a header row into a [`Table`].
+/// Reads a CSV file with a header row into a [`Table`] (a vehicle log
+/// through `rovnet import`'s defaults).
 pub fn read_table(path: &Path) -> Result<Table, DataError> {
+    if is_log(path) {
+        return log_table(path);
+    }
     check_header_length(path)?;
     parse_table(path, reader(path)?)
 }

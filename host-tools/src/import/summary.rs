@@ -84,6 +84,7 @@ pub fn summary(name: &str, rec: &Recording, rows: Option<&Rows>, dt: f64) -> Vec
     if p.corrupt + p.unknown + p.truncated_bytes + p.bad_formats > 0
         || !p.backwards.is_empty()
         || !p.repeated.is_empty()
+        || !p.notes.is_empty()
     {
         let mut s = vec![];
         if p.corrupt > 0 {
