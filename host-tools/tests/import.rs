@@ -304,3 +304,44 @@ fn ros2_bags_in_mcap_and_sqlite3_read_as_written() {
         "{err}"
     );
 }
+
+#[test]
+fn help_explains_every_flag() {
+    let (o, _) = run(rovnet().args(["import", "--help"]));
+    let help = String::from_utf8_lossy(&o.stdout).to_string();
+    for flag in [
+        "--out",
+        "--dt",
+        "--inputs",
+        "--vehicle",
+        "--frame",
+        "--battery",
+        "--mot-direction",
+        "--velocity",
+        "--span",
+        "--dump",
+    ] {
+        let at = help
+            .find(&format!("  {flag}"))
+            .unwrap_or_else(|| panic!("{flag} missing from --help:\n{help}"));
+        // Each flag is followed by a sentence of its own.
+        let text: String = help[at..].lines().skip(1).take(2).collect();
+        assert!(text.trim().len() > 20, "{flag} has no explanation:\n{help}");
+    }
+    for word in [
+        "DataFlash",
+        "tlog",
+        "MCAP",
+        "T200",
+        "MOT_n_DIRECTION",
+        "FRAME_CONFIG",
+    ] {
+        assert!(help.contains(word), "{word}");
+    }
+    let (o, _) = run(rovnet().args(["simulate", "--help"]));
+    let help = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        help.contains("--tlog") && help.contains("--bin") && help.contains("[thrusters]"),
+        "{help}"
+    );
+}

@@ -98,35 +98,43 @@ pub fn read_log(path: &Path) -> Result<(Recording, Messages)> {
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_default();
-    let what = "not a DataFlash .BIN, MAVLink .tlog or ROS 2 bag (MCAP, sqlite3)";
     let Some(format) = sniff(&bytes[..bytes.len().min(64)], &name) else {
-        bail!("{}: {what}", path.display());
+        bail!(
+            "{}: not a DataFlash .BIN, MAVLink .tlog or ROS 2 bag (MCAP, sqlite3)",
+            path.display()
+        );
     };
-    let mut problems = Default::default();
+    let (rec, messages) =
+        from_bytes(&bytes, format, path).map_err(|e| err!("{}: {e}", path.display()))?;
+    Ok((rec, messages))
+}
+
+/// A log in memory as a recording (`path` names an sqlite3 bag, which is
+/// read from its file), time stamps that go back dropped and counted.
+pub fn from_bytes(bytes: &[u8], format: LogFormat, path: &Path) -> Result<(Recording, Messages)> {
+    let what = "not a DataFlash .BIN, MAVLink .tlog or ROS 2 bag (MCAP, sqlite3)";
+    let mut problems = crate::import::Problems::default();
     let (mut rec, messages) = match format {
         LogFormat::DataFlash => {
-            let m = dataflash::read(&bytes, &mut problems);
+            let m = dataflash::read(bytes, &mut problems);
             if m.tables.is_empty() {
-                bail!(
-                    "{}: no DataFlash records (no FMT record describes the data): {what}",
-                    path.display()
-                );
+                bail!("no DataFlash records (no FMT record describes the data): {what}");
             }
             (ardupilot::bin_recording(&m), m)
         }
         LogFormat::Tlog => {
-            let (m, counts) = tlog::read(&bytes, &mut problems);
+            let (m, counts) = tlog::read(bytes, &mut problems);
             if counts.is_empty() {
-                bail!("{}: no MAVLink frame decodes: {what}", path.display());
+                bail!("no MAVLink frame decodes: {what}");
             }
             (tlog::recording(&m, counts), m)
         }
         LogFormat::Mcap | LogFormat::Sqlite => {
-            let r = bag::read(path, &bytes, format, &mut problems)
-                .map_err(|e| err!("{}: {e}", path.display()))?;
+            let r = bag::read(path, bytes, format, &mut problems).map_err(|e| err!("{e}"))?;
             (r, Messages::default())
         }
     };
+    problems.notes.append(&mut rec.problems.notes);
     rec.problems = problems;
     rec.drop_backwards();
     Ok((rec, messages))
@@ -356,8 +364,18 @@ pub fn import(c: &ImportConfig) -> Result<()> {
 }
 
 /// A log as a data table with the default import (`--data LOG` on train
-/// and evaluate).
+/// and evaluate). Each log is imported once per process (its summary
+/// printed once), however often a command reads it.
 pub fn table(path: &Path) -> Result<crate::data::Table> {
+    static CACHE: std::sync::Mutex<Vec<(PathBuf, crate::data::Table)>> =
+        std::sync::Mutex::new(Vec::new());
+    if let Some((_, t)) = CACHE
+        .lock()
+        .ok()
+        .and_then(|c| c.iter().find(|(p, _)| p == path).cloned())
+    {
+        return Ok(t);
+    }
     let c = ImportConfig::defaults(path);
     let imp = import_one(path, &c)?;
     for line in summary::summary(
@@ -368,10 +386,14 @@ pub fn table(path: &Path) -> Result<crate::data::Table> {
     ) {
         eprintln!("{line}");
     }
-    Ok(crate::data::Table {
+    let t = crate::data::Table {
         path: path.to_path_buf(),
         columns: imp.rows.columns.iter().map(|s| s.to_string()).collect(),
         lines: (0..imp.rows.rows.len() as u64).map(|k| k + 1).collect(),
         rows: imp.rows.rows,
-    })
+    };
+    if let Ok(mut c) = CACHE.lock() {
+        c.push((path.to_path_buf(), t.clone()));
+    }
+    Ok(t)
 }

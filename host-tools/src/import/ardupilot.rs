@@ -61,6 +61,55 @@ fn series<const N: usize>(
     s
 }
 
+/// The unit label of `msg.field` from the log's FMTU and UNIT records.
+fn unit(m: &Messages, msg: &str, field: &str) -> Option<String> {
+    let ty = m.types.iter().rev().find(|(_, n)| n == msg)?.0 as f64;
+    let fmtu = m.tables.get("FMTU")?;
+    let (ft, ids) = (fmtu.col("FmtType")?, fmtu.col("UnitIds")?);
+    let text_at = fmtu.columns[..ids]
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| fmtu.rows.first().is_some_and(|r| r[*i].is_nan()))
+        .count();
+    let row = fmtu.rows.iter().position(|r| r[ft] == ty)?;
+    let id = fmtu.text[row]
+        .get(text_at)?
+        .chars()
+        .nth(m.tables.get(msg)?.col(field)?)?;
+    let units = m.tables.get("UNIT")?;
+    let uid = units.col("Id")?;
+    units.col("Label")?;
+    let r = units.rows.iter().position(|r| r[uid] == id as u32 as f64)?;
+    units.text[r].first().cloned()
+}
+
+/// Checks the units of the fields rovnet reads against what the log's
+/// FMTU records say (a log without them is taken as ArduSub 4.1 writes
+/// it), converting a gyro logged in deg/s.
+fn check_units(m: &Messages, rec: &mut Recording) {
+    for (msg, field, want) in [
+        ("IMU", "GyrX", "rad/s"),
+        ("ATT", "Roll", "deg"),
+        ("BARO", "Alt", "m"),
+    ] {
+        match unit(m, msg, field).as_deref() {
+            None => {}
+            Some(u) if u == want => {}
+            Some("deg/s") if want == "rad/s" => {
+                rec.problems.notes.push(format!(
+                    "{msg}.{field}: the log's FMTU says deg/s: converted to rad/s"
+                ));
+                for v in &mut rec.gyro.v {
+                    *v = v.map(|x| x.to_radians());
+                }
+            }
+            Some(u) => rec.problems.notes.push(format!(
+                "{msg}.{field}: the log's unit is {u}, rovnet reads it as {want}"
+            )),
+        }
+    }
+}
+
 /// A DataFlash log as a recording.
 pub fn bin_recording(m: &Messages) -> Recording {
     let mut rec = Recording {
@@ -212,5 +261,6 @@ pub fn bin_recording(m: &Messages) -> Recording {
         }
     }
     rec.span = if lo <= hi { (lo, hi) } else { (0.0, 0.0) };
+    check_units(m, &mut rec);
     rec
 }

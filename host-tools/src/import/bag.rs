@@ -24,13 +24,16 @@ use std::path::Path;
 /// One message: topic index, receive time (ns), CDR bytes.
 type Raw = (usize, u64, Vec<u8>);
 
+/// A bag's topics (name, type) and messages.
+type Contents = (Vec<(String, String)>, Vec<Raw>);
+
 /// Topics (name, type) and messages of a bag file.
 fn messages(
     path: &Path,
     bytes: &[u8],
     format: LogFormat,
     p: &mut Problems,
-) -> Result<(Vec<(String, String)>, Vec<Raw>), String> {
+) -> Result<Contents, String> {
     let mut topics: Vec<(String, String)> = vec![];
     let mut out = vec![];
     match format {

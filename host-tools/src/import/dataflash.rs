@@ -126,6 +126,7 @@ pub fn read(bytes: &[u8], problems: &mut Problems) -> Messages {
     let mut layouts: HashMap<u8, Layout> = HashMap::new();
     let mut tables: HashMap<String, MsgTable> = HashMap::new();
     let mut order: Vec<String> = vec![];
+    let mut types = vec![];
     let mut i = 0;
     let mut in_junk = false;
     while i + 3 <= bytes.len() {
@@ -177,6 +178,7 @@ pub fn read(bytes: &[u8], problems: &mut Problems) -> Messages {
         let payload = &bytes[i + 3..next];
         if ty == FMT_TYPE {
             if let Some((t, l)) = parse_fmt(payload) {
+                types.push((t, l.name.clone()));
                 layouts.insert(t, l);
             } else {
                 problems.bad_formats += 1;
@@ -223,7 +225,11 @@ pub fn read(bytes: &[u8], problems: &mut Problems) -> Messages {
     if i < bytes.len() && problems.truncated_bytes == 0 && bytes.len() - i < 3 {
         problems.truncated_bytes = bytes.len() - i;
     }
-    Messages { tables, order }
+    Messages {
+        tables,
+        order,
+        types,
+    }
 }
 
 #[cfg(test)]

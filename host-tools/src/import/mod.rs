@@ -38,6 +38,8 @@ pub struct Messages {
     pub tables: HashMap<String, MsgTable>,
     /// Names in order of first appearance.
     pub order: Vec<String>,
+    /// DataFlash type ids and their message names (FMT records).
+    pub types: Vec<(u8, String)>,
 }
 
 /// One message type's records: numeric fields (NaN for text fields) and

@@ -15,6 +15,9 @@ use crate::error::{bail, Result};
 use dynamics::kinematics::ned_to_body;
 use dynamics::thrusters::{ThrusterLayout, T200};
 
+/// Most rows an import makes (about 3 GB in memory).
+pub const MAX_ROWS: f64 = 2e7;
+
 /// What the τ columns hold.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Inputs {
@@ -248,7 +251,14 @@ pub fn rows(rec: &Recording, o: &RowOptions) -> Result<Rows> {
             hi
         );
     }
-    let n = ((end - start) / o.dt + 1e-9).floor() as usize + 1;
+    let n = (end - start) / o.dt + 1e-9;
+    if n > MAX_ROWS {
+        bail!(
+            "{start:.1}–{end:.1} s at --dt {} s would be {n:.3e} rows (the limit is {MAX_ROWS:.0e}): a larger --dt, or a log whose time stamps are broken",
+            o.dt
+        );
+    }
+    let n = n.floor() as usize + 1;
     out.columns = crate::data::TAU_COLUMNS.to_vec();
     out.columns.insert(0, "t");
     if velocity.is_some() {

@@ -72,8 +72,11 @@ fn decode(f: &[u8]) -> Frame {
     }
 }
 
+/// A message's name, its numeric fields and its text field, if any.
+type Fields = (&'static str, Vec<(&'static str, f64)>, Option<String>);
+
 /// The fields rovnet reads of a message, by name (`docs/import.md`).
-fn fields(m: &MavMessage) -> Option<(&'static str, Vec<(&'static str, f64)>, Option<String>)> {
+fn fields(m: &MavMessage) -> Option<Fields> {
     use MavMessage as M;
     let f = |v: f32| v as f64;
     Some(match m {

@@ -1,0 +1,38 @@
+//! The log readers of `rovnet import` never panic and never hang on any
+//! bytes: each of the DataFlash, MAVLink telemetry and MCAP readers
+//! returns a recording or an error, and a recording's rows (on the
+//! default grid, every channel it has) are finite numbers under their
+//! header, or an error.
+#![no_main]
+use host_tools::commands::import::from_bytes;
+use host_tools::import::rows::{rows, Inputs, RowOptions, Span};
+use host_tools::import::{summary, LogFormat};
+use libfuzzer_sys::fuzz_target;
+use std::path::Path;
+
+fuzz_target!(|data: &[u8]| {
+    for format in [LogFormat::DataFlash, LogFormat::Tlog, LogFormat::Mcap] {
+        let Ok((rec, _)) = from_bytes(data, format, Path::new("fuzz.log")) else {
+            continue;
+        };
+        let _ = summary::summary("fuzz.log", &rec, None, 0.1);
+        for inputs in [Inputs::Thrust, Inputs::Commands] {
+            let o = RowOptions {
+                // A coarse grid: a fuzzed time stamp may span years.
+                dt: 1e4,
+                inputs,
+                layout: dynamics::HEAVY_THRUSTERS,
+                battery: None,
+                reverse: [1, -1, 1, -1, 1, -1, 1, -1],
+                velocity: None,
+                span: Span::All,
+            };
+            if let Ok(r) = rows(&rec, &o) {
+                for row in &r.rows {
+                    assert_eq!(row.len(), r.columns.len());
+                    assert!(row.iter().all(|v| v.is_finite()), "{:?} {row:?}", r.columns);
+                }
+            }
+        }
+    }
+});
