@@ -322,7 +322,14 @@ fn help_explains_every_flag() {
         "--dump",
     ] {
         let at = help
-            .find(&format!("  {flag}"))
+            .lines()
+            .scan(0, |pos, l| {
+                let at = *pos;
+                *pos += l.len() + 1;
+                Some((at, l))
+            })
+            .find(|(_, l)| l.trim_start().starts_with('-') && l.contains(&format!("{flag} ")))
+            .map(|(at, _)| at)
             .unwrap_or_else(|| panic!("{flag} missing from --help:\n{help}"));
         // Each flag is followed by a sentence of its own.
         let text: String = help[at..].lines().skip(1).take(2).collect();

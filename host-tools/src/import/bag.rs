@@ -61,12 +61,10 @@ fn messages(
                     }
                     Err(e) => {
                         // The stream cannot go past a bad record.
-                        p.truncated_bytes = p.truncated_bytes.max(1);
-                        p.corrupt += 1;
-                        eprintln!(
-                            "  warning: {}: MCAP stops being readable: {e}",
-                            path.display()
-                        );
+                        p.notes.push(format!(
+                            "the MCAP file stops being readable after {} messages ({e}): the rest is lost",
+                            out.len()
+                        ));
                         break;
                     }
                 }
