@@ -181,10 +181,12 @@ fn layout(rec: &Recording, c: &ImportConfig) -> Result<(ThrusterLayout, Vec<Stri
         None if c.inputs == Inputs::Commands => Frame::Vectored6Dof,
         None => bail!("the log does not record FRAME_CONFIG: give --frame vectored|vectored-6dof or --vehicle FILE"),
     };
-    notes.push(format!(
-        "thruster geometry: the standard BlueROV2 {} layout (docs/ardusub.md); --vehicle FILE gives your own",
-        frame.name()
-    ));
+    if c.inputs == Inputs::Thrust {
+        notes.push(format!(
+            "thruster geometry: the standard BlueROV2 {} layout (docs/ardusub.md); --vehicle FILE gives your own",
+            frame.name()
+        ));
+    }
     Ok((
         match frame {
             Frame::Vectored => dynamics::VECTORED_THRUSTERS,
