@@ -126,13 +126,14 @@ mod tests {
 
     #[test]
     fn fields_are_aligned_from_the_data_start() {
-        // Header{stamp 5 s 6 ns, frame "ab"}, then an f64 aligned to 8.
+        // Header{stamp 5 s 6 ns, frame "ab"} ends at byte 15 of the data:
+        // one byte of padding aligns the f64 to 16.
         let mut b = vec![0, 1, 0, 0];
         b.extend(5u32.to_le_bytes());
         b.extend(6u32.to_le_bytes());
         b.extend(3u32.to_le_bytes());
         b.extend(b"ab\0");
-        b.extend([0; 5]);
+        b.push(0);
         b.extend(2.5f64.to_le_bytes());
         let mut c = Cdr::new(&b).unwrap();
         let (t, f) = c.header().unwrap();
