@@ -352,3 +352,19 @@ fn help_explains_every_flag() {
         "{help}"
     );
 }
+
+/// What the import fuzz target found: an MCAP chunk whose declared size is
+/// smaller than its records (mcap 0.26 overflows on it under debug
+/// assertions). The import gives an answer, never a panic.
+#[test]
+fn a_malformed_mcap_chunk_is_not_a_crash() {
+    let d = tempfile::tempdir().unwrap();
+    let bag =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/bags/mcap_chunk_overflow.mcap");
+    let (o, err) = run(rovnet()
+        .arg("import")
+        .arg(&bag)
+        .args(["--frame", "vectored-6dof", "--span", "all", "--out"])
+        .arg(d.path().join("x.csv")));
+    assert!(o.status.success() || err.starts_with("error: "), "{err}");
+}

@@ -38,35 +38,16 @@ fn messages(
     let mut out = vec![];
     match format {
         LogFormat::Mcap => {
-            let opts = mcap::read::Options::IgnoreEndMagic.into();
-            let stream = mcap::MessageStream::new_with_options(bytes, opts)
-                .map_err(|e| format!("not a readable MCAP file: {e}"))?;
-            let mut ids = BTreeMap::new();
-            for m in stream {
-                match m {
-                    Ok(m) => {
-                        let ty = m
-                            .channel
-                            .schema
-                            .as_ref()
-                            .map(|s| s.name.clone())
-                            .unwrap_or_default();
-                        let key = (m.channel.topic.clone(), ty);
-                        let n = topics.len();
-                        let i = *ids.entry(key.clone()).or_insert(n);
-                        if i == n {
-                            topics.push(key);
-                        }
-                        out.push((i, m.log_time, m.data.into_owned()));
-                    }
-                    Err(e) => {
-                        // The stream cannot go past a bad record.
-                        p.notes.push(format!(
-                            "the MCAP file stops being readable after {} messages ({e}): the rest is lost",
-                            out.len()
-                        ));
-                        break;
-                    }
+            // mcap 0.26 can panic (an integer overflow under debug
+            // assertions) on a chunk whose declared size is smaller than its
+            // records (found by the import fuzz target): such a file is an
+            // error here, not a crash.
+            let read =
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| mcap_messages(bytes, p)));
+            match read {
+                Ok(r) => (topics, out) = r?,
+                Err(_) => {
+                    return Err("a malformed MCAP record (the MCAP reader gave up on it)".into())
                 }
             }
         }
@@ -118,6 +99,44 @@ fn messages(
             }
         }
         _ => return Err("not a ROS 2 bag".into()),
+    }
+    Ok((topics, out))
+}
+
+/// The topics and messages of an MCAP file, as far as it reads.
+fn mcap_messages(bytes: &[u8], p: &mut Problems) -> Result<Contents, String> {
+    let mut topics: Vec<(String, String)> = vec![];
+    let mut out = vec![];
+    let opts = mcap::read::Options::IgnoreEndMagic.into();
+    let stream = mcap::MessageStream::new_with_options(bytes, opts)
+        .map_err(|e| format!("not a readable MCAP file: {e}"))?;
+    let mut ids = BTreeMap::new();
+    for m in stream {
+        match m {
+            Ok(m) => {
+                let ty = m
+                    .channel
+                    .schema
+                    .as_ref()
+                    .map(|s| s.name.clone())
+                    .unwrap_or_default();
+                let key = (m.channel.topic.clone(), ty);
+                let n = topics.len();
+                let i = *ids.entry(key.clone()).or_insert(n);
+                if i == n {
+                    topics.push(key);
+                }
+                out.push((i, m.log_time, m.data.into_owned()));
+            }
+            Err(e) => {
+                // The stream cannot go past a bad record.
+                p.notes.push(format!(
+                    "the MCAP file stops being readable after {} messages ({e}): the rest is lost",
+                    out.len()
+                ));
+                break;
+            }
+        }
     }
     Ok((topics, out))
 }
