@@ -4,6 +4,15 @@
 
 use crate::*;
 
+/// Where a tick's τ comes from.
+#[derive(Clone, Copy)]
+enum Thrust<'a> {
+    /// The operator's sticks, shaped (and heading hold).
+    Sticks(&'a Sticks),
+    /// Commanded by someone else, in N, N, N·m.
+    Given([f32; 3]),
+}
+
 impl<'n> Controller<'n> {
     /// A controller with the model file `model` (e.g. `include_bytes!`) of
     /// either kind, loaded into `storage` (start it as
@@ -208,6 +217,25 @@ impl<'n, K: Kernels> Controller<'n, K> {
     /// assert!(out.estimate.nu.iter().all(|v| v.is_finite()));
     /// ```
     pub fn tick(&mut self, sticks: &Sticks, sensors: &Sensors) -> Output {
+        self.step(Thrust::Sticks(sticks), sensors)
+    }
+
+    /// One control period of the estimator alone, for a vehicle whose
+    /// thrust someone else commands (an autopilot: the MAVLink link maps
+    /// its thruster outputs to `tau`, τ_X τ_Z τ_N in N, N, N·m): sensor
+    /// validation, the model-aided estimate driven by `tau`, dead
+    /// reckoning and the health flags, as [`Controller::tick`] computes
+    /// them from the sticks' τ. A non-finite `tau` is rejected as zero
+    /// and flagged ([`flags::THRUST_REJECTED`]); [`Output::tau`] is the τ
+    /// the model was driven with.
+    pub fn estimate(&mut self, tau: [f32; 3], sensors: &Sensors) -> Output {
+        self.step(Thrust::Given(tau), sensors)
+    }
+
+    /// The tick, with τ from the sticks or given; inlined into each
+    /// caller, so that `tick` compiles as if `Given` did not exist.
+    #[inline(always)]
+    fn step(&mut self, thrust: Thrust<'_>, sensors: &Sensors) -> Output {
         let c = self.config;
         let mut fl = 0u16;
         // Sensor validation: reject, never propagate. One comparison per
@@ -263,7 +291,19 @@ impl<'n, K: Kernels> Controller<'n, K> {
         }
         let att = self.est.attitude;
         let rot = rotation(&att);
-        let tau = self.shape(sticks, &mut fl);
+        let tau = match thrust {
+            Thrust::Sticks(sticks) => self.shape(sticks, &mut fl),
+            Thrust::Given(t) => {
+                let t = if finite3(&t) {
+                    t
+                } else {
+                    fl |= flags::THRUST_REJECTED;
+                    [0.0; 3]
+                };
+                self.tau = t;
+                t
+            }
+        };
         // The model's water-relative prediction: `net_nu` open loop (the
         // network, or the state-space model driven by thrust alone), and
         // for the state-space kind `fused_nu`, the state corrected at every

@@ -109,6 +109,9 @@ pub mod flags {
     pub const TAU_LIMITED: u16 = 1 << 7;
     /// No AHRS reading within the timeout: attitude is held.
     pub const AHRS_STALE: u16 = 1 << 8;
+    /// A τ given to [`Controller::estimate`](super::Controller::estimate)
+    /// was non-finite (treated as 0).
+    pub const THRUST_REJECTED: u16 = 1 << 9;
 }
 
 /// What a tick returns.
@@ -435,6 +438,7 @@ pub const MODEL_OUTPUTS: [&str; 6] = ["u", "v", "w", "p", "q", "r"];
 
 mod controller;
 mod geometry;
+pub mod link;
 pub mod selftest;
 #[cfg(test)]
 mod tests;
