@@ -16,12 +16,22 @@ use std::{env, fs, path::PathBuf};
 
 fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").unwrap());
+    // The STM32F405 image has its own memory map and, by default, the
+    // state-space model of the BlueROV2 Heavy it flies beside ArduSub.
+    let stm32 = env::var_os("CARGO_FEATURE_STM32F405").is_some();
     let memory = env::var("MCU_MEMORY_X")
         .map(PathBuf::from)
-        .unwrap_or_else(|_| PathBuf::from("memory.x"));
+        .unwrap_or_else(|_| {
+            PathBuf::from(if stm32 {
+                "memory-stm32f405.x"
+            } else {
+                "memory.x"
+            })
+        });
     fs::copy(&memory, out.join("memory.x")).unwrap();
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=memory.x");
+    println!("cargo:rerun-if-changed=memory-stm32f405.x");
     println!("cargo:rerun-if-env-changed=MCU_MEMORY_X");
     let manifest = PathBuf::from(env::var_os("CARGO_MANIFEST_DIR").unwrap());
     let path = |var: &str, default: &str| {
@@ -34,7 +44,12 @@ fn main() {
         p
     };
     let net_path = path("MCU_MODEL", "../../firmware-sim/models/zak110.rvnt");
-    let ss_path = path("MCU_SS_MODEL", "../../firmware-sim/models/zak110_ss.rvnt");
+    let ss_default = if stm32 {
+        "../../firmware-sim/models/bluerov2_heavy_ss.rvnt"
+    } else {
+        "../../firmware-sim/models/zak110_ss.rvnt"
+    };
+    let ss_path = path("MCU_SS_MODEL", ss_default);
     let read = |p: &PathBuf| {
         fs::read(p).unwrap_or_else(|e| fail(&format!("cannot read {}: {e}", p.display())))
     };
@@ -100,7 +115,8 @@ fn main() {
         .unwrap_or(false)
     {
         println!("cargo:rustc-link-arg-bins=-Tlink.x");
-        if env::var_os("CARGO_FEATURE_DEFMT").is_some() {
+        if env::var_os("CARGO_FEATURE_DEFMT").is_some() || env::var_os("CARGO_FEATURE_HW").is_some()
+        {
             println!("cargo:rustc-link-arg-bins=-Tdefmt.x");
             // The image logs at info (defmt's default is errors only);
             // DEFMT_LOG overrides it.

@@ -120,8 +120,14 @@ impl Parser {
     /// again).
     pub fn push(&mut self, input: &[u8], drops: &mut Drops) -> usize {
         if self.start > 0 && self.end == BUF {
-            self.buf.copy_within(self.start..self.end, 0);
-            self.end -= self.start;
+            // A byte loop, not `copy_within`: that links `memmove` (1.5 KB
+            // of flash) for a copy that only follows a rejected candidate.
+            let n = self.end - self.start;
+            for i in 0..n {
+                let b = self.buf[self.start + i];
+                self.buf[i] = core::hint::black_box(b);
+            }
+            self.end = n;
             self.start = 0;
         }
         // Outside a frame, bytes up to a start marker are dropped as they

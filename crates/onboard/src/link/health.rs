@@ -49,12 +49,12 @@ pub mod stale {
     pub const IMU: u8 = 1 << 4;
 }
 
-/// A fixed-capacity text line.
-pub(crate) struct Line(pub heapless::String<50>);
+/// A fixed-capacity line of ASCII text.
+pub(crate) struct Line(pub heapless::Vec<u8, 50>);
 
 impl Line {
     fn push(&mut self, s: &str) {
-        for c in s.chars() {
+        for &c in s.as_bytes() {
             if self.0.push(c).is_err() {
                 return;
             }
@@ -75,7 +75,7 @@ impl Line {
             }
         }
         for &c in &d[k..] {
-            if self.0.push(c as char).is_err() {
+            if self.0.push(c).is_err() {
                 return;
             }
         }
@@ -86,7 +86,7 @@ impl Line {
 /// quiet sensors, e.g. `RN 95f crc2 junk40 old3 stale:dvl` (at most 50
 /// characters: what does not fit is cut).
 pub(crate) fn line(d: &Drops, stale_bits: u8) -> Line {
-    let mut l = Line(heapless::String::new());
+    let mut l = Line(heapless::Vec::new());
     l.push("RN ");
     l.num(d.frames);
     l.push("f");

@@ -50,6 +50,7 @@ mod messages;
 pub mod script;
 #[cfg(test)]
 mod tests;
+pub mod thrusters;
 
 pub use config::{Clock, Emit, LinkConfig};
 
@@ -422,7 +423,7 @@ impl<T: ThrustMap> Link<T> {
     /// `VISION_SPEED_ESTIMATE` (NED velocity, diagonal covariance from
     /// the time since the last DVL fix; `reset_counter` counts the fixes
     /// that end a dropout), and every [`LinkConfig::health_every`] ticks
-    /// the health line. `inputs` are the ones `o` was computed from.
+    /// the health line and a heartbeat. `inputs` are the ones `o` was computed from.
     pub fn emit<const N: usize>(
         &mut self,
         inputs: &Inputs,
@@ -466,10 +467,18 @@ impl<T: ThrustMap> Link<T> {
             } else {
                 6
             };
-            let p = messages::statustext(sev, l.0.as_bytes());
+            let p = messages::statustext(sev, &l.0);
             self.send(out, messages::STATUSTEXT, 83, &p);
+            self.heartbeat(out);
             self.drops = Drops::default();
         }
+    }
+
+    /// Appends a `HEARTBEAT` of an onboard controller (`MAV_TYPE` 18,
+    /// `MAV_AUTOPILOT_INVALID`, active) to `out`: sent at start and with
+    /// each health line, so that routers learn the link's address.
+    pub fn heartbeat<const N: usize>(&mut self, out: &mut heapless::Vec<u8, N>) {
+        self.send(out, messages::HEARTBEAT, 50, &[0, 0, 0, 0, 18, 8, 0, 4, 3]);
     }
 
     fn send<const N: usize>(

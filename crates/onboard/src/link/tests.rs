@@ -394,7 +394,7 @@ fn the_health_line_names_what_was_dropped() {
         ..Default::default()
     };
     let l = health::line(&d, stale::DVL | stale::SERVO);
-    assert_eq!(l.0.as_str(), "RN 95f crc2 junk40 old3 stale:servo,dvl");
+    assert_eq!(&l.0[..], b"RN 95f crc2 junk40 old3 stale:servo,dvl");
     let all = Drops {
         frames: u32::MAX,
         junk: u32::MAX,

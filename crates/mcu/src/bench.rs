@@ -1,0 +1,48 @@
+//! Marker functions around what `crates/mcu/tools/qemu-insn/count.sh`
+//! counts: the plugin counts the instructions from the first instruction
+//! of a `*_begin` to the first of its `*_end`. Each writes its own
+//! constant, so that LTO cannot fold two of them onto one address.
+#![allow(unsafe_code)]
+
+static mut MARK: u32 = 0;
+
+macro_rules! markers {
+    ($($(#[$doc:meta])* $name:ident = $v:literal;)*) => {$(
+        $(#[$doc])*
+        #[inline(never)]
+        #[no_mangle]
+        pub extern "C" fn $name() {
+            // SAFETY: a volatile write of a word to a static of this
+            // module; the images run on one core without interrupt
+            // handlers that touch it.
+            unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), $v) }
+        }
+    )*};
+}
+
+markers! {
+    /// Before one network step.
+    bench_net_begin = 0x1111_0001;
+    /// After it.
+    bench_net_end = 0x2222_0002;
+    /// Before one self-test tick with the network.
+    bench_tick_begin = 0x3333_0003;
+    /// After it.
+    bench_tick_end = 0x4444_0004;
+    /// Before one state-space step.
+    bench_ss_begin = 0x5555_0005;
+    /// After it.
+    bench_ss_end = 0x6666_0006;
+    /// Before one self-test tick with the state-space model.
+    bench_sstick_begin = 0x7777_0007;
+    /// After it.
+    bench_sstick_end = 0x8888_0008;
+    /// Before parsing one tick's burst of 10 frames.
+    bench_burst_begin = 0x9999_0009;
+    /// After it.
+    bench_burst_end = 0xAAAA_000A;
+    /// Before one link tick: its inputs, the estimate, its frames.
+    bench_link_begin = 0xBBBB_000B;
+    /// After it.
+    bench_link_end = 0xCCCC_000C;
+}
