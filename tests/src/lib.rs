@@ -5,6 +5,8 @@
 //! demo's data shared by the tests of one binary.
 #![warn(missing_docs)]
 
+pub mod link;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;

@@ -7,6 +7,9 @@
 //! and runs them with `--ignored`, where a missing tool is a failure, not
 //! a skip.
 
+#[path = "mcu_qemu/link.rs"]
+mod link;
+
 use onboard::{selftest, Config, Controller};
 use rovnet_tests::workspace;
 use std::path::PathBuf;
@@ -316,4 +319,32 @@ fn defmt_image_logs_the_models_and_health_lines_the_host_computes() {
         }
         assert_eq!(lines, 6);
     }
+}
+
+#[test]
+#[ignore = "needs qemu-system-arm, gcc and the thumbv7em-none-eabihf target; .ci/run runs it with --ignored"]
+fn the_link_on_the_mps2_uart_matches_the_host_bit_for_bit() {
+    require_tools();
+    let ws = workspace();
+    assert!(build_image(&ws, &[]).success());
+    link::link_matches_the_host(
+        &ws.join("target/thumbv7em-none-eabihf/mcu/mcu"),
+        "mps2-an386",
+        &ws.join("firmware-sim/models/zak110_ss.rvnt"),
+        "mps2-an386",
+    );
+}
+
+#[test]
+#[ignore = "needs qemu-system-arm, gcc and the thumbv7em-none-eabihf target; .ci/run runs it with --ignored"]
+fn the_link_on_the_stm32f405_usart_matches_the_host_bit_for_bit() {
+    require_tools();
+    let ws = workspace();
+    let elf = link::stm32_image(&ws);
+    link::link_matches_the_host(
+        &elf,
+        "netduinoplus2",
+        &ws.join("firmware-sim/models/bluerov2_heavy_ss.rvnt"),
+        "stm32f405",
+    );
 }

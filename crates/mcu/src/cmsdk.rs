@@ -6,7 +6,14 @@ const BASE: usize = 0x4000_4000;
 const DATA: usize = BASE;
 const STATE: usize = BASE + 0x04;
 const CTRL: usize = BASE + 0x08;
+const INTCLEAR: usize = BASE + 0x0C;
 const BAUDDIV: usize = BASE + 0x10;
+/// CTRL: transmit and receive enabled, the receive interrupt on.
+const ENABLE: u32 = 0b1011;
+/// INTSTATUS / INTCLEAR: the receive interrupt.
+const RX_INT: u32 = 1 << 1;
+/// UART0's receive interrupt on the NVIC (mps2-an386).
+const RX_IRQ: u16 = 0;
 /// STATE: the transmit buffer is full.
 const TX_FULL: u32 = 1 << 0;
 /// STATE: a received byte waits.
@@ -29,11 +36,18 @@ fn write(a: usize, v: u32) {
 pub struct Uart(());
 
 impl Uart {
-    /// Enables transmit and receive (the divider is the smallest the
-    /// device takes; QEMU does not time the line).
+    /// Enables transmit, receive and the receive interrupt (which only
+    /// wakes the core from `wfi`: interrupts stay masked, no handler
+    /// runs). The divider is the smallest the device takes; QEMU does
+    /// not time the line.
     pub fn new() -> Uart {
         write(BAUDDIV, 16);
-        write(CTRL, 0b11);
+        write(CTRL, ENABLE);
+        cortex_m::interrupt::disable();
+        // SAFETY: unmasking an interrupt in the NVIC with PRIMASK set (the
+        // line above): no handler runs, nothing the code relies on
+        // changes.
+        unsafe { cortex_m::peripheral::NVIC::unmask(Irq(RX_IRQ)) };
         Uart(())
     }
 }
@@ -46,12 +60,34 @@ impl Default for Uart {
 
 impl crate::serve::Port for Uart {
     fn read(&mut self) -> Option<u8> {
-        (read(STATE) & RX_FULL != 0).then(|| read(DATA) as u8)
+        if read(STATE) & RX_FULL == 0 {
+            return None;
+        }
+        let b = read(DATA) as u8;
+        write(INTCLEAR, RX_INT);
+        Some(b)
+    }
+    fn wait(&mut self) {
+        cortex_m::peripheral::NVIC::unpend(Irq(RX_IRQ));
+        if read(STATE) & RX_FULL == 0 {
+            cortex_m::asm::wfi();
+        }
     }
     fn write_all(&mut self, bytes: &[u8]) {
         for &b in bytes {
             while read(STATE) & TX_FULL != 0 {}
             write(DATA, b as u32);
         }
+    }
+}
+
+/// An interrupt number, for the NVIC.
+#[derive(Clone, Copy, Debug)]
+struct Irq(u16);
+
+// SAFETY: the number is that of an interrupt this machine has.
+unsafe impl cortex_m::interrupt::InterruptNumber for Irq {
+    fn number(self) -> u16 {
+        self.0
     }
 }

@@ -79,11 +79,13 @@ mod image {
         if mcu::semi::has_arg("link") {
             let mut ctl = Controller::<Exact>::with_kernels(Config::ZAK110, models::state_space());
             if !ctl.has_model() {
-                let _ = writeln!(out, "SS MODEL INVALID for the controller");
+                let _ = writeln!(
+                    out,
+                    "SS MODEL INVALID for the controller (needs tau_x,tau_z,tau_n -> u,v,w,p,q,r)"
+                );
                 exit(false);
             }
             let mut link = Link::new(LinkConfig::DEFAULT, mcu::thrust::heavy());
-            let _ = writeln!(out, "LINK on UART0");
             let ticks = mcu::semi::number("ticks");
             mcu::serve::serve(&mut mcu::cmsdk::Uart::new(), &mut ctl, &mut link, ticks);
             let _ = writeln!(out, "STACK {}", stack::used());

@@ -13,6 +13,11 @@ pub trait Port {
     fn read(&mut self) -> Option<u8>;
     /// Sends `bytes` (waiting while the transmitter is full).
     fn write_all(&mut self, bytes: &[u8]);
+    /// Sleeps until a byte may have arrived (`wfi` on the receive
+    /// interrupt: the core idles, and under QEMU the emulator's I/O
+    /// thread gets to deliver the next byte instead of contending with
+    /// a polling core).
+    fn wait(&mut self) {}
 }
 
 /// Room for one tick's frames (an estimate, a health line, a heartbeat).
@@ -68,11 +73,14 @@ pub fn serve<P: Port, T: ThrustMap>(
     port.write_all(&out);
     let mut n = 0u32;
     loop {
-        if let Some(b) = port.read() {
-            n += feed(port, ctl, link, b, &mut out);
-            if ticks.is_some_and(|t| n >= t) {
-                return;
+        match port.read() {
+            Some(b) => {
+                n += feed(port, ctl, link, b, &mut out);
+                if ticks.is_some_and(|t| n >= t) {
+                    return;
+                }
             }
+            None => port.wait(),
         }
     }
 }

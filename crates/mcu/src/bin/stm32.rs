@@ -39,6 +39,12 @@ mod image {
         fn read(&mut self) -> Option<u8> {
             self.0.read().ok()
         }
+        fn wait(&mut self) {
+            cortex_m::peripheral::NVIC::unpend(pac::Interrupt::USART1);
+            if !self.0.is_rx_not_empty() {
+                cortex_m::asm::wfi();
+            }
+        }
         fn write_all(&mut self, bytes: &[u8]) {
             for &b in bytes {
                 while self.0.write(b).is_err() {}
@@ -108,12 +114,19 @@ mod image {
         };
         let mut rcc = dp.RCC.freeze(rcc::Config::hsi());
         let gpioa = dp.GPIOA.split(&mut rcc);
-        let Ok(serial) = dp
+        let Ok(mut serial) = dp
             .USART1
             .serial((gpioa.pa9, gpioa.pa10), 115_200.bps(), &mut rcc)
         else {
             exit(false)
         };
+        // The receive interrupt only wakes the core from `wfi`: interrupts
+        // stay masked and no handler runs.
+        cortex_m::interrupt::disable();
+        serial.listen(stm32f4xx_hal::serial::Event::RxNotEmpty);
+        // SAFETY: unmasking USART1's interrupt in the NVIC with PRIMASK
+        // set: no handler runs, nothing the code relies on changes.
+        unsafe { cortex_m::peripheral::NVIC::unmask(pac::Interrupt::USART1) };
         #[cfg(not(feature = "hw"))]
         say("LINK on USART1\n");
         #[cfg(feature = "hw")]

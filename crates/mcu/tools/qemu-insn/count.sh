@@ -9,8 +9,9 @@
 # prints `insn_count #K: C insns` for every BEGIN..END pair the run goes
 # through (MACHINE: mps2-an386, the default, or netduinoplus2) and, with
 # HIST = a pair's number, that pair's instructions per function,
-# `insn_fn C NAME`, most first. Fails (exit 2) when the plugin cannot be
-# built, a symbol is missing, or QEMU fails.
+# `insn_fn C NAME`, most first. QEMU's own output (semihosting) goes to
+# $QEMU_STDOUT (default: none). Fails (exit 2) when the plugin cannot be
+# built, a symbol is missing, or QEMU runs no plugin.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 elf="$1" begin="$2" end="$3"; shift 3
@@ -37,7 +38,7 @@ cpu=(); [ "$machine" = mps2-an386 ] && cpu=(-cpu cortex-m4)
 status=0
 timeout "${QEMU_TIMEOUT:-120}" qemu-system-arm -machine "$machine" "${cpu[@]}" -display none -monitor none \
   -semihosting-config enable=on,target=native -d plugin -D "$log" \
-  -plugin "$so,begin=0x$b,end=0x$e,hist=$hist" "$@" -kernel "$elf" >/dev/null || status=$?
+  -plugin "$so,begin=0x$b,end=0x$e,hist=$hist" "$@" -kernel "$elf" >"${QEMU_STDOUT:-/dev/null}" || status=$?
 grep -q '^insn_count: ' "$log" || { echo "count.sh: QEMU ran no plugin (exit $status)" >&2; cat "$log" >&2; exit 2; }
 grep '^insn_count #' "$log" || true
 if [ "$hist" -ge 0 ]; then

@@ -16,8 +16,9 @@
 //! byte only, and the bytes after it are searched again, so that a real
 //! frame that starts inside a corrupt or truncated one is not lost. A
 //! frame of a message the link does not know (whose checksum it cannot
-//! check) is passed over whole when another frame starts right after it,
-//! and searched like a corrupt one otherwise.
+//! check) is passed over whole when it comes from a sender the parser has
+//! seen checked frames from and another frame starts right after it, and
+//! searched like a corrupt one otherwise.
 
 use super::messages::{self, Spec};
 use super::Drops;
@@ -86,7 +87,12 @@ pub struct Parser {
     buf: [u8; BUF],
     start: usize,
     end: usize,
+    /// Senders (system, component) of frames with a valid checksum.
+    senders: heapless::Vec<(u8, u8), SENDERS>,
 }
+
+/// Most senders the parser remembers.
+const SENDERS: usize = 8;
 
 impl Default for Parser {
     fn default() -> Self {
@@ -111,6 +117,7 @@ impl Parser {
             buf: [0; BUF],
             start: 0,
             end: 0,
+            senders: heapless::Vec::new(),
         }
     }
 
@@ -189,6 +196,11 @@ impl Parser {
                         continue;
                     }
                     self.start += len;
+                    let from = if v2 { (f[5], f[6]) } else { (f[3], f[4]) };
+                    if !self.senders.contains(&from) {
+                        // Full: the first ones stay.
+                        let _ = self.senders.push(from);
+                    }
                     // A length the message cannot have, under a valid
                     // checksum: a sender of another definition.
                     let short = plen < spec.min_len as usize;
@@ -254,8 +266,13 @@ impl Parser {
         let spec = messages::spec(msgid);
         if spec.is_none() {
             // An unknown message cannot be checked: it is taken for a
-            // frame, and passed over, when the next frame starts right
-            // after it (a start marker in noise seldom has one there).
+            // frame, and passed over, when it comes from a sender whose
+            // checked frames the parser has seen and the next frame starts
+            // right after it (a start marker in noise seldom has either).
+            let from = if v2 { (b[5], b[6]) } else { (b[3], b[4]) };
+            if !self.senders.contains(&from) {
+                return Candidate::Reject;
+            }
             return match b.get(len) {
                 None => Candidate::Partial,
                 Some(&n) if n == STX_V1 || n == STX_V2 => Candidate::Complete(len, None),

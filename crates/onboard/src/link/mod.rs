@@ -77,9 +77,11 @@ pub trait ThrustMap {
 
 /// Longest `ATTITUDE` gap caught up tick by tick.
 pub const MAX_CATCHUP: u32 = 10;
-/// An `ATTITUDE` this much older than the last (ms) is an autopilot
-/// reboot, not a sample out of order.
+/// `ATTITUDE`s this much older than the last (ms), [`REBOOT_AFTER`] in a
+/// row and in order, are an autopilot reboot, not samples out of order.
 const REBOOT_MS: i32 = 5000;
+/// How many.
+const REBOOT_AFTER: u8 = 3;
 
 /// One tick's inputs for [`Controller::estimate`](crate::Controller::estimate).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -123,6 +125,8 @@ pub struct Link<T: ThrustMap> {
     tau: [f32; 3],
     attitude: [f32; 3],
     t_att: Option<u32>,
+    /// The last of the far-back `ATTITUDE`s in a row, and how many.
+    reboot: Option<(u32, u8)>,
     t_imu: [Option<u64>; 2],
     t_press: Option<u32>,
     t_servo: Option<u32>,
@@ -156,6 +160,7 @@ impl<T: ThrustMap> Link<T> {
             tau: [0.0; 3],
             attitude: [0.0; 3],
             t_att: None,
+            reboot: None,
             t_imu: [None; 2],
             t_press: None,
             t_servo: None,
@@ -322,7 +327,19 @@ impl<T: ThrustMap> Link<T> {
     fn attitude_sample(&mut self, t: u32, a: Ahrs) {
         if let Some(last) = self.t_att {
             let d = t.wrapping_sub(last) as i32;
+            // Far back, and after the previous far-back one: a clock that
+            // started again, once [`REBOOT_AFTER`] such in a row say so
+            // (a single replayed frame does not).
             if d < -REBOOT_MS {
+                let n = match self.reboot {
+                    Some((p, n)) if (t.wrapping_sub(p) as i32) > 0 => n + 1,
+                    _ => 1,
+                };
+                self.reboot = Some((t, n));
+                if n < REBOOT_AFTER {
+                    self.drops.old = self.drops.old.saturating_add(1);
+                    return;
+                }
                 // The autopilot restarted: its clock starts again.
                 self.drops.clock_jumps = self.drops.clock_jumps.saturating_add(1);
                 self.t_imu = [None; 2];
@@ -334,6 +351,7 @@ impl<T: ThrustMap> Link<T> {
                 return;
             }
         }
+        self.reboot = None;
         self.t_att = Some(t);
         if self.cfg.clock == Clock::External {
             return self.apply_attitude(a);

@@ -264,10 +264,16 @@ fn attitude_out_of_order_gaps_and_reboots() {
     assert_eq!(ticks(&mut link, 61_600), 1);
     assert_eq!(ticks(&mut link, 61_700), 1);
     assert_eq!(link.health().drops.clock_jumps, 1);
-    // A reboot: the clock starts again.
+    // One frame from long ago (a replay): dropped.
     assert_eq!(ticks(&mut link, 500), 0);
-    assert_eq!(ticks(&mut link, 600), 1);
+    assert_eq!(link.health().drops.old, 3);
+    // A reboot: three in a row, in order, and the clock starts again.
+    assert_eq!(ticks(&mut link, 100), 0);
+    assert_eq!(ticks(&mut link, 200), 0);
+    assert_eq!(ticks(&mut link, 300), 0);
+    assert_eq!(ticks(&mut link, 400), 1);
     assert_eq!(link.health().drops.clock_jumps, 2);
+    assert_eq!(link.health().drops.old, 5);
 }
 
 /// The controller's output of a tick, with the DVL flags the link reads.
