@@ -19,6 +19,8 @@
 //!   with `ν_r = ν − ν_c` and `ν̇_c = [−ω × v_c^b + Rᵀ v̇_c^n; 0]`.
 //! * [`current`] — NED ocean current, constant or Gauss–Markov.
 //! * [`integrate`] — classic RK4 at a fixed step, τ saturated and counted.
+//! * [`thrusters`] — the T200 thrust table, ArduSub's `AP_Motors6DOF`
+//!   mixing, and a thruster layout: motor PWM ↔ body τ.
 //!
 //! Everything is `f64`; the crate never allocates and never panics on its
 //! inputs: bad parameters are a [`ParamError`], a singular or non-finite
@@ -43,13 +45,15 @@ pub mod kinematics;
 pub mod linalg;
 pub mod model;
 pub mod params;
+pub mod thrusters;
 
 pub use current::{current_ned, GaussMarkov, GaussMarkovParams};
 pub use integrate::{rk4_step, Plant, State, StepError, DEFAULT_DT};
 pub use kinematics::KinematicsError;
 pub use model::{coriolis_matrix, coriolis_times, Vehicle};
 pub use params::{
-    preset, Name, ParamError, Problem, VehicleParams, BLUEROV2_HEAVY, PRESET_NAMES, ZAK110,
+    preset, Name, ParamError, Problem, VehicleParams, BLUEROV2_HEAVY, HEAVY_THRUSTERS,
+    PRESET_NAMES, VECTORED_THRUSTERS, ZAK110,
 };
 
 #[cfg(test)]

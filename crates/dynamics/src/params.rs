@@ -4,6 +4,7 @@
 //! All hydrodynamic quantities are stored as **magnitudes ≥ 0**; the SNAME
 //! derivatives (X_u, X_u|u|, X_u̇, …) are their negatives.
 
+use crate::thrusters::{Frame, Motors, Thruster, ThrusterLayout};
 use serde::{Deserialize, Serialize};
 
 /// A short vehicle name stored inline (no allocation), at most
@@ -139,6 +140,10 @@ pub struct VehicleParams {
     pub hydrodynamics: Hydrodynamics,
     /// Thrust limits.
     pub actuation: Actuation,
+    /// Where the thrusters sit and how ArduSub mixes them (optional; what
+    /// `rovnet import` turns motor PWM into τ with).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thrusters: Option<ThrusterLayout>,
 }
 
 /// What is wrong with a parameter.
@@ -153,6 +158,30 @@ pub enum Problem {
     NotPositive,
     /// `M_RB + M_A` (or `M_RB` alone) is not symmetric positive definite.
     NotPositiveDefinite,
+    /// Outside the range the value is defined for.
+    OutOfRange {
+        /// Lowest allowed.
+        min: f64,
+        /// Highest allowed.
+        max: f64,
+    },
+    /// A thruster list of the wrong length for its frame (the value is the
+    /// length given).
+    MotorCount {
+        /// How many motors the frame mixes.
+        expected: u8,
+    },
+    /// A thruster direction that is not a unit vector (the value is its
+    /// length).
+    NotUnit,
+    /// A thruster pushes against the frame's factor table: its force or
+    /// moment on this factor's axis has the other sign, or none (the value
+    /// is the factor).
+    FrameMismatch {
+        /// Which factor, in ArduSub's order (see
+        /// [`crate::thrusters::FACTOR_NAMES`]).
+        factor: u8,
+    },
 }
 
 /// A parameter failed validation: which field (TOML path), which element,
@@ -182,6 +211,30 @@ impl core::fmt::Display for ParamError {
             Problem::NotPositive => write!(f, ": must be > 0 (got {})", self.value),
             Problem::NotPositiveDefinite => {
                 write!(f, ": the mass matrix is not symmetric positive definite")
+            }
+            Problem::OutOfRange { min, max } => {
+                write!(f, ": must be within {min}..{max} (got {})", self.value)
+            }
+            Problem::MotorCount { expected } => write!(
+                f,
+                ": the frame mixes {expected} motors (got {})",
+                self.value
+            ),
+            Problem::NotUnit => write!(
+                f,
+                ": direction must be a unit vector (its length is {})",
+                self.value
+            ),
+            Problem::FrameMismatch { factor } => {
+                let name = crate::thrusters::FACTOR_NAMES
+                    .get(factor as usize)
+                    .copied()
+                    .unwrap_or("?");
+                write!(
+                    f,
+                    ": its {name} factor in the frame is {:+} but its position and direction push {name} the other way or not at all",
+                    self.value
+                )
             }
         }
     }
@@ -252,6 +305,9 @@ impl VehicleParams {
             Some(Negative),
         )?;
         check_all("actuation.tau_max", &self.actuation.tau_max, Some(Negative))?;
+        if let Some(t) = &self.thrusters {
+            t.validate()?;
+        }
         Ok(())
     }
 
@@ -304,6 +360,7 @@ pub const ZAK110: VehicleParams = VehicleParams {
     actuation: Actuation {
         tau_max: [460.0, 0.0, 300.0, 0.0, 0.0, 120.0],
     },
+    thrusters: None,
 };
 
 /// BlueROV2 Heavy (von Benzon et al., JMSE 10(12):1898, 2022, Table A1),
@@ -332,6 +389,59 @@ pub const BLUEROV2_HEAVY: VehicleParams = VehicleParams {
     actuation: Actuation {
         tau_max: [86.0, 86.0, 122.0, 26.5, 14.6, 23.0],
     },
+    thrusters: Some(HEAVY_THRUSTERS),
+};
+
+const H: f64 = core::f64::consts::FRAC_1_SQRT_2;
+
+const fn thruster(position: [f64; 3], direction: [f64; 3]) -> Thruster {
+    Thruster {
+        position,
+        direction,
+    }
+}
+
+const fn motors(list: &[Thruster]) -> Motors {
+    match Motors::new(list) {
+        Some(m) => m,
+        None => panic!("too many thrusters"),
+    }
+}
+
+/// The BlueROV2 Heavy's eight T200s (`FRAME_CONFIG` 2, VECTORED_6DOF) in
+/// body axes (x forward, y starboard, z down) from the geometry of
+/// `clydemcqueen/bluerov2_gz`'s Gazebo model (`docs/ardusub.md`): M1–M4
+/// horizontal at 45° at the corners, M5–M8 vertical pushing down at a
+/// positive output; 16 V, a charged 4S battery.
+pub const HEAVY_THRUSTERS: ThrusterLayout = ThrusterLayout {
+    frame: Frame::Vectored6Dof,
+    voltage: 16.0,
+    motors: motors(&[
+        thruster([0.14, 0.092, 0.0], [-H, H, 0.0]),
+        thruster([0.14, -0.092, 0.0], [-H, -H, 0.0]),
+        thruster([-0.15, 0.092, 0.0], [H, H, 0.0]),
+        thruster([-0.15, -0.092, 0.0], [H, -H, 0.0]),
+        thruster([0.118, 0.215, -0.064], [0.0, 0.0, 1.0]),
+        thruster([0.118, -0.215, -0.064], [0.0, 0.0, 1.0]),
+        thruster([-0.118, 0.215, -0.064], [0.0, 0.0, 1.0]),
+        thruster([-0.118, -0.215, -0.064], [0.0, 0.0, 1.0]),
+    ]),
+};
+
+/// The standard BlueROV2's six T200s (`FRAME_CONFIG` 1, VECTORED), from
+/// the same model: M1–M4 as on the Heavy, M5 and M6 vertical on either
+/// side; 16 V.
+pub const VECTORED_THRUSTERS: ThrusterLayout = ThrusterLayout {
+    frame: Frame::Vectored,
+    voltage: 16.0,
+    motors: motors(&[
+        thruster([0.14, 0.092, 0.0], [-H, H, 0.0]),
+        thruster([0.14, -0.092, 0.0], [-H, -H, 0.0]),
+        thruster([-0.15, 0.092, 0.0], [H, H, 0.0]),
+        thruster([-0.15, -0.092, 0.0], [H, -H, 0.0]),
+        thruster([0.0, 0.109, -0.077], [0.0, 0.0, 1.0]),
+        thruster([0.0, -0.109, -0.077], [0.0, 0.0, 1.0]),
+    ]),
 };
 
 /// The presets by name: `"zak110"`, `"bluerov2-heavy"`.

@@ -14,8 +14,21 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, col)
 }
 
-/// Where `table.key` is assigned in a TOML text, as (line, column).
-fn locate(text: &str, dotted: &str) -> Option<(usize, usize)> {
+/// Where `table.key` is assigned in a TOML text, as (line, column); for an
+/// array of tables (`[[thrusters.motors]]`) with an index, the header of
+/// that entry.
+fn locate(text: &str, dotted: &str, index: Option<u8>) -> Option<(usize, usize)> {
+    let header = format!("[[{dotted}]]");
+    let mut entry = 0;
+    for (i, raw) in text.lines().enumerate() {
+        let line = raw.split('#').next().unwrap_or("").trim();
+        if line.replace(' ', "") == header {
+            if entry == index.unwrap_or(0) as usize {
+                return Some((i + 1, raw.find('[').unwrap_or(0) + 1));
+            }
+            entry += 1;
+        }
+    }
     let (table, key) = dotted.rsplit_once('.').unwrap_or(("", dotted));
     let mut current = String::new();
     for (i, raw) in text.lines().enumerate() {
@@ -49,7 +62,7 @@ pub fn parse(text: &str, origin: &str) -> Result<Vehicle> {
             None => err!("{origin}: {msg}"),
         }
     })?;
-    Vehicle::new(params).map_err(|e| match locate(text, e.field) {
+    Vehicle::new(params).map_err(|e| match locate(text, e.field, e.index) {
         Some((l, c)) => err!("{origin}:{l}:{c}: {e}"),
         None => err!("{origin}: {e}"),
     })
@@ -129,5 +142,44 @@ mod tests {
             .unwrap()
             + 1;
         assert!(e.starts_with(&format!("v.toml:{line}:")), "{e}");
+    }
+
+    #[test]
+    fn thruster_errors_name_the_motor_and_its_line() {
+        let good = include_str!("../../../vehicles/bluerov2-heavy.toml");
+        // M3 turned to push like M2: its yaw moment has the wrong sign.
+        let m3 = "position = [-0.15, 0.092, 0.0]\ndirection = [0.7071067811865476, 0.7071067811865476, 0.0]";
+        assert!(good.contains(m3));
+        let text = good.replace(
+            m3,
+            "position = [-0.15, 0.092, 0.0]\ndirection = [-0.7071067811865476, -0.7071067811865476, 0.0]",
+        );
+        let e = parse(&text, "b.toml").unwrap_err().to_string();
+        let line = good
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| l.starts_with("[[thrusters.motors]]"))
+            .nth(2)
+            .unwrap()
+            .0
+            + 1;
+        assert!(
+            e.starts_with(&format!(
+                "b.toml:{line}:1: thrusters.motors[2]: its yaw factor"
+            )),
+            "{e}"
+        );
+        let text = good.replace("frame = \"vectored-6dof\"", "frame = \"vectored\"");
+        let e = parse(&text, "b.toml").unwrap_err().to_string();
+        assert!(
+            e.contains("thrusters.motors: the frame mixes 6 motors (got 8)"),
+            "{e}"
+        );
+        let text = good.replace("frame = \"vectored-6dof\"", "frame = \"octo\"");
+        let e = parse(&text, "b.toml").unwrap_err().to_string();
+        assert!(e.contains("unknown variant `octo`"), "{e}");
+        // The TOML the preset writes reads back as the preset.
+        let v = parse(&to_toml(&dynamics::BLUEROV2_HEAVY), "w.toml").unwrap();
+        assert_eq!(*v.params(), dynamics::BLUEROV2_HEAVY);
     }
 }
