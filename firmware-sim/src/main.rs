@@ -1,4 +1,8 @@
-//! `rovnet-sim`: run the onboard controller against the simulated vehicle.
+//! `rovnet-sim`: run the onboard controller against the simulated vehicle,
+//! or its estimator beside an autopilot over MAVLink.
+
+mod mavlink;
+mod tlog;
 
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -12,17 +16,58 @@ use std::path::PathBuf;
 /// the network-aided estimator against "hold the last DVL velocity" and
 /// "assume zero velocity", and the time per tick.
 ///
-/// Example:
+/// With --mavlink and no scenario, the estimator runs beside an autopilot
+/// (ArduSub) instead: the sensors and thruster outputs come from the link,
+/// and the model-aided velocity goes back as VISION_SPEED_ESTIMATE (with a
+/// covariance that grows through a DVL dropout), with a STATUSTEXT health
+/// line every second. --replay feeds a .tlog through the same code.
+///
+/// Examples:
 ///
 ///   rovnet-sim firmware-sim/scenarios/lawnmower.toml --log run.csv
+///
+///   rovnet-sim --mavlink udpin:0.0.0.0:14551
+///
+///   rovnet-sim --replay dive.tlog --out estimate.tlog
 #[derive(Debug, Parser)]
 #[command(name = "rovnet-sim", version, verbatim_doc_comment)]
 struct Cli {
-    /// Scenario TOML (see firmware-sim/scenarios/).
-    scenario: PathBuf,
-    /// Model file (overrides the scenario's `model`).
+    /// Scenario TOML (see firmware-sim/scenarios/); not with --mavlink or
+    /// --replay.
+    #[arg(required_unless_present_any = ["mavlink", "replay"], conflicts_with_all = ["mavlink", "replay"])]
+    scenario: Option<PathBuf>,
+    /// Model file (overrides the scenario's `model`; with --mavlink or
+    /// --replay the default is the shipped BlueROV2 Heavy state-space
+    /// model, firmware-sim/models/bluerov2_heavy_ss.rvnt).
     #[arg(long)]
     model: Option<PathBuf>,
+    /// The MAVLink link, as MAVProxy names it: udpin:HOST:PORT (listen,
+    /// answer the last sender), udpout:HOST:PORT (send there), or a serial
+    /// port DEVICE:BAUD, e.g. /dev/ttyUSB0:57600.
+    #[arg(long, value_name = "ADDRESS")]
+    mavlink: Option<mavlink::Address>,
+    /// Feed the frames of this MAVLink telemetry log (.tlog) through the
+    /// estimator, as fast as it goes, instead of a live link.
+    #[arg(long, value_name = "FILE.tlog", conflicts_with = "mavlink")]
+    replay: Option<PathBuf>,
+    /// With --replay: write the estimator's frames (VISION_SPEED_ESTIMATE,
+    /// STATUSTEXT, HEARTBEAT) to this .tlog.
+    #[arg(long, requires = "replay")]
+    out: Option<PathBuf>,
+    /// The vehicle's thruster frame (ArduSub FRAME_CONFIG), for turning
+    /// SERVO_OUTPUT_RAW into forces.
+    #[arg(long, value_enum, default_value = "vectored-6dof")]
+    frame: mavlink::FrameKind,
+    /// The estimator's MAVLink system id (a companion shares the
+    /// autopilot's).
+    #[arg(long, default_value_t = 1)]
+    sysid: u8,
+    /// Its component id (197: MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY).
+    #[arg(long, default_value_t = 197)]
+    compid: u8,
+    /// Send the estimate only while the DVL is stale (default: every tick).
+    #[arg(long)]
+    dropout_only: bool,
     /// Write the per-tick log (truth, sensors, estimate, τ, flags) as CSV.
     #[arg(long)]
     log: Option<PathBuf>,
@@ -60,10 +105,43 @@ impl StickSource for Pad {
     }
 }
 
+/// The shipped model `--mavlink` and `--replay` fly by default.
+const HEAVY_MODEL: &[u8] = include_bytes!("../models/bluerov2_heavy_ss.rvnt");
+
+fn link_(cli: &Cli) -> Result<()> {
+    let model = match &cli.model {
+        Some(p) => {
+            std::fs::read(p).with_context(|| format!("cannot read model {}", p.display()))?
+        }
+        None => HEAVY_MODEL.to_vec(),
+    };
+    let o = mavlink::Options {
+        model,
+        frame: cli.frame,
+        config: mavlink::Options::config(cli.sysid, cli.compid, cli.dropout_only),
+    };
+    if let Some(path) = &cli.replay {
+        let r = mavlink::replay(&mavlink::read_tlog(path)?, &o)
+            .with_context(|| format!("{}", path.display()))?;
+        if let Some(out) = &cli.out {
+            rovnet_io::atomic::write_bytes(out, &r.tlog)?;
+            println!("wrote {} ({} bytes)", out.display(), r.tlog.len());
+        }
+        print!("{}", mavlink::summary(&r));
+        return Ok(());
+    }
+    let addr = cli.mavlink.as_ref().expect("--mavlink or --replay");
+    mavlink::serve(addr, &o)
+}
+
 fn main_() -> Result<()> {
     let cli = Cli::parse();
     rovnet_io::signals::install();
-    let mut sc = Scenario::load(&cli.scenario)?;
+    if cli.mavlink.is_some() || cli.replay.is_some() {
+        return link_(&cli);
+    }
+    let scenario = cli.scenario.as_ref().expect("clap requires a scenario");
+    let mut sc = Scenario::load(scenario)?;
     if let Some(s) = cli.seed {
         sc.seed = s;
     }

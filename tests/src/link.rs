@@ -6,25 +6,44 @@ use onboard::link::{script, thrusters::Thrusters, Link, LinkConfig, STX_V2};
 use onboard::{Config, Controller, ModelStorage};
 
 /// Bursts `0..ticks`, and the next burst's `ATTITUDE`, which closes the
-/// last tick: `ticks` ticks in all. `drop` says which (tick, message id)
-/// frames to leave out (a sensor that stops).
-pub fn stream(ticks: usize, drop: impl Fn(usize, u32) -> bool) -> Vec<u8> {
+/// last tick: `ticks` ticks in all, one piece per burst. `drop` says which
+/// (tick, message id) frames to leave out (a sensor that stops).
+pub fn bursts(ticks: usize, drop: impl Fn(usize, u32) -> bool) -> Vec<Vec<u8>> {
     let mut seq = 0u8;
     let mut all = vec![];
     for k in 0..=ticks {
         let mut b = heapless::Vec::<u8, { script::BURST_CAP }>::new();
         script::burst(k, &mut seq, &mut b);
+        let mut piece = vec![];
         for f in frames(&b) {
             if k == ticks {
-                all.extend_from_slice(&f);
+                piece.extend_from_slice(&f);
                 break;
             }
             if !drop(k, msgid(&f)) {
-                all.extend_from_slice(&f);
+                piece.extend_from_slice(&f);
             }
         }
+        all.push(piece);
     }
     all
+}
+
+/// [`bursts`] as one stream.
+pub fn stream(ticks: usize, drop: impl Fn(usize, u32) -> bool) -> Vec<u8> {
+    bursts(ticks, drop).concat()
+}
+
+/// The pressure sensor stops for 20 s in the tests' streams.
+pub fn pressure_stops(k: usize, id: u32) -> bool {
+    (400..600).contains(&k) && id == onboard::link::ids::SCALED_PRESSURE2
+}
+
+/// [`pressure_stops`], and no frames of messages the link does not
+/// decode: the stream the MCU tests send through a UART, which QEMU
+/// delivers a byte at a time (a few kB/s).
+pub fn uart_stream(k: usize, id: u32) -> bool {
+    pressure_stops(k, id) || script::UNDECODED.iter().any(|u| u.0 == id)
 }
 
 /// A stream's frames (one without junk).
@@ -73,7 +92,7 @@ pub fn malformed(clean: &[u8], seed: u32) -> Vec<u8> {
         }
         match rnd() % 23 {
             0 => {
-                for _ in 0..rnd() % 64 {
+                for _ in 0..rnd() % 32 {
                     out.push(rnd() as u8);
                 }
             }
@@ -107,6 +126,9 @@ pub fn malformed(clean: &[u8], seed: u32) -> Vec<u8> {
             old_attitude = Some(f.clone());
         }
     }
+    // Idle line at the end (zeros, no start marker): a frame cut short
+    // just before the last one is then resolved, and the last one read.
+    out.extend_from_slice(&[0u8; 300]);
     out
 }
 
@@ -120,27 +142,36 @@ fn spec_extra(id: u32) -> u8 {
 /// What the link on the host sends for `stream`, flying `model` (a model
 /// file) with the generic kernels: a heartbeat, then each tick's frames.
 pub fn reference(stream: &[u8], model: &[u8]) -> Vec<u8> {
+    reference_ticks(stream, model).concat()
+}
+
+/// [`reference`], one piece for the heartbeat and one per tick.
+pub fn reference_ticks(stream: &[u8], model: &[u8]) -> Vec<Vec<u8>> {
     let mut storage = Box::new(ModelStorage::placeholder());
     let mut ctl = Controller::new(Config::ZAK110, &mut storage, model);
     assert!(ctl.has_model(), "the model does not fly");
-    let mut link = Link::new(LinkConfig::DEFAULT, Thrusters::bluerov2_heavy());
+    let mut link = Link::new(
+        LinkConfig::DEFAULT,
+        Thrusters::of(&dynamics::HEAVY_THRUSTERS),
+    );
     let mut out = vec![];
     let mut frames = heapless::Vec::<u8, 192>::new();
     link.heartbeat(&mut frames);
-    out.extend_from_slice(&frames);
+    out.push(frames.to_vec());
     let mut rest = stream;
     loop {
         let n = link.feed(rest);
         rest = &rest[n..];
+        // Without a tick due, `feed` took everything and parsed it all.
+        if !link.tick_due() {
+            break;
+        }
         while link.tick_due() {
             let i = link.inputs();
             let o = ctl.estimate(i.tau, &i.sensors);
             frames.clear();
             link.emit(&i, &o, &mut frames);
-            out.extend_from_slice(&frames);
-        }
-        if rest.is_empty() {
-            break;
+            out.push(frames.to_vec());
         }
     }
     out

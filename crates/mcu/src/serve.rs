@@ -44,9 +44,13 @@ fn feed<P: Port, T: ThrustMap>(
 ) -> u32 {
     let mut ticks = 0;
     let mut rest: &[u8] = &[byte];
-    while !rest.is_empty() {
+    loop {
         let n = link.feed(rest);
         rest = &rest[n..];
+        // Without a tick due, `feed` took the byte and parsed all it could.
+        if !link.tick_due() {
+            return ticks;
+        }
         while link.tick_due() {
             out.clear();
             bench::bench_link_begin();
@@ -56,7 +60,6 @@ fn feed<P: Port, T: ThrustMap>(
             ticks += 1;
         }
     }
-    ticks
 }
 
 /// Serves the link on `port`: a heartbeat, then the received bytes

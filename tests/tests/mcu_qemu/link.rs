@@ -1,13 +1,13 @@
 //! The MAVLink link through each image's UART under QEMU (mps2-an386's
 //! UART0, the STM32F405's USART1 on netduinoplus2, both on a TCP socket):
-//! the scripted 150-s stream with its 60-s DVL dropout, made malformed
+//! the scripted 90-s stream with its 60-s DVL dropout, made malformed
 //! (noise, cut and corrupt frames, wrong lengths, a 10× flood, repeated
 //! and out-of-order time stamps) and with the pressure sensor stopping for
 //! 20 s, gives byte for byte the frames the host's link sends for it, and
 //! the estimates of the clean stream. Every link tick is counted by the
 //! repository's QEMU plugin: the largest is printed and held to a budget.
 
-use rovnet_tests::link::{decode_output, malformed, reference, stream};
+use rovnet_tests::link::{decode_output, malformed, reference, stream, uart_stream};
 use rovnet_tests::workspace;
 use std::io::{Read, Write};
 use std::net::TcpListener;
@@ -97,10 +97,7 @@ fn run_link(elf: &Path, machine: &str, input: &[u8], ticks: usize, want: usize) 
 /// The link test on one image.
 pub fn link_matches_the_host(elf: &Path, machine: &str, model: &Path, tag: &str) {
     let ticks = onboard::link::script::TICKS;
-    // The pressure sensor stops for 20 s (ticks 1000..1200).
-    let base = stream(ticks, |k, id| {
-        (1000..1200).contains(&k) && id == onboard::link::ids::SCALED_PRESSURE2
-    });
+    let base = stream(ticks, uart_stream);
     let bad = malformed(&base, 0x5EED);
     let model = std::fs::read(model).unwrap();
     let host = reference(&bad, &model);

@@ -179,9 +179,11 @@ impl<T: ThrustMap> Link<T> {
         }
     }
 
-    /// Parses `input` and returns how many bytes it took: all of them,
-    /// unless a tick fell due ([`Link::tick_due`]) first; run the due
-    /// ticks, then feed the rest.
+    /// Parses `input` and returns how many bytes it took. Without a tick
+    /// due afterwards it took all of them and parsed every whole frame;
+    /// with one ([`Link::tick_due`]), run the due ticks, then feed the
+    /// rest (even none: frames may wait in the buffer), until no tick is
+    /// due.
     pub fn feed(&mut self, input: &[u8]) -> usize {
         let mut used = 0;
         loop {

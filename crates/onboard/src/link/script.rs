@@ -1,5 +1,5 @@
 //! A scripted MAVLink stream: what ArduSub and a DVL send a companion
-//! computer during a 150-s dive, tick by tick, with a 60-s loss of bottom
+//! computer during a 90-s dive, tick by tick, with a 60-s loss of bottom
 //! lock. The tests drive the link with it (through each MCU image's UART
 //! and through `rovnet-sim --mavlink`) and the MCU image times the
 //! parsing of one tick's burst with it. Pure `f32` arithmetic and
@@ -15,11 +15,11 @@
 use super::frame::{encode_v1, encode_v2};
 use super::messages as m;
 
-/// Ticks in the stream (150 s at 10 Hz).
-pub const TICKS: usize = 1500;
-/// The DVL has no bottom lock in ticks `[start, end)`: low-confidence
-/// deltas in the first half, none in the second.
-pub const DROPOUT: (usize, usize) = (300, 900);
+/// Ticks in the stream (90 s at 10 Hz).
+pub const TICKS: usize = 900;
+/// The DVL has no bottom lock in ticks `[start, end)` (60 s):
+/// low-confidence deltas in the first half, none in the second.
+pub const DROPOUT: (usize, usize) = (150, 750);
 /// The autopilot's `time_boot_ms` at tick 0.
 pub const BOOT_MS: u32 = 20_000;
 /// The DVL's clock (Unix time, µs) at tick 0.

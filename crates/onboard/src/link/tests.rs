@@ -461,3 +461,62 @@ fn random_bytes_never_panic() {
         }
     }
 }
+
+#[test]
+fn the_thruster_tables_give_dynamics_wrench() {
+    use dynamics::thrusters::{Command, Mixer, T200};
+    let layout = dynamics::HEAVY_THRUSTERS;
+    let map = thrusters::Thrusters::of(&layout);
+    let mixer = Mixer::new(layout.frame);
+    let t200 = T200::at(layout.voltage);
+    for c in [
+        Command {
+            forward: 0.6,
+            ..Default::default()
+        },
+        Command {
+            yaw: -0.4,
+            ..Default::default()
+        },
+        Command {
+            throttle: 0.5,
+            forward: -0.2,
+            lateral: 0.3,
+            ..Default::default()
+        },
+    ] {
+        let out = mixer.outputs(&c);
+        let mut pwm = [0u16; 16];
+        for i in 0..8 {
+            pwm[i] = dynamics::thrusters::output_pwm(out[i]);
+        }
+        let p64: Vec<f64> = pwm[..8].iter().map(|p| *p as f64).collect();
+        let want = layout.wrench_from_pwm(&p64, &mixer.reverse, &t200);
+        let got = map.wrench(&pwm).unwrap();
+        for k in 0..6 {
+            assert!(
+                (got[k] as f64 - want[k]).abs() < 0.02 + 1e-3 * want[k].abs(),
+                "{c:?} axis {k}: {} vs {}",
+                got[k],
+                want[k]
+            );
+        }
+    }
+    // Pure surge: X only.
+    let out = mixer.outputs(&Command {
+        forward: 1.0,
+        ..Default::default()
+    });
+    let mut pwm = [0u16; 16];
+    for i in 0..8 {
+        pwm[i] = dynamics::thrusters::output_pwm(out[i]);
+    }
+    let w = map.wrench(&pwm).unwrap();
+    assert!(
+        w[0] > 100.0 && w[1].abs() < 1e-3 && w[5].abs() < 1e-3,
+        "{w:?}"
+    );
+    // An output not sent: no wrench.
+    pwm[3] = 0;
+    assert!(map.wrench(&pwm).is_none());
+}
