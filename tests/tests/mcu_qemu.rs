@@ -326,9 +326,14 @@ fn defmt_image_logs_the_models_and_health_lines_the_host_computes() {
 fn the_link_on_the_mps2_uart_matches_the_host_bit_for_bit() {
     require_tools();
     let ws = workspace();
-    assert!(build_image(&ws, &[]).success());
+    let target = ws.join("target/mcu-link");
+    let st = image_build(&ws, &[("CARGO_TARGET_DIR", target.as_os_str())])
+        .args(["--features", "link"])
+        .status()
+        .unwrap();
+    assert!(st.success(), "building the link image failed");
     link::link_matches_the_host(
-        &ws.join("target/thumbv7em-none-eabihf/mcu/mcu"),
+        &target.join("thumbv7em-none-eabihf/mcu/mcu"),
         "mps2-an386",
         &ws.join("firmware-sim/models/zak110_ss.rvnt"),
         "mps2-an386",

@@ -1,24 +1,25 @@
 //! The Cortex-M4F image for QEMU's mps2-an386. It boots, validates the
-//! two models whose weights the build script put into flash as `static`s
-//! (the paper's network and the state-space model; only their filter and
-//! model states are in RAM), and then, as the semihosting command line
-//! says:
+//! models whose weights the build script put into flash as `static`s
+//! (only their filter and model states are in RAM), and then:
 //!
-//! * no word: runs `onboard::Controller::tick()` with each model over the
-//!   self-test input sequence (`onboard::selftest`, with a DVL dropout and
-//!   injected bad readings), prints every tick's outputs as exact `f32`
-//!   bit patterns over semihosting (`T` lines for the network, `S` lines
-//!   for the state-space model) and the stack high-water mark, and exits
-//!   through semihosting (status 0 on success, 1 on a model error);
-//! * `link`: serves the MAVLink link on UART0 with the state-space model
-//!   (`mcu::serve`), each tick between the `bench_link_*` markers,
-//!   forever or, with `ticks=N`, for N ticks, then prints the stack
+//! * the self-test image (default): runs `onboard::Controller::tick()`
+//!   with each model, the paper's network and the state-space model,
+//!   over the self-test input sequence (`onboard::selftest`, with a DVL
+//!   dropout and injected bad readings), prints every tick's outputs as
+//!   exact `f32` bit patterns over semihosting (`T` lines for the network,
+//!   `S` lines for the state-space model) and the stack high-water mark,
+//!   and exits through semihosting (status 0 on success, 1 on a model
+//!   error);
+//! * the link image (`--features link`): serves the MAVLink link on UART0
+//!   with the state-space model (`mcu::serve`), each tick between the
+//!   `bench_link_*` markers, forever or, with `ticks=N` on the
+//!   semihosting command line, for N ticks, then prints the stack
 //!   high-water mark and exits.
 //!
 //! Marker functions (`mcu::bench`) around one network step, one
 //! state-space step, one self-test tick with each, and every link tick
-//! let `crates/mcu/tools/qemu-insn/count.sh` count
-//! the instructions in between.
+//! let `crates/mcu/tools/qemu-insn/count.sh` count the instructions in
+//! between.
 //!
 //! On the host this crate compiles to an empty program, so that
 //! `cargo clippy --workspace` works; the image is built with
@@ -32,6 +33,9 @@ fn main() {
     );
 }
 
+#[cfg(all(feature = "link", feature = "defmt"))]
+compile_error!("the link image logs as text over semihosting: build it without `defmt`");
+
 #[cfg(target_os = "none")]
 mod image {
     #[cfg(not(feature = "defmt"))]
@@ -41,12 +45,17 @@ mod image {
     use cortex_m_semihosting::debug;
     #[cfg(not(feature = "defmt"))]
     use cortex_m_semihosting::hio;
-    #[cfg(not(feature = "defmt"))]
+    #[cfg(feature = "link")]
     use onboard::link::{Link, LinkConfig};
-    use onboard::{selftest, Config, Controller, ModelRef, WeightsRef};
+    use onboard::{Config, Controller};
+    #[cfg(not(feature = "link"))]
+    use onboard::{selftest, ModelRef, WeightsRef};
 
+    #[cfg(not(feature = "link"))]
     use mcu::bench::*;
-    use mcu::models::{self, Exact, NET, SS};
+    #[cfg(not(feature = "link"))]
+    use mcu::models::NET;
+    use mcu::models::{self, Exact, SS};
     use mcu::stack;
 
     fn exit(ok: bool) -> ! {
@@ -59,7 +68,36 @@ mod image {
         loop {}
     }
 
-    #[cfg(not(feature = "defmt"))]
+    /// The link image (`--features link`): the state-space model behind
+    /// the MAVLink link on UART0.
+    #[cfg(feature = "link")]
+    #[entry]
+    fn main() -> ! {
+        stack::paint();
+        let Ok(mut out) = hio::hstdout() else {
+            exit(false)
+        };
+        if let Err(e) = SS.validate() {
+            let _ = writeln!(out, "SS MODEL INVALID: {e}");
+            exit(false);
+        }
+        let mut ctl = Controller::<Exact>::with_kernels(Config::ZAK110, models::state_space());
+        if !ctl.has_model() {
+            let _ = writeln!(
+                out,
+                "SS MODEL INVALID for the controller (needs tau_x,tau_z,tau_n -> u,v,w,p,q,r)"
+            );
+            exit(false);
+        }
+        let mut link = Link::new(LinkConfig::DEFAULT, mcu::thrust::heavy());
+        let ticks = mcu::semi::number("ticks");
+        mcu::serve::serve(&mut mcu::cmsdk::Uart::new(), &mut ctl, &mut link, ticks);
+        let _ = writeln!(out, "STACK {}", stack::used());
+        let _ = writeln!(out, "DONE");
+        exit(true)
+    }
+
+    #[cfg(not(any(feature = "defmt", feature = "link")))]
     #[entry]
     fn main() -> ! {
         stack::paint();
@@ -75,22 +113,6 @@ mod image {
         if let Err(e) = SS.validate() {
             let _ = writeln!(out, "SS MODEL INVALID: {e}");
             exit(false);
-        }
-        if mcu::semi::has_arg("link") {
-            let mut ctl = Controller::<Exact>::with_kernels(Config::ZAK110, models::state_space());
-            if !ctl.has_model() {
-                let _ = writeln!(
-                    out,
-                    "SS MODEL INVALID for the controller (needs tau_x,tau_z,tau_n -> u,v,w,p,q,r)"
-                );
-                exit(false);
-            }
-            let mut link = Link::new(LinkConfig::DEFAULT, mcu::thrust::heavy());
-            let ticks = mcu::semi::number("ticks");
-            mcu::serve::serve(&mut mcu::cmsdk::Uart::new(), &mut ctl, &mut link, ticks);
-            let _ = writeln!(out, "STACK {}", stack::used());
-            let _ = writeln!(out, "DONE");
-            exit(true)
         }
         {
             let mut ctl = Controller::<Exact>::with_kernels(
@@ -180,7 +202,7 @@ mod image {
 
     /// The self-test sequence through `ctl`, one `tag` line per tick; tick
     /// 10 between the markers.
-    #[cfg(not(feature = "defmt"))]
+    #[cfg(not(any(feature = "defmt", feature = "link")))]
     fn run(
         ctl: &mut Controller<Exact>,
         out: &mut hio::HostStream,

@@ -232,9 +232,10 @@ impl<'n, K: Kernels> Controller<'n, K> {
         self.step(Thrust::Given(tau), sensors)
     }
 
-    /// The tick, with τ from the sticks or given: one copy in flash for
-    /// both (an image that flies both ways keeps one).
-    #[inline(never)]
+    /// The tick, with τ from the sticks or given; inlined into each
+    /// caller, so that `tick` compiles as if `Given` did not exist (an
+    /// image calls one of the two).
+    #[inline(always)]
     fn step(&mut self, thrust: Thrust<'_>, sensors: &Sensors) -> Output {
         let c = self.config;
         let mut fl = 0u16;
