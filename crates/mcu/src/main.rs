@@ -47,11 +47,11 @@ mod image {
     use cortex_m_semihosting::hio;
     #[cfg(feature = "link")]
     use onboard::link::{Link, LinkConfig};
-    use onboard::{Config, Controller};
     #[cfg(not(feature = "link"))]
     use onboard::{selftest, ModelRef, WeightsRef};
+    use onboard::{Config, Controller};
 
-    #[cfg(not(feature = "link"))]
+    #[cfg(not(any(feature = "link", feature = "defmt")))]
     use mcu::bench::*;
     #[cfg(not(feature = "link"))]
     use mcu::models::NET;
