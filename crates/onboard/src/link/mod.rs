@@ -30,8 +30,9 @@
 //! raw frames and decoding one message (`read_any_raw_message` and
 //! `ATTITUDE_DATA::deser`) still links 9,668 B, for a reader that blocks
 //! on its byte source, and the crate needs Rust 1.88 where the workspace
-//! promises 1.85. The link's frame parser, nine message definitions and
-//! encoder are a few hundred lines; the MCU report prints what they add.
+//! promises 1.85 (the probe and its command: `docs/link.md`). The link's
+//! frame parser, nine message definitions and encoder are a few hundred
+//! lines; `.ci/mcu-report` prints the images' sizes with them.
 //!
 //! # Ticks
 //! With [`Clock::Stream`] (the default) a tick closes when an `ATTITUDE`
