@@ -166,7 +166,7 @@ pub struct Config {
 }
 
 impl Config {
-    /// zak110 (`SPEC.md` §3.1) at 10 Hz.
+    /// zak110, the paper's vehicle (`vehicles/zak110.toml`), at 10 Hz.
     pub const ZAK110: Config = Config {
         dt: 0.1,
         tau_max: [460.0, 300.0, 120.0],

@@ -520,3 +520,31 @@ fn the_thruster_tables_give_dynamics_wrench() {
     pwm[3] = 0;
     assert!(map.wrench(&pwm).is_none());
 }
+
+#[test]
+fn estimate_with_the_ticks_thrust_computes_what_the_tick_computes() {
+    let model = include_bytes!("../../../../firmware-sim/models/zak110_ss.rvnt");
+    let mut sa = crate::ModelStorage::placeholder();
+    let mut sb = crate::ModelStorage::placeholder();
+    let mut a = crate::Controller::new(crate::Config::ZAK110, &mut sa, model);
+    let mut b = crate::Controller::new(crate::Config::ZAK110, &mut sb, model);
+    assert!(a.has_model() && b.has_model());
+    for k in 0..crate::selftest::TICKS {
+        let (sticks, sensors) = crate::selftest::inputs(k);
+        let oa = a.tick(&sticks, &sensors);
+        let ob = b.estimate(oa.tau, &sensors);
+        assert_eq!(
+            crate::selftest::record(&oa)[..11],
+            crate::selftest::record(&ob)[..11],
+            "tick {k}"
+        );
+        // The tick's own flags about the sticks and the thrust limit aside.
+        let f = flags::TAU_LIMITED | flags::STICK_REJECTED;
+        assert_eq!(oa.flags & !f, ob.flags & !f, "tick {k}");
+    }
+    // A thrust that is not finite is rejected as zero, and flagged.
+    let o = b.estimate([f32::NAN, 1.0, 0.0], &Sensors::default());
+    assert!(o.flags & flags::THRUST_REJECTED != 0);
+    assert_eq!(o.tau, [0.0; 3]);
+    assert!(o.estimate.nu.iter().all(|v| v.is_finite()));
+}
