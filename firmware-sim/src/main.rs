@@ -1,7 +1,9 @@
 //! `rovnet-sim`: run the onboard controller against the simulated vehicle.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Parser;
+use rovnet_io::outputs::Outputs;
+use rovnet_io::{out, outln};
 use rovnet_scenario::scenario::Scenario;
 use rovnet_scenario::sim::{format_summary, run, write_log, RunOptions, Scripted, StickSource};
 use std::path::PathBuf;
@@ -23,7 +25,8 @@ struct Cli {
     /// Model file (overrides the scenario's `model`).
     #[arg(long)]
     model: Option<PathBuf>,
-    /// Write the per-tick log (truth, sensors, estimate, τ, flags) as CSV.
+    /// Write the per-tick log (truth, sensors, estimate, τ, flags) as CSV
+    /// (`-`: standard output, and the summary to stderr).
     #[arg(long)]
     log: Option<PathBuf>,
     /// Pace the loop to the wall clock (default: as fast as possible).
@@ -34,7 +37,7 @@ struct Cli {
     #[arg(long)]
     joystick: bool,
     /// Override the scenario's seed.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = whole)]
     seed: Option<u64>,
     /// Run without model aiding when the model file does not load or does
     /// not fit the controller (default: that is an error, exit 1).
@@ -60,9 +63,33 @@ impl StickSource for Pad {
     }
 }
 
+/// `--seed`'s value: a whole number, with a message that says so.
+fn whole(s: &str) -> std::result::Result<u64, String> {
+    s.trim()
+        .parse()
+        .map_err(|_| format!("must be a whole number ≥ 0 (got {s})"))
+}
+
+/// The controller's tick against a model's sample time, as `rovnet
+/// evaluate` compares data and model: within 1e-4 of each other.
+fn rate_mismatch(sample_time: f32) -> Option<String> {
+    let dt = rovnet_scenario::sim::DT;
+    let st = sample_time as f64;
+    ((st - dt).abs() > 1e-4 * dt).then(|| {
+        format!(
+            "the model's sample time is {sample_time} s, the controller ticks every {dt} s: it would predict at the wrong rate (train it on data sampled at {dt} s)"
+        )
+    })
+}
+
 fn main_() -> Result<()> {
     let cli = Cli::parse();
     rovnet_io::signals::install();
+    // Every input and output before the run: the log replaces none of
+    // them, and is written only when the run has finished.
+    let mut outs = Outputs::new();
+    outs.inputs("the scenario", [&cli.scenario]);
+    outs.inputs("--model", &cli.model);
     let mut sc = Scenario::load(&cli.scenario)?;
     if let Some(s) = cli.seed {
         sc.seed = s;
@@ -71,15 +98,19 @@ fn main_() -> Result<()> {
         .model
         .clone()
         .or_else(|| sc.model.as_ref().map(|m| sc.base.join(m)));
-    let model = match &model_path {
-        Some(p) => {
-            std::fs::read(p).with_context(|| format!("cannot read model {}", p.display()))?
-        }
+    outs.inputs("the scenario's model", &model_path);
+    outs.inputs("the scenario's vehicle", sc.vehicle_file());
+    let log = cli.log.as_ref().map(|l| outs.csv("--log", l)).transpose()?;
+    let mut model = match &model_path {
+        Some(p) => rovnet_io::read::read_limited(p, dynnet::model::MAX_FILE_BYTES as u64, "model")?,
         None => vec![],
     };
     if let Some(p) = &model_path {
         let check = match dynnet::McuModel::load(&model) {
             Err(e) => Err(e.to_string()),
+            Ok(m) if rate_mismatch(m.meta().sample_time).is_some() => {
+                Err(rate_mismatch(m.meta().sample_time).unwrap_or_default())
+            }
             Ok(m)
                 if !(m.meta().inputs_are(&onboard::MODEL_INPUTS)
                     && m.meta().outputs_are(&onboard::MODEL_OUTPUTS)) =>
@@ -108,6 +139,8 @@ fn main_() -> Result<()> {
                 "warning: {}: {e}; the controller runs without model aiding (flag MODEL_INVALID)",
                 p.display()
             );
+            // Never a model at the wrong rate.
+            model.clear();
         }
     }
     let mut scripted = Scripted(&sc);
@@ -129,16 +162,41 @@ fn main_() -> Result<()> {
         faults: vec![],
     };
     let (rows, summary) = run(&sc, &model, sticks, &opts)?;
-    if let Some(log) = &cli.log {
-        write_log(log, &rows)?;
-        println!("log: {} ({} rows)", log.display(), rows.len());
+    let summary = format_summary(&sc.name, &summary);
+    match log {
+        Some(l) => {
+            write_log(outs.path(l), &rows)?;
+            let to_stdout = !outs.is_file(l);
+            let shown = outs.given(l).to_path_buf();
+            outs.commit()?;
+            let line = format!("log: {} ({} rows)", shown.display(), rows.len());
+            if to_stdout {
+                // Standard output holds the log: the rest goes to stderr.
+                eprintln!("{line}");
+                eprint!("{summary}");
+            } else {
+                outln!("{line}");
+                out!("{summary}");
+            }
+        }
+        None => out!("{summary}"),
     }
-    print!("{}", format_summary(&sc.name, &summary));
     Ok(())
 }
 
 fn main() {
+    // A print to a closed pipe ends the process quietly, not in a panic.
+    rovnet_io::pipe::install();
     if let Err(e) = main_() {
+        let broken = |c: &(dyn std::error::Error + 'static)| {
+            c.downcast_ref::<rovnet_io::atomic::WriteError>()
+                .is_some_and(|w| w.is_broken_pipe())
+                || c.downcast_ref::<std::io::Error>()
+                    .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+        };
+        if e.chain().any(broken) {
+            rovnet_io::pipe::broken();
+        }
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }

@@ -18,6 +18,9 @@ pub enum Error {
     /// An output could not be written (nothing half-written is left).
     #[error(transparent)]
     Write(#[from] rovnet_io::atomic::WriteError),
+    /// An input could not be read, or is larger than any file of its kind.
+    #[error(transparent)]
+    Read(#[from] rovnet_io::read::ReadError),
     /// Reading or listing a file.
     #[error(transparent)]
     Io(#[from] std::io::Error),
@@ -80,6 +83,17 @@ impl Error {
             cur = e.source();
         }
         s
+    }
+
+    /// Whether this error is an output that was a pipe whose reader has
+    /// gone (`rovnet simulate --out - | head`): a quiet end, not an error.
+    pub fn is_broken_pipe(&self) -> bool {
+        match self {
+            Error::Write(w) => w.is_broken_pipe(),
+            Error::Io(e) => e.kind() == std::io::ErrorKind::BrokenPipe,
+            Error::Context { source, .. } => source.is_broken_pipe(),
+            _ => false,
+        }
     }
 
     /// The Ctrl-C stop inside this error's chain, if it is one.

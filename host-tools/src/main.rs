@@ -3,7 +3,7 @@
 //! This file only parses the arguments, hands their plain config to the
 //! library and maps errors to exit codes.
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 /// rovnet — system identification of underwater vehicles with dynamic
 /// neural networks, small enough to fly on the vehicle's controller.
@@ -29,7 +29,12 @@ enum Command {
 }
 
 fn main() {
-    let cli = Cli::parse();
+    // A print to a closed pipe ends the process quietly, not in a panic.
+    rovnet_io::pipe::install();
+    // Every numeric flag takes a negative number (`--dt -1`), which the
+    // command then refuses with a message of its own.
+    let cli = host_tools::cli::negative_numbers(Cli::command()).get_matches();
+    let cli = Cli::from_arg_matches(&cli).unwrap_or_else(|e| e.exit());
     // Ctrl-C / SIGTERM: long jobs stop cleanly; otherwise no temporary
     // file is left behind.
     rovnet_io::signals::install();
@@ -47,7 +52,10 @@ fn main() {
     if let Err(e) = result {
         if let Some(i) = e.interrupted() {
             eprintln!("{i}");
-            std::process::exit(130);
+            std::process::exit(rovnet_io::signals::EXIT_INTERRUPTED);
+        }
+        if e.is_broken_pipe() {
+            rovnet_io::pipe::broken();
         }
         // One line, no backtrace: the message says what and where, with
         // the context it was found in.

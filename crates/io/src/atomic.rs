@@ -1,4 +1,5 @@
-//! Atomic output files that never replace a device, FIFO or symlink.
+//! Atomic output files that never replace a device, FIFO, symlink or
+//! open descriptor.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -10,6 +11,9 @@ pub enum WriteError {
     /// The output path is a directory.
     #[error("cannot write {0}: it is a directory")]
     IsDirectory(PathBuf),
+    /// An output directory's path is a file.
+    #[error("cannot write into {0}: it is not a directory")]
+    NotADirectory(PathBuf),
     /// Symbolic links nest too deep (or loop).
     #[error("cannot write {0}: too many levels of symbolic links")]
     LinkLoop(PathBuf),
@@ -31,6 +35,39 @@ pub enum WriteError {
         /// The system's reason.
         source: std::io::Error,
     },
+    /// An output is one of the command's inputs (the same file, by device
+    /// and inode, whatever the names).
+    #[error("{output_flag} {} is the same file as {input_flag} {}: an output never replaces an input (choose another {output_flag})", .output.display(), .input.display())]
+    SameAsInput {
+        /// The output's flag, e.g. `--out`.
+        output_flag: String,
+        /// The output as given.
+        output: PathBuf,
+        /// The input's flag, e.g. `--data`.
+        input_flag: String,
+        /// The input as given.
+        input: PathBuf,
+    },
+    /// Two outputs of one command are the same file.
+    #[error("{first_flag} {} and {second_flag} {} are the same file: each output needs its own", .first.display(), .second.display())]
+    SameOutput {
+        /// The first output's flag.
+        first_flag: String,
+        /// The first output as given.
+        first: PathBuf,
+        /// The second output's flag.
+        second_flag: String,
+        /// The second output as given.
+        second: PathBuf,
+    },
+}
+
+impl WriteError {
+    /// Whether the output was a pipe whose reader has gone (a quiet end, as
+    /// `head` expects, not an error to report).
+    pub fn is_broken_pipe(&self) -> bool {
+        matches!(self, WriteError::Io { source, .. } if source.kind() == std::io::ErrorKind::BrokenPipe)
+    }
 }
 
 /// Where the bytes for an output path go.
@@ -41,12 +78,38 @@ pub enum Target {
     Atomic(PathBuf),
     /// A device, FIFO or socket: written through, in place.
     Through(PathBuf),
+    /// One of this process's open file descriptors, named through
+    /// `/proc/self/fd` (`/dev/stdout`, `/dev/stderr`, `/dev/fd/N`, `-` for a
+    /// CSV): written through that descriptor, at its offset and with its
+    /// flags (appending after `>>`), never replaced, whatever file is
+    /// behind it.
+    Fd(i32),
+}
+
+/// The descriptor `p` names when it is an entry of this process's
+/// `/proc/self/fd` (under any of its names: `/dev/fd/N`, `/proc/PID/fd/N`).
+fn own_fd(p: &Path) -> Option<i32> {
+    let n: i32 = p.file_name()?.to_str()?.parse().ok()?;
+    let parent = p.parent()?;
+    let fd_dirs = [
+        PathBuf::from("/proc/self/fd"),
+        PathBuf::from("/dev/fd"),
+        PathBuf::from(format!("/proc/{}/fd", std::process::id())),
+    ];
+    if fd_dirs.iter().any(|d| d == parent) {
+        return Some(n);
+    }
+    let real = std::fs::canonicalize(parent).ok()?;
+    fd_dirs.contains(&real).then_some(n)
 }
 
 /// Follows symlinks from `path` and says how to write there.
 pub fn target(path: &Path) -> Result<Target, WriteError> {
     let mut p = path.to_path_buf();
     for _ in 0..40 {
+        if let Some(fd) = own_fd(&p) {
+            return Ok(Target::Fd(fd));
+        }
         let meta = match std::fs::symlink_metadata(&p) {
             Ok(m) => m,
             Err(_) => return Ok(Target::Atomic(p)),
@@ -76,20 +139,43 @@ pub fn target(path: &Path) -> Result<Target, WriteError> {
     Err(WriteError::LinkLoop(path.to_path_buf()))
 }
 
+/// Opens a device, FIFO or own descriptor for writing through (never
+/// truncating: a descriptor keeps its offset and flags).
+pub(crate) fn open_through(t: &Target) -> std::io::Result<Box<dyn Write>> {
+    Ok(match t {
+        Target::Fd(1) => Box::new(std::io::stdout()),
+        Target::Fd(2) => Box::new(std::io::stderr()),
+        Target::Fd(n) => Box::new(
+            std::fs::OpenOptions::new()
+                .append(true)
+                .open(format!("/proc/self/fd/{n}"))?,
+        ),
+        Target::Through(p) | Target::Atomic(p) => {
+            Box::new(std::fs::OpenOptions::new().write(true).open(p)?)
+        }
+    })
+}
+
 /// Temporary files of writes in progress, removed by the signal handler.
 static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
-/// Removes the temporary files of unfinished writes (the signal handler
-/// calls this before exiting).
+/// Removes the temporary files and staging directories of unfinished
+/// writes (the signal handler calls this before exiting).
 pub fn remove_temporaries() {
     if let Ok(mut live) = LIVE.lock() {
         for p in live.drain(..) {
-            let _ = std::fs::remove_file(p);
+            if std::fs::symlink_metadata(&p).is_ok_and(|m| m.is_dir()) {
+                let _ = std::fs::remove_dir_all(p);
+            } else {
+                let _ = std::fs::remove_file(p);
+            }
         }
     }
 }
 
-fn track(p: &Path, on: bool) {
+/// Records (`on`) or forgets a temporary file or staging directory that a
+/// stop must remove.
+pub(crate) fn track(p: &Path, on: bool) {
     if let Ok(mut live) = LIVE.lock() {
         if on {
             live.push(p.to_path_buf());
@@ -104,7 +190,7 @@ fn track(p: &Path, on: bool) {
 /// FIFO that opens for writing... without writing to it.
 pub fn check_writable(path: &Path) -> Result<(), WriteError> {
     match target(path)? {
-        Target::Through(_) => Ok(()),
+        Target::Through(_) | Target::Fd(_) => Ok(()),
         Target::Atomic(p) => {
             let dir = dir_of(&p);
             tempfile::Builder::new()
@@ -122,7 +208,7 @@ pub fn check_writable(path: &Path) -> Result<(), WriteError> {
 
 /// The system's reason without tempfile's "at path …" of a temporary
 /// file the user never named.
-fn plain(e: std::io::Error) -> std::io::Error {
+pub(crate) fn plain(e: std::io::Error) -> std::io::Error {
     if e.get_ref().is_none() {
         return e;
     }
@@ -134,7 +220,7 @@ fn plain(e: std::io::Error) -> std::io::Error {
     }
 }
 
-fn dir_of(p: &Path) -> PathBuf {
+pub(crate) fn dir_of(p: &Path) -> PathBuf {
     match p.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
@@ -153,11 +239,8 @@ where
         source: plain(e),
     };
     match target(path)? {
-        Target::Through(p) => {
-            let f = std::fs::OpenOptions::new()
-                .write(true)
-                .open(&p)
-                .map_err(io)?;
+        t @ (Target::Through(_) | Target::Fd(_)) => {
+            let f = open_through(&t).map_err(io)?;
             let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
             fill(&mut w).map_err(io)?;
             w.flush().map_err(io)

@@ -20,6 +20,9 @@ pub enum Error {
     /// The log could not be written (nothing half-written is left).
     #[error(transparent)]
     Write(#[from] rovnet_io::atomic::WriteError),
+    /// A file too large for what it is to be, or unreadable.
+    #[error(transparent)]
+    Limited(#[from] rovnet_io::read::ReadError),
 }
 
 /// A scenario's result.

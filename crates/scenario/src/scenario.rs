@@ -184,10 +184,8 @@ fn default_depth() -> f64 {
 impl Scenario {
     /// Reads and checks a scenario file.
     pub fn load(path: &Path) -> Result<Scenario> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Read {
-            what: format!("cannot read scenario {}", path.display()),
-            source,
-        })?;
+        let text =
+            rovnet_io::read::read_text_limited(path, rovnet_io::read::MAX_CONFIG_BYTES, "scenario")?;
         Scenario::parse(&text, path)
     }
 
@@ -293,16 +291,31 @@ impl Scenario {
         Ok(())
     }
 
+    /// The vehicle's file, when the scenario names one rather than a
+    /// preset.
+    pub fn vehicle_file(&self) -> Option<PathBuf> {
+        dynamics::preset(&self.vehicle)
+            .is_none()
+            .then(|| self.base.join(&self.vehicle))
+    }
+
     /// The vehicle.
     pub fn vehicle(&self) -> Result<dynamics::Vehicle> {
         let params = match dynamics::preset(&self.vehicle) {
             Some(p) => p,
             None => {
                 let p = self.base.join(&self.vehicle);
-                let text = std::fs::read_to_string(&p).map_err(|source| Error::Read {
-                    what: format!("vehicle {}: not a preset and not readable", p.display()),
-                    source,
-                })?;
+                if !p.exists() {
+                    return Err(Error::Read {
+                        what: format!("vehicle {}: not a preset and not readable", p.display()),
+                        source: std::io::ErrorKind::NotFound.into(),
+                    });
+                }
+                let text = rovnet_io::read::read_text_limited(
+                    &p,
+                    rovnet_io::read::MAX_CONFIG_BYTES,
+                    "vehicle file",
+                )?;
                 toml::from_str(&text).map_err(|e| err!("{}: {}", p.display(), e.message()))?
             }
         };

@@ -78,7 +78,7 @@ pub struct EvalArgs {
     pub horizons: Option<Vec<f64>>,
     /// Seconds of preceding inputs the paper's network runs on (from rest)
     /// before each horizon window, to initialise its filter states.
-    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 60.0)]
     pub burn_in: f64,
     /// Write the paper's figures (PNG and SVG) into this directory.
     #[arg(long)]

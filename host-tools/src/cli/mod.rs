@@ -12,6 +12,32 @@ pub mod train;
 use crate::data::sequences::Resample;
 use crate::error::{bail, Result};
 
+/// `cmd` with every option that takes a value (and every subcommand's)
+/// taking a value that starts with `-` followed by a digit as a number:
+/// `--dt -1` reaches the command's own check ("--dt must be > 0 s (got
+/// -1)") instead of clap's "unexpected argument '-1'".
+pub fn negative_numbers(cmd: clap::Command) -> clap::Command {
+    cmd.mut_args(|a| {
+        if a.get_action().takes_values() {
+            a.allow_negative_numbers(true)
+        } else {
+            a
+        }
+    })
+    .mut_subcommands(negative_numbers)
+}
+
+/// The value of a whole-number flag (a count, a seed): the message says
+/// what is wrong with a negative or fractional number, where clap would
+/// say "invalid digit found in string".
+pub fn whole<T: TryFrom<u64>>(s: &str) -> std::result::Result<T, String> {
+    let t = s.trim();
+    match t.parse::<u64>() {
+        Ok(v) => T::try_from(v).map_err(|_| format!("{t} is too large")),
+        Err(_) => Err(format!("must be a whole number ≥ 0 (got {t})")),
+    }
+}
+
 /// The sampling `--dt`, `--resample` and `--max-gap` ask for: rows `dt`
 /// apart, resampling to `resample` (gaps over `max_gap`, default 5·DT,
 /// split the log), or `None`, the files' own regular time column.
@@ -46,6 +72,15 @@ pub fn sampling(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_whole_number_flag_says_what_is_wrong_with_its_value() {
+        assert_eq!(whole::<usize>("12"), Ok(12));
+        assert_eq!(whole::<u8>("300"), Err("300 is too large".into()));
+        let e = whole::<usize>("-1").unwrap_err();
+        assert!(e.contains("whole number ≥ 0") && e.contains("-1"), "{e}");
+        assert!(whole::<u64>("2.5").is_err());
+    }
 
     #[test]
     fn sampling_flags_become_one_resample_or_an_error_naming_the_flag() {

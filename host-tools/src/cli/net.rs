@@ -13,12 +13,12 @@ pub struct NetArgs {
     /// model: one or two tanh layers, e.g. 32 or 32,32, default 32).
     #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u8).range(1..=64))]
     pub hidden: Vec<u8>,
-    /// Filter order of the hidden neurons.
-    #[arg(long, default_value_t = 2)]
-    pub order: u8,
-    /// Filter order of the output neurons.
-    #[arg(long, default_value_t = 2)]
-    pub output_order: u8,
+    /// Filter order of the hidden neurons [default: 2].
+    #[arg(long, value_parser = crate::cli::whole::<u8>)]
+    pub order: Option<u8>,
+    /// Filter order of the output neurons [default: 2].
+    #[arg(long, value_parser = crate::cli::whole::<u8>)]
+    pub output_order: Option<u8>,
     /// Hidden activation. Default for the network: fast-tanh, the rational
     /// tanh the demo trains and the firmware flies (one division, no `exp`;
     /// within 2e-4 of tanh). Default for the state-space model: tanh
@@ -31,16 +31,17 @@ pub struct NetArgs {
     /// Neurons without bias.
     #[arg(long)]
     pub no_bias: bool,
-    /// Samples at the start of each sequence excluded from the cost.
-    #[arg(long, default_value_t = 0)]
-    pub burn_in: usize,
+    /// Samples at the start of each sequence excluded from the cost
+    /// [default: 0].
+    #[arg(long, value_parser = crate::cli::whole::<usize>)]
+    pub burn_in: Option<usize>,
     /// BFGS iteration cap (default 300; the state-space model: per window
     /// stage, default 800).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::whole::<usize>)]
     pub iters: Option<usize>,
     /// Wall-clock limit, s, shared by the restarts (and the state-space
     /// model's window stages); default none: --iters and --patience decide.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long)]
     pub time_limit: Option<f64>,
     /// Scale V(0) by sᵀr/rᵀr after the first step (the textbook start)
     /// instead of the paper's V(0) = I. On the zak110 demo data the paper's
@@ -48,26 +49,27 @@ pub struct NetArgs {
     #[arg(long)]
     pub scaled_start: bool,
     /// Seed of the initialisation.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = crate::cli::whole::<u64>)]
     pub seed: u64,
     /// Stop after this many iterations without a better validation cost
     /// (default 40; the state-space model: 100, in its last stage).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::whole::<usize>)]
     pub patience: Option<usize>,
     /// Use L-BFGS with this many correction pairs instead of dense BFGS
     /// (for large networks: O(m·P) instead of O(P²) per iteration).
     /// Default: dense BFGS up to 2,000 trainable parameters, L-BFGS with 20
     /// pairs above (the dense matrix of 5,448 parameters alone is 237 MB).
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", value_parser = crate::cli::whole::<usize>)]
     pub lbfgs: Option<usize>,
-    /// Seeded random restarts (seed, seed+1, …); the best on validation is kept.
-    #[arg(long, default_value_t = 1)]
+    /// Seeded random restarts (seed, seed+1, …; at most 1,000, within
+    /// --time-limit); the best on validation is kept.
+    #[arg(long, default_value_t = 1, value_parser = crate::cli::whole::<usize>)]
     pub restarts: usize,
     /// Checkpoint file (written atomically every --checkpoint-every iterations).
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
     /// Iterations between checkpoints.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = crate::cli::whole::<usize>)]
     pub checkpoint_every: usize,
     /// Continue from --checkpoint (same data and options required).
     #[arg(long, requires = "checkpoint")]
@@ -116,11 +118,11 @@ impl NetArgs {
             } else {
                 self.hidden.clone()
             },
-            order: self.order,
-            output_order: self.output_order,
+            order: self.order.unwrap_or(d.order),
+            output_order: self.output_order.unwrap_or(d.output_order),
             activation: self.activation.map_or(d.activation, Act::activation),
             bias: !self.no_bias,
-            burn_in: self.burn_in,
+            burn_in: self.burn_in.unwrap_or(d.burn_in),
             iters: self.iters.unwrap_or(d.iters),
             time_limit: self.time_limit.unwrap_or(f64::INFINITY),
             scaled_start: self.scaled_start,
@@ -155,8 +157,11 @@ mod tests {
     }
 
     fn recipe(args: &[&str], family: ModelFamily) -> Result<Recipe> {
-        let c = Cli::try_parse_from(std::iter::once("train").chain(args.iter().copied())).unwrap();
-        c.net.recipe(family)
+        use clap::{CommandFactory, FromArgMatches};
+        let m = crate::cli::negative_numbers(Cli::command())
+            .try_get_matches_from(std::iter::once("train").chain(args.iter().copied()))
+            .unwrap();
+        Cli::from_arg_matches(&m).unwrap().net.recipe(family)
     }
 
     #[test]

@@ -36,16 +36,16 @@ pub struct SimulateArgs {
     #[arg(long, value_enum, default_value = "operator")]
     pub excitation: Excitation,
     /// Length of a generated run, s.
-    #[arg(long, default_value_t = 600.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 600.0)]
     pub duration: f64,
     /// Seed for the excitation, the current and the noise.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = crate::cli::whole::<u64>)]
     pub seed: u64,
     /// RK4 step, s. Each input interval is cut into ceil(Δt/dt) equal steps.
-    #[arg(long, default_value_t = dynamics::DEFAULT_DT, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = dynamics::DEFAULT_DT)]
     pub dt: f64,
     /// Output interval of a generated run (the control rate), s.
-    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.1)]
     pub log_dt: f64,
     /// Constant current SPEED,DIRECTION_DEG: m/s, and the compass direction
     /// the water flows towards (0 = north, 90 = east).
@@ -68,7 +68,7 @@ pub struct SimulateArgs {
     pub current_gm: Option<String>,
     /// Sensor noise on the logged states (not on the dynamics): 0 = none,
     /// 1 = typical DVL/gyro/USBL/AHRS levels, 2 = twice that, ...
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.0)]
     pub noise: f64,
     /// Initial state x,y,z,phi,theta,psi,u,v,w,p,q,r (SI, rad); default rest
     /// at the origin.
@@ -87,7 +87,7 @@ pub struct SimulateArgs {
     /// through ±π).
     #[arg(long)]
     pub roll_over: bool,
-    /// Output CSV (written atomically).
+    /// Output CSV (written atomically; `-`: standard output).
     #[arg(long, short)]
     pub out: PathBuf,
 }

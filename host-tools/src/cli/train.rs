@@ -64,35 +64,32 @@ pub struct TrainArgs {
     /// How the state-space model carries the attitude (when the data has
     /// phi and theta): `gravity`, the gravity direction in body axes
     /// g_x g_y g_z (continuous through φ = ±π, no tan θ singularity), or
-    /// `euler`, raw roll and pitch (vehicles that stay near level).
-    #[arg(long, value_enum, default_value = "gravity")]
-    pub attitude: Attitude,
-    /// State-space training windows in seconds, growing (0 = whole sequence).
-    #[arg(long, value_delimiter = ',', default_value = "6,30,0")]
-    pub windows: Vec<f64>,
+    /// `euler`, raw roll and pitch (vehicles that stay near level)
+    /// [default: gravity].
+    #[arg(long, value_enum)]
+    pub attitude: Option<Attitude>,
+    /// State-space training windows in seconds, growing (0 = whole
+    /// sequence) [default: 6,30,0].
+    #[arg(long, value_delimiter = ',')]
+    pub windows: Option<Vec<f64>>,
     /// Latent states of the state-space model: N states no column
     /// measures (thruster spin-up, a tether, a sensor's lag; all but the
     /// outputs of input-output data), after the measured ones, started at
     /// each window by a linear encoder from --past samples of the measured
-    /// states and inputs, and trained with the model (0: none).
-    #[arg(long = "states", value_name = "N", default_value_t = 0)]
-    pub latent: usize,
-    /// Past samples the latent states' encoder reads.
-    #[arg(long, value_name = "K", default_value_t = 10)]
-    pub past: usize,
+    /// states and inputs, and trained with the model (0: none) [default: 0].
+    #[arg(long = "states", value_name = "N", value_parser = crate::cli::whole::<usize>)]
+    pub latent: Option<usize>,
+    /// Past samples the latent states' encoder reads [default: 10].
+    #[arg(long, value_name = "K", value_parser = crate::cli::whole::<usize>)]
+    pub past: Option<usize>,
     /// With --states: how strongly the model with latent states is pulled
     /// towards the model without them, which it starts from (a penalty
     /// W·c₀·‖θ − θ₀‖²/‖θ₀‖² on its weights, c₀ the start's cost): the
     /// latent states then change the dynamics only where the data pay for
     /// it, and a manoeuvre unlike the training data's is flown much as the
-    /// model without them flies it. 0: no pull.
-    #[arg(
-        long,
-        value_name = "W",
-        default_value_t = 1.0,
-        allow_negative_numbers = true
-    )]
-    pub anchor: f64,
+    /// model without them flies it. 0: no pull [default: 1].
+    #[arg(long, value_name = "W")]
+    pub anchor: Option<f64>,
     /// Also check whether the data suffice: train the same recipe again on
     /// the first 25 % and 50 % of each training file, score every model
     /// (and ARX) in free run on --val, and report the FIT against the
@@ -114,9 +111,9 @@ impl TrainArgs {
     pub fn config(&self) -> Result<TrainConfig> {
         self.check_family()?;
         let mut recipe = self.net.recipe(self.model)?;
-        recipe.latent = self.latent;
-        recipe.past = self.past;
-        recipe.anchor = self.anchor;
+        recipe.latent = self.latent.unwrap_or(recipe.latent);
+        recipe.past = self.past.unwrap_or(recipe.past);
+        recipe.anchor = self.anchor.unwrap_or(recipe.anchor);
         recipe.check()?;
         let (inputs, mut units) = if self.inputs.is_empty() {
             (None, vec![])
@@ -130,23 +127,20 @@ impl TrainArgs {
             data: self.data.clone(),
             val: self.val.clone(),
             out: self.out.clone(),
-            report: self
-                .report
-                .clone()
-                .unwrap_or_else(|| self.out.with_extension("json")),
+            report: self.report.clone(),
             inputs,
             outputs,
             units,
             current: self.current,
             sampling: crate::cli::sampling(self.dt, self.resample, self.max_gap)?,
-            attitude: self.attitude,
-            windows: self.windows.clone(),
+            attitude: self.attitude.unwrap_or(Attitude::Gravity),
+            windows: self.windows.clone().unwrap_or_else(|| vec![6.0, 30.0, 0.0]),
             sufficiency: self.sufficiency,
             recipe,
         })
     }
 
-    /// Warnings for options of the other model family (they would be
+    /// Notes for options of the other model family given (they would be
     /// ignored without a word), and an error for a window schedule that does
     /// not grow.
     fn check_family(&self) -> Result<()> {
@@ -155,36 +149,35 @@ impl TrainArgs {
         let n = &a.net;
         let mut ignored = vec![];
         if ss {
-            if n.order != 2 || n.output_order != 2 {
+            if n.order.is_some() || n.output_order.is_some() {
                 ignored.push("--order/--output-order (filter orders of the paper's network)");
             }
-            if n.burn_in != 0 {
+            if n.burn_in.is_some() {
                 ignored.push("--burn-in");
             }
         } else {
-            if a.windows != [6.0, 30.0, 0.0] {
+            if a.windows.is_some() {
                 ignored.push("--windows (state-space training windows)");
             }
-            if a.attitude != Attitude::Gravity {
+            if a.attitude.is_some() {
                 ignored.push("--attitude (state-space states)");
             }
-            if a.latent != 0 || a.past != 10 || a.anchor != 1.0 {
+            if a.latent.is_some() || a.past.is_some() || a.anchor.is_some() {
                 ignored.push("--states/--past/--anchor (the state-space model's latent states)");
             }
         }
         for o in ignored {
             eprintln!("note: {o} does not apply to --model {}: ignored", a.model);
         }
-        if ss {
-            let w: Vec<f64> = a
-                .windows
+        if let (true, Some(windows)) = (ss, &a.windows) {
+            let w: Vec<f64> = windows
                 .iter()
                 .map(|w| if *w <= 0.0 { f64::INFINITY } else { *w })
                 .collect();
             if w.windows(2).any(|p| p[1] <= p[0]) {
                 bail!(
                     "--windows {}: the window lengths must grow (e.g. 6,30,0; 0 = the whole sequence, last)",
-                    a.windows
+                    windows
                         .iter()
                         .map(|v| crate::data::sequences::short(*v))
                         .collect::<Vec<_>>()

@@ -1,26 +1,33 @@
-//! `rovnet evaluate`: the evaluation run and its result printed.
+//! `rovnet evaluate`: the evaluation run, its figures and report committed
+//! together, its result printed.
 
 use crate::error::Result;
 use crate::evaluate::{evaluate as run, EvalConfig};
 use crate::report::table;
+use rovnet_io::outln;
+use rovnet_io::outputs::Outputs;
 
 /// Runs an evaluation and prints it: the score table, the figures and the
-/// report written, or with `json` the metrics as JSON.
+/// report written, or with `json` the metrics as JSON. The figures and
+/// the report are committed together once the whole evaluation has
+/// succeeded: a failure leaves the earlier ones as they were.
 pub fn evaluate(c: &EvalConfig, json: bool) -> Result<()> {
-    let ev = run(c)?;
+    let mut outs = Outputs::new();
+    let ev = run(c, &mut outs)?;
+    outs.commit()?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&ev)?);
+        outln!("{}", serde_json::to_string_pretty(&ev)?);
         return Ok(());
     }
     if c.arx.as_ref().is_some_and(|b| b.data.is_empty()) {
-        println!("(ARX fitted on the evaluated data itself: an optimistic baseline; give --arx-data for a fair one)");
+        outln!("(ARX fitted on the evaluated data itself: an optimistic baseline; give --arx-data for a fair one)");
     }
-    println!("{}", table(&ev));
+    outln!("{}", table(&ev));
     for f in &ev.figures {
-        println!("figure: {} (and .svg)", f.png.display());
+        outln!("figure: {} (and .svg)", f.png.display());
     }
     if let Some(r) = &c.report {
-        println!("report: {}", r.display());
+        outln!("report: {}", r.display());
     }
     Ok(())
 }

@@ -7,6 +7,7 @@ use crate::progress::Progress;
 use crate::simulate::excitation::{generate, Excitation};
 use crate::simulate::{inputs_from_table, run, CurrentSpec, InputRow, SimConfig};
 use dynamics::State;
+use rovnet_io::outputs::Outputs;
 use std::path::PathBuf;
 
 /// A simulation's settings.
@@ -53,9 +54,16 @@ pub enum Drive {
     },
 }
 
-/// Runs a simulation and writes its log.
+/// Runs a simulation and writes its log (committed once it is complete:
+/// a failure or a stop leaves an earlier file as it was).
 pub fn simulate(a: &SimulateConfig) -> Result<()> {
-    crate::atomic::check_writable(&a.out)?;
+    let mut outs = Outputs::new();
+    if let Drive::Replay(p) = &a.drive {
+        outs.inputs("--inputs", [p]);
+    }
+    outs.inputs("--vehicle", [&a.vehicle]);
+    let log = outs.csv("--out", &a.out)?;
+    let shown = outs.given(log).to_path_buf();
     let vehicle = crate::simulate::vehicle::load(&a.vehicle)?;
     let inputs: Vec<InputRow> = match &a.drive {
         Drive::RealStyle {
@@ -69,13 +77,14 @@ pub fn simulate(a: &SimulateConfig) -> Result<()> {
                 t0: 1.7e9 + 1000.0 * a.seed as f64,
             };
             let rows = crate::simulate::real_log::generate(&vehicle, &spec)?;
-            write_csv(&a.out, &crate::simulate::real_log::COLUMNS, &rows)?;
+            write_csv(outs.path(log), &crate::simulate::real_log::COLUMNS, &rows)?;
+            outs.commit()?;
             eprintln!(
                 "simulated a real-style log of {} for {:.1} s: {} rows to {}",
                 vehicle.params().name,
                 duration,
                 rows.len(),
-                a.out.display()
+                shown.display()
             );
             return Ok(());
         }
@@ -119,18 +128,21 @@ pub fn simulate(a: &SimulateConfig) -> Result<()> {
     let mut progress = Progress::new(inputs.len() as u64, "simulate");
     let out = run(&vehicle, &inputs, &cfg, &mut progress)?;
     let sim_time = start.elapsed();
-    write_csv(&a.out, &ALL_COLUMNS, &out.rows)?;
+    let (rows, steps, saturated) = (out.rows.len(), out.steps, out.saturated_steps);
+    write_csv(outs.path(log), &ALL_COLUMNS, &out.rows)?;
+    drop(out);
+    outs.commit()?;
     let span =
         inputs.last().map(|r| r.t).unwrap_or(0.0) - inputs.first().map(|r| r.t).unwrap_or(0.0);
     eprintln!(
         "simulated {} for {span:.1} s: {} RK4 steps in {:.3} s ({:.2} M steps/s), {} saturated; wrote {} rows to {} ({:.3} s total)",
         vehicle.params().name,
-        out.steps,
+        steps,
         sim_time.as_secs_f64(),
-        out.steps as f64 / sim_time.as_secs_f64().max(1e-9) / 1e6,
-        out.saturated_steps,
-        out.rows.len(),
-        a.out.display(),
+        steps as f64 / sim_time.as_secs_f64().max(1e-9) / 1e6,
+        saturated,
+        rows,
+        shown.display(),
         start.elapsed().as_secs_f64()
     );
     Ok(())

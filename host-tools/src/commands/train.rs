@@ -1,6 +1,7 @@
-//! `rovnet train`: a [`TrainConfig`] run end to end: output paths
-//! checked, the data read, the model fitted ([`crate::identify::fit`])
-//! and written with its report, the validation scores printed.
+//! `rovnet train`: a [`TrainConfig`] run end to end: inputs and outputs
+//! declared and checked, the data read, the model fitted
+//! ([`crate::identify::fit`]), the model and its report committed
+//! together, the validation scores printed.
 
 use crate::data::sequences::{load_sequences, CurrentMode, Resample};
 use crate::data::signals::UnitOverrides;
@@ -9,6 +10,7 @@ use crate::evaluate::EvalConfig;
 use crate::identify::fit::*;
 use crate::identify::recipe::{Attitude, ModelFamily, Recipe};
 use crate::identify::trainer::TrainReport;
+use rovnet_io::outputs::{Out, Outputs};
 use std::path::{Path, PathBuf};
 
 /// A training's settings.
@@ -20,8 +22,9 @@ pub struct TrainConfig {
     pub val: Vec<PathBuf>,
     /// Model file to write.
     pub out: PathBuf,
-    /// JSON training report to write.
-    pub report: PathBuf,
+    /// JSON training report to write (`None`: the model's path with
+    /// `.json`, or none when the model goes to a device or descriptor).
+    pub report: Option<PathBuf>,
     /// Input columns; `None`: every `tau_*` column of the training data
     /// that varies.
     pub inputs: Option<Vec<String>>,
@@ -63,18 +66,6 @@ pub(crate) fn hash_file(path: &Path) -> String {
     format!("{h:016x}")
 }
 
-/// Fails early, before any training, if an output of `rovnet train`
-/// (model, report, checkpoint) cannot be written.
-fn check_outputs(c: &TrainConfig) -> Result<()> {
-    for p in [Some(&c.out), Some(&c.report), c.recipe.checkpoint.as_ref()]
-        .into_iter()
-        .flatten()
-    {
-        crate::atomic::check_writable(p)?;
-    }
-    Ok(())
-}
-
 /// The data files and their content hashes, for a model's metadata.
 pub(crate) fn data_meta(paths: &[PathBuf]) -> Vec<serde_json::Value> {
     paths
@@ -104,44 +95,200 @@ fn resolve_inputs(c: &TrainConfig) -> Result<Vec<String>> {
     Ok(live)
 }
 
-/// Writes the training report; if that fails, removes the model just
-/// written, so a failed command leaves none of its outputs behind.
-fn write_or_withdraw(report: &Path, json: &str, model: &Path) -> Result<()> {
-    if let Err(e) = crate::atomic::write_bytes(report, json.as_bytes()) {
-        if std::fs::symlink_metadata(model).is_ok_and(|m| m.is_file()) {
-            std::fs::remove_file(model).ok();
-        }
-        return Err(crate::error::Error::Context {
-            context: format!(
-                "the report could not be written, so {} was removed",
-                model.display()
-            ),
-            source: Box::new(e.into()),
-        });
-    }
-    Ok(())
+/// Where a training's outputs go, declared before any work: the model,
+/// the sufficiency figure (PNG and SVG), the report last (the JSON records
+/// the model's CRC: a pair one run wrote), the checkpoint written in place.
+struct Declared {
+    outs: Outputs,
+    model: Out,
+    figure: Option<(Out, Out)>,
+    report: Option<Out>,
 }
 
-/// Runs a training: checks every output path, reads the data, trains
-/// (and with `sufficiency` measures whether the data suffice), writes the
-/// model and its report, and prints the validation scores.
+/// Declares (and so checks) every input and output of `c` before any
+/// work: no output is an input or another output, each can be written.
+fn declare(c: &TrainConfig) -> Result<Declared> {
+    let mut outs = Outputs::new();
+    outs.inputs("--data", &c.data);
+    outs.inputs("--val", &c.val);
+    let model = outs.file("--out", &c.out)?;
+    let file = outs.is_file(model);
+    let report = match &c.report {
+        Some(r) => Some(r.clone()),
+        None if file => Some(c.out.with_extension("json")),
+        None => {
+            eprintln!(
+                "note: --out {} is not a file: no training report is written (--report FILE writes one)",
+                c.out.display()
+            );
+            None
+        }
+    };
+    let figure = match (c.sufficiency, file) {
+        (true, true) => {
+            let stem = sufficiency_stem(&c.out);
+            let flag = "--sufficiency (its figure)";
+            Some((
+                outs.file(flag, &crate::report::figures::with_extension_added(&stem, "png"))?,
+                outs.file(flag, &crate::report::figures::with_extension_added(&stem, "svg"))?,
+            ))
+        }
+        (true, false) => {
+            eprintln!(
+                "note: --out {} is not a file: the data-sufficiency figure, drawn beside the model, is not drawn",
+                c.out.display()
+            );
+            None
+        }
+        _ => None,
+    };
+    let report = report.map(|r| outs.file("--report", &r)).transpose()?;
+    if let Some(ck) = &c.recipe.checkpoint {
+        if c.recipe.resume {
+            outs.inputs("--checkpoint", [ck]);
+        }
+        outs.in_place("--checkpoint", ck)?;
+    }
+    Ok(Declared {
+        outs,
+        model,
+        figure,
+        report,
+    })
+}
+
+/// The figure of `--sufficiency` beside the model: `<out stem>_data_sufficiency`.
+fn sufficiency_stem(out: &Path) -> PathBuf {
+    out.with_file_name(format!(
+        "{}_data_sufficiency",
+        out.file_stem().unwrap_or_default().to_string_lossy()
+    ))
+}
+
+/// What a training report records of its model: the file, its size and
+/// its CRC-32, so that a reader can tell the report of another model (two
+/// runs at once, a model replaced since).
+pub(crate) fn model_record(shown: &Path, bytes: &[u8]) -> serde_json::Value {
+    serde_json::json!({
+        "file": shown.display().to_string(),
+        "bytes": bytes.len(),
+        "crc32": format!("{:08x}", crate::evaluate::file_crc(bytes)),
+    })
+}
+
+/// Runs a training: declares and checks every output, reads the data,
+/// trains (and with `sufficiency` measures whether the data suffice),
+/// commits the model and its report together, and prints the validation
+/// scores. Ctrl-C stops it cleanly: what is complete is kept and said.
 pub fn train(c: &TrainConfig) -> Result<()> {
-    // Every output path before minutes of training.
-    check_outputs(c)?;
+    let mut d = declare(c)?;
+    let _stop = rovnet_io::signals::graceful(
+        "stopping after this iteration: the best model so far will be written",
+    );
     let inputs = resolve_inputs(c)?;
-    let outputs = &c.outputs;
     let signals = Signals {
         units: c.units.clone(),
         current: crate::data::signals::current_use(c.current, &c.data)?,
     };
-    if c.recipe.family == ModelFamily::Statespace {
-        return train_state_space(c, &inputs, &signals);
+    let staged = d.outs.path(d.model).to_path_buf();
+    let (mut json, training, dt, table, arx_full) = match c.recipe.family {
+        ModelFamily::Network => train_network(c, &inputs, &signals, &staged)?,
+        ModelFamily::Statespace => train_state_space(c, &inputs, &signals, &staged)?,
+    };
+    let bytes = std::fs::read(&staged)?;
+    json["model"] = model_record(&c.out, &bytes);
+    // The training is complete (or stopped: the best so far); the data
+    // sufficiency only if it was not stopped.
+    let mut stop = training
+        .interrupted
+        .then(|| interrupted_text(&training, &c.out));
+    if stop.is_none() && rovnet_io::signals::stopped() {
+        stop = Some(format!(
+            "stopped after the training; {} holds the trained model",
+            c.out.display()
+        ));
     }
-    let (train_seqs, dt) = load_sequences(&c.data, &inputs, outputs, c.current, c.sampling)?;
+    let mut sentences = vec![];
+    let mut figure_png = None;
+    if c.sufficiency && stop.is_none() {
+        match sufficiency(c, &inputs, &signals, dt, arx_full, &staged) {
+            Ok(curves) => {
+                sentences = curves.iter().map(|c| c.sentence.clone()).collect();
+                if let Some((png, _)) = d.figure {
+                    let stem = d.outs.path(png).with_extension("");
+                    let drawn = crate::report::sufficiency_figure(
+                        &stem,
+                        &curves,
+                        &crate::evaluate::data_about(&c.val),
+                    )?;
+                    figure_png = drawn.map(|_| d.outs.given(png).to_path_buf());
+                }
+                json["sufficiency"] = serde_json::to_value(&curves)?;
+            }
+            Err(e) if e.interrupted().is_some() => {
+                json["sufficiency"] = serde_json::json!({ "stopped": e.to_string() });
+                stop = Some(format!(
+                    "the data-sufficiency runs were stopped: {} and its report hold the trained model, without the sufficiency (no figure written)",
+                    c.out.display()
+                ));
+            }
+            Err(e) => {
+                eprintln!("note: the data sufficiency could not be measured: {e:#}");
+                json["sufficiency"] = serde_json::json!({ "error": format!("{e:#}") });
+            }
+        }
+    }
+    if let Some((png, svg)) = d.figure.filter(|_| figure_png.is_none()) {
+        d.outs.discard(png);
+        d.outs.discard(svg);
+    }
+    if let Some(r) = d.report {
+        d.outs
+            .write(r, serde_json::to_string_pretty(&json)?.as_bytes())?;
+    }
+    let report = d.report.map(|r| d.outs.given(r).to_path_buf());
+    d.outs.commit()?;
+    rovnet_io::outln!("{table}");
+    for s in &sentences {
+        rovnet_io::outln!("{s}");
+    }
+    if let Some(f) = &figure_png {
+        rovnet_io::outln!("figure: {} (and .svg)", f.display());
+    }
+    match &report {
+        Some(r) => rovnet_io::outln!("wrote {} and {}", c.out.display(), r.display()),
+        None => rovnet_io::outln!("wrote {}", c.out.display()),
+    }
+    match stop {
+        Some(s) => Err(Interrupted(s).into()),
+        None => Ok(()),
+    }
+}
+
+/// What a training produced: its JSON report so far, the training
+/// report, the sample time, the score table to print, and (the network)
+/// ARX's validation FIT on all the data.
+type Trained = (
+    serde_json::Value,
+    TrainReport,
+    f64,
+    String,
+    Option<Vec<f64>>,
+);
+
+/// The paper's network trained on `c`, its model written to `model`.
+fn train_network(
+    c: &TrainConfig,
+    inputs: &[String],
+    signals: &Signals,
+    model: &Path,
+) -> Result<Trained> {
+    let outputs = &c.outputs;
+    let (train_seqs, dt) = load_sequences(&c.data, inputs, outputs, c.current, c.sampling)?;
     let (val_seqs, dtv) = if c.val.is_empty() {
         (vec![], dt)
     } else {
-        load_sequences(&c.val, &inputs, outputs, c.current, c.sampling)?
+        load_sequences(&c.val, inputs, outputs, c.current, c.sampling)?
     };
     if (dtv - dt).abs() > 1e-6 * dt {
         bail!("validation sample time {dtv} s differs from training {dt} s");
@@ -160,174 +307,91 @@ pub fn train(c: &TrainConfig) -> Result<()> {
         "hidden": c.recipe.hidden, "order": c.recipe.order, "output_order": c.recipe.output_order,
     });
     let o = fit_and_score(
-        &c.recipe, &inputs, outputs, train_seqs, val_seqs, None, dt, &c.out, &signals, meta,
+        &c.recipe, inputs, outputs, train_seqs, val_seqs, None, dt, model, signals, meta,
     )?;
-    let report = &c.report;
-    let mut json = serde_json::json!({
+    let json = serde_json::json!({
         "training": o.report,
         "validation": { "fit": o.fit_net, "rmse": o.rmse_net, "arx_fit": o.fit_arx, "arx_rmse": o.rmse_arx, "outputs": outputs },
     });
-    if c.sufficiency && !o.report.interrupted {
-        // ARX on the full data was scored on the validation files above.
-        let arx = Some(o.fit_arx.clone());
-        json["sufficiency"] = sufficiency_or_note(sufficiency(c, &inputs, &signals, dt, arx));
-    }
-    write_or_withdraw(report, &serde_json::to_string_pretty(&json)?, &c.out)?;
-    if c.val.is_empty() {
-        println!("(no --val given: the scores below are on the training data)");
+    let head = if c.val.is_empty() {
+        "(no --val given: the scores below are on the training data)"
     } else {
-        println!("validation data, free run from rest:");
-    }
-    println!("{}", table(outputs, &o));
-    println!("wrote {} and {}", c.out.display(), report.display());
-    interrupted_error(&o.report, &c.out)
+        "validation data, free run from rest:"
+    };
+    let text = format!("{head}\n{}", table(outputs, &o));
+    // ARX on the full data was scored on the validation files.
+    let arx = Some(o.fit_arx.clone());
+    Ok((json, o.report, dt, text, arx))
 }
 
-/// After a training stopped by Ctrl-C: an [`Interrupted`] error (exit
-/// 130) naming the model that holds the best parameters so far.
-pub(crate) fn interrupted_error(report: &TrainReport, model: &Path) -> Result<()> {
-    if report.interrupted {
-        return Err(Interrupted(format!(
-            "training stopped after {} iterations; {} holds the best parameters so far",
-            report.iterations,
-            model.display()
-        ))
-        .into());
-    }
-    Ok(())
+/// After a training stopped by Ctrl-C: what it kept.
+fn interrupted_text(report: &TrainReport, model: &Path) -> String {
+    format!(
+        "training stopped after {} iterations; {} holds the best parameters so far",
+        report.iterations,
+        model.display()
+    )
 }
 
-/// A training of the state-space model.
-fn train_state_space(c: &TrainConfig, inputs: &[String], signals: &Signals) -> Result<()> {
+/// A training of the state-space model, written to `model`, scored on
+/// the validation files.
+fn train_state_space(
+    c: &TrainConfig,
+    inputs: &[String],
+    signals: &Signals,
+    model: &Path,
+) -> Result<Trained> {
     let meta = serde_json::json!({ "data": data_meta(&c.data) });
     let report = fit_state_space(
         &c.recipe, c.attitude, &c.windows, inputs, &c.outputs, c.current, c.sampling, &c.data,
-        &c.val, &c.out, signals, meta,
+        &c.val, model, signals, meta,
     )?;
+    let dt = crate::evaluate::load_model(model)?.sample_time;
     let mut json = serde_json::json!({ "training": report });
-    if c.sufficiency && !report.interrupted {
-        let dt = crate::evaluate::load_model(&c.out)?.sample_time;
-        json["sufficiency"] = sufficiency_or_note(sufficiency(c, inputs, signals, dt, None));
-    }
-    if !c.val.is_empty() {
-        let ev = crate::evaluate::evaluate(&EvalConfig {
-            sampling: c.sampling,
-            ..EvalConfig::new(vec![c.out.clone()], c.val.clone())
-        })?;
-        println!("validation data:\n{}", crate::report::table(&ev));
-        json["validation"] = serde_json::to_value(&ev)?;
+    let text = if c.val.is_empty() {
+        "(no --val given: no validation scores)".to_string()
     } else {
-        println!("(no --val given: no validation scores)");
-    }
-    write_or_withdraw(&c.report, &serde_json::to_string_pretty(&json)?, &c.out)?;
-    println!("wrote {} and {}", c.out.display(), c.report.display());
-    interrupted_error(&report, &c.out)
-}
-
-/// The data-sufficiency result for the JSON report; a failure (e.g. a
-/// quarter of a short file is too short to train on) is said, and the
-/// model already written and its report are kept.
-fn sufficiency_or_note(r: Result<Vec<crate::identify::sufficiency::Curve>>) -> serde_json::Value {
-    match r.and_then(|c| Ok(serde_json::to_value(c)?)) {
-        Ok(v) => v,
-        Err(e) => {
-            eprintln!("note: the data sufficiency could not be measured: {e:#}");
-            serde_json::json!({ "error": format!("{e:#}") })
+        let mut ev = crate::evaluate::evaluate(
+            &EvalConfig {
+                sampling: c.sampling,
+                ..EvalConfig::new(vec![model.to_path_buf()], c.val.clone())
+            },
+            &mut Outputs::new(),
+        )?;
+        for m in &mut ev.models {
+            m.file = Some(c.out.clone());
         }
-    }
+        json["validation"] = serde_json::to_value(&ev)?;
+        format!("validation data:\n{}", crate::report::table(&ev))
+    };
+    Ok((json, report, dt, text, None))
 }
 
 /// `sufficiency`: the recipe of `c` again on 25 % and 50 % of each
-/// training file; every model (and ARX) scored in free run on the
-/// validation files; the sentences printed and the figure written beside
-/// the model.
+/// training file, every model (and ARX) scored in free run on the
+/// validation files ([`crate::identify::sufficiency::Run`]); `model` is the
+/// one trained on all the data.
 fn sufficiency(
     c: &TrainConfig,
     inputs: &[String],
     signals: &Signals,
     dt: f64,
     arx_full: Option<Vec<f64>>,
+    model: &Path,
 ) -> Result<Vec<crate::identify::sufficiency::Curve>> {
-    use crate::identify::sufficiency::{arx_val_fit, measure, val_fit};
-    let outputs = &c.outputs;
-    let (val_seqs, _) = load_sequences(&c.val, inputs, outputs, c.current, c.sampling)?;
-    let label = c.recipe.family.to_string();
-    let recipe = Recipe {
-        allow_unbounded: true,
-        checkpoint: None,
-        resume: false,
-        ..c.recipe.clone()
+    let run = crate::identify::sufficiency::Run {
+        train: &c.data,
+        val: &c.val,
+        inputs,
+        outputs: &c.outputs,
+        current: c.current,
+        sampling: c.sampling,
+        attitude: c.attitude,
+        windows: &c.windows,
+        signals,
+        dt,
+        arx_orders: c.recipe.arx_orders,
     };
-    // ARX on the full data: the caller's when it has it (the network's
-    // training scores it), else fitted here.
-    let arx_full = match arx_full {
-        Some(f) => f,
-        None => {
-            let train = load_sequences(&c.data, inputs, outputs, c.current, c.sampling)?.0;
-            arx_val_fit(&train, &val_seqs, c.recipe.arx_orders)
-        }
-    };
-    let full = vec![
-        (
-            label.clone(),
-            val_fit(&c.out, &c.val, c.current, c.sampling)?,
-        ),
-        ("ARX".to_string(), arx_full),
-    ];
-    let curves = measure(&c.data, dt, full, |files, scratch| {
-        let (part, dt) = load_sequences(files, inputs, outputs, c.current, c.sampling)?;
-        let arx = arx_val_fit(&part, &val_seqs, c.recipe.arx_orders);
-        match c.recipe.family {
-            ModelFamily::Network => {
-                fit_and_score(
-                    &recipe,
-                    inputs,
-                    outputs,
-                    part,
-                    val_seqs.clone(),
-                    None,
-                    dt,
-                    scratch,
-                    signals,
-                    serde_json::json!({}),
-                )?;
-            }
-            ModelFamily::Statespace => {
-                fit_state_space(
-                    &recipe,
-                    c.attitude,
-                    &c.windows,
-                    inputs,
-                    outputs,
-                    c.current,
-                    c.sampling,
-                    files,
-                    &c.val,
-                    scratch,
-                    signals,
-                    serde_json::json!({}),
-                )?;
-            }
-        }
-        Ok(vec![
-            (
-                label.clone(),
-                val_fit(scratch, &c.val, c.current, c.sampling)?,
-            ),
-            ("ARX".to_string(), arx),
-        ])
-    })?;
-    for curve in &curves {
-        println!("{}", curve.sentence);
-    }
-    let stem = c.out.with_file_name(format!(
-        "{}_data_sufficiency",
-        c.out.file_stem().unwrap_or_default().to_string_lossy()
-    ));
-    if let Some(f) =
-        crate::report::sufficiency_figure(&stem, &curves, &crate::evaluate::data_about(&c.val))?
-    {
-        println!("figure: {} (and .svg)", f.png.display());
-    }
-    Ok(curves)
+    let full = crate::identify::sufficiency::val_fit(model, &c.val, c.current, c.sampling)?;
+    run.measure(&[(c.recipe.clone(), full)], arx_full)
 }

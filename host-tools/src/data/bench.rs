@@ -20,7 +20,7 @@
 //! The benchmarks themselves are published at nonlinearbenchmark.org by
 //! their authors. No public copy of Wiener–Hammerstein 2009 was reachable.
 
-use crate::error::{bail, Context, Result};
+use crate::error::{bail, Result};
 use std::path::{Path, PathBuf};
 
 /// Which benchmark.
@@ -36,15 +36,25 @@ pub enum Benchmark {
     BoucWen,
 }
 
-/// The columns of a published CSV by header name, every row parsed
-/// (empty cells, as the trailing comma of Silverbox's rows, are skipped
-/// per column).
-fn columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut lines = text.lines();
+/// Largest published file read (the largest, Silverbox's, is about
+/// 6 MB): a larger input is refused before it is read.
+pub const MAX_BENCH_BYTES: u64 = 256 << 20;
+
+/// Fewest samples a split may hold: fewer leave no validation (or test)
+/// worth the name.
+pub const MIN_SPLIT: usize = 10;
+
+/// The columns `names` of a published CSV by header name. Every row has
+/// a cell for each header cell (Silverbox's trailing comma is an empty
+/// header cell and an empty cell in every row): a row with a missing or
+/// extra cell, or an empty cell in a column read, is an error naming its
+/// line, since skipping it would shift every later sample of that column
+/// against the others. Blank lines are skipped.
+pub fn columns_of(path: &Path, text: &str, names: &[&str]) -> Result<Vec<Vec<f64>>> {
+    let mut lines = text.lines().enumerate();
     let header: Vec<String> = lines
         .next()
+        .map(|(_, l)| l)
         .unwrap_or_default()
         .split(',')
         .map(|h| h.trim().trim_matches('"').to_string())
@@ -62,24 +72,41 @@ fn columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>> {
         })
         .collect::<Result<_>>()?;
     let mut out = vec![vec![]; names.len()];
-    for (k, line) in lines.enumerate() {
+    for (k, line) in lines {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let at = format!("{}:{}", path.display(), k + 1);
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        if cells.len() != header.len() {
+            bail!(
+                "{at}: {} cells where the header has {}: {} cell (every row needs one per column, or its samples would shift against the others')",
+                cells.len(),
+                header.len(),
+                if cells.len() < header.len() { "a missing" } else { "an extra" }
+            );
+        }
         for (c, &i) in idx.iter().enumerate() {
-            let Some(cell) = cells.get(i).filter(|s| !s.is_empty()) else {
-                continue;
-            };
-            let v: f64 = cell.trim_matches('"').parse().map_err(|_| {
-                crate::error::err!(
-                    "{}:{}: column `{}`: {cell:?} is not a number",
-                    path.display(),
-                    k + 2,
-                    names[c]
-                )
+            let cell = cells[i].trim_matches('"');
+            if cell.is_empty() {
+                bail!("{at}: column `{}`: an empty cell", names[c]);
+            }
+            let v: f64 = cell.parse().map_err(|_| {
+                crate::error::err!("{at}: column `{}`: {cell:?} is not a number", names[c])
             })?;
+            if !v.is_finite() {
+                bail!("{at}: column `{}`: {cell:?} is not a finite number", names[c]);
+            }
             out[c].push(v);
         }
     }
     Ok(out)
+}
+
+/// [`columns_of`] the published file at `path`, read with a size limit.
+fn columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>> {
+    let text = rovnet_io::read::read_text_limited(path, MAX_BENCH_BYTES, "benchmark file")?;
+    columns_of(path, &text, names)
 }
 
 /// Writes `t, names…` rows `dt` apart.
@@ -123,9 +150,9 @@ pub struct Converted {
     pub columns: String,
 }
 
-/// Converts the benchmark's published file(s) `from` into `out`.
+/// Converts the benchmark's published file(s) `from` into the directory
+/// `out` (the files written there, ready to commit, are named as in it).
 pub fn convert(b: Benchmark, from: &[PathBuf], out: &Path) -> Result<Converted> {
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let need = if matches!(b, Benchmark::Emps | Benchmark::BoucWen) {
         2
     } else {
@@ -209,6 +236,15 @@ pub fn convert(b: Benchmark, from: &[PathBuf], out: &Path) -> Result<Converted> 
         }
     };
     let ((tu, ty), (vu, vy)) = train_val(&train.0, &train.1);
+    let n_test = test.0.len().min(test.1.len());
+    for (what, n) in [("train.csv", tu.len()), ("val.csv", vu.len()), ("test.csv", n_test)] {
+        if n < MIN_SPLIT {
+            bail!(
+                "{b:?}: {what} would hold {n} samples (training: the first 80 % of the {} estimation samples, validation the last 20 %; test: the {n_test} test samples), under {MIN_SPLIT}: the published file is too short for the benchmark's split",
+                train.0.len().min(train.1.len())
+            );
+        }
+    }
     let files = [
         out.join("train.csv"),
         out.join("val.csv"),
@@ -218,7 +254,7 @@ pub fn convert(b: Benchmark, from: &[PathBuf], out: &Path) -> Result<Converted> 
     write(&files[1], dt, names, &[&vu, &vy])?;
     write(&files[2], dt, names, &[&test.0, &test.1])?;
     Ok(Converted {
-        samples: [tu.len(), vu.len(), test.0.len().min(test.1.len())],
+        samples: [tu.len(), vu.len(), n_test],
         files,
         dt,
         columns: format!(
@@ -241,6 +277,7 @@ mod tests {
             s += &format!("{},{},\n", k as f64 * 1e-3, -(k as f64) * 1e-3);
         }
         std::fs::write(&src, s).unwrap();
+        std::fs::create_dir(d.path().join("out")).unwrap();
         let c = convert(Benchmark::Silverbox, &[src], &d.path().join("out")).unwrap();
         assert_eq!(c.samples, [7_440, 1_860, 40_700]);
         assert!((1.0 / c.dt - 610.3515625).abs() < 1e-9);
@@ -269,11 +306,32 @@ mod tests {
         };
         std::fs::write(&tr, rows(40_960)).unwrap();
         std::fs::write(&te, rows(8_192)).unwrap();
+        std::fs::create_dir(d.path().join("out")).unwrap();
         let c = convert(Benchmark::BoucWen, &[tr.clone(), te], &d.path().join("out")).unwrap();
         assert_eq!(c.samples, [32_768, 8_192, 8_192]);
         assert!((1.0 / c.dt - 750.0).abs() < 1e-9);
         assert_eq!(c.columns, "--inputs u:N --outputs y:m");
         let e = convert(Benchmark::BoucWen, &[tr], d.path()).unwrap_err();
         assert!(e.to_string().contains("takes 2"), "{e}");
+    }
+
+    #[test]
+    fn a_missing_extra_or_empty_cell_is_an_error_naming_its_line() {
+        let p = Path::new("dataBenchmark.csv");
+        let head = "\"uEst\",\"uVal\",\"yEst\",\"yVal\",\"Ts\",\n";
+        let good = format!("{head}1,2,3,4,4,\n5,6,7,8,,\n\n");
+        let c = columns_of(p, &good, &["uEst", "yVal"]).unwrap();
+        assert_eq!(c, vec![vec![1.0, 5.0], vec![4.0, 8.0]]);
+        for (text, want) in [
+            (format!("{head}1,2,3,4,4,\n5,,7,8,,\n"), "dataBenchmark.csv:3: column `uVal`: an empty cell"),
+            (format!("{head}1,2,3,4,4,\n5,6,7,8\n"), "dataBenchmark.csv:3: 4 cells where the header has 6: a missing cell"),
+            (format!("{head}1,2,3,4,4,,9\n"), "dataBenchmark.csv:2: 7 cells where the header has 6: an extra cell"),
+            (format!("{head}1,2,3,inf,4,\n"), "not a finite number"),
+        ] {
+            let e = columns_of(p, &text, &["uEst", "uVal", "yEst", "yVal"])
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(want), "{e}");
+        }
     }
 }

@@ -15,6 +15,8 @@ use crate::identify::fit::*;
 use crate::identify::recipe::{Attitude, Recipe};
 use crate::identify::sufficiency::{arx_val_fit, val_fit};
 use crate::progress::Progress;
+use rovnet_io::outputs::Outputs;
+use rovnet_io::{out, outln};
 use crate::simulate::excitation::{generate, Excitation};
 use crate::simulate::{run, CurrentSpec, InputRow, SimConfig};
 use page::{demo_page, in_family_vs_held_out};
@@ -74,10 +76,60 @@ pub(crate) fn simulate_to(dir: &Path, d: &DataSpec, current: CurrentSpec) -> Res
     Ok(path)
 }
 
-/// Runs `rovnet demo`.
+/// The files of the demo's report: removed from the staged run when the
+/// demo is stopped, so that the earlier run's report and figures stay as
+/// they were.
+const REPORT_FILES: [&str; 5] = [
+    "figures",
+    "report.html",
+    "report.json",
+    "sim_lawnmower.csv",
+    "sim_lawnmower_ss.csv",
+];
+
+/// Ends a stopped demo: what is complete (the data, the models trained so
+/// far and their training reports) is committed, the report's files are
+/// not, and the error says so.
+fn stopped(outs: Outputs, dir: &Path, out: &Path, stage: &str) -> Result<()> {
+    for f in REPORT_FILES {
+        let p = dir.join(f);
+        if p.is_dir() {
+            std::fs::remove_dir_all(&p).ok();
+        } else {
+            std::fs::remove_file(&p).ok();
+        }
+    }
+    let kept: Vec<String> = ["data", "model.rvnt", "training.json", "ss_model.rvnt", "ss_model.json"]
+        .iter()
+        .filter(|f| dir.join(f).exists())
+        .map(|f| out.join(f).display().to_string())
+        .collect();
+    outs.commit()?;
+    Err(Interrupted(format!(
+        "the demo stopped {stage}; kept what was complete ({}); no report was written",
+        if kept.is_empty() {
+            "nothing".to_string()
+        } else {
+            kept.join(", ")
+        }
+    ))
+    .into())
+}
+
+/// Runs `rovnet demo`: everything is staged in its output directory and
+/// committed together at the end; Ctrl-C stops it at the end of the
+/// current stage (training: after the current iteration), keeps what is
+/// complete and writes no report.
 pub fn demo(a: &DemoConfig) -> Result<()> {
     let start = std::time::Instant::now();
-    let data_dir = a.out.join("data");
+    let _stop = rovnet_io::signals::graceful(
+        "stopping at the end of this stage: what is complete is kept, no report is written",
+    );
+    let mut outs = Outputs::new();
+    let root = outs.dir("--out", &a.out)?;
+    // Staged: the demo reads back what it wrote from here.
+    let dir = outs.path(root).to_path_buf();
+    let data_dir = dir.join("data");
     std::fs::create_dir_all(&data_dir)
         .with_context(|| format!("cannot create {}", data_dir.display()))?;
     let scale = if a.quick { 0.2 } else { 1.0 };
@@ -179,7 +231,7 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
             spec.seconds,
             spec.kind,
             if *role == Role::HeldOut { ", 3-D" } else { "" },
-            path.display()
+            outs.shown(&path).display()
         );
         match *role {
             Role::Train => tr.push(path),
@@ -199,7 +251,10 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         patience: 60,
         ..Recipe::network()
     };
-    let model = a.out.join("model.rvnt");
+    if rovnet_io::signals::stopped() {
+        return stopped(outs, &dir, &a.out, "after simulating the data");
+    }
+    let model = dir.join("model.rvnt");
     let meta = serde_json::json!({"demo": true, "vehicle": "zak110", "current": "relative", "quick": a.quick});
     let signals = Signals {
         units: vec![],
@@ -220,19 +275,26 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         &signals,
         meta,
     )?;
-    if o.report.interrupted {
-        return Err(Interrupted(format!(
-            "the demo stopped while training the network ({} holds the best so far); no report was written",
-            model.display()
+    let record = |p: &Path| -> Result<serde_json::Value> {
+        Ok(crate::commands::train::model_record(
+            &outs.shown(p),
+            &std::fs::read(p)?,
         ))
-        .into());
-    }
-    let training = serde_json::json!({"training": o.report});
-    let train_json = a.out.join("training.json");
+    };
+    let training = serde_json::json!({"training": o.report, "model": record(&model)?});
+    let train_json = dir.join("training.json");
     crate::atomic::write_bytes(
         &train_json,
         serde_json::to_string_pretty(&training)?.as_bytes(),
     )?;
+    if o.report.interrupted || rovnet_io::signals::stopped() {
+        return stopped(
+            outs,
+            &dir,
+            &a.out,
+            "while training the network (model.rvnt holds the best so far)",
+        );
+    }
     // The second model family: the recurrent state-space model.
     eprintln!(
         "[{:5.1} s] training the state-space model",
@@ -243,7 +305,7 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         activation: dynnet::Activation::FastTanh,
         ..Recipe::state_space()
     };
-    let ss_model = a.out.join("ss_model.rvnt");
+    let ss_model = dir.join("ss_model.rvnt");
     // The state-space recipe: Euler angles (zak110 stays near level), the
     // 6 s → 30 s → whole-sequence window schedule.
     let fit_ss = |net: &Recipe, train: &[PathBuf], out: &Path, meta: serde_json::Value| {
@@ -270,20 +332,24 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     )?;
     crate::atomic::write_bytes(
         &ss_model.with_extension("json"),
-        serde_json::to_string_pretty(&serde_json::json!({"training": ss_report}))?.as_bytes(),
+        serde_json::to_string_pretty(
+            &serde_json::json!({"training": ss_report, "model": record(&ss_model)?}),
+        )?
+        .as_bytes(),
     )?;
-    if ss_report.interrupted {
-        return Err(Interrupted(format!(
-            "the demo stopped while training the state-space model ({} holds the best so far); no report was written",
-            ss_model.display()
-        ))
-        .into());
+    if ss_report.interrupted || rovnet_io::signals::stopped() {
+        return stopped(
+            outs,
+            &dir,
+            &a.out,
+            "while training the state-space model (ss_model.rvnt holds the best so far)",
+        );
     }
     eprintln!(
         "[{:5.1} s] evaluating both models and ARX on the test manoeuvres (free run, 10 s and 60 s horizons, the horizon curve, 30-min boundedness), drawing figures",
         start.elapsed().as_secs_f64()
     );
-    let figures = a.out.join("figures");
+    let figures = dir.join("figures");
     let eval_args = EvalConfig {
         arx: Some(ArxBaseline {
             data: tr.clone(),
@@ -294,7 +360,17 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         train_report: Some(train_json.clone()),
         ..EvalConfig::new(vec![model.clone(), ss_model.clone()], te.clone())
     };
-    let ev = crate::evaluate::evaluate(&eval_args)?;
+    // Each evaluation's figures are committed into the staged run.
+    let evaluate = |args: &EvalConfig| -> Result<crate::evaluate::Evaluation> {
+        let mut o = Outputs::new();
+        let ev = crate::evaluate::evaluate(args, &mut o)?;
+        o.commit()?;
+        Ok(ev)
+    };
+    let ev = evaluate(&eval_args)?;
+    if rovnet_io::signals::stopped() {
+        return stopped(outs, &dir, &a.out, "while evaluating the models");
+    }
     eprintln!(
         "[{:5.1} s] evaluating on the held-out manoeuvres (a survey pattern in a 3-D current)",
         start.elapsed().as_secs_f64()
@@ -304,51 +380,39 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         plots: Some(figures.join("heldout")),
         ..eval_args.clone()
     };
-    let ev_ho = crate::evaluate::evaluate(&ho_args)?;
+    let ev_ho = evaluate(&ho_args)?;
+    if rovnet_io::signals::stopped() {
+        return stopped(outs, &dir, &a.out, "while evaluating the models");
+    }
     // How much data the models need: the same recipes on 25 % and 50 % of
     // each training file, scored on the validation file.
     eprintln!(
         "[{:5.1} s] data sufficiency: both recipes again on 25 % and 50 % of the training data",
         start.elapsed().as_secs_f64()
     );
-    let quiet = |n: &Recipe| Recipe {
-        allow_unbounded: true,
-        checkpoint: None,
-        ..n.clone()
+    let run = crate::identify::sufficiency::Run {
+        train: &tr,
+        val: &va,
+        inputs: &inputs,
+        outputs: &outputs,
+        current: mode,
+        sampling: None,
+        attitude: Attitude::Euler,
+        windows: &[6.0, 30.0, 0.0],
+        signals: &signals,
+        dt,
+        arx_orders: None,
     };
-    let (net_q, ss_q) = (quiet(&net), quiet(&ss_net));
-    let full = vec![
-        ("network".to_string(), val_fit(&model, &va, mode, None)?),
-        (
-            "statespace".to_string(),
-            val_fit(&ss_model, &va, mode, None)?,
-        ),
-        ("ARX".to_string(), arx_full),
+    let models = [
+        (net.clone(), val_fit(&model, &va, mode, None)?),
+        (ss_net.clone(), val_fit(&ss_model, &va, mode, None)?),
     ];
-    let curves = crate::identify::sufficiency::measure(&tr, dt, full, |files, scratch| {
-        let (part, dt) = load_sequences(files, &inputs, &outputs, mode, None)?;
-        let arx = arx_val_fit(&part, &val_seqs, None);
-        fit_and_score(
-            &net_q,
-            &inputs,
-            &outputs,
-            part,
-            val_seqs.clone(),
-            None,
-            dt,
-            scratch,
-            &signals,
-            serde_json::json!({}),
-        )?;
-        let net_fit = val_fit(scratch, &va, mode, None)?;
-        fit_ss(&ss_q, files, scratch, serde_json::json!({}))?;
-        let ss_fit = val_fit(scratch, &va, mode, None)?;
-        Ok(vec![
-            ("network".to_string(), net_fit),
-            ("statespace".to_string(), ss_fit),
-            ("ARX".to_string(), arx),
-        ])
-    })?;
+    let curves = match run.measure(&models, Some(arx_full)) {
+        Err(e) if e.interrupted().is_some() => {
+            return stopped(outs, &dir, &a.out, "in the data-sufficiency runs")
+        }
+        r => r?,
+    };
     let suff_fig = crate::report::sufficiency_figure(
         &figures.join("fig13_data_sufficiency"),
         &curves,
@@ -376,22 +440,48 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         (&model, "sim_lawnmower.csv"),
         (&ss_model, "sim_lawnmower_ss.csv"),
     ] {
-        let bytes = std::fs::read(path)?;
+        if rovnet_io::signals::stopped() {
+            return stopped(outs, &dir, &a.out, "in the firmware-in-the-loop runs");
+        }
+        let bytes = crate::evaluate::read_model_file(path)?;
         let (rows, sim) = rovnet_scenario::sim::run(
             &sc,
             &bytes,
             &mut rovnet_scenario::sim::Scripted(&sc),
             &Default::default(),
         )?;
-        rovnet_scenario::sim::write_log(&a.out.join(log), &rows)?;
+        rovnet_scenario::sim::write_log(&dir.join(log), &rows)?;
         sim_text += &rovnet_scenario::sim::format_summary(&sc.name, &sim);
         sim_text += &format!("log: {log}\n\n");
         sims.push(sim);
     }
+    if rovnet_io::signals::stopped() {
+        return stopped(outs, &dir, &a.out, "before writing the report");
+    }
+    // The report as the user will find it: paths where the commit puts them.
+    let (mut ev, mut ev_ho) = (ev, ev_ho);
+    ev.map_paths(|p| outs.shown(p));
+    ev_ho.map_paths(|p| outs.shown(p));
+    let suff_fig = suff_fig.map(|f| crate::report::FigureFile {
+        png: outs.shown(&f.png),
+        svg: outs.shown(&f.svg),
+        ..f
+    });
+    let loaded: Vec<_> = eval_args
+        .models
+        .iter()
+        .map(|p| crate::evaluate::load_model(p))
+        .collect::<Result<_>>()?;
+    let shown_args = EvalConfig {
+        models: eval_args.models.iter().map(|p| outs.shown(p)).collect(),
+        data: eval_args.data.iter().map(|p| outs.shown(p)).collect(),
+        ..eval_args.clone()
+    };
     let report_path = a.out.join("report.html");
     let page = demo_page(
         &report_path,
-        &eval_args,
+        &shown_args,
+        &loaded,
         &ev,
         &ev_ho,
         &curves,
@@ -399,7 +489,7 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         &sc.name,
         &sim_text,
     )?;
-    page.write(&report_path)?;
+    page.write(&dir.join("report.html"))?;
     let json = serde_json::json!({
         "training": {"network": o.report, "statespace": ss_report},
         "test": ev,
@@ -408,17 +498,24 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         "firmware_sim": sims,
     });
     crate::atomic::write_bytes(
-        &a.out.join("report.json"),
+        &dir.join("report.json"),
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
-    println!("\n{}", crate::report::table(&ev));
-    println!("{}", in_family_vs_held_out(&ev, &ev_ho).markdown());
+    outs.commit()?;
+    let (model, ss_model, figures, data_dir) = (
+        a.out.join("model.rvnt"),
+        a.out.join("ss_model.rvnt"),
+        a.out.join("figures"),
+        a.out.join("data"),
+    );
+    outln!("\n{}", crate::report::table(&ev));
+    outln!("{}", in_family_vs_held_out(&ev, &ev_ho).markdown());
     for c in &curves {
-        println!("{}", c.sentence);
+        outln!("{}", c.sentence);
     }
-    println!();
-    print!("{sim_text}");
-    println!(
+    outln!();
+    out!("{sim_text}");
+    outln!(
         "models:  {} (paper's network), {} (state-space)\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
         model.display(),
         ss_model.display(),

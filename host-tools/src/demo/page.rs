@@ -42,6 +42,7 @@ pub(super) fn in_family_vs_held_out(ev: &Evaluation, ho: &Evaluation) -> Table {
 pub(super) fn demo_page(
     path: &Path,
     eval_args: &crate::evaluate::EvalConfig,
+    models: &[crate::evaluate::LoadedModel],
     ev: &Evaluation,
     ho: &Evaluation,
     curves: &[Curve],
@@ -49,15 +50,10 @@ pub(super) fn demo_page(
     scenario: &str,
     sim_text: &str,
 ) -> Result<Page> {
-    let models: Vec<_> = eval_args
-        .models
-        .iter()
-        .map(|p| crate::evaluate::load_model(p))
-        .collect::<Result<_>>()?;
     let mut page = crate::report::evaluation_page(
         path,
         eval_args,
-        &models,
+        models,
         ev,
         "the in-family test manoeuvres (test_operator.csv and test_multisine.csv)",
     );

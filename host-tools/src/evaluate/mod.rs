@@ -19,7 +19,8 @@ use crate::data::sequences::load_sequences;
 use crate::error::{bail, err, Result};
 use crate::identify::arx::Arx;
 use crate::identify::network::{Norm, Sequence};
-use crate::report::{draw_figures, horizon_figure, write_report};
+use crate::report::{draw_figures, horizon_figure};
+use rovnet_io::outputs::Outputs;
 use std::path::PathBuf;
 
 /// One model's scores.
@@ -69,24 +70,46 @@ pub struct Evaluation {
     pub network_start: Start,
 }
 
+impl Evaluation {
+    /// Every path it holds (the model files, the data files scored, the
+    /// figures) through `f`: where a commit puts staged files.
+    pub fn map_paths(&mut self, f: impl Fn(&std::path::Path) -> PathBuf) {
+        for m in &mut self.models {
+            m.file = m.file.as_deref().map(&f);
+            for s in &mut m.per_file {
+                s.file = f(std::path::Path::new(&s.file)).display().to_string();
+            }
+        }
+        for g in &mut self.figures {
+            g.png = f(&g.png);
+            g.svg = f(&g.svg);
+        }
+    }
+}
+
 /// The horizons scored when `--horizons` is not given (those that fit the
 /// data), s.
 pub const DEFAULT_HORIZONS: [f64; 2] = [10.0, 60.0];
 
-/// Runs an evaluation.
-pub fn evaluate(a: &EvalConfig) -> Result<Evaluation> {
+/// Runs an evaluation: its inputs and outputs (`--plots`, then the
+/// `--report` that links the figures) declared in `outs` before any work,
+/// the figures and the report written staged there (the caller commits
+/// them); the figures' paths in the result are where the commit puts them.
+pub fn evaluate(a: &EvalConfig, outs: &mut Outputs) -> Result<Evaluation> {
     if a.models.is_empty() {
         bail!("no --model given");
     }
-    // Every output path before the work.
-    if let Some(r) = &a.report {
-        crate::atomic::check_writable(r)?;
+    // Every input and output before the work.
+    outs.inputs("--model", &a.models);
+    outs.inputs("--data", &a.data);
+    if let Some(b) = &a.arx {
+        outs.inputs("--arx-data", &b.data);
+        outs.inputs("--arx-val", &b.val);
     }
-    if let Some(dir) = &a.plots {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| err!("cannot create plot directory {}: {e}", dir.display()))?;
-        crate::atomic::check_writable(&dir.join("fig8_control.png"))?;
-    }
+    outs.inputs("--train-report", &a.train_report);
+    let plots = a.plots.as_ref().map(|d| outs.dir("--plots", d)).transpose()?;
+    let report = a.report.as_ref().map(|r| outs.file("--report", r)).transpose()?;
+    let train_reports = train_reports(a)?;
     if let Some(hs) = &a.horizons {
         if hs.iter().any(|h| !(*h > 0.0) || !h.is_finite()) {
             bail!("--horizons must be seconds > 0 (got {hs:?})");
@@ -293,33 +316,90 @@ pub fn evaluate(a: &EvalConfig) -> Result<Evaluation> {
         arx: arx_selection,
         network_start: a.start,
     };
-    if let Some(dir) = &a.plots {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| err!("cannot create plot directory {}: {e}", dir.display()))?;
+    if let Some(p) = plots {
+        let dir = outs.path(p).to_path_buf();
         let preds: Vec<(String, &[Vec<Vec<f64>>])> = ev
             .models
             .iter()
             .zip(&all_preds)
             .map(|(e, p)| (e.label.clone(), p.as_slice()))
             .collect();
-        let mut figures = draw_figures(dir, &seqs, &preds, &models[0], a)?;
-        figures.extend(horizon_figure(dir, &ev, &data_about(&a.data))?);
+        let mut figures = draw_figures(&dir, &seqs, &preds, &models[0], a, &train_reports)?;
+        figures.extend(horizon_figure(&dir, &ev, &data_about(&a.data))?);
+        for f in &mut figures {
+            f.png = outs.shown(&f.png);
+            f.svg = outs.shown(&f.svg);
+        }
         ev.figures = figures;
     }
-    if let Some(report) = &a.report {
-        if let Err(e) = write_report(report, a, &models, &ev) {
-            // Leave none of this command's outputs behind.
-            for f in &ev.figures {
-                std::fs::remove_file(&f.png).ok();
-                std::fs::remove_file(&f.svg).ok();
-            }
-            return Err(crate::error::Error::Context {
-                context: "the report could not be written, so the figures were removed".into(),
-                source: Box::new(e),
-            });
-        }
+    if let (Some(r), Some(path)) = (report, &a.report) {
+        let page = crate::report::evaluation_page(path, a, &models, &ev, "the test data");
+        page.write(outs.path(r))?;
     }
     Ok(ev)
+}
+
+/// The training report (JSON from `rovnet train`) of each model for its
+/// Fig. 11, checked before any work: `--train-report` (the first model's)
+/// must be one, and of that model (it records the model's CRC); a
+/// model's own `<model>.json` that is not (absent, another model's) is
+/// skipped with a note.
+fn train_reports(a: &EvalConfig) -> Result<Vec<Option<serde_json::Value>>> {
+    a.models
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let given = a.train_report.as_ref().filter(|_| i == 0);
+            let path = given.cloned().unwrap_or_else(|| m.with_extension("json"));
+            if given.is_none() && !path.exists() {
+                return Ok(None);
+            }
+            match train_report(&path, m) {
+                Ok(j) => Ok(Some(j)),
+                Err(e) if given.is_some() => Err(crate::error::Error::Context {
+                    context: format!("--train-report {}", path.display()),
+                    source: Box::new(e),
+                }),
+                Err(e) => {
+                    eprintln!("note: no Fig. 11 for {}: {}", m.display(), e.chain());
+                    Ok(None)
+                }
+            }
+        })
+        .collect()
+}
+
+/// Largest training report read (its cost per iteration of every stage,
+/// the validation scores per window): a larger file is no report.
+pub const MAX_TRAIN_REPORT_BYTES: u64 = 64 << 20;
+
+/// The CRC-32 (ISO-HDLC, zlib's) of a file's bytes, as a training report
+/// records its model's.
+pub fn file_crc(bytes: &[u8]) -> u32 {
+    crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(bytes)
+}
+
+/// The training report at `path` of the model file `model`: JSON with
+/// the cost per iteration, and, when it records its model's CRC, that of
+/// `model`.
+pub fn train_report(path: &std::path::Path, model: &std::path::Path) -> Result<serde_json::Value> {
+    let bytes = rovnet_io::read::read_limited(path, MAX_TRAIN_REPORT_BYTES, "training report")?;
+    let j: serde_json::Value = serde_json::from_slice(&bytes)
+        .map_err(|e| err!("not a training report of rovnet train: not JSON ({e})"))?;
+    if !j["training"]["cost"].is_array() {
+        bail!("not a training report of rovnet train: it has no training.cost");
+    }
+    if let Some(crc) = j["model"]["crc32"].as_str() {
+        let m = rovnet_io::read::read_limited(model, dynnet::model::MAX_FILE_BYTES as u64, "model")?;
+        let have = format!("{:08x}", file_crc(&m));
+        if crc != have {
+            bail!(
+                "the report of another model: it records a model of CRC {crc}, {} has {have} (trained again since, or by another run)",
+                model.display()
+            );
+        }
+    }
+    Ok(j)
 }
 
 /// A model's scores: free run, the horizons asked for and the horizon

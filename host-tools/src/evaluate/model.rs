@@ -2,7 +2,7 @@
 //! measured state, and its holds for the boundedness check.
 
 use crate::data::sequences::CurrentMode;
-use crate::error::{bail, err, Context, Result};
+use crate::error::{bail, err, Result};
 use dynnet::HostNetwork;
 use std::path::Path;
 
@@ -353,9 +353,18 @@ pub fn rest_state(names: &[String]) -> Vec<f64> {
 
 /// Loads and validates a model file.
 pub fn load_model(path: &Path) -> Result<LoadedModel> {
-    let bytes =
-        std::fs::read(path).with_context(|| format!("cannot read model {}", path.display()))?;
+    let bytes = read_model_file(path)?;
     load_model_bytes(path, &bytes)
+}
+
+/// The bytes of a model file, refused before they are read when there are
+/// more than any model file holds ([`dynnet::model::MAX_FILE_BYTES`]).
+pub fn read_model_file(path: &Path) -> Result<Vec<u8>> {
+    Ok(rovnet_io::read::read_limited(
+        path,
+        dynnet::model::MAX_FILE_BYTES as u64,
+        "model",
+    )?)
 }
 
 /// Loads and validates a model file's bytes (`path` names it in errors).

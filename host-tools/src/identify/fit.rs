@@ -63,7 +63,11 @@ pub(crate) fn fit_and_score(
         pr.seqs.iter().map(|s| s.x.len()).sum::<usize>()
     );
     let mut progress = Progress::new((recipe.iters * recipe.restarts.max(1)) as u64, "train");
-    let opts = recipe.options(&pr.arch, &pr.seqs, pr.n_params());
+    let opts = recipe.options(
+        &pr.arch,
+        pr.seqs.iter().chain(val.iter().flat_map(|v| &v.seqs)),
+        pr.n_params(),
+    );
     let (theta, report) = train(&mut pr, val.as_ref(), &opts, None, &mut progress)?;
     eprintln!("{}", report.summary());
     let p = pr.runtime(&theta);
@@ -105,7 +109,7 @@ pub(crate) fn fit_and_score(
         model_path,
         pr.seqs.iter().flat_map(|s| &s.x),
         pr.seqs.iter().flat_map(|s| s.y.iter().map(Vec::as_slice)),
-        recipe.allow_unbounded,
+        recipe.allow_unbounded || report.interrupted,
     )?;
     crate::atomic::write_bytes(model_path, &bytes)?;
     Ok(Outcome {
@@ -202,7 +206,9 @@ pub(crate) fn require_bounded(
 ) -> Result<()> {
     if !st.bounded {
         if allow {
-            eprintln!("warning: the model is {text}; written anyway (--allow-unbounded)");
+            // Also a training stopped by Ctrl-C: the best model so far is
+            // written, unchecked, for the user to train on.
+            eprintln!("warning: the model is {text}; written anyway (--allow-unbounded, or the training was stopped)");
         } else {
             bail!(
                 "the trained model is {text} in the 30-minute check at zero, full ± and random input: not written (--allow-unbounded writes it anyway; more data, --restarts or a smaller --hidden usually help)"
@@ -731,7 +737,7 @@ pub(crate) fn fit_state_space(
     // Never write what the controller could not load.
     dynnet::HostModel::load(&bytes)
         .map_err(|e| crate::error::err!("internal error: the model does not validate: {e}"))?;
-    require_bounded(&st, &text, recipe.allow_unbounded)?;
+    require_bounded(&st, &text, recipe.allow_unbounded || report.interrupted)?;
     crate::atomic::write_bytes(out, &bytes)?;
     Ok(report)
 }

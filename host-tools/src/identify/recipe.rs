@@ -15,6 +15,8 @@ use std::path::PathBuf;
 pub const DENSE_BFGS_MAX: usize = 2000;
 /// Correction pairs of the default L-BFGS.
 pub const LBFGS_PAIRS: usize = 20;
+/// Most seeded restarts of one training.
+pub const MAX_RESTARTS: usize = 1000;
 
 /// The two model families rovnet fits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -162,6 +164,12 @@ impl Recipe {
         if self.restarts == 0 {
             bail!("--restarts 0: at least one training run is needed (default 1)");
         }
+        if self.restarts > MAX_RESTARTS {
+            bail!(
+                "--restarts {}: at most {MAX_RESTARTS} (each restart is a whole training; --time-limit bounds them by time)",
+                self.restarts
+            );
+        }
         if let Some(w) = self.hidden.iter().find(|w| **w == 0 || **w > 64) {
             bail!("--hidden {w}: each hidden layer has 1 to 64 neurons");
         }
@@ -225,7 +233,12 @@ impl Recipe {
         }
     }
 
-    pub(crate) fn options(&self, arch: &Arch, seqs: &[Sequence], n_params: usize) -> TrainOptions {
+    pub(crate) fn options<'s>(
+        &self,
+        arch: &Arch,
+        seqs: impl IntoIterator<Item = &'s Sequence>,
+        n_params: usize,
+    ) -> TrainOptions {
         self.options_for(&format!("{arch:?}"), seqs, n_params)
     }
 
@@ -239,9 +252,10 @@ impl Recipe {
         }
     }
 
-    /// The trainer's options, with a fingerprint of the data, `model` (a
-    /// description of the architecture) and the settings that change the
-    /// iterates.
+    /// The trainer's options, with a fingerprint of the data (training
+    /// and validation: a checkpoint resumes only with the same of both),
+    /// `model` (a description of the architecture) and the settings that
+    /// change the iterates.
     pub(crate) fn options_for<'s>(
         &self,
         model: &str,

@@ -4,9 +4,11 @@
 //! sentence on what more data would likely gain.
 
 use crate::data::sequences::{load_sequences, CurrentMode, Resample};
-use crate::error::{Context, Result};
+use crate::error::{Context, Interrupted, Result};
 use crate::evaluate::metrics::{mean, scores};
 use crate::evaluate::model::load_model;
+use crate::identify::fit::{fit_and_score, fit_state_space, Signals};
+use crate::identify::recipe::{Attitude, ModelFamily, Recipe};
 use std::path::{Path, PathBuf};
 
 /// The shares of the training data the curve is measured at (the full
@@ -191,6 +193,127 @@ pub fn measure(
             Curve::new(&label, v)
         })
         .collect())
+}
+
+/// What a data-sufficiency run trains on and how: the data, the signals,
+/// and the state-space recipe's windows and attitude. `rovnet train
+/// --sufficiency` and the demo both measure through [`Run::measure`].
+#[derive(Debug)]
+pub(crate) struct Run<'a> {
+    /// The training files (each cut to its first 25 % and 50 %).
+    pub train: &'a [PathBuf],
+    /// The validation files every model is scored on.
+    pub val: &'a [PathBuf],
+    /// Input columns.
+    pub inputs: &'a [String],
+    /// Output columns.
+    pub outputs: &'a [String],
+    /// How current columns are used.
+    pub current: CurrentMode,
+    /// The data's sampling.
+    pub sampling: Option<Resample>,
+    /// The state-space recipe's attitude.
+    pub attitude: Attitude,
+    /// The state-space recipe's windows, s.
+    pub windows: &'a [f64],
+    /// Units and the current's use, for the model files.
+    pub signals: &'a Signals,
+    /// The sample time, s.
+    pub dt: f64,
+    /// The ARX baseline's fixed orders, if any.
+    pub arx_orders: Option<(usize, usize, usize)>,
+}
+
+impl Run<'_> {
+    /// The curves of `models` (each recipe with its model's validation
+    /// FIT per output on all the data) and of ARX (`arx_full`: its FIT on
+    /// all the data, fitted here if `None`): each recipe trained again on
+    /// 25 % and 50 % of each training file (written, unchecked for
+    /// boundedness, to a scratch file) and scored in free run on the
+    /// validation files. A stop (Ctrl-C) is an [`Interrupted`] error: a
+    /// curve of models whose training was cut short would advise on
+    /// nothing.
+    pub(crate) fn measure(
+        &self,
+        models: &[(Recipe, Vec<f64>)],
+        arx_full: Option<Vec<f64>>,
+    ) -> Result<Vec<Curve>> {
+        let stopped = || {
+            Err::<(), crate::error::Error>(
+                Interrupted("the data-sufficiency runs were stopped before they finished".into())
+                    .into(),
+            )
+        };
+        let load = |files: &[PathBuf]| {
+            load_sequences(files, self.inputs, self.outputs, self.current, self.sampling)
+        };
+        let val_seqs = load(self.val)?.0;
+        let arx_full = match arx_full {
+            Some(f) => f,
+            None => arx_val_fit(&load(self.train)?.0, &val_seqs, self.arx_orders),
+        };
+        let mut full: Vec<(String, Vec<f64>)> = models
+            .iter()
+            .map(|(r, fit)| (r.family.to_string(), fit.clone()))
+            .collect();
+        full.push(("ARX".into(), arx_full));
+        measure(self.train, self.dt, full, |files, scratch| {
+            if rovnet_io::signals::stopped() {
+                stopped()?;
+            }
+            let (part, dt) = load(files)?;
+            let arx = arx_val_fit(&part, &val_seqs, self.arx_orders);
+            let mut fits = vec![];
+            for (recipe, _) in models {
+                let quiet = Recipe {
+                    allow_unbounded: true,
+                    checkpoint: None,
+                    resume: false,
+                    ..recipe.clone()
+                };
+                let report = match recipe.family {
+                    ModelFamily::Network => {
+                        let o = fit_and_score(
+                            &quiet,
+                            self.inputs,
+                            self.outputs,
+                            part.clone(),
+                            val_seqs.clone(),
+                            None,
+                            dt,
+                            scratch,
+                            self.signals,
+                            serde_json::json!({}),
+                        )?;
+                        o.report
+                    }
+                    ModelFamily::Statespace => fit_state_space(
+                        &quiet,
+                        self.attitude,
+                        self.windows,
+                        self.inputs,
+                        self.outputs,
+                        self.current,
+                        self.sampling,
+                        files,
+                        self.val,
+                        scratch,
+                        self.signals,
+                        serde_json::json!({}),
+                    )?,
+                };
+                if report.interrupted || rovnet_io::signals::stopped() {
+                    stopped()?;
+                }
+                fits.push((
+                    recipe.family.to_string(),
+                    val_fit(scratch, self.val, self.current, self.sampling)?,
+                ));
+            }
+            fits.push(("ARX".to_string(), arx));
+            Ok(fits)
+        })
+    }
 }
 
 /// The free-run validation FIT per output of the ARX baseline fitted on

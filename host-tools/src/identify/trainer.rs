@@ -279,6 +279,13 @@ pub fn train<P: Objective, V: Objective>(
     let iters_total = (o.settings.max_iters * stages * restarts) as u64;
     let mut interrupted = false;
     while ck.finished.len() < restarts && !interrupted {
+        if !ck.finished.is_empty() && start.elapsed().as_secs_f64() >= o.settings.time_limit {
+            progress.println(&format!(
+                "time limit reached after {} of {restarts} restarts",
+                ck.finished.len()
+            ));
+            break;
+        }
         let r = ck.finished.len();
         let mut run = match ck.current.take() {
             Some(run) => run,
@@ -447,6 +454,11 @@ pub fn train<P: Objective, V: Objective>(
             }
         }
         run.seconds = elapsed();
+        // A finished run is never stepped again: its solver's matrices and
+        // earlier bests go (1,000 restarts of a dense BFGS would otherwise
+        // keep 1,000 inverse Hessians).
+        run.state.release();
+        run.history = vec![];
         ck.finished.push(run);
         if !interrupted {
             save_checkpoint(o, &ck)?;

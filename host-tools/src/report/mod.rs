@@ -8,7 +8,6 @@ pub mod page;
 pub mod paper;
 pub mod ticks;
 
-use crate::error::Result;
 use crate::evaluate::EvalConfig;
 use crate::evaluate::*;
 use page::{Figure, ModelLine, Page, Section, Table};
@@ -277,13 +276,4 @@ pub fn evaluation_page(
             },
         ],
     }
-}
-
-pub(crate) fn write_report(
-    path: &Path,
-    a: &EvalConfig,
-    models: &[LoadedModel],
-    ev: &Evaluation,
-) -> Result<()> {
-    evaluation_page(path, a, models, ev, "the test data").write(path)
 }

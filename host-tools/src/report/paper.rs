@@ -69,6 +69,7 @@ pub(crate) fn draw_figures(
     preds: &[(String, &[Vec<Vec<f64>>])],
     model: &LoadedModel,
     a: &EvalConfig,
+    train_reports: &[Option<serde_json::Value>],
 ) -> Result<Vec<FigureFile>> {
     let mut out = vec![];
     let mut stems: Vec<String> = vec![];
@@ -99,7 +100,7 @@ pub(crate) fn draw_figures(
             .collect();
         out.extend(file_figures(&sub, file, &seqs[j], &p, model)?);
     }
-    out.extend(training_figures(dir, preds, a)?);
+    out.extend(training_figures(dir, preds, train_reports)?);
     Ok(out)
 }
 
@@ -326,22 +327,16 @@ fn file_figures(
 }
 
 /// Fig. 11: the training history of each model (from its training
-/// report), with the state-space model's window stages marked.
+/// report, checked by [`crate::evaluate::train_report`]), with the
+/// state-space model's window stages marked.
 fn training_figures(
     dir: &Path,
     preds: &[(String, &[Vec<Vec<f64>>])],
-    a: &EvalConfig,
+    train_reports: &[Option<serde_json::Value>],
 ) -> Result<Vec<FigureFile>> {
     let mut out = vec![];
-    for (i, mpath) in a.models.iter().enumerate() {
-        let tr = match (&a.train_report, i) {
-            (Some(p), 0) => p.clone(),
-            _ => mpath.with_extension("json"),
-        };
-        let Ok(bytes) = std::fs::read(&tr) else {
-            continue;
-        };
-        let Ok(j) = serde_json::from_slice::<serde_json::Value>(&bytes) else {
+    for (i, j) in train_reports.iter().enumerate() {
+        let Some(j) = j else {
             continue;
         };
         let get = |k: &str| -> Vec<f64> {

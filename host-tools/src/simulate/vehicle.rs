@@ -67,7 +67,11 @@ pub fn load(spec: &str) -> Result<Vehicle> {
             dynamics::PRESET_NAMES.join(", ")
         ));
     }
-    let text = std::fs::read_to_string(path).map_err(|e| err!("{}: {e}", path.display()))?;
+    let text = rovnet_io::read::read_text_limited(
+        path,
+        rovnet_io::read::MAX_CONFIG_BYTES,
+        "vehicle file",
+    )?;
     parse(&text, &path.display().to_string())
 }
 

@@ -73,6 +73,12 @@ pub const KIND_DYNAMIC: u8 = 0;
 pub const KIND_STATE_SPACE: u8 = 1;
 /// Most inputs, outputs or states a model file may name.
 pub const MAX_CHANNELS: usize = 255;
+/// Largest model file, bytes: the parameters of the largest model a host
+/// loads ([`crate::HostModel`]) take under 64 KiB; the rest is room for up
+/// to [`MAX_CHANNELS`] named channels per list and the training notes.
+/// The writer refuses a larger model, and a reader need hold no more
+/// bytes than this before refusing a file.
+pub const MAX_FILE_BYTES: usize = 4 << 20;
 
 static CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 

@@ -69,6 +69,11 @@ pub enum EncodeError {
     },
     /// A layer width, input count or filter order above 255.
     ShapeTooLarge,
+    /// A file over [`MAX_FILE_BYTES`] (the notes or names are too long).
+    TooLarge {
+        /// Its size, bytes.
+        bytes: usize,
+    },
 }
 
 impl core::fmt::Display for EncodeError {
@@ -81,6 +86,10 @@ impl core::fmt::Display for EncodeError {
             EncodeError::ShapeTooLarge => {
                 write!(f, "a layer width, input count or order above 255")
             }
+            EncodeError::TooLarge { bytes } => write!(
+                f,
+                "{bytes} bytes: a model file holds at most {MAX_FILE_BYTES} (shorter notes or names)"
+            ),
         }
     }
 }
@@ -189,5 +198,9 @@ fn encode(
         notes: &info.notes,
     };
     // Serialising into a Vec cannot fail for this struct.
-    Ok(postcard::to_stdvec_crc32(&wire, CRC.digest()).unwrap_or_default())
+    let bytes = postcard::to_stdvec_crc32(&wire, CRC.digest()).unwrap_or_default();
+    if bytes.len() > MAX_FILE_BYTES {
+        return Err(EncodeError::TooLarge { bytes: bytes.len() });
+    }
+    Ok(bytes)
 }

@@ -156,6 +156,13 @@ impl State {
         }
     }
 
+    /// Frees the inverse Hessian and the L-BFGS pairs of a finished run
+    /// (its point, cost and gradient stay).
+    pub fn release(&mut self) {
+        self.v = Vec::new();
+        self.pairs = Vec::new();
+    }
+
     /// ‖∇J‖∞ at the current point.
     pub fn grad_inf(&self) -> f64 {
         self.g.iter().fold(0.0f64, |m, v| m.max(v.abs()))

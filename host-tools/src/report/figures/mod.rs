@@ -73,14 +73,23 @@ pub(super) fn atomic<F: FnOnce(&Path) -> Result<(), String>>(path: &Path, draw: 
     Ok(crate::atomic::write_bytes(path, &bytes)?)
 }
 
+/// `path` with `.ext` added to its name (`m.v2_x` → `m.v2_x.png`, where
+/// `with_extension` would make `m.png`).
+pub(crate) fn with_extension_added(path: &Path, ext: &str) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".");
+    name.push(ext);
+    path.with_file_name(name)
+}
+
 /// Draws one figure twice, as `stem.png` and `stem.svg`, each written
 /// atomically. (A macro because the drawing code is generic over the
 /// backend, which a closure cannot be.)
 macro_rules! png_and_svg {
     ($stem:expr, |$root:ident| $draw:expr) => {{
         init_font();
-        let png = $stem.with_extension("png");
-        let svg = $stem.with_extension("svg");
+        let png = with_extension_added(&$stem, "png");
+        let svg = with_extension_added(&$stem, "svg");
         atomic(&png, |p| {
             let $root = BitMapBackend::new(p, SIZE).into_drawing_area();
             $draw
