@@ -59,8 +59,15 @@ pub fn rovnet() -> Command {
 
 /// Sends SIGINT to `child` once its stderr shows a training iteration,
 /// then waits for it.
-pub fn interrupt_when_training(
+pub fn interrupt_when_training(child: std::process::Child) -> (std::process::ExitStatus, String) {
+    interrupt_when(child, " iter ")
+}
+
+/// Sends SIGINT to `child` once a line of its stderr contains `pattern`,
+/// then waits for it; its status and stderr.
+pub fn interrupt_when(
     mut child: std::process::Child,
+    pattern: &str,
 ) -> (std::process::ExitStatus, String) {
     use std::io::BufRead;
     let err = child.stderr.take().expect("a piped stderr");
@@ -69,7 +76,7 @@ pub fn interrupt_when_training(
     let mut sent = false;
     for line in std::io::BufReader::new(err).lines() {
         let line = line.expect("utf-8 stderr");
-        if !sent && line.contains(" iter ") {
+        if !sent && line.contains(pattern) {
             let kill = Command::new("kill")
                 .args(["-INT", &pid])
                 .status()
@@ -80,6 +87,62 @@ pub fn interrupt_when_training(
         text += &line;
         text.push('\n');
     }
-    assert!(sent, "no iteration line:\n{text}");
+    assert!(sent, "no line with {pattern:?}:\n{text}");
     (child.wait().expect("the child"), text)
+}
+
+/// `rovnet-sim`, ready to take arguments (no backtraces in its errors).
+pub fn rovnet_sim() -> Command {
+    let mut c = Command::new(binary("firmware-sim", "rovnet-sim"));
+    c.env_remove("RUST_BACKTRACE");
+    c
+}
+
+/// Runs `c` and returns its output, killing it after `seconds` (a
+/// command that should have been refused up front must not run for
+/// minutes): `None` if it had to be killed.
+pub fn output_within(c: &mut Command, seconds: u64) -> Option<std::process::Output> {
+    use std::io::Read;
+    let mut child = c
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let start = std::time::Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().expect("wait") {
+            let (mut out, mut err) = (vec![], vec![]);
+            if let Some(mut o) = child.stdout.take() {
+                let _ = o.read_to_end(&mut out);
+            }
+            if let Some(mut e) = child.stderr.take() {
+                let _ = e.read_to_end(&mut err);
+            }
+            return Some(std::process::Output {
+                status,
+                stdout: out,
+                stderr: err,
+            });
+        }
+        if start.elapsed().as_secs() >= seconds {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// A simulated log of zak110 driven like an operator drives it: `seconds`
+/// long, seeded, written to `dir/name` by `rovnet simulate`.
+pub fn simulated(dir: &Path, name: &str, seconds: u32, seed: u32) -> PathBuf {
+    let p = dir.join(name);
+    let o = rovnet()
+        .args(["simulate", "--duration", &seconds.to_string()])
+        .args(["--seed", &seed.to_string(), "--out"])
+        .arg(&p)
+        .output()
+        .expect("rovnet simulate");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    p
 }

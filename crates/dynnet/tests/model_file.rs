@@ -143,13 +143,20 @@ fn each_corruption_has_its_own_error() {
         ld(&to_bytes(3, &reference_shape(), &p, &i).unwrap()),
         LoadError::NameCount
     );
-    // Bad sample time.
+    // Bad sample time: not a number, or so long that one step of a
+    // state-space model could overflow (a fuzzed file had 3.4e37 s).
+    for st in [f32::NAN, 1e30, dynnet::model::MAX_SAMPLE_TIME * 1.01] {
+        let mut i = info();
+        i.sample_time = st;
+        assert_eq!(
+            ld(&to_bytes(3, &reference_shape(), &p, &i).unwrap()),
+            LoadError::BadSampleTime,
+            "{st}"
+        );
+    }
     let mut i = info();
-    i.sample_time = f32::NAN;
-    assert_eq!(
-        ld(&to_bytes(3, &reference_shape(), &p, &i).unwrap()),
-        LoadError::BadSampleTime
-    );
+    i.sample_time = dynnet::model::MAX_SAMPLE_TIME;
+    assert!(dynnet::HostModel::load(&to_bytes(3, &reference_shape(), &p, &i).unwrap()).is_ok());
 }
 
 #[test]

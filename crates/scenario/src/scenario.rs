@@ -184,8 +184,11 @@ fn default_depth() -> f64 {
 impl Scenario {
     /// Reads and checks a scenario file.
     pub fn load(path: &Path) -> Result<Scenario> {
-        let text =
-            rovnet_io::read::read_text_limited(path, rovnet_io::read::MAX_CONFIG_BYTES, "scenario")?;
+        let text = rovnet_io::read::read_text_limited(
+            path,
+            rovnet_io::read::MAX_CONFIG_BYTES,
+            "scenario",
+        )?;
         Scenario::parse(&text, path)
     }
 

@@ -170,6 +170,19 @@ impl TrainArgs {
             eprintln!("note: {o} does not apply to --model {}: ignored", a.model);
         }
         if let (true, Some(windows)) = (ss, &a.windows) {
+            let text = || {
+                windows
+                    .iter()
+                    .map(|v| crate::data::sequences::short(*v))
+                    .collect::<Vec<_>>()
+                    .join(",")
+            };
+            if windows.iter().any(|w| !w.is_finite() || *w < 0.0) {
+                bail!(
+                    "--windows {}: window lengths are seconds ≥ 0 (0 = the whole sequence), e.g. 6,30,0",
+                    text()
+                );
+            }
             let w: Vec<f64> = windows
                 .iter()
                 .map(|w| if *w <= 0.0 { f64::INFINITY } else { *w })
@@ -177,11 +190,7 @@ impl TrainArgs {
             if w.windows(2).any(|p| p[1] <= p[0]) {
                 bail!(
                     "--windows {}: the window lengths must grow (e.g. 6,30,0; 0 = the whole sequence, last)",
-                    windows
-                        .iter()
-                        .map(|v| crate::data::sequences::short(*v))
-                        .collect::<Vec<_>>()
-                        .join(",")
+                    text()
                 );
             }
         }

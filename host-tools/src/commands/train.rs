@@ -129,8 +129,14 @@ fn declare(c: &TrainConfig) -> Result<Declared> {
             let stem = sufficiency_stem(&c.out);
             let flag = "--sufficiency (its figure)";
             Some((
-                outs.file(flag, &crate::report::figures::with_extension_added(&stem, "png"))?,
-                outs.file(flag, &crate::report::figures::with_extension_added(&stem, "svg"))?,
+                outs.file(
+                    flag,
+                    &crate::report::figures::with_extension_added(&stem, "png"),
+                )?,
+                outs.file(
+                    flag,
+                    &crate::report::figures::with_extension_added(&stem, "svg"),
+                )?,
             ))
         }
         (true, false) => {
@@ -293,6 +299,7 @@ fn train_network(
     if (dtv - dt).abs() > 1e-6 * dt {
         bail!("validation sample time {dtv} s differs from training {dt} s");
     }
+    crate::identify::arx::require_samples(&train_seqs, "the training data")?;
     if let Some(s) = train_seqs.iter().find(|s| s.x.len() <= c.recipe.burn_in) {
         bail!(
             "--burn-in {} samples is not shorter than {} ({} samples): no sample would be scored",
@@ -311,7 +318,13 @@ fn train_network(
     )?;
     let json = serde_json::json!({
         "training": o.report,
-        "validation": { "fit": o.fit_net, "rmse": o.rmse_net, "arx_fit": o.fit_arx, "arx_rmse": o.rmse_arx, "outputs": outputs },
+        "validation": {
+            "fit": crate::evaluate::fits_json(&o.fit_net),
+            "rmse": o.rmse_net,
+            "arx_fit": crate::evaluate::fits_json(&o.fit_arx),
+            "arx_rmse": o.rmse_arx,
+            "outputs": outputs,
+        },
     });
     let head = if c.val.is_empty() {
         "(no --val given: the scores below are on the training data)"

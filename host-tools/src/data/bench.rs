@@ -95,7 +95,10 @@ pub fn columns_of(path: &Path, text: &str, names: &[&str]) -> Result<Vec<Vec<f64
                 crate::error::err!("{at}: column `{}`: {cell:?} is not a number", names[c])
             })?;
             if !v.is_finite() {
-                bail!("{at}: column `{}`: {cell:?} is not a finite number", names[c]);
+                bail!(
+                    "{at}: column `{}`: {cell:?} is not a finite number",
+                    names[c]
+                );
             }
             out[c].push(v);
         }
@@ -237,7 +240,11 @@ pub fn convert(b: Benchmark, from: &[PathBuf], out: &Path) -> Result<Converted> 
     };
     let ((tu, ty), (vu, vy)) = train_val(&train.0, &train.1);
     let n_test = test.0.len().min(test.1.len());
-    for (what, n) in [("train.csv", tu.len()), ("val.csv", vu.len()), ("test.csv", n_test)] {
+    for (what, n) in [
+        ("train.csv", tu.len()),
+        ("val.csv", vu.len()),
+        ("test.csv", n_test),
+    ] {
         if n < MIN_SPLIT {
             bail!(
                 "{b:?}: {what} would hold {n} samples (training: the first 80 % of the {} estimation samples, validation the last 20 %; test: the {n_test} test samples), under {MIN_SPLIT}: the published file is too short for the benchmark's split",
@@ -323,9 +330,18 @@ mod tests {
         let c = columns_of(p, &good, &["uEst", "yVal"]).unwrap();
         assert_eq!(c, vec![vec![1.0, 5.0], vec![4.0, 8.0]]);
         for (text, want) in [
-            (format!("{head}1,2,3,4,4,\n5,,7,8,,\n"), "dataBenchmark.csv:3: column `uVal`: an empty cell"),
-            (format!("{head}1,2,3,4,4,\n5,6,7,8\n"), "dataBenchmark.csv:3: 4 cells where the header has 6: a missing cell"),
-            (format!("{head}1,2,3,4,4,,9\n"), "dataBenchmark.csv:2: 7 cells where the header has 6: an extra cell"),
+            (
+                format!("{head}1,2,3,4,4,\n5,,7,8,,\n"),
+                "dataBenchmark.csv:3: column `uVal`: an empty cell",
+            ),
+            (
+                format!("{head}1,2,3,4,4,\n5,6,7,8\n"),
+                "dataBenchmark.csv:3: 4 cells where the header has 6: a missing cell",
+            ),
+            (
+                format!("{head}1,2,3,4,4,,9\n"),
+                "dataBenchmark.csv:2: 7 cells where the header has 6: an extra cell",
+            ),
             (format!("{head}1,2,3,inf,4,\n"), "not a finite number"),
         ] {
             let e = columns_of(p, &text, &["uEst", "uVal", "yEst", "yVal"])

@@ -15,11 +15,11 @@ use crate::identify::fit::*;
 use crate::identify::recipe::{Attitude, Recipe};
 use crate::identify::sufficiency::{arx_val_fit, val_fit};
 use crate::progress::Progress;
-use rovnet_io::outputs::Outputs;
-use rovnet_io::{out, outln};
 use crate::simulate::excitation::{generate, Excitation};
 use crate::simulate::{run, CurrentSpec, InputRow, SimConfig};
 use page::{demo_page, in_family_vs_held_out};
+use rovnet_io::outputs::Outputs;
+use rovnet_io::{out, outln};
 use std::path::{Path, PathBuf};
 
 /// What `rovnet demo` is asked for.
@@ -99,11 +99,17 @@ fn stopped(outs: Outputs, dir: &Path, out: &Path, stage: &str) -> Result<()> {
             std::fs::remove_file(&p).ok();
         }
     }
-    let kept: Vec<String> = ["data", "model.rvnt", "training.json", "ss_model.rvnt", "ss_model.json"]
-        .iter()
-        .filter(|f| dir.join(f).exists())
-        .map(|f| out.join(f).display().to_string())
-        .collect();
+    let kept: Vec<String> = [
+        "data",
+        "model.rvnt",
+        "training.json",
+        "ss_model.rvnt",
+        "ss_model.json",
+    ]
+    .iter()
+    .filter(|f| dir.join(f).exists())
+    .map(|f| out.join(f).display().to_string())
+    .collect();
     outs.commit()?;
     Err(Interrupted(format!(
         "the demo stopped {stage}; kept what was complete ({}); no report was written",

@@ -23,8 +23,8 @@ pub(super) fn in_family_vs_held_out(ev: &Evaluation, ho: &Evaluation) -> Table {
         .map(|(i, n)| {
             let mut r = vec![n.clone()];
             for (m, h) in ev.models.iter().zip(&ho.models) {
-                r.push(format!("{:.1}", m.free.fit[i]));
-                r.push(format!("{:.1}", h.free.fit[i]));
+                r.push(crate::evaluate::fit_text(m.free.fit[i]));
+                r.push(crate::evaluate::fit_text(h.free.fit[i]));
             }
             r
         })
@@ -124,7 +124,7 @@ fn sufficiency_table(curves: &[Curve]) -> Table {
                     r.extend(curves.iter().map(|c| {
                         c.points
                             .get(k)
-                            .map_or("—".into(), |q| format!("{:.1}", q.mean_fit))
+                            .map_or("—".into(), |q| crate::evaluate::fit_text(q.mean_fit))
                     }));
                     r
                 })

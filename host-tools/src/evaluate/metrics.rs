@@ -2,10 +2,49 @@
 
 use crate::identify::network::Sequence;
 
+/// What the tables and the JSON say for a FIT that cannot be computed: a
+/// measured output that does not vary (or no sample scored) has no
+/// variation for FIT to be relative to. In memory such a FIT is NaN.
+pub const FIT_NA: &str = "n/a (constant output)";
+
+/// A FIT % for a table: one decimal, or [`FIT_NA`].
+pub fn fit_text(v: f64) -> String {
+    if v.is_nan() {
+        FIT_NA.to_string()
+    } else {
+        format!("{v:.1}")
+    }
+}
+
+/// A FIT % for the JSON: the number, or [`FIT_NA`] (not `null`).
+pub fn fit_json(v: f64) -> serde_json::Value {
+    if v.is_nan() {
+        FIT_NA.into()
+    } else {
+        v.into()
+    }
+}
+
+/// FITs per output for the JSON ([`fit_json`]).
+pub fn fits_json(v: &[f64]) -> serde_json::Value {
+    v.iter().map(|f| fit_json(*f)).collect()
+}
+
+/// Serialises a FIT as [`fit_json`] says.
+pub fn ser_fit<S: serde::Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&fit_json(*v), s)
+}
+
+/// Serialises FITs per output as [`fit_json`] says.
+pub fn ser_fits<S: serde::Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&fits_json(v), s)
+}
+
 /// Metrics of one model on a set of sequences.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Metrics {
-    /// FIT % per output.
+    /// FIT % per output (NaN: [`FIT_NA`]).
+    #[serde(serialize_with = "ser_fits")]
     pub fit: Vec<f64>,
     /// RMSE per output, physical units.
     pub rmse: Vec<f64>,
@@ -52,9 +91,11 @@ pub struct FileScores {
 pub struct CurvePoint {
     /// H, s (none: the free run).
     pub seconds: Option<f64>,
-    /// Mean FIT %, over the outputs.
+    /// Mean FIT %, over the outputs that have one.
+    #[serde(serialize_with = "ser_fit")]
     pub mean_fit: f64,
     /// FIT % per output.
+    #[serde(serialize_with = "ser_fits")]
     pub fit: Vec<f64>,
 }
 
@@ -167,9 +208,13 @@ impl HorizonRun {
     }
 }
 
-/// The mean of the values (NaN for none).
+/// The mean of the FITs that could be computed (NaN for none).
 pub(crate) fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len() as f64
+    let (sum, n) = v
+        .iter()
+        .filter(|x| !x.is_nan())
+        .fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    sum / n as f64
 }
 
 /// The horizons of the horizon curve that fit data whose longest file is
@@ -198,7 +243,8 @@ pub(crate) fn horizon_metrics(
     HorizonRun::new(seqs, n_out, h_s, dt, predict).pooled(n_out)
 }
 
-/// FIT % = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖) per output.
+/// FIT % = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖) per output (NaN, [`FIT_NA`], when
+/// the measured output is constant).
 pub fn fit(y: &[Vec<f64>], yhat: &[Vec<f64>], out: usize) -> f64 {
     fit_rmse(|| y.iter().zip(yhat), out).0
 }
@@ -234,12 +280,12 @@ where
         .sum::<f64>()
         .sqrt();
     let num = sse.sqrt();
-    let fit = if den <= 0.0 {
-        if num <= 0.0 {
-            100.0
-        } else {
-            f64::NEG_INFINITY
-        }
+    let fit = if !(den > 0.0) {
+        // No variation to be relative to (or no sample): not computable.
+        f64::NAN
+    } else if num.is_nan() {
+        // A prediction that is not finite: infinitely bad.
+        f64::NEG_INFINITY
     } else {
         100.0 * (1.0 - num / den)
     };

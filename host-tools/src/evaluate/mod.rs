@@ -107,8 +107,16 @@ pub fn evaluate(a: &EvalConfig, outs: &mut Outputs) -> Result<Evaluation> {
         outs.inputs("--arx-val", &b.val);
     }
     outs.inputs("--train-report", &a.train_report);
-    let plots = a.plots.as_ref().map(|d| outs.dir("--plots", d)).transpose()?;
-    let report = a.report.as_ref().map(|r| outs.file("--report", r)).transpose()?;
+    let plots = a
+        .plots
+        .as_ref()
+        .map(|d| outs.dir("--plots", d))
+        .transpose()?;
+    let report = a
+        .report
+        .as_ref()
+        .map(|r| outs.file("--report", r))
+        .transpose()?;
     let train_reports = train_reports(a)?;
     if let Some(hs) = &a.horizons {
         if hs.iter().any(|h| !(*h > 0.0) || !h.is_finite()) {
@@ -287,6 +295,14 @@ pub fn evaluate(a: &EvalConfig, outs: &mut Outputs) -> Result<Evaluation> {
         } else {
             load_sequences(&b.val, &arx_inputs, &outputs, current, resample)?.0
         };
+        crate::identify::arx::require_samples(
+            &fit_on,
+            if b.data.is_empty() {
+                "the evaluated data (the ARX baseline's, without --arx-data)"
+            } else {
+                "--arx-data"
+            },
+        )?;
         let (arx, sel) = Arx::select(&fit_on, &arx_val, &Norm::from_data(&fit_on), b.orders);
         arx_selection = Some(sel);
         let ap: Vec<Vec<Vec<f64>>> = seqs.iter().map(|s| arx.simulate(&s.x, &s.y[0])).collect();
@@ -390,7 +406,8 @@ pub fn train_report(path: &std::path::Path, model: &std::path::Path) -> Result<s
         bail!("not a training report of rovnet train: it has no training.cost");
     }
     if let Some(crc) = j["model"]["crc32"].as_str() {
-        let m = rovnet_io::read::read_limited(model, dynnet::model::MAX_FILE_BYTES as u64, "model")?;
+        let m =
+            rovnet_io::read::read_limited(model, dynnet::model::MAX_FILE_BYTES as u64, "model")?;
         let have = format!("{:08x}", file_crc(&m));
         if crc != have {
             bail!(

@@ -34,6 +34,31 @@ pub fn order_grid() -> Vec<(usize, usize, usize)> {
     g
 }
 
+/// An error when `seqs` hold too few samples to fit the ARX baseline
+/// (`what` names them): the richest order of [`order_grid`] must have
+/// twice as many equations as parameters per output, or the least squares
+/// would return its ridge, not a fit.
+pub fn require_samples(seqs: &[Sequence], what: &str) -> crate::error::Result<()> {
+    let Some(first) = seqs.first() else {
+        return Ok(());
+    };
+    let (n_in, n_out) = (
+        first.x.first().map_or(0, Vec::len),
+        first.y.first().map_or(0, Vec::len),
+    );
+    let lag = 5; // na = nb = 4, nk = 1
+    let params = 4 * n_out + 4 * n_in + 1;
+    let equations: usize = seqs.iter().map(|s| s.x.len().saturating_sub(lag)).sum();
+    if equations < 2 * params {
+        let samples: usize = seqs.iter().map(|s| s.x.len()).sum();
+        crate::error::bail!(
+            "{what}: {samples} samples, too few to fit the ARX baseline ({params} parameters per output at its richest order: at least {} samples are needed, {lag} more per file)",
+            2 * params + lag
+        );
+    }
+    Ok(())
+}
+
 fn regressor(
     na: usize,
     nb: usize,

@@ -127,8 +127,11 @@ pub(crate) fn table(outputs: &[String], o: &Outcome) -> String {
     );
     for (i, name) in outputs.iter().enumerate() {
         s += &format!(
-            "| {name} | {:.1} | {:.4} | {:.1} | {:.4} |\n",
-            o.fit_net[i], o.rmse_net[i], o.fit_arx[i], o.rmse_arx[i]
+            "| {name} | {} | {:.4} | {} | {:.4} |\n",
+            crate::evaluate::fit_text(o.fit_net[i]),
+            o.rmse_net[i],
+            crate::evaluate::fit_text(o.fit_arx[i]),
+            o.rmse_arx[i]
         );
     }
     s

@@ -23,8 +23,10 @@ pub struct Point {
     /// Minutes of training data.
     pub minutes: f64,
     /// Validation FIT % per output, free run.
+    #[serde(serialize_with = "crate::evaluate::metrics::ser_fits")]
     pub fit: Vec<f64>,
     /// Their mean.
+    #[serde(serialize_with = "crate::evaluate::metrics::ser_fit")]
     pub mean_fit: f64,
 }
 
@@ -245,7 +247,13 @@ impl Run<'_> {
             )
         };
         let load = |files: &[PathBuf]| {
-            load_sequences(files, self.inputs, self.outputs, self.current, self.sampling)
+            load_sequences(
+                files,
+                self.inputs,
+                self.outputs,
+                self.current,
+                self.sampling,
+            )
         };
         let val_seqs = load(self.val)?.0;
         let arx_full = match arx_full {

@@ -34,8 +34,8 @@ pub fn score_tables(ev: &Evaluation, about: &str) -> Vec<Table> {
         .map(|(i, n)| {
             let mut r = vec![n.clone()];
             for m in &ev.models {
-                r.push(format!("{:.1}", m.free.fit[i]));
-                r.extend(m.horizon.iter().map(|h| format!("{:.1}", h.metrics.fit[i])));
+                r.push(fit_text(m.free.fit[i]));
+                r.extend(m.horizon.iter().map(|h| fit_text(h.metrics.fit[i])));
             }
             r
         })
@@ -112,10 +112,32 @@ pub fn summary_lines(ev: &Evaluation) -> Vec<String> {
         "mean free-run FIT: {}",
         ev.models
             .iter()
-            .map(|m| format!("{} {:.1} %", m.label, mean(&m.free.fit)))
+            .map(|m| {
+                let f = mean(&m.free.fit);
+                format!(
+                    "{} {}{}",
+                    m.label,
+                    fit_text(f),
+                    if f.is_nan() { "" } else { " %" }
+                )
+            })
             .collect::<Vec<_>>()
             .join(", ")
     )];
+    let constant: Vec<&str> = ev
+        .outputs
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| ev.models.iter().any(|m| m.free.fit[*i].is_nan()))
+        .map(|(_, n)| n.as_str())
+        .collect();
+    if !constant.is_empty() {
+        v.push(format!(
+            "{FIT_NA}: the measured {} {} not vary in the data, so FIT (relative to that variation) is undefined there; the RMSE still scores it, and the mean FIT is over the other outputs",
+            constant.join(", "),
+            if constant.len() == 1 { "does" } else { "do" }
+        ));
+    }
     if let Some(sel) = &ev.arx {
         v.push(format!("baseline: {}", sel.describe()));
     }
@@ -155,7 +177,7 @@ pub fn per_file_table(ev: &Evaluation) -> Table {
                 .chain(
                     ev.models
                         .iter()
-                        .map(|m| m.per_file.get(i).map_or("—".into(), |s| format!("{:.1}", mean(&s.free.fit)))),
+                        .map(|m| m.per_file.get(i).map_or("—".into(), |s| fit_text(mean(&s.free.fit)))),
                 )
                 .collect()
             })

@@ -189,30 +189,72 @@ pub fn page_dir(path: &Path) -> PathBuf {
         .to_path_buf()
 }
 
-/// `file` relative to the folder `from` (with `..` where needed), `/`
-/// separated: a link that survives moving the folder with the file. Falls
-/// back to the absolute path when the two share no root.
-pub fn relative(from: &Path, file: &Path) -> String {
-    let abs = |p: &Path| {
-        std::fs::canonicalize(p).unwrap_or_else(|_| {
-            std::env::current_dir()
-                .map(|d| d.join(p))
-                .unwrap_or_else(|_| p.to_path_buf())
-        })
+/// `p` absolute, its longest existing ancestor resolved (links, `..`):
+/// the same path whether or not the file exists yet (a figure not yet
+/// committed, a report's folder).
+fn absolute(p: &Path) -> PathBuf {
+    let p = if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        std::env::current_dir()
+            .map(|d| d.join(p))
+            .unwrap_or_else(|_| p.to_path_buf())
     };
-    let (f, d) = (abs(file), abs(from));
+    let mut rest = vec![];
+    let mut a = p.as_path();
+    loop {
+        if let Ok(real) = std::fs::canonicalize(a) {
+            return rest.iter().rev().fold(real, |acc, c| acc.join(c));
+        }
+        match (a.parent(), a.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                a = parent;
+            }
+            _ => return p,
+        }
+    }
+}
+
+/// One path segment of a link: its bytes, percent-encoded but for the
+/// unreserved characters, so that a name that is not UTF-8 (or has spaces,
+/// `#`, `?`) still links to its file.
+fn encode(seg: &std::ffi::OsStr) -> String {
+    #[cfg(unix)]
+    let bytes = std::os::unix::ffi::OsStrExt::as_bytes(seg).to_vec();
+    #[cfg(not(unix))]
+    let bytes = seg.to_string_lossy().as_bytes().to_vec();
+    let mut s = String::with_capacity(bytes.len());
+    for b in bytes {
+        if b.is_ascii_alphanumeric() || b"-._~".contains(&b) {
+            s.push(b as char);
+        } else {
+            s += &format!("%{b:02X}");
+        }
+    }
+    s
+}
+
+/// `file` relative to the folder `from` (with `..` where needed), as a
+/// URL path (`/` separated, each segment percent-encoded): a link that
+/// survives moving the folder with the file. Falls back to an absolute
+/// `file://` URL when the two share no root.
+pub fn relative(from: &Path, file: &Path) -> String {
+    let (f, d) = (absolute(file), absolute(from));
     let fc: Vec<Component> = f.components().collect();
     let dc: Vec<Component> = d.components().collect();
     let common = fc.iter().zip(&dc).take_while(|(a, b)| a == b).count();
+    let segs = |cs: &[Component]| -> Vec<String> {
+        cs.iter()
+            .filter(|c| matches!(c, Component::Normal(_)))
+            .map(|c| encode(c.as_os_str()))
+            .collect()
+    };
     if common == 0 {
-        return f.display().to_string();
+        return format!("file:///{}", segs(&fc).join("/"));
     }
     let mut parts: Vec<String> = vec!["..".into(); dc.len() - common];
-    parts.extend(
-        fc[common..]
-            .iter()
-            .map(|c| c.as_os_str().to_string_lossy().into_owned()),
-    );
+    parts.extend(segs(&fc[common..]));
     parts.join("/")
 }
 
@@ -284,5 +326,20 @@ mod tests {
         std::fs::create_dir_all(rep.join("figures")).unwrap();
         std::fs::write(rep.join("figures/g.png"), b"x").unwrap();
         assert_eq!(relative(&rep, &rep.join("figures/g.png")), "figures/g.png");
+        // Not there yet (staged): the same link.
+        assert_eq!(
+            relative(&rep, &rep.join("figures/new/h.png")),
+            "figures/new/h.png"
+        );
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_name_that_is_not_utf8_is_linked_by_its_bytes() {
+        use std::os::unix::ffi::OsStrExt;
+        let d = tempfile::tempdir().unwrap();
+        let figs = d.path().join(std::ffi::OsStr::from_bytes(b"p\xffd"));
+        std::fs::create_dir_all(&figs).unwrap();
+        assert_eq!(relative(d.path(), &figs.join("f 1.png")), "p%FFd/f%201.png");
     }
 }

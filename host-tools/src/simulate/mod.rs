@@ -79,6 +79,44 @@ pub struct SimOutput {
     pub saturated_steps: u64,
 }
 
+/// Most RK4 steps of one run: the longest generated log (2·10⁷ rows) at
+/// the default step, 10 per row (minutes of work).
+pub const MAX_STEPS: f64 = 2e8;
+/// Most RK4 steps between two input rows (10,000 s at the default step):
+/// a longer time jump in a replayed log is an error, not hours of holding
+/// one command.
+pub const MAX_INTERVAL_STEPS: f64 = 1e6;
+
+/// The RK4 steps the interval from `a` to `b` takes at `dt`.
+fn interval_steps(a: f64, b: f64, dt: f64) -> f64 {
+    ((b - a) / dt - 1e-9).ceil().max(1.0)
+}
+
+/// An error, before any step, when the run at `dt` would take more than
+/// [`MAX_STEPS`] steps or an interval more than [`MAX_INTERVAL_STEPS`].
+fn check_steps(inputs: &[InputRow], dt: f64) -> Result<()> {
+    let mut total = 0.0;
+    for w in inputs.windows(2) {
+        let n = interval_steps(w[0].t, w[1].t, dt);
+        if n > MAX_INTERVAL_STEPS {
+            bail!(
+                "the input interval from t = {} s to {} s is {n:.3e} RK4 steps at --dt {} s; the limit is {MAX_INTERVAL_STEPS:.0e} steps between two rows (a time jump in the inputs, or a --dt too small)",
+                w[0].t,
+                w[1].t,
+                crate::data::sequences::short(dt)
+            );
+        }
+        total += n;
+    }
+    if total > MAX_STEPS {
+        bail!(
+            "the run is {total:.3e} RK4 steps at --dt {} s; the limit is {MAX_STEPS:.0e} steps (a larger --dt, or a shorter run)",
+            crate::data::sequences::short(dt)
+        );
+    }
+    Ok(())
+}
+
 /// Runs the plant over the input rows.
 pub fn run(
     vehicle: &Vehicle,
@@ -89,6 +127,7 @@ pub fn run(
     if !(cfg.dt > 0.0) || !cfg.dt.is_finite() {
         bail!("--dt must be a positive number of seconds (got {})", cfg.dt);
     }
+    check_steps(inputs, cfg.dt)?;
     let mut plant = Plant::new(vehicle.clone());
     plant.state = cfg.initial;
     let mut rng_current = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xC0FF_EE00_0000_0001);
@@ -142,7 +181,7 @@ pub fn run(
         rows.push(out);
         if k + 1 < n {
             let span = inputs[k + 1].t - row.t;
-            let steps = ((span / cfg.dt) - 1e-9).ceil().max(1.0) as u64;
+            let steps = interval_steps(row.t, inputs[k + 1].t, cfg.dt) as u64;
             let h = span / steps as f64;
             for _ in 0..steps {
                 plant.step(&row.tau, &current, &[0.0; 3], h).map_err(|e| {

@@ -38,7 +38,7 @@ pub enum LoadError {
         /// The layer (0 is the first hidden layer).
         layer: usize,
     },
-    /// The sample time is not a finite number > 0.
+    /// The sample time is not a number in (0, [`MAX_SAMPLE_TIME`](super::MAX_SAMPLE_TIME)] s.
     BadSampleTime,
     /// The number of names does not match the inputs, outputs or states.
     NameCount,
@@ -81,7 +81,11 @@ impl core::fmt::Display for LoadError {
             LoadError::UnknownActivation { layer } => {
                 write!(f, "layer {layer}: unknown activation")
             }
-            LoadError::BadSampleTime => write!(f, "sample time must be a finite number > 0"),
+            LoadError::BadSampleTime => write!(
+                f,
+                "sample time must be a number of seconds > 0 and at most {}",
+                super::MAX_SAMPLE_TIME
+            ),
             LoadError::NameCount => write!(
                 f,
                 "the input/output/state names do not match the model's inputs/outputs/states"

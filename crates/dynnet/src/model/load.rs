@@ -84,7 +84,7 @@ pub(super) fn decode(bytes: &[u8]) -> Result<Decoded<'_>, LoadError> {
             },
         }
     };
-    if !(d.meta.sample_time > 0.0) || !d.meta.sample_time.is_finite() {
+    if !(d.meta.sample_time > 0.0 && d.meta.sample_time <= MAX_SAMPLE_TIME) {
         return Err(LoadError::BadSampleTime);
     }
     let bad_range = |c: Channel<'_>| {

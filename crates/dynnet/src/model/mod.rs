@@ -16,7 +16,7 @@
 //! | `magic` | `[u8; 4]` | `b"RVNT"` |
 //! | `version` | `u16` | format version, [`VERSION`] |
 //! | `kind` | `u8` | 0 = dynamic feedforward network (paper §3), 1 = state-space model |
-//! | `sample_time` | `f32` | s, > 0 |
+//! | `sample_time` | `f32` | s, > 0 and ≤ [`MAX_SAMPLE_TIME`] |
 //! | `n_inputs` | `u8` | model inputs |
 //! | `layers` | bytes | kind 0: 3 bytes per layer: width, filter order, activation code (0 tanh, 1 logistic, 2 linear, 3 fast tanh); kind 1: `nx, nu, h, n_out[, h2[, activation]]` (no `h2`: one hidden layer; no activation byte: tanh) |
 //! | `inputs` | bytes: seq of [`Channel`] | one per input: name, unit, training range |
@@ -73,6 +73,10 @@ pub const KIND_DYNAMIC: u8 = 0;
 pub const KIND_STATE_SPACE: u8 = 1;
 /// Most inputs, outputs or states a model file may name.
 pub const MAX_CHANNELS: usize = 255;
+/// Longest sample time a model file may have, s (about 28 h): with every
+/// parameter within its limit, the state-space model's increment over one
+/// step, `Δt·S⊙MLP`, then stays finite in `f32`, so its state does too.
+pub const MAX_SAMPLE_TIME: f32 = 1e5;
 /// Largest model file, bytes: the parameters of the largest model a host
 /// loads ([`crate::HostModel`]) take under 64 KiB; the rest is room for up
 /// to [`MAX_CHANNELS`] named channels per list and the training notes.
