@@ -2,21 +2,20 @@
 //! simulated logs, both model kinds trained, scored on test manoeuvres of
 //! the training families and on a held-out family in a held-out current,
 //! a data-sufficiency check, the firmware in the loop, and the report
-//! (assembled in its `page` module).
+//! (the logs simulated in its `data` module, the page assembled in its
+//! `page` module), all committed together into the output directory.
 
+mod data;
 mod page;
 
 use crate::data::sequences::{load_sequences, CurrentMode};
-use crate::data::{write_csv, ALL_COLUMNS};
 use crate::error::Interrupted;
 use crate::error::{Context, Result};
 use crate::evaluate::{ArxBaseline, EvalConfig};
 use crate::identify::fit::*;
 use crate::identify::recipe::{Attitude, Recipe};
 use crate::identify::sufficiency::{arx_val_fit, val_fit};
-use crate::progress::Progress;
-use crate::simulate::excitation::{generate, Excitation};
-use crate::simulate::{run, CurrentSpec, InputRow, SimConfig};
+use data::{simulate_all, Files};
 use page::{demo_page, in_family_vs_held_out};
 use rovnet_io::outputs::Outputs;
 use rovnet_io::{out, outln};
@@ -29,51 +28,6 @@ pub struct DemoConfig {
     pub out: PathBuf,
     /// A short run (small data, few iterations) for tests and a first look.
     pub quick: bool,
-}
-
-pub(crate) struct DataSpec {
-    name: &'static str,
-    kind: Excitation,
-    seconds: f64,
-    seed: u64,
-}
-
-/// What each simulated file is for.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Role {
-    Train,
-    Val,
-    /// Test manoeuvres of the training families.
-    Test,
-    /// A family and a current regime no training file has.
-    HeldOut,
-}
-
-pub(crate) fn simulate_to(dir: &Path, d: &DataSpec, current: CurrentSpec) -> Result<PathBuf> {
-    let vehicle =
-        dynamics::Vehicle::new(dynamics::ZAK110).map_err(|e| crate::error::err!("{e}"))?;
-    let n = (d.seconds / 0.1).round() as usize + 1;
-    let taus = generate(d.kind, &vehicle.params().actuation.tau_max, n, 0.1, d.seed);
-    let inputs: Vec<InputRow> = taus
-        .into_iter()
-        .enumerate()
-        .map(|(k, tau)| InputRow {
-            t: k as f64 * 0.1,
-            tau,
-            current: None,
-        })
-        .collect();
-    let cfg = SimConfig {
-        dt: 0.01,
-        current,
-        noise: 0.0,
-        seed: d.seed,
-        initial: Default::default(),
-    };
-    let out = run(&vehicle, &inputs, &cfg, &mut Progress::hidden())?;
-    let path = dir.join(format!("{}.csv", d.name));
-    write_csv(&path, &ALL_COLUMNS, &out.rows)?;
-    Ok(path)
 }
 
 /// The files of the demo's report: removed from the staged run when the
@@ -138,114 +92,13 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     let data_dir = dir.join("data");
     std::fs::create_dir_all(&data_dir)
         .with_context(|| format!("cannot create {}", data_dir.display()))?;
-    let scale = if a.quick { 0.2 } else { 1.0 };
-    use Excitation::*;
-    let specs = [
-        (
-            Role::Train,
-            DataSpec {
-                name: "train_operator",
-                kind: Operator,
-                seconds: 900.0 * scale,
-                seed: 11,
-            },
-            0.1,
-        ),
-        (
-            Role::Train,
-            DataSpec {
-                name: "train_multisine",
-                kind: Multisine,
-                seconds: 600.0 * scale,
-                seed: 12,
-            },
-            0.25,
-        ),
-        (
-            Role::Train,
-            DataSpec {
-                name: "train_prbs",
-                kind: Prbs,
-                seconds: 300.0 * scale,
-                seed: 13,
-            },
-            0.0,
-        ),
-        (
-            Role::Val,
-            DataSpec {
-                name: "val_operator",
-                kind: Operator,
-                seconds: 300.0 * scale,
-                seed: 21,
-            },
-            0.15,
-        ),
-        (
-            Role::Test,
-            DataSpec {
-                name: "test_operator",
-                kind: Operator,
-                seconds: 600.0 * scale,
-                seed: 31,
-            },
-            0.2,
-        ),
-        (
-            Role::Test,
-            DataSpec {
-                name: "test_multisine",
-                kind: Multisine,
-                seconds: 300.0 * scale,
-                seed: 32,
-            },
-            0.3,
-        ),
-        (
-            Role::HeldOut,
-            DataSpec {
-                name: "heldout_survey",
-                kind: Survey,
-                seconds: 600.0 * scale,
-                seed: 41,
-            },
-            0.25,
-        ),
-    ];
-    let (mut tr, mut va, mut te, mut ho) = (vec![], vec![], vec![], vec![]);
-    for (role, spec, speed) in &specs {
-        let gm = dynamics::GaussMarkovParams {
-            mean_speed: *speed,
-            sigma_speed: 0.03,
-            mean_direction: (spec.seed as f64 * 47.0).to_radians(),
-            sigma_direction: 15f64.to_radians(),
-            time_constant: 120.0,
-            max_speed: 0.35,
-        };
-        // The held-out file's current also moves vertically (σ 0.05 m/s),
-        // which no training file's does.
-        let current = if *role == Role::HeldOut {
-            CurrentSpec::GaussMarkov3D(gm, 0.05)
-        } else {
-            CurrentSpec::GaussMarkov(gm)
-        };
-        let path = simulate_to(&data_dir, spec, current)?;
+    let Files { tr, va, te, ho } = simulate_all(&data_dir, a.quick, |path, line| {
         eprintln!(
-            "[{:5.1} s] simulated {} ({:.0} s of {:?}, current ≈ {speed} m/s{}) -> {}",
+            "[{:5.1} s] {line} -> {}",
             start.elapsed().as_secs_f64(),
-            spec.name,
-            spec.seconds,
-            spec.kind,
-            if *role == Role::HeldOut { ", 3-D" } else { "" },
-            outs.shown(&path).display()
-        );
-        match *role {
-            Role::Train => tr.push(path),
-            Role::Val => va.push(path),
-            Role::Test => te.push(path),
-            Role::HeldOut => ho.push(path),
-        }
-    }
+            outs.shown(path).display()
+        )
+    })?;
     let inputs: Vec<String> = ["tau_x", "tau_z", "tau_n"].map(String::from).to_vec();
     let outputs: Vec<String> = ["u", "v", "w", "p", "q", "r"].map(String::from).to_vec();
     let mode = CurrentMode::Relative;

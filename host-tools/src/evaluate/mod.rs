@@ -1,4 +1,5 @@
-//! Judging models on logs: each model file loaded in f64 ([`model`]), run
+//! Judging models on logs: each model file loaded in f64 ([`model`];
+//! the paper's network started as [`start`] says), run
 //! in free run and over horizon windows and scored ([`metrics`]), held at
 //! zero, full ± and random input ([`mod@stability`]), beside an ARX baseline; the
 //! figures and the report are drawn by [`crate::report`].
@@ -8,12 +9,14 @@ pub mod dead_reckoning;
 pub mod metrics;
 pub mod model;
 pub mod stability;
+pub mod start;
 
 pub use config::*;
 pub use dead_reckoning::*;
 pub use metrics::*;
 pub use model::*;
 pub use stability::*;
+pub use start::*;
 
 use crate::data::sequences::load_sequences;
 use crate::error::{bail, err, Result};
