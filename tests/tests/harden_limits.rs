@@ -456,3 +456,112 @@ fn row23_minor_items() {
         .arg(d.join("n.rvnt"));
     refused(&mut c, 30, &["--max-gap", "-1"]);
 }
+
+/// The peak resident memory of `c` (its `VmHWM`, polled until it exits),
+/// bytes, and its output.
+fn peak_rss(c: &mut Command) -> (u64, Output) {
+    use std::io::Read;
+    let mut child = c
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let status_file = format!("/proc/{}/status", child.id());
+    let mut out = child.stdout.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut v = vec![];
+        out.read_to_end(&mut v).unwrap();
+        v
+    });
+    let mut peak = 0u64;
+    loop {
+        if let Ok(s) = std::fs::read_to_string(&status_file) {
+            if let Some(kb) = s
+                .lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|v| v.parse::<u64>().ok())
+            {
+                peak = peak.max(kb * 1024);
+            }
+        }
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let mut err = vec![];
+    child.stderr.take().unwrap().read_to_end(&mut err).unwrap();
+    let status = child.wait().unwrap();
+    let stdout = reader.join().unwrap();
+    (
+        peak,
+        Output {
+            status,
+            stdout,
+            stderr: err,
+        },
+    )
+}
+
+#[test]
+fn row14_evaluate_holds_no_prediction_or_target_per_row() {
+    // One input, one output at 0.1 s; the memory a row costs is the
+    // difference of two evaluations' peaks over their difference in rows
+    // (what the binary itself takes cancels).
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    let write = |name: &str, n: usize| {
+        use std::io::Write;
+        let p = d.join(name);
+        let mut f = std::io::BufWriter::new(std::fs::File::create(&p).unwrap());
+        writeln!(f, "t,u,y").unwrap();
+        let (mut u, mut y) = (0.0f64, 0.0f64);
+        for k in 0..n {
+            if k % 50 == 0 {
+                u = ((k / 50) as f64 * 0.7).sin();
+            }
+            y = 0.9 * y + 0.1 * u;
+            writeln!(f, "{:.1},{u:.6},{y:.6}", k as f64 * 0.1).unwrap();
+        }
+        p
+    };
+    let train = write("train.csv", 3000);
+    let m = d.join("m.rvnt");
+    let o = rovnet()
+        .args([
+            "train",
+            "--inputs",
+            "u",
+            "--outputs",
+            "y",
+            "--iters",
+            "3",
+            "--hidden",
+            "2",
+        ])
+        .arg("--data")
+        .arg(&train)
+        .arg("--out")
+        .arg(&m)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", err(&o));
+    let peak = |rows: usize| {
+        let data = write(&format!("d{rows}.csv"), rows);
+        let mut c = rovnet();
+        c.args(["evaluate", "--horizons", "10", "--model"])
+            .arg(&m)
+            .arg("--data")
+            .arg(&data);
+        let (peak, o) = peak_rss(&mut c);
+        assert!(o.status.success(), "{}", err(&o));
+        peak as f64
+    };
+    let (small, large) = (50_000, 250_000);
+    let per_row = (peak(large) - peak(small)) / (large - small) as f64;
+    // Measured on a million rows: 1.42 kB per row before (the predictions
+    // and targets of every horizon held), 180 B after; what remains is the
+    // data itself, two row vectors per sample.
+    assert!(per_row < 300.0, "{per_row:.0} B per row");
+}

@@ -99,9 +99,105 @@ pub struct CurvePoint {
     pub fit: Vec<f64>,
 }
 
-pub(crate) fn metrics_of(seqs: &[Sequence], preds: &[Vec<Vec<f64>>], n: usize) -> Metrics {
-    let (fit, rmse) = crate::evaluate::metrics::scores(seqs, preds, n);
-    Metrics { fit, rmse }
+/// Running sums of one output's scores, one sample at a time: the count,
+/// the mean and the sum of squared deviations of the measured values
+/// (Welford's update, exact to rounding however large the mean), and the
+/// sum of squared errors. An evaluation holds a few of these per file and
+/// output, not the predictions.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Acc {
+    n: f64,
+    mean: f64,
+    m2: f64,
+    sse: f64,
+}
+
+impl Acc {
+    /// Adds a measured value and its prediction.
+    pub(crate) fn add(&mut self, y: f64, p: f64) {
+        self.n += 1.0;
+        let d = y - self.mean;
+        self.mean += d / self.n;
+        self.m2 += d * (y - self.mean);
+        self.sse += (y - p) * (y - p);
+    }
+
+    /// The sums of both sets of samples (Chan et al.'s merge).
+    pub(crate) fn merge(&self, o: &Acc) -> Acc {
+        let n = self.n + o.n;
+        if n == 0.0 {
+            return Acc::default();
+        }
+        let d = o.mean - self.mean;
+        Acc {
+            n,
+            mean: self.mean + d * o.n / n,
+            m2: self.m2 + o.m2 + d * d * self.n * o.n / n,
+            sse: self.sse + o.sse,
+        }
+    }
+
+    /// FIT % and RMSE ([`fit`]'s rules: NaN FIT for a constant output or
+    /// no sample, −∞ for a prediction that is not finite).
+    pub(crate) fn scores(&self) -> (f64, f64) {
+        let den = self.m2.max(0.0).sqrt();
+        let num = self.sse.sqrt();
+        let fit = if !(den > 0.0) {
+            f64::NAN
+        } else if num.is_nan() {
+            f64::NEG_INFINITY
+        } else {
+            100.0 * (1.0 - num / den)
+        };
+        (fit, (self.sse / self.n).sqrt())
+    }
+}
+
+/// Scores accumulated per file and output ([`Acc`]): the pooled scores
+/// and each file's, from one pass over the predictions.
+#[derive(Clone, Debug)]
+pub(crate) struct Tally {
+    files: Vec<Vec<Acc>>,
+}
+
+impl Tally {
+    /// No sample yet, of `n_files` files and `n_out` outputs.
+    pub(crate) fn new(n_files: usize, n_out: usize) -> Tally {
+        Tally {
+            files: vec![vec![Acc::default(); n_out]; n_files],
+        }
+    }
+
+    /// Adds the measured outputs `y` (the first `n_out` values of a row)
+    /// and their prediction `p` of file `i`.
+    pub(crate) fn add(&mut self, i: usize, y: &[f64], p: &[f64]) {
+        for (o, a) in self.files[i].iter_mut().enumerate() {
+            a.add(y[o], p[o]);
+        }
+    }
+
+    fn metrics(accs: &[Acc]) -> Metrics {
+        let (fit, rmse) = accs.iter().map(Acc::scores).unzip();
+        Metrics { fit, rmse }
+    }
+
+    /// The scores of file `i`.
+    pub(crate) fn file(&self, i: usize) -> Metrics {
+        Tally::metrics(&self.files[i])
+    }
+
+    /// The scores over every file.
+    pub(crate) fn pooled(&self) -> Metrics {
+        let n_out = self.files.first().map_or(0, Vec::len);
+        let all: Vec<Acc> = (0..n_out)
+            .map(|o| {
+                self.files
+                    .iter()
+                    .fold(Acc::default(), |a, f| a.merge(&f[o]))
+            })
+            .collect();
+        Tally::metrics(&all)
+    }
 }
 
 /// Horizon windows of `hs` predicted samples in a sequence of length `n`:
@@ -115,14 +211,14 @@ pub(crate) fn window_starts(n: usize, hs: usize) -> impl Iterator<Item = (usize,
         .map(move |k| (k, (k + hs + 1).min(n)))
 }
 
-/// Horizon-H predictions over all windows of all sequences, kept per
-/// sequence (the predicted samples only: a window's start sample, which a
-/// model may copy from the measurement, is left out), so that the pooled,
-/// per-file and per-window scores come from one run.
+/// Horizon-H predictions over all windows of all sequences, scored as
+/// they are made (the predicted samples only: a window's start sample,
+/// which a model may copy from the measurement, is left out), so that the
+/// pooled, per-file and per-window scores come from one run and no
+/// prediction is held.
 pub(crate) struct HorizonRun {
     seconds: f64,
-    targets: Vec<Sequence>,
-    preds: Vec<Vec<Vec<f64>>>,
+    tally: Tally,
     windows: Vec<WindowScore>,
 }
 
@@ -133,73 +229,71 @@ impl HorizonRun {
     }
 
     /// Runs `predict(i, k0, end)` (samples `k0..end` of sequence `i`,
-    /// predicted from `k0`) over every window of horizon `h_s`.
+    /// predicted from `k0`) over every window of horizon `h_s`, keeping
+    /// each window's RMSE if `keep_windows`. The targets are the first
+    /// `n_out` values of each `y` row.
     pub(crate) fn new(
         seqs: &[Sequence],
         n_out: usize,
         h_s: f64,
         dt: f64,
+        keep_windows: bool,
         mut predict: impl FnMut(usize, usize, usize) -> Vec<Vec<f64>>,
     ) -> HorizonRun {
         let hs = ((h_s / dt).round() as usize).max(1);
-        let mut targets = Vec::with_capacity(seqs.len());
-        let mut preds = Vec::with_capacity(seqs.len());
+        let mut tally = Tally::new(seqs.len(), n_out);
         let mut windows = vec![];
         for (i, s) in seqs.iter().enumerate() {
-            let (mut y, mut p) = (vec![], vec![]);
             for (k0, end) in window_starts(s.y.len(), hs) {
                 let w = predict(i, k0, end);
                 let (wy, wp) = (&s.y[k0 + 1..end], w.get(1..).unwrap_or_default());
-                let rmse = (0..n_out)
-                    .map(|o| {
-                        let sse: f64 = wy.iter().zip(wp).map(|(a, b)| (a[o] - b[o]).powi(2)).sum();
-                        (sse / wy.len().max(1) as f64).sqrt()
-                    })
-                    .collect();
-                windows.push(WindowScore {
-                    file: i,
-                    start_s: k0 as f64 * dt,
-                    rmse,
-                });
-                y.extend_from_slice(wy);
-                p.extend(w.into_iter().skip(1));
+                let mut acc = vec![Acc::default(); n_out];
+                for (y, p) in wy.iter().zip(wp) {
+                    for (o, a) in acc.iter_mut().enumerate() {
+                        a.add(y[o], p[o]);
+                    }
+                    tally.add(i, y, p);
+                }
+                if keep_windows {
+                    windows.push(WindowScore {
+                        file: i,
+                        start_s: k0 as f64 * dt,
+                        rmse: acc
+                            .iter()
+                            .map(|a| if a.n > 0.0 { a.scores().1 } else { 0.0 })
+                            .collect(),
+                    });
+                }
             }
-            targets.push(Sequence {
-                name: s.name.clone(),
-                x: vec![],
-                y,
-            });
-            preds.push(p);
         }
         HorizonRun {
             seconds: h_s,
-            targets,
-            preds,
+            tally,
             windows,
         }
     }
 
     /// Scores over all windows of all sequences, with each window's.
-    pub(crate) fn pooled(&self, n_out: usize) -> HorizonMetrics {
+    pub(crate) fn pooled(&self) -> HorizonMetrics {
         HorizonMetrics {
             seconds: self.seconds,
-            metrics: metrics_of(&self.targets, &self.preds, n_out),
+            metrics: self.tally.pooled(),
             windows: self.windows.clone(),
         }
     }
 
     /// Scores over the windows of sequence `i`.
-    pub(crate) fn of_file(&self, i: usize, n_out: usize) -> HorizonMetrics {
+    pub(crate) fn of_file(&self, i: usize) -> HorizonMetrics {
         HorizonMetrics {
             seconds: self.seconds,
-            metrics: metrics_of(&self.targets[i..i + 1], &self.preds[i..i + 1], n_out),
+            metrics: self.tally.file(i),
             windows: vec![],
         }
     }
 
     /// The curve's point: the pooled mean FIT.
-    pub(crate) fn point(&self, n_out: usize) -> CurvePoint {
-        let m = metrics_of(&self.targets, &self.preds, n_out);
+    pub(crate) fn point(&self) -> CurvePoint {
+        let m = self.tally.pooled();
         CurvePoint {
             seconds: Some(self.seconds),
             mean_fit: mean(&m.fit),
@@ -240,7 +334,7 @@ pub(crate) fn horizon_metrics(
     dt: f64,
     predict: impl FnMut(usize, usize, usize) -> Vec<Vec<f64>>,
 ) -> HorizonMetrics {
-    HorizonRun::new(seqs, n_out, h_s, dt, predict).pooled(n_out)
+    HorizonRun::new(seqs, n_out, h_s, dt, true, predict).pooled()
 }
 
 /// FIT % = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖) per output (NaN, [`FIT_NA`], when
@@ -339,18 +433,18 @@ mod tests {
             y: (0..30).map(|k| vec![(k as f64 * 0.3).sin()]).collect(),
         };
         let seqs = [seq("a"), seq("b")];
-        let run = HorizonRun::new(&seqs, 1, 0.5, 0.1, |i, k0, end| {
+        let run = HorizonRun::new(&seqs, 1, 0.5, 0.1, true, |i, k0, end| {
             seqs[i].y[k0..end]
                 .iter()
                 .map(|r| vec![r[0] + i as f64])
                 .collect()
         });
-        assert_eq!(run.of_file(0, 1).metrics.rmse[0], 0.0);
-        assert!((run.of_file(1, 1).metrics.rmse[0] - 1.0).abs() < 1e-12);
-        let pooled = run.pooled(1).metrics.rmse[0];
+        assert_eq!(run.of_file(0).metrics.rmse[0], 0.0);
+        assert!((run.of_file(1).metrics.rmse[0] - 1.0).abs() < 1e-12);
+        let pooled = run.pooled().metrics.rmse[0];
         assert!((pooled - 0.5f64.sqrt()).abs() < 1e-12, "{pooled}");
         assert!(run
-            .pooled(1)
+            .pooled()
             .windows
             .iter()
             .filter(|w| w.file == 1)
@@ -365,5 +459,28 @@ mod tests {
             vec![2.0, 5.0, 10.0, 20.0, 30.0, 60.0, 120.0, 300.0, 600.0]
         );
         assert!(curve_horizons(0.1, 5).is_empty());
+    }
+
+    #[test]
+    fn running_sums_score_as_the_two_pass_formula_and_merge_across_files() {
+        let y: Vec<Vec<f64>> = (0..200)
+            .map(|k| vec![50.0 + (k as f64 * 0.1).sin()])
+            .collect();
+        let p: Vec<Vec<f64>> = y.iter().map(|r| vec![r[0] + 0.05]).collect();
+        let (f2, r2) = (fit(&y, &p, 0), rmse(&y, &p, 0));
+        let mut t = Tally::new(2, 1);
+        for (k, (a, b)) in y.iter().zip(&p).enumerate() {
+            t.add(usize::from(k >= 120), a, b);
+        }
+        let m = t.pooled();
+        assert!((m.fit[0] - f2).abs() < 1e-9, "{} {f2}", m.fit[0]);
+        assert!((m.rmse[0] - r2).abs() < 1e-12);
+        assert!((t.file(0).fit[0] - fit(&y[..120], &p[..120], 0)).abs() < 1e-9);
+        // A constant output: not computable, not −∞.
+        let mut c = Tally::new(1, 1);
+        c.add(0, &[1.0], &[2.0]);
+        c.add(0, &[1.0], &[0.5]);
+        assert!(c.pooled().fit[0].is_nan());
+        assert!((c.pooled().rmse[0] - (1.25f64 / 2.0).sqrt()).abs() < 1e-12);
     }
 }

@@ -226,18 +226,23 @@ pub fn evaluate(a: &EvalConfig, outs: &mut Outputs) -> Result<Evaluation> {
                 );
             }
         }
-        // Targets are the outputs (the leading states).
-        let seqs: Vec<Sequence> = full
-            .iter()
-            .map(|s| Sequence {
-                name: s.name.clone(),
-                x: s.x.clone(),
-                y: s.y.iter().map(|r| r[..n_out].to_vec()).collect(),
-            })
-            .collect();
-        let preds: Vec<Vec<Vec<f64>>> = full.iter().map(|s| model.run(&s.x, &s.y)).collect();
+        // The free run, scored as it goes (the targets are the outputs,
+        // the leading states); the predictions kept only for the figures.
+        let mut free = Tally::new(full.len(), n_out);
+        let mut preds: Vec<Vec<Vec<f64>>> = Vec::with_capacity(full.len());
+        for (i, s) in full.iter().enumerate() {
+            let (mut k, mut kept) = (0, vec![]);
+            model.predict_each(&s.x, &s.y, 0, s.x.len(), 0, &mut |p| {
+                free.add(i, &s.y[k], p);
+                k += 1;
+                if plots.is_some() {
+                    kept.push(p.to_vec());
+                }
+            });
+            preds.push(kept);
+        }
         let burn = (a.burn_in / dt).round() as usize;
-        let scored = score(&seqs, &preds, n_out, dt, horizons, |i, k0, end| {
+        let scored = score(&full, &free, n_out, dt, horizons, |i, k0, end| {
             model.predict(&full[i].x, &full[i].y, k0, end, burn)
         });
         // Boundedness: the training data's ranges when the file has them.
@@ -247,7 +252,10 @@ pub fn evaluate(a: &EvalConfig, outs: &mut Outputs) -> Result<Evaluation> {
             .map(|v| v.iter().map(|[a, b]| (*a, *b)).collect());
         let meta_abs = model.output_absmax.clone();
         let (data_range, _) = ranges(full.iter().flat_map(|s| s.x.clone()));
-        let (_, data_abs) = ranges(seqs.iter().flat_map(|s| s.y.clone()));
+        let (_, data_abs) = ranges(
+            full.iter()
+                .flat_map(|s| s.y.iter().map(|r| r[..n_out].to_vec())),
+        );
         let range = meta_range
             .filter(|r| r.len() == plain_inputs.len())
             .unwrap_or(data_range);
@@ -282,16 +290,37 @@ pub fn evaluate(a: &EvalConfig, outs: &mut Outputs) -> Result<Evaluation> {
             stability: Some(stab),
         });
         all_preds.push(preds);
-        target_seqs.get_or_insert(seqs);
+        // The first model's data, its outputs only, for ARX and the
+        // figures (not copied when its states are its outputs).
+        if target_seqs.is_none() && (a.arx.is_some() || plots.is_some()) {
+            target_seqs = Some(
+                if full
+                    .iter()
+                    .all(|s| s.y.first().is_none_or(|r| r.len() == n_out))
+                {
+                    full
+                } else {
+                    full.into_iter()
+                        .map(|s| Sequence {
+                            name: s.name,
+                            x: s.x,
+                            y: s.y.into_iter().map(|r| r[..n_out].to_vec()).collect(),
+                        })
+                        .collect()
+                },
+            );
+        }
     }
     let horizons = horizons.unwrap_or_default();
     let seqs = target_seqs.unwrap_or_default();
     let mut arx_selection = None;
     if let Some(b) = &a.arx {
-        let fit_on = if b.data.is_empty() {
-            seqs.clone()
+        let loaded;
+        let fit_on: &[Sequence] = if b.data.is_empty() {
+            &seqs
         } else {
-            load_sequences(&b.data, &arx_inputs, &outputs, current, resample)?.0
+            loaded = load_sequences(&b.data, &arx_inputs, &outputs, current, resample)?.0;
+            &loaded
         };
         let arx_val = if b.val.is_empty() {
             vec![]
@@ -299,17 +328,25 @@ pub fn evaluate(a: &EvalConfig, outs: &mut Outputs) -> Result<Evaluation> {
             load_sequences(&b.val, &arx_inputs, &outputs, current, resample)?.0
         };
         crate::identify::arx::require_samples(
-            &fit_on,
+            fit_on,
             if b.data.is_empty() {
                 "the evaluated data (the ARX baseline's, without --arx-data)"
             } else {
                 "--arx-data"
             },
         )?;
-        let (arx, sel) = Arx::select(&fit_on, &arx_val, &Norm::from_data(&fit_on), b.orders);
+        let (arx, sel) = Arx::select(fit_on, &arx_val, &Norm::from_data(fit_on), b.orders);
         arx_selection = Some(sel);
-        let ap: Vec<Vec<Vec<f64>>> = seqs.iter().map(|s| arx.simulate(&s.x, &s.y[0])).collect();
-        let scored = score(&seqs, &ap, n_out, dt, &horizons, |i, k0, end| {
+        let mut free = Tally::new(seqs.len(), n_out);
+        let mut ap: Vec<Vec<Vec<f64>>> = Vec::with_capacity(seqs.len());
+        for (i, s) in seqs.iter().enumerate() {
+            let p = arx.simulate(&s.x, &s.y[0]);
+            for (y, q) in s.y.iter().zip(&p) {
+                free.add(i, y, q);
+            }
+            ap.push(if plots.is_some() { p } else { vec![] });
+        }
+        let scored = score(&seqs, &free, n_out, dt, &horizons, |i, k0, end| {
             arx.predict(&seqs[i].x, &seqs[i].y, k0, end)
         });
         evals.push(ModelEval {
@@ -431,12 +468,13 @@ struct Scored {
     curve: Vec<CurvePoint>,
 }
 
-/// Scores free-run predictions `preds` of `seqs` and horizon predictions
-/// of `predict(i, k0, end)` (each horizon run once, for the pooled,
-/// per-file, per-window and curve scores alike).
+/// The scores of a model: its free run (`free`, accumulated over `seqs`)
+/// and its horizon predictions `predict(i, k0, end)` (each horizon run
+/// once, for the pooled, per-file, per-window and curve scores alike),
+/// the targets the first `n_out` values of each `y` row.
 fn score(
     seqs: &[Sequence],
-    preds: &[Vec<Vec<f64>>],
+    free: &Tally,
     n_out: usize,
     dt: f64,
     horizons: &[f64],
@@ -445,32 +483,38 @@ fn score(
     let longest = seqs.iter().map(|s| s.y.len()).max().unwrap_or(0);
     let curve_hs = curve_horizons(dt, longest);
     let mut runs: Vec<HorizonRun> = vec![];
-    let mut run_of = |h: f64, runs: &mut Vec<HorizonRun>| -> usize {
+    let mut run_of = |h: f64, keep: bool, runs: &mut Vec<HorizonRun>| -> usize {
         if let Some(i) = runs.iter().position(|r| r.seconds() == h) {
             return i;
         }
-        runs.push(HorizonRun::new(seqs, n_out, h, dt, &mut predict));
+        runs.push(HorizonRun::new(seqs, n_out, h, dt, keep, &mut predict));
         runs.len() - 1
     };
-    let asked: Vec<usize> = horizons.iter().map(|&h| run_of(h, &mut runs)).collect();
-    let on_curve: Vec<usize> = curve_hs.iter().map(|&h| run_of(h, &mut runs)).collect();
-    let free = metrics_of(seqs, preds, n_out);
+    let asked: Vec<usize> = horizons
+        .iter()
+        .map(|&h| run_of(h, true, &mut runs))
+        .collect();
+    let on_curve: Vec<usize> = curve_hs
+        .iter()
+        .map(|&h| run_of(h, false, &mut runs))
+        .collect();
+    let pooled = free.pooled();
     let per_file = (0..seqs.len())
         .map(|i| FileScores {
             file: seqs[i].name.clone(),
-            free: metrics_of(&seqs[i..i + 1], &preds[i..i + 1], n_out),
-            horizon: asked.iter().map(|&r| runs[r].of_file(i, n_out)).collect(),
+            free: free.file(i),
+            horizon: asked.iter().map(|&r| runs[r].of_file(i)).collect(),
         })
         .collect();
-    let mut curve: Vec<CurvePoint> = on_curve.iter().map(|&r| runs[r].point(n_out)).collect();
+    let mut curve: Vec<CurvePoint> = on_curve.iter().map(|&r| runs[r].point()).collect();
     curve.push(CurvePoint {
         seconds: None,
-        mean_fit: mean(&free.fit),
-        fit: free.fit.clone(),
+        mean_fit: mean(&pooled.fit),
+        fit: pooled.fit.clone(),
     });
     Scored {
-        horizon: asked.iter().map(|&r| runs[r].pooled(n_out)).collect(),
-        free,
+        horizon: asked.iter().map(|&r| runs[r].pooled()).collect(),
+        free: pooled,
         per_file,
         curve,
     }

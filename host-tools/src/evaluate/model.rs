@@ -97,27 +97,53 @@ impl LoadedModel {
         end: usize,
         burn_in: usize,
     ) -> Vec<Vec<f64>> {
+        let mut out = Vec::with_capacity(end.saturating_sub(k0));
+        self.predict_each(x, y, k0, end, burn_in, &mut |p| out.push(p.to_vec()));
+        out
+    }
+
+    /// [`LoadedModel::predict`], each output handed to `sink` in turn
+    /// instead of collected (a free run over a long log holds no
+    /// predictions). A sample the model rejects is NaN.
+    pub fn predict_each(
+        &mut self,
+        x: &[Vec<f64>],
+        y: &[Vec<f64>],
+        k0: usize,
+        end: usize,
+        burn_in: usize,
+        sink: &mut dyn FnMut(&[f64]),
+    ) {
         match &mut self.kind {
             Kind::Network(net)
                 if self.start == Start::Measured && y.get(k0).is_some_and(|r| !r.is_empty()) =>
             {
                 let mut out = vec![0.0; net.n_outputs()];
                 reset_to_measured(net, &x[k0], &y[k0]);
-                x[k0..end]
-                    .iter()
-                    .map(|u| {
-                        if net.step(u, &mut out).is_err() {
-                            out.fill(f64::NAN);
-                        }
-                        out.clone()
-                    })
-                    .collect()
+                for u in &x[k0..end] {
+                    if net.step(u, &mut out).is_err() {
+                        out.fill(f64::NAN);
+                    }
+                    sink(&out);
+                }
             }
             Kind::Network(net) => {
                 let b = k0.saturating_sub(burn_in);
-                let mut out = run_free(net, &x[b..end]);
-                out.drain(..k0 - b);
-                out
+                if b >= end {
+                    return;
+                }
+                let mut out = vec![0.0; net.n_outputs()];
+                if net.reset_to_rest(&x[b], &mut out).is_err() {
+                    out.fill(f64::NAN);
+                }
+                for (k, u) in x[b..end].iter().enumerate() {
+                    if net.step(u, &mut out).is_err() {
+                        out.fill(f64::NAN);
+                    }
+                    if b + k >= k0 {
+                        sink(&out);
+                    }
+                }
             }
             Kind::StateSpace(m, _) => {
                 let n_out = m.shape().n_out;
@@ -132,15 +158,12 @@ impl LoadedModel {
                 }
                 let started = m.set_state(&x0).is_ok();
                 let mut out = vec![0.0; n_out];
-                x[k0..end]
-                    .iter()
-                    .map(|u| {
-                        if !started || m.step(u, &mut out).is_err() {
-                            out.fill(f64::NAN);
-                        }
-                        out.clone()
-                    })
-                    .collect()
+                for u in &x[k0..end] {
+                    if !started || m.step(u, &mut out).is_err() {
+                        out.fill(f64::NAN);
+                    }
+                    sink(&out);
+                }
             }
         }
     }
