@@ -26,7 +26,7 @@ struct Cli {
     #[arg(long)]
     model: Option<PathBuf>,
     /// Write the per-tick log (truth, sensors, estimate, τ, flags) as CSV
-    /// (`-`: standard output, and the summary to stderr).
+    /// (`-`: standard output; the summary then goes to stderr).
     #[arg(long)]
     log: Option<PathBuf>,
     /// Pace the loop to the wall clock (default: as fast as possible).
@@ -166,18 +166,11 @@ fn main_() -> Result<()> {
     match log {
         Some(l) => {
             write_log(outs.path(l), &rows)?;
-            let to_stdout = !outs.is_file(l);
             let shown = outs.given(l).to_path_buf();
+            // A log to standard output sends what follows to stderr.
             outs.commit()?;
-            let line = format!("log: {} ({} rows)", shown.display(), rows.len());
-            if to_stdout {
-                // Standard output holds the log: the rest goes to stderr.
-                eprintln!("{line}");
-                eprint!("{summary}");
-            } else {
-                outln!("{line}");
-                out!("{summary}");
-            }
+            outln!("log: {} ({} rows)", shown.display(), rows.len());
+            out!("{summary}");
         }
         None => out!("{summary}"),
     }

@@ -278,5 +278,8 @@ fn bad_inputs_give_clear_errors() {
         "--plots",
         plots.to_str().unwrap(),
     ]);
-    assert!(e.contains("cannot create plot directory"), "{e}");
+    assert!(
+        e.contains("--plots") && e.contains("figs") && e.contains("cannot create the directory"),
+        "{e}"
+    );
 }

@@ -27,6 +27,16 @@ pub enum WriteError {
         /// The system's reason.
         source: std::io::Error,
     },
+    /// An output directory could not be made.
+    #[error("{flag} {}: cannot create the directory", .path.display())]
+    CreateDir {
+        /// The output's flag, e.g. `--plots`.
+        flag: String,
+        /// The directory as given.
+        path: PathBuf,
+        /// The system's reason.
+        source: std::io::Error,
+    },
     /// Writing, syncing or renaming failed.
     #[error("cannot write {path}")]
     Io {

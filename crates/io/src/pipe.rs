@@ -16,14 +16,33 @@ use std::io::Write;
 /// SIGPIPE, what a process killed by the signal reports).
 pub const EXIT_BROKEN_PIPE: i32 = 141;
 
+/// Set once an output was written to standard output (`--out -`,
+/// `/dev/stdout`): what the command prints afterwards goes to stderr, so
+/// that the output stays what it is (a CSV, a model file).
+static TAKEN: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Marks standard output as holding an output (see [`out`]).
+pub(crate) fn taken() {
+    TAKEN.store(true, std::sync::atomic::Ordering::SeqCst);
+}
+
 /// Ends the process quietly after the reader of an output has gone.
 pub fn broken() -> ! {
     crate::atomic::remove_temporaries();
     std::process::exit(EXIT_BROKEN_PIPE)
 }
 
-/// Writes `args` (and a newline) to standard output (see the module docs).
+/// Writes `args` (and a newline) to standard output (see the module docs),
+/// or to stderr once an output went to standard output.
 pub fn out(args: std::fmt::Arguments<'_>, newline: bool) {
+    if TAKEN.load(std::sync::atomic::Ordering::SeqCst) {
+        let mut e = std::io::stderr().lock();
+        let _ = e.write_fmt(args);
+        if newline {
+            let _ = e.write_all(b"\n");
+        }
+        return;
+    }
     let mut o = std::io::stdout().lock();
     let r = o
         .write_fmt(args)

@@ -197,6 +197,9 @@ impl Outputs {
         let _locks = lock_dirs(&actions);
         for a in &actions {
             if let t @ (Target::Through(_) | Target::Fd(_)) = &a.to {
+                if *t == Target::Fd(1) {
+                    crate::pipe::taken();
+                }
                 let fail = io(&a.shown);
                 let mut r = std::fs::File::open(&a.from).map_err(&fail)?;
                 let mut w = open_through(t).map_err(&fail)?;

@@ -307,12 +307,13 @@ impl Outputs {
                     missing.push(a.to_path_buf());
                     a = a.parent().unwrap_or(Path::new(""));
                 }
-                std::fs::create_dir_all(path).map_err(|e| WriteError::Create {
-                    path: path.to_path_buf(),
-                    dir: dir_of(path),
-                    source: e,
-                })?;
+                // Recorded first: a parent made before a failure goes too.
                 self.created.extend(missing.into_iter().rev());
+                std::fs::create_dir_all(path).map_err(|source| WriteError::CreateDir {
+                    flag: flag.into(),
+                    path: path.to_path_buf(),
+                    source,
+                })?;
             }
         }
         let real = std::fs::canonicalize(path).map_err(|source| WriteError::Io {
