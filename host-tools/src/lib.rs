@@ -22,9 +22,13 @@
 //! [`error`] holds the library's typed errors (only `main` turns them
 //! into a message and an exit code); [`data::bench`] turns the public
 //! nonlinear benchmarks into rovnet CSV (`rovnet bench-data`).
-//! [`atomic`] writes every output (atomic, never replacing a device or
-//! symlink); [`progress`] reports on long jobs. `main.rs` only parses
-//! arguments, converts them into a config and maps errors to exit codes.
+//! Every command declares its inputs and outputs in a
+//! `rovnet_io::outputs::Outputs` before any work (no output is an input
+//! or another output) and commits its outputs together at the end;
+//! [`atomic`] is the writer underneath (atomic, never replacing a device,
+//! FIFO, symlink or descriptor); [`progress`] reports on long jobs.
+//! `main.rs` only parses arguments, converts them into a config and maps
+//! errors to exit codes (130 after a stop, 141 quietly at a closed pipe).
 #![warn(missing_docs)]
 
 pub mod atomic;

@@ -203,6 +203,11 @@ struct Checkpoint {
 /// The checkpoint format this build writes and reads.
 const CHECKPOINT_FORMAT: u32 = 2;
 
+/// Largest checkpoint read: dense BFGS at its largest
+/// ([`crate::identify::recipe::DENSE_BFGS_MAX`] parameters) writes about
+/// 100 MB of JSON, its inverse Hessian.
+const MAX_CHECKPOINT_BYTES: u64 = 256 << 20;
+
 /// Reads `o.checkpoint` for `--resume`, refusing one of another problem
 /// or format.
 fn read_checkpoint(o: &TrainOptions) -> Result<(Checkpoint, &Path)> {
@@ -210,8 +215,7 @@ fn read_checkpoint(o: &TrainOptions) -> Result<(Checkpoint, &Path)> {
         .checkpoint
         .as_ref()
         .ok_or_else(|| err!("--resume needs --checkpoint FILE"))?;
-    let bytes =
-        std::fs::read(path).map_err(|e| err!("cannot read checkpoint {}: {e}", path.display()))?;
+    let bytes = rovnet_io::read::read_limited(path, MAX_CHECKPOINT_BYTES, "checkpoint")?;
     let format = serde_json::from_slice::<serde_json::Value>(&bytes)
         .ok()
         .and_then(|v| v["format"].as_u64());

@@ -97,15 +97,22 @@ struct Slot {
     discarded: bool,
 }
 
-/// A private staging directory in `dir` (or the system's temporary
-/// directory for streams).
+/// What a staging directory stages.
+#[derive(Debug, PartialEq, Eq)]
+enum Stages {
+    /// The output files of this (canonical) directory; it is in it.
+    FilesIn(PathBuf),
+    /// Devices, FIFOs and descriptors; it is in the system's temporary
+    /// directory.
+    Streams,
+    /// One output directory's files; it is in that directory.
+    Directory,
+}
+
+/// A private staging directory.
 #[derive(Debug)]
 struct Staging {
-    /// The directory whose output files it stages (canonical); `None`:
-    /// streams, or an output directory's own.
-    dir: Option<PathBuf>,
-    /// The staging of streams (in the system's temporary directory).
-    for_streams: bool,
+    stages: Stages,
     tmp: tempfile::TempDir,
 }
 
@@ -173,14 +180,11 @@ impl Outputs {
         }
     }
 
-    /// The staging directory for files in the canonical directory `dir`
-    /// (`None`: streams), made on first use.
+    /// The staging directory for output files in the canonical directory
+    /// `dir` (`None`: streams), made on first use.
     fn staging(&mut self, dir: Option<&Path>, path: &Path) -> Result<PathBuf, WriteError> {
-        if let Some(s) = self
-            .stagings
-            .iter()
-            .find(|s| s.dir.as_deref() == dir && (dir.is_some() || s.for_streams))
-        {
+        let stages = dir.map_or(Stages::Streams, |d| Stages::FilesIn(d.to_path_buf()));
+        if let Some(s) = self.stagings.iter().find(|s| s.stages == stages) {
             return Ok(s.tmp.path().to_path_buf());
         }
         let mut b = tempfile::Builder::new();
@@ -196,11 +200,7 @@ impl Outputs {
         })?;
         track(tmp.path(), true);
         let p = tmp.path().to_path_buf();
-        self.stagings.push(Staging {
-            dir: dir.map(Path::to_path_buf),
-            for_streams: dir.is_none(),
-            tmp,
-        });
+        self.stagings.push(Staging { stages, tmp });
         Ok(p)
     }
 
@@ -359,8 +359,7 @@ impl Outputs {
         track(tmp.path(), true);
         let staged = tmp.path().to_path_buf();
         self.stagings.push(Staging {
-            dir: None,
-            for_streams: false,
+            stages: Stages::Directory,
             tmp,
         });
         self.slots.push(Slot {
