@@ -280,7 +280,16 @@ fn row18_a_benchmark_row_with_a_missing_or_extra_cell_or_a_split_too_short_is_an
         30,
         &["extra.csv:10", "extra"],
     );
-    // Twelve rows: ten to train on, two to validate on.
+    // Two rows (the audit's): no validation at all; twelve rows: ten to
+    // train on, two to validate on.
+    let two = lines[..3].join("\n") + "\n";
+    refused(
+        &mut convert("two.csv", two),
+        30,
+        &["too short", "would hold"],
+    );
+    assert!(!d.join("out_two.csv").join("val.csv").exists());
+    // Twelve rows.
     let twelve = lines[..13].join("\n") + "\n";
     refused(
         &mut convert("twelve.csv", twelve),
@@ -560,8 +569,7 @@ fn row14_evaluate_holds_no_prediction_or_target_per_row() {
     };
     let (small, large) = (50_000, 250_000);
     let per_row = (peak(large) - peak(small)) / (large - small) as f64;
-    // Measured on a million rows: 1.42 kB per row before (the predictions
-    // and targets of every horizon held), 180 B after; what remains is the
-    // data itself, two row vectors per sample.
+    // No prediction or target is held per row: what remains is the data
+    // itself (BENCHMARKS.md has the figures).
     assert!(per_row < 300.0, "{per_row:.0} B per row");
 }

@@ -144,7 +144,7 @@ fn each_corruption_has_its_own_error() {
         LoadError::NameCount
     );
     // Bad sample time: not a number, or so long that one step of a
-    // state-space model could overflow (a fuzzed file had 3.4e37 s).
+    // state-space model could overflow.
     for st in [f32::NAN, 1e30, dynnet::model::MAX_SAMPLE_TIME * 1.01] {
         let mut i = info();
         i.sample_time = st;
