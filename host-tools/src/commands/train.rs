@@ -406,5 +406,8 @@ fn sufficiency(
         arx_orders: c.recipe.arx_orders,
     };
     let full = crate::identify::sufficiency::val_fit(model, &c.val, c.current, c.sampling)?;
+    let _stop = rovnet_io::signals::graceful(
+        "stopping the data-sufficiency runs: the model and its report will be written, no sufficiency figure",
+    );
     run.measure(&[(c.recipe.clone(), full)], arx_full)
 }
