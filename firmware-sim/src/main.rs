@@ -6,6 +6,8 @@ mod tlog;
 
 use anyhow::{Context, Result};
 use clap::Parser;
+use rovnet_io::outputs::Outputs;
+use rovnet_io::{out, outln};
 use rovnet_scenario::scenario::Scenario;
 use rovnet_scenario::sim::{format_summary, run, write_log, RunOptions, Scripted, StickSource};
 use std::path::PathBuf;
@@ -68,7 +70,8 @@ struct Cli {
     /// Send the estimate only while the DVL is stale (default: every tick).
     #[arg(long)]
     dropout_only: bool,
-    /// Write the per-tick log (truth, sensors, estimate, τ, flags) as CSV.
+    /// Write the per-tick log (truth, sensors, estimate, τ, flags) as CSV
+    /// (`-`: standard output; the summary then goes to stderr).
     #[arg(long)]
     log: Option<PathBuf>,
     /// Pace the loop to the wall clock (default: as fast as possible).
@@ -79,7 +82,7 @@ struct Cli {
     #[arg(long)]
     joystick: bool,
     /// Override the scenario's seed.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = whole)]
     seed: Option<u64>,
     /// Run without model aiding when the model file does not load or does
     /// not fit the controller (default: that is an error, exit 1).
@@ -110,9 +113,7 @@ const HEAVY_MODEL: &[u8] = include_bytes!("../models/bluerov2_heavy_ss.rvnt");
 
 fn link_(cli: &Cli) -> Result<()> {
     let model = match &cli.model {
-        Some(p) => {
-            std::fs::read(p).with_context(|| format!("cannot read model {}", p.display()))?
-        }
+        Some(p) => rovnet_io::read::read_limited(p, dynnet::model::MAX_FILE_BYTES as u64, "model")?,
         None => HEAVY_MODEL.to_vec(),
     };
     let o = mavlink::Options {
@@ -121,17 +122,44 @@ fn link_(cli: &Cli) -> Result<()> {
         config: mavlink::Options::config(cli.sysid, cli.compid, cli.dropout_only),
     };
     if let Some(path) = &cli.replay {
+        // The output replaces neither the log it replays nor the model.
+        let mut outs = Outputs::new();
+        outs.inputs("--replay", [path]);
+        outs.inputs("--model", &cli.model);
+        let written = cli.out.as_ref().map(|p| outs.file("--out", p)).transpose()?;
         let r = mavlink::replay(&mavlink::read_tlog(path)?, &o)
             .with_context(|| format!("{}", path.display()))?;
-        if let Some(out) = &cli.out {
-            rovnet_io::atomic::write_bytes(out, &r.tlog)?;
-            println!("wrote {} ({} bytes)", out.display(), r.tlog.len());
+        if let Some(w) = written {
+            std::fs::write(outs.path(w), &r.tlog)
+                .with_context(|| format!("cannot write {}", outs.given(w).display()))?;
+            let shown = outs.given(w).to_path_buf();
+            outs.commit()?;
+            outln!("wrote {} ({} bytes)", shown.display(), r.tlog.len());
         }
-        print!("{}", mavlink::summary(&r));
+        out!("{}", mavlink::summary(&r));
         return Ok(());
     }
     let addr = cli.mavlink.as_ref().expect("--mavlink or --replay");
     mavlink::serve(addr, &o)
+}
+
+/// `--seed`'s value: a whole number, with a message that says so.
+fn whole(s: &str) -> std::result::Result<u64, String> {
+    s.trim()
+        .parse()
+        .map_err(|_| format!("must be a whole number ≥ 0 (got {s})"))
+}
+
+/// The controller's tick against a model's sample time, as `rovnet
+/// evaluate` compares data and model: within 1e-4 of each other.
+fn rate_mismatch(sample_time: f32) -> Option<String> {
+    let dt = rovnet_scenario::sim::DT;
+    let st = sample_time as f64;
+    ((st - dt).abs() > 1e-4 * dt).then(|| {
+        format!(
+            "the model's sample time is {sample_time} s, the controller ticks every {dt} s: it would predict at the wrong rate (train it on data sampled at {dt} s)"
+        )
+    })
 }
 
 fn main_() -> Result<()> {
@@ -141,6 +169,11 @@ fn main_() -> Result<()> {
         return link_(&cli);
     }
     let scenario = cli.scenario.as_ref().expect("clap requires a scenario");
+    // Every input and output before the run: the log replaces none of
+    // them, and is written only when the run has finished.
+    let mut outs = Outputs::new();
+    outs.inputs("the scenario", [scenario]);
+    outs.inputs("--model", &cli.model);
     let mut sc = Scenario::load(scenario)?;
     if let Some(s) = cli.seed {
         sc.seed = s;
@@ -149,15 +182,19 @@ fn main_() -> Result<()> {
         .model
         .clone()
         .or_else(|| sc.model.as_ref().map(|m| sc.base.join(m)));
-    let model = match &model_path {
-        Some(p) => {
-            std::fs::read(p).with_context(|| format!("cannot read model {}", p.display()))?
-        }
+    outs.inputs("the scenario's model", &model_path);
+    outs.inputs("the scenario's vehicle", sc.vehicle_file());
+    let log = cli.log.as_ref().map(|l| outs.csv("--log", l)).transpose()?;
+    let mut model = match &model_path {
+        Some(p) => rovnet_io::read::read_limited(p, dynnet::model::MAX_FILE_BYTES as u64, "model")?,
         None => vec![],
     };
     if let Some(p) = &model_path {
         let check = match dynnet::McuModel::load(&model) {
             Err(e) => Err(e.to_string()),
+            Ok(m) if rate_mismatch(m.meta().sample_time).is_some() => {
+                Err(rate_mismatch(m.meta().sample_time).unwrap_or_default())
+            }
             Ok(m)
                 if !(m.meta().inputs_are(&onboard::MODEL_INPUTS)
                     && m.meta().outputs_are(&onboard::MODEL_OUTPUTS)) =>
@@ -186,6 +223,8 @@ fn main_() -> Result<()> {
                 "warning: {}: {e}; the controller runs without model aiding (flag MODEL_INVALID)",
                 p.display()
             );
+            // Never a model at the wrong rate.
+            model.clear();
         }
     }
     let mut scripted = Scripted(&sc);
@@ -207,16 +246,34 @@ fn main_() -> Result<()> {
         faults: vec![],
     };
     let (rows, summary) = run(&sc, &model, sticks, &opts)?;
-    if let Some(log) = &cli.log {
-        write_log(log, &rows)?;
-        println!("log: {} ({} rows)", log.display(), rows.len());
+    let summary = format_summary(&sc.name, &summary);
+    match log {
+        Some(l) => {
+            write_log(outs.path(l), &rows)?;
+            let shown = outs.given(l).to_path_buf();
+            // A log to standard output sends what follows to stderr.
+            outs.commit()?;
+            outln!("log: {} ({} rows)", shown.display(), rows.len());
+            out!("{summary}");
+        }
+        None => out!("{summary}"),
     }
-    print!("{}", format_summary(&sc.name, &summary));
     Ok(())
 }
 
 fn main() {
+    // A print to a closed pipe ends the process quietly, not in a panic.
+    rovnet_io::pipe::install();
     if let Err(e) = main_() {
+        let broken = |c: &(dyn std::error::Error + 'static)| {
+            c.downcast_ref::<rovnet_io::atomic::WriteError>()
+                .is_some_and(|w| w.is_broken_pipe())
+                || c.downcast_ref::<std::io::Error>()
+                    .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+        };
+        if e.chain().any(broken) {
+            rovnet_io::pipe::broken();
+        }
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }

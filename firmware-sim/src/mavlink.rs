@@ -266,11 +266,15 @@ pub fn summary(r: &Replay) -> String {
     )
 }
 
+/// The largest `.tlog` `--replay` reads (a day of telemetry is a few
+/// hundred MB; a device or an endless pipe stops here).
+pub const MAX_TLOG_BYTES: u64 = 4 << 30;
+
 /// Reads the `.tlog` at `path` (an error names it).
 pub fn read_tlog(path: &std::path::Path) -> Result<Vec<u8>> {
-    let mut b = vec![];
-    std::fs::File::open(path)
-        .and_then(|mut f| f.read_to_end(&mut b))
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    Ok(b)
+    Ok(rovnet_io::read::read_limited(
+        path,
+        MAX_TLOG_BYTES,
+        "telemetry log",
+    )?)
 }

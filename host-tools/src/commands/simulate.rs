@@ -7,6 +7,7 @@ use crate::progress::Progress;
 use crate::simulate::excitation::{generate, Excitation};
 use crate::simulate::{inputs_from_table, run, CurrentSpec, InputRow, SimConfig};
 use dynamics::State;
+use rovnet_io::outputs::{Out, Outputs};
 use std::path::PathBuf;
 
 /// A simulation's settings.
@@ -60,7 +61,8 @@ pub enum Drive {
 /// Writes the synthetic `.tlog` and `.BIN` of a run's rows, flown with the
 /// motor PWM `pwm` (one per row).
 fn export_logs(
-    a: &SimulateConfig,
+    outs: &Outputs,
+    logs: [Option<Out>; 2],
     rows: &[Vec<f64>],
     pwm: &[[u16; 8]],
     layout: &dynamics::thrusters::ThrusterLayout,
@@ -76,16 +78,18 @@ fn export_logs(
             eta: core::array::from_fn(|i| r[13 + i]),
         })
         .collect();
-    if let Some(p) = &a.tlog {
-        export::write(p, &export::tlog(&sim, layout)?)?;
+    if let Some(o) = logs[0] {
+        export::write(outs.path(o), &export::tlog(&sim, layout)?)?;
+        let p = outs.given(o);
         eprintln!(
             "wrote the synthetic telemetry log {} ({} rows)",
             p.display(),
             sim.len()
         );
     }
-    if let Some(p) = &a.bin {
-        export::write(p, &export::bin(&sim, layout)?)?;
+    if let Some(o) = logs[1] {
+        export::write(outs.path(o), &export::bin(&sim, layout)?)?;
+        let p = outs.given(o);
         eprintln!(
             "wrote the synthetic DataFlash log {} ({} rows)",
             p.display(),
@@ -95,12 +99,18 @@ fn export_logs(
     Ok(())
 }
 
-/// Runs a simulation and writes its log.
+/// Runs a simulation and writes its log (committed once it is complete:
+/// a failure or a stop leaves an earlier file as it was).
 pub fn simulate(a: &SimulateConfig) -> Result<()> {
-    crate::atomic::check_writable(&a.out)?;
-    for p in a.tlog.iter().chain(&a.bin) {
-        crate::atomic::check_writable(p)?;
+    let mut outs = Outputs::new();
+    if let Drive::Replay(p) = &a.drive {
+        outs.inputs("--inputs", [p]);
     }
+    outs.inputs("--vehicle", [&a.vehicle]);
+    let log = outs.csv("--out", &a.out)?;
+    let tlog = a.tlog.as_ref().map(|p| outs.file("--tlog", p)).transpose()?;
+    let bin = a.bin.as_ref().map(|p| outs.file("--bin", p)).transpose()?;
+    let shown = outs.given(log).to_path_buf();
     let vehicle = crate::simulate::vehicle::load(&a.vehicle)?;
     let layout = match (&a.tlog, &a.bin, vehicle.params().thrusters) {
         (None, None, _) => None,
@@ -125,13 +135,14 @@ pub fn simulate(a: &SimulateConfig) -> Result<()> {
                 t0: 1.7e9 + 1000.0 * a.seed as f64,
             };
             let rows = crate::simulate::real_log::generate(&vehicle, &spec)?;
-            write_csv(&a.out, &crate::simulate::real_log::COLUMNS, &rows)?;
+            write_csv(outs.path(log), &crate::simulate::real_log::COLUMNS, &rows)?;
+            outs.commit()?;
             eprintln!(
                 "simulated a real-style log of {} for {:.1} s: {} rows to {}",
                 vehicle.params().name,
                 duration,
                 rows.len(),
-                a.out.display()
+                shown.display()
             );
             return Ok(());
         }
@@ -195,21 +206,24 @@ pub fn simulate(a: &SimulateConfig) -> Result<()> {
     let mut progress = Progress::new(inputs.len() as u64, "simulate");
     let out = run(&vehicle, &inputs, &cfg, &mut progress)?;
     let sim_time = start.elapsed();
-    write_csv(&a.out, &ALL_COLUMNS, &out.rows)?;
+    let (rows, steps, saturated) = (out.rows.len(), out.steps, out.saturated_steps);
+    write_csv(outs.path(log), &ALL_COLUMNS, &out.rows)?;
     if let Some(layout) = layout {
-        export_logs(a, &out.rows, &pwm, &layout)?;
+        export_logs(&outs, [tlog, bin], &out.rows, &pwm, &layout)?;
     }
+    drop(out);
+    outs.commit()?;
     let span =
         inputs.last().map(|r| r.t).unwrap_or(0.0) - inputs.first().map(|r| r.t).unwrap_or(0.0);
     eprintln!(
         "simulated {} for {span:.1} s: {} RK4 steps in {:.3} s ({:.2} M steps/s), {} saturated; wrote {} rows to {} ({:.3} s total)",
         vehicle.params().name,
-        out.steps,
+        steps,
         sim_time.as_secs_f64(),
-        out.steps as f64 / sim_time.as_secs_f64().max(1e-9) / 1e6,
-        out.saturated_steps,
-        out.rows.len(),
-        a.out.display(),
+        steps as f64 / sim_time.as_secs_f64().max(1e-9) / 1e6,
+        saturated,
+        rows,
+        shown.display(),
         start.elapsed().as_secs_f64()
     );
     Ok(())

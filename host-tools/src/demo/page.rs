@@ -23,8 +23,8 @@ pub(super) fn in_family_vs_held_out(ev: &Evaluation, ho: &Evaluation) -> Table {
         .map(|(i, n)| {
             let mut r = vec![n.clone()];
             for (m, h) in ev.models.iter().zip(&ho.models) {
-                r.push(format!("{:.1}", m.free.fit[i]));
-                r.push(format!("{:.1}", h.free.fit[i]));
+                r.push(crate::evaluate::fit_text(m.free.fit[i]));
+                r.push(crate::evaluate::fit_text(h.free.fit[i]));
             }
             r
         })
@@ -42,6 +42,7 @@ pub(super) fn in_family_vs_held_out(ev: &Evaluation, ho: &Evaluation) -> Table {
 pub(super) fn demo_page(
     path: &Path,
     eval_args: &crate::evaluate::EvalConfig,
+    models: &[crate::evaluate::LoadedModel],
     ev: &Evaluation,
     ho: &Evaluation,
     curves: &[Curve],
@@ -49,15 +50,10 @@ pub(super) fn demo_page(
     scenario: &str,
     sim_text: &str,
 ) -> Result<Page> {
-    let models: Vec<_> = eval_args
-        .models
-        .iter()
-        .map(|p| crate::evaluate::load_model(p))
-        .collect::<Result<_>>()?;
     let mut page = crate::report::evaluation_page(
         path,
         eval_args,
-        &models,
+        models,
         ev,
         "the in-family test manoeuvres (test_operator.csv and test_multisine.csv)",
     );
@@ -128,7 +124,7 @@ fn sufficiency_table(curves: &[Curve]) -> Table {
                     r.extend(curves.iter().map(|c| {
                         c.points
                             .get(k)
-                            .map_or("—".into(), |q| format!("{:.1}", q.mean_fit))
+                            .map_or("—".into(), |q| crate::evaluate::fit_text(q.mean_fit))
                     }));
                     r
                 })

@@ -1,4 +1,5 @@
-//! Judging models on logs: each model file loaded in f64 ([`model`]), run
+//! Judging models on logs: each model file loaded in f64 ([`model`];
+//! the paper's network started as [`start`] says), run
 //! in free run and over horizon windows and scored ([`metrics`]), held at
 //! zero, full ± and random input ([`mod@stability`]), beside an ARX baseline; the
 //! figures and the report are drawn by [`crate::report`].
@@ -8,18 +9,21 @@ pub mod dead_reckoning;
 pub mod metrics;
 pub mod model;
 pub mod stability;
+pub mod start;
 
 pub use config::*;
 pub use dead_reckoning::*;
 pub use metrics::*;
 pub use model::*;
 pub use stability::*;
+pub use start::*;
 
 use crate::data::sequences::load_sequences;
 use crate::error::{bail, err, Result};
 use crate::identify::arx::Arx;
 use crate::identify::network::{Norm, Sequence};
-use crate::report::{draw_figures, horizon_figure, write_report};
+use crate::report::{draw_figures, horizon_figure};
+use rovnet_io::outputs::Outputs;
 use std::path::PathBuf;
 
 /// One model's scores.
@@ -69,24 +73,54 @@ pub struct Evaluation {
     pub network_start: Start,
 }
 
+impl Evaluation {
+    /// Every path it holds (the model files, the data files scored, the
+    /// figures) through `f`: where a commit puts staged files.
+    pub fn map_paths(&mut self, f: impl Fn(&std::path::Path) -> PathBuf) {
+        for m in &mut self.models {
+            m.file = m.file.as_deref().map(&f);
+            for s in &mut m.per_file {
+                s.file = f(std::path::Path::new(&s.file)).display().to_string();
+            }
+        }
+        for g in &mut self.figures {
+            g.png = f(&g.png);
+            g.svg = f(&g.svg);
+        }
+    }
+}
+
 /// The horizons scored when `--horizons` is not given (those that fit the
 /// data), s.
 pub const DEFAULT_HORIZONS: [f64; 2] = [10.0, 60.0];
 
-/// Runs an evaluation.
-pub fn evaluate(a: &EvalConfig) -> Result<Evaluation> {
+/// Runs an evaluation: its inputs and outputs (`--plots`, then the
+/// `--report` that links the figures) declared in `outs` before any work,
+/// the figures and the report written staged there (the caller commits
+/// them); the figures' paths in the result are where the commit puts them.
+pub fn evaluate(a: &EvalConfig, outs: &mut Outputs) -> Result<Evaluation> {
     if a.models.is_empty() {
         bail!("no --model given");
     }
-    // Every output path before the work.
-    if let Some(r) = &a.report {
-        crate::atomic::check_writable(r)?;
+    // Every input and output before the work.
+    outs.inputs("--model", &a.models);
+    outs.inputs("--data", &a.data);
+    if let Some(b) = &a.arx {
+        outs.inputs("--arx-data", &b.data);
+        outs.inputs("--arx-val", &b.val);
     }
-    if let Some(dir) = &a.plots {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| err!("cannot create plot directory {}: {e}", dir.display()))?;
-        crate::atomic::check_writable(&dir.join("fig8_control.png"))?;
-    }
+    outs.inputs("--train-report", &a.train_report);
+    let plots = a
+        .plots
+        .as_ref()
+        .map(|d| outs.dir("--plots", d))
+        .transpose()?;
+    let report = a
+        .report
+        .as_ref()
+        .map(|r| outs.file("--report", r))
+        .transpose()?;
+    let train_reports = train_reports(a)?;
     if let Some(hs) = &a.horizons {
         if hs.iter().any(|h| !(*h > 0.0) || !h.is_finite()) {
             bail!("--horizons must be seconds > 0 (got {hs:?})");
@@ -192,18 +226,23 @@ pub fn evaluate(a: &EvalConfig) -> Result<Evaluation> {
                 );
             }
         }
-        // Targets are the outputs (the leading states).
-        let seqs: Vec<Sequence> = full
-            .iter()
-            .map(|s| Sequence {
-                name: s.name.clone(),
-                x: s.x.clone(),
-                y: s.y.iter().map(|r| r[..n_out].to_vec()).collect(),
-            })
-            .collect();
-        let preds: Vec<Vec<Vec<f64>>> = full.iter().map(|s| model.run(&s.x, &s.y)).collect();
+        // The free run, scored as it goes (the targets are the outputs,
+        // the leading states); the predictions kept only for the figures.
+        let mut free = Tally::new(full.len(), n_out);
+        let mut preds: Vec<Vec<Vec<f64>>> = Vec::with_capacity(full.len());
+        for (i, s) in full.iter().enumerate() {
+            let (mut k, mut kept) = (0, vec![]);
+            model.predict_each(&s.x, &s.y, 0, s.x.len(), 0, &mut |p| {
+                free.add(i, &s.y[k], p);
+                k += 1;
+                if plots.is_some() {
+                    kept.push(p.to_vec());
+                }
+            });
+            preds.push(kept);
+        }
         let burn = (a.burn_in / dt).round() as usize;
-        let scored = score(&seqs, &preds, n_out, dt, horizons, |i, k0, end| {
+        let scored = score(&full, &free, n_out, dt, horizons, |i, k0, end| {
             model.predict(&full[i].x, &full[i].y, k0, end, burn)
         });
         // Boundedness: the training data's ranges when the file has them.
@@ -213,7 +252,10 @@ pub fn evaluate(a: &EvalConfig) -> Result<Evaluation> {
             .map(|v| v.iter().map(|[a, b]| (*a, *b)).collect());
         let meta_abs = model.output_absmax.clone();
         let (data_range, _) = ranges(full.iter().flat_map(|s| s.x.clone()));
-        let (_, data_abs) = ranges(seqs.iter().flat_map(|s| s.y.clone()));
+        let (_, data_abs) = ranges(
+            full.iter()
+                .flat_map(|s| s.y.iter().map(|r| r[..n_out].to_vec())),
+        );
         let range = meta_range
             .filter(|r| r.len() == plain_inputs.len())
             .unwrap_or(data_range);
@@ -248,26 +290,63 @@ pub fn evaluate(a: &EvalConfig) -> Result<Evaluation> {
             stability: Some(stab),
         });
         all_preds.push(preds);
-        target_seqs.get_or_insert(seqs);
+        // The first model's data, its outputs only, for ARX and the
+        // figures (not copied when its states are its outputs).
+        if target_seqs.is_none() && (a.arx.is_some() || plots.is_some()) {
+            target_seqs = Some(
+                if full
+                    .iter()
+                    .all(|s| s.y.first().is_none_or(|r| r.len() == n_out))
+                {
+                    full
+                } else {
+                    full.into_iter()
+                        .map(|s| Sequence {
+                            name: s.name,
+                            x: s.x,
+                            y: s.y.into_iter().map(|r| r[..n_out].to_vec()).collect(),
+                        })
+                        .collect()
+                },
+            );
+        }
     }
     let horizons = horizons.unwrap_or_default();
     let seqs = target_seqs.unwrap_or_default();
     let mut arx_selection = None;
     if let Some(b) = &a.arx {
-        let fit_on = if b.data.is_empty() {
-            seqs.clone()
+        let loaded;
+        let fit_on: &[Sequence] = if b.data.is_empty() {
+            &seqs
         } else {
-            load_sequences(&b.data, &arx_inputs, &outputs, current, resample)?.0
+            loaded = load_sequences(&b.data, &arx_inputs, &outputs, current, resample)?.0;
+            &loaded
         };
         let arx_val = if b.val.is_empty() {
             vec![]
         } else {
             load_sequences(&b.val, &arx_inputs, &outputs, current, resample)?.0
         };
-        let (arx, sel) = Arx::select(&fit_on, &arx_val, &Norm::from_data(&fit_on), b.orders);
+        crate::identify::arx::require_samples(
+            fit_on,
+            if b.data.is_empty() {
+                "the evaluated data (the ARX baseline's, without --arx-data)"
+            } else {
+                "--arx-data"
+            },
+        )?;
+        let (arx, sel) = Arx::select(fit_on, &arx_val, &Norm::from_data(fit_on), b.orders);
         arx_selection = Some(sel);
-        let ap: Vec<Vec<Vec<f64>>> = seqs.iter().map(|s| arx.simulate(&s.x, &s.y[0])).collect();
-        let scored = score(&seqs, &ap, n_out, dt, &horizons, |i, k0, end| {
+        let mut free = Tally::new(seqs.len(), n_out);
+        let mut ap: Vec<Vec<Vec<f64>>> = Vec::with_capacity(seqs.len());
+        for (i, s) in seqs.iter().enumerate() {
+            let p = arx.simulate(&s.x, &s.y[0]);
+            for (y, q) in s.y.iter().zip(&p) {
+                free.add(i, y, q);
+            }
+            ap.push(if plots.is_some() { p } else { vec![] });
+        }
+        let scored = score(&seqs, &free, n_out, dt, &horizons, |i, k0, end| {
             arx.predict(&seqs[i].x, &seqs[i].y, k0, end)
         });
         evals.push(ModelEval {
@@ -293,33 +372,91 @@ pub fn evaluate(a: &EvalConfig) -> Result<Evaluation> {
         arx: arx_selection,
         network_start: a.start,
     };
-    if let Some(dir) = &a.plots {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| err!("cannot create plot directory {}: {e}", dir.display()))?;
+    if let Some(p) = plots {
+        let dir = outs.path(p).to_path_buf();
         let preds: Vec<(String, &[Vec<Vec<f64>>])> = ev
             .models
             .iter()
             .zip(&all_preds)
             .map(|(e, p)| (e.label.clone(), p.as_slice()))
             .collect();
-        let mut figures = draw_figures(dir, &seqs, &preds, &models[0], a)?;
-        figures.extend(horizon_figure(dir, &ev, &data_about(&a.data))?);
+        let mut figures = draw_figures(&dir, &seqs, &preds, &models[0], a, &train_reports)?;
+        figures.extend(horizon_figure(&dir, &ev, &data_about(&a.data))?);
+        for f in &mut figures {
+            f.png = outs.shown(&f.png);
+            f.svg = outs.shown(&f.svg);
+        }
         ev.figures = figures;
     }
-    if let Some(report) = &a.report {
-        if let Err(e) = write_report(report, a, &models, &ev) {
-            // Leave none of this command's outputs behind.
-            for f in &ev.figures {
-                std::fs::remove_file(&f.png).ok();
-                std::fs::remove_file(&f.svg).ok();
-            }
-            return Err(crate::error::Error::Context {
-                context: "the report could not be written, so the figures were removed".into(),
-                source: Box::new(e),
-            });
-        }
+    if let (Some(r), Some(path)) = (report, &a.report) {
+        let page = crate::report::evaluation_page(path, a, &models, &ev, "the test data");
+        page.write(outs.path(r))?;
     }
     Ok(ev)
+}
+
+/// The training report (JSON from `rovnet train`) of each model for its
+/// Fig. 11, checked before any work: `--train-report` (the first model's)
+/// must be one, and of that model (it records the model's CRC); a
+/// model's own `<model>.json` that is not (absent, another model's) is
+/// skipped with a note.
+fn train_reports(a: &EvalConfig) -> Result<Vec<Option<serde_json::Value>>> {
+    a.models
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let given = a.train_report.as_ref().filter(|_| i == 0);
+            let path = given.cloned().unwrap_or_else(|| m.with_extension("json"));
+            if given.is_none() && !path.exists() {
+                return Ok(None);
+            }
+            match train_report(&path, m) {
+                Ok(j) => Ok(Some(j)),
+                Err(e) if given.is_some() => Err(crate::error::Error::Context {
+                    context: format!("--train-report {}", path.display()),
+                    source: Box::new(e),
+                }),
+                Err(e) => {
+                    eprintln!("note: no Fig. 11 for {}: {}", m.display(), e.chain());
+                    Ok(None)
+                }
+            }
+        })
+        .collect()
+}
+
+/// Largest training report read (its cost per iteration of every stage,
+/// the validation scores per window): a larger file is no report.
+pub const MAX_TRAIN_REPORT_BYTES: u64 = 64 << 20;
+
+/// The CRC-32 (ISO-HDLC, zlib's) of a file's bytes, as a training report
+/// records its model's.
+pub fn file_crc(bytes: &[u8]) -> u32 {
+    crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(bytes)
+}
+
+/// The training report at `path` of the model file `model`: JSON with
+/// the cost per iteration, and, when it records its model's CRC, that of
+/// `model`.
+pub fn train_report(path: &std::path::Path, model: &std::path::Path) -> Result<serde_json::Value> {
+    let bytes = rovnet_io::read::read_limited(path, MAX_TRAIN_REPORT_BYTES, "training report")?;
+    let j: serde_json::Value = serde_json::from_slice(&bytes)
+        .map_err(|e| err!("not a training report of rovnet train: not JSON ({e})"))?;
+    if !j["training"]["cost"].is_array() {
+        bail!("not a training report of rovnet train: it has no training.cost");
+    }
+    if let Some(crc) = j["model"]["crc32"].as_str() {
+        let m =
+            rovnet_io::read::read_limited(model, dynnet::model::MAX_FILE_BYTES as u64, "model")?;
+        let have = format!("{:08x}", file_crc(&m));
+        if crc != have {
+            bail!(
+                "the report of another model: it records a model of CRC {crc}, {} has {have} (trained again since, or by another run)",
+                model.display()
+            );
+        }
+    }
+    Ok(j)
 }
 
 /// A model's scores: free run, the horizons asked for and the horizon
@@ -331,12 +468,13 @@ struct Scored {
     curve: Vec<CurvePoint>,
 }
 
-/// Scores free-run predictions `preds` of `seqs` and horizon predictions
-/// of `predict(i, k0, end)` (each horizon run once, for the pooled,
-/// per-file, per-window and curve scores alike).
+/// The scores of a model: its free run (`free`, accumulated over `seqs`)
+/// and its horizon predictions `predict(i, k0, end)` (each horizon run
+/// once, for the pooled, per-file, per-window and curve scores alike),
+/// the targets the first `n_out` values of each `y` row.
 fn score(
     seqs: &[Sequence],
-    preds: &[Vec<Vec<f64>>],
+    free: &Tally,
     n_out: usize,
     dt: f64,
     horizons: &[f64],
@@ -345,32 +483,38 @@ fn score(
     let longest = seqs.iter().map(|s| s.y.len()).max().unwrap_or(0);
     let curve_hs = curve_horizons(dt, longest);
     let mut runs: Vec<HorizonRun> = vec![];
-    let mut run_of = |h: f64, runs: &mut Vec<HorizonRun>| -> usize {
+    let mut run_of = |h: f64, keep: bool, runs: &mut Vec<HorizonRun>| -> usize {
         if let Some(i) = runs.iter().position(|r| r.seconds() == h) {
             return i;
         }
-        runs.push(HorizonRun::new(seqs, n_out, h, dt, &mut predict));
+        runs.push(HorizonRun::new(seqs, n_out, h, dt, keep, &mut predict));
         runs.len() - 1
     };
-    let asked: Vec<usize> = horizons.iter().map(|&h| run_of(h, &mut runs)).collect();
-    let on_curve: Vec<usize> = curve_hs.iter().map(|&h| run_of(h, &mut runs)).collect();
-    let free = metrics_of(seqs, preds, n_out);
+    let asked: Vec<usize> = horizons
+        .iter()
+        .map(|&h| run_of(h, true, &mut runs))
+        .collect();
+    let on_curve: Vec<usize> = curve_hs
+        .iter()
+        .map(|&h| run_of(h, false, &mut runs))
+        .collect();
+    let pooled = free.pooled();
     let per_file = (0..seqs.len())
         .map(|i| FileScores {
             file: seqs[i].name.clone(),
-            free: metrics_of(&seqs[i..i + 1], &preds[i..i + 1], n_out),
-            horizon: asked.iter().map(|&r| runs[r].of_file(i, n_out)).collect(),
+            free: free.file(i),
+            horizon: asked.iter().map(|&r| runs[r].of_file(i)).collect(),
         })
         .collect();
-    let mut curve: Vec<CurvePoint> = on_curve.iter().map(|&r| runs[r].point(n_out)).collect();
+    let mut curve: Vec<CurvePoint> = on_curve.iter().map(|&r| runs[r].point()).collect();
     curve.push(CurvePoint {
         seconds: None,
-        mean_fit: mean(&free.fit),
-        fit: free.fit.clone(),
+        mean_fit: mean(&pooled.fit),
+        fit: pooled.fit.clone(),
     });
     Scored {
-        horizon: asked.iter().map(|&r| runs[r].pooled(n_out)).collect(),
-        free,
+        horizon: asked.iter().map(|&r| runs[r].pooled()).collect(),
+        free: pooled,
         per_file,
         curve,
     }

@@ -203,6 +203,11 @@ struct Checkpoint {
 /// The checkpoint format this build writes and reads.
 const CHECKPOINT_FORMAT: u32 = 2;
 
+/// Largest checkpoint read: dense BFGS at its largest
+/// ([`crate::identify::recipe::DENSE_BFGS_MAX`] parameters) writes about
+/// 100 MB of JSON, its inverse Hessian.
+const MAX_CHECKPOINT_BYTES: u64 = 256 << 20;
+
 /// Reads `o.checkpoint` for `--resume`, refusing one of another problem
 /// or format.
 fn read_checkpoint(o: &TrainOptions) -> Result<(Checkpoint, &Path)> {
@@ -210,8 +215,7 @@ fn read_checkpoint(o: &TrainOptions) -> Result<(Checkpoint, &Path)> {
         .checkpoint
         .as_ref()
         .ok_or_else(|| err!("--resume needs --checkpoint FILE"))?;
-    let bytes =
-        std::fs::read(path).map_err(|e| err!("cannot read checkpoint {}: {e}", path.display()))?;
+    let bytes = rovnet_io::read::read_limited(path, MAX_CHECKPOINT_BYTES, "checkpoint")?;
     let format = serde_json::from_slice::<serde_json::Value>(&bytes)
         .ok()
         .and_then(|v| v["format"].as_u64());
@@ -279,6 +283,13 @@ pub fn train<P: Objective, V: Objective>(
     let iters_total = (o.settings.max_iters * stages * restarts) as u64;
     let mut interrupted = false;
     while ck.finished.len() < restarts && !interrupted {
+        if !ck.finished.is_empty() && start.elapsed().as_secs_f64() >= o.settings.time_limit {
+            progress.println(&format!(
+                "time limit reached after {} of {restarts} restarts",
+                ck.finished.len()
+            ));
+            break;
+        }
         let r = ck.finished.len();
         let mut run = match ck.current.take() {
             Some(run) => run,
@@ -447,6 +458,11 @@ pub fn train<P: Objective, V: Objective>(
             }
         }
         run.seconds = elapsed();
+        // A finished run is never stepped again: its solver's matrices and
+        // earlier bests go (1,000 restarts of a dense BFGS would otherwise
+        // keep 1,000 inverse Hessians).
+        run.state.release();
+        run.history = vec![];
         ck.finished.push(run);
         if !interrupted {
             save_checkpoint(o, &ck)?;
