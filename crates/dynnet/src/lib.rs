@@ -44,19 +44,22 @@ mod arm;
 pub mod filter;
 pub mod model;
 pub mod network;
+pub mod physics;
 pub mod real;
 pub mod statespace;
 
 pub use activation::{fast_tanh, Activation, FAST_TANH_MAX_ERROR};
 pub use filter::{Section, SectionState, POLE_RADIUS};
 pub use model::{
-    load, load_any, load_into, load_state_space, load_state_space_into, AnyModel, Channel,
-    CurrentUse, LoadError, Model, ModelMeta, StateSpaceModel, MAGIC, MAX_CHANNELS, VERSION,
+    load, load_any, load_into, load_physics, load_state_space, load_state_space_into, AnyModel,
+    Channel, CurrentUse, LoadError, Model, ModelMeta, PhysicsModel, StateSpaceModel, MAGIC,
+    MAX_CHANNELS, VERSION,
 };
 pub use network::{
     param_count, LayerShape, NetError, NetParts, NetState, NetWeights, Network, NoTrace, StepError,
     Tracer, INPUT_CLAMP,
 };
+pub use physics::{PhysParts, PhysState, Physics};
 pub use real::Real;
 pub use statespace::{Hidden, SsParts, StateSpace, StateSpaceShape, STATE_SIGMAS};
 

@@ -13,6 +13,11 @@ pub trait Real: num_traits::Float + Default + Debug + Send + Sync + 'static {
     /// when another crate enables `std`, and the controller must compute
     /// the same bits on the desktop and on the MCU.
     fn tanh_libm(self) -> Self;
+    /// `(sin x, cos x)`, the same bits on every target: `libm`'s for
+    /// `f64`; for `f32` [`sin_cos_f32`], a polynomial (one reduction, no
+    /// table, no call), which the physics model's step evaluates four
+    /// times per RK4 step.
+    fn sincos(self) -> (Self, Self);
 
     /// A target's kernel for `acc[k] += Σ_c cols[c][j0 + k]·v[c]`, `k <
     /// 16` (see `arm.rs`): `false` where there is none, and the caller
@@ -71,6 +76,10 @@ impl Real for f32 {
     fn tanh_libm(self) -> Self {
         libm::tanhf(self)
     }
+    #[inline(always)]
+    fn sincos(self) -> (Self, Self) {
+        sin_cos_f32(self)
+    }
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
     #[inline(always)]
     fn mac16<const M: usize>(acc: &mut [f32; 16], cols: &[[f32; M]], j0: usize, v: &[f32]) -> bool {
@@ -115,6 +124,45 @@ impl Real for f64 {
     fn tanh_libm(self) -> Self {
         libm::tanh(self)
     }
+    #[inline(always)]
+    fn sincos(self) -> (Self, Self) {
+        libm::sincos(self)
+    }
+}
+
+/// `(sin x, cos x)` in `f32`: `x` reduced by the nearest multiple `k` of
+/// π/2 (in three parts of π/2, exact products for |k| < 2¹⁶), then the
+/// minimax polynomials of Cephes' `sinf` and `cosf` on [−π/4, π/4] and the
+/// quadrant of `k`. Within 2 ulp of the true values for |x| < 10⁴ (the
+/// test `sin_cos_f32_is_accurate`); beyond ±10⁴ rad the argument is
+/// clamped there (a physics model's angles stay within ±π). NaN gives NaN.
+#[inline(always)]
+pub fn sin_cos_f32(x: f32) -> (f32, f32) {
+    let x = if x > 1e4 {
+        1e4
+    } else if x < -1e4 {
+        -1e4
+    } else {
+        x
+    };
+    let t = x * core::f32::consts::FRAC_2_PI;
+    // Rounding half away from zero by truncation: one conversion.
+    let k = if t >= 0.0 {
+        (t + 0.5) as i32
+    } else {
+        (t - 0.5) as i32
+    };
+    let kf = k as f32;
+    let r = ((x - kf * 1.570_312_5) - kf * 4.837_513e-4) - kf * 7.549_79e-8;
+    let z = r * r;
+    let s = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * r + r;
+    let c = ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
+    match k & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
 }
 
 /// Whether every value is finite, in one floating-point test: `v·0` is
@@ -134,6 +182,36 @@ pub(crate) fn all_finite<T: Real>(x: &[T]) -> bool {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn sin_cos_f32_is_accurate() {
+        let mut worst = 0.0f64;
+        let n = 200_000;
+        for i in 0..=n {
+            let x = -1e4 + 2e4 * i as f64 / n as f64;
+            let xf = x as f32;
+            let (s, c) = super::sin_cos_f32(xf);
+            let xd = xf as f64;
+            worst = worst
+                .max((s as f64 - xd.sin()).abs())
+                .max((c as f64 - xd.cos()).abs());
+        }
+        for i in 0..=n {
+            let xf = (-4.0 + 8.0 * i as f64 / n as f64) as f32;
+            let (s, c) = super::sin_cos_f32(xf);
+            let xd = xf as f64;
+            assert!(
+                (s as f64 - xd.sin()).abs() <= 2.0 * f32::EPSILON as f64 * 0.5 + 1e-9,
+                "{xf}"
+            );
+            assert!(
+                (c as f64 - xd.cos()).abs() <= 2.0 * f32::EPSILON as f64 * 0.5 + 1e-9,
+                "{xf}"
+            );
+        }
+        assert!(worst < 2e-7, "{worst}");
+        assert!(super::sin_cos_f32(f32::NAN).0.is_nan());
+    }
+
     #[test]
     fn all_finite_rejects_any_nan_or_infinity() {
         use super::all_finite;

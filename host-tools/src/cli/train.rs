@@ -55,10 +55,14 @@ pub struct TrainArgs {
     /// separate sequences (default 5·DT).
     #[arg(long, value_name = "S", requires = "resample")]
     pub max_gap: Option<f64>,
-    /// Model family: `network` (the paper's dynamic network) or
+    /// Model family: `network` (the paper's dynamic network),
     /// `statespace` (recurrent state-space model x(k+1) = x(k) + Δt·S⊙MLP;
     /// its state is the outputs plus roll and pitch; one or two --hidden
-    /// widths, --iters per --windows stage).
+    /// widths, --iters per --windows stage) or `physics` (Fossen's 6-DOF
+    /// equations with identified masses, couplings, damping, restoring
+    /// and input map; states u v w p q r φ θ; a least-squares start, then
+    /// --iters per --windows stage; also writes the identified vehicle
+    /// file, --vehicle-out).
     #[arg(long, value_enum, default_value = "network")]
     pub model: ModelFamily,
     /// How the state-space model carries the attitude (when the data has
@@ -101,6 +105,30 @@ pub struct TrainArgs {
     /// and `.svg`). Takes about 1.75× the training time.
     #[arg(long, requires = "val")]
     pub sufficiency: bool,
+    /// Physics model: RK4 steps per sample (at least; more where the
+    /// quadratic damping makes the equations stiff).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub substeps: usize,
+    /// Physics model: the vehicle's rigid-body mass, kg. The data (without
+    /// a current, or as water-relative velocities) determine only the
+    /// total masses M = m + added mass; the vehicle file needs m to split
+    /// them and to place the centres of gravity and buoyancy (default: the
+    /// true vehicle's, else the smallest linear total mass).
+    #[arg(long, value_name = "KG")]
+    pub mass: Option<f64>,
+    /// Physics model: the vehicle the data came from, when known (a
+    /// preset or a vehicle file; simulated logs): the report shows its
+    /// coefficients beside the identified ones, the vehicle file takes its
+    /// rigid-body mass and water, and with unitless commands its thrust
+    /// limits are each command's gain on its own degree of freedom
+    /// (commands say nothing about force; default 1).
+    #[arg(long, value_name = "VEHICLE")]
+    pub true_vehicle: Option<String>,
+    /// Physics model: the identified vehicle file to write (default: the
+    /// model path with .toml), in the schema `rovnet simulate --vehicle`
+    /// and `rovnet-sim` read.
+    #[arg(long, value_name = "FILE")]
+    pub vehicle_out: Option<PathBuf>,
     /// Architecture and solver.
     #[command(flatten)]
     pub net: NetArgs,
@@ -142,6 +170,15 @@ impl TrainArgs {
             attitude: self.attitude,
             windows: self.windows.clone(),
             sufficiency: self.sufficiency,
+            physics: crate::commands::train::PhysicsConfig {
+                substeps: self.substeps,
+                mass: self.mass,
+                true_vehicle: self.true_vehicle.clone(),
+                vehicle_out: self
+                    .vehicle_out
+                    .clone()
+                    .unwrap_or_else(|| self.out.with_extension("toml")),
+            },
             recipe,
         })
     }
@@ -152,9 +189,30 @@ impl TrainArgs {
     fn check_family(&self) -> Result<()> {
         let a = self;
         let ss = a.model == ModelFamily::Statespace;
+        let phys = a.model == ModelFamily::Physics;
         let n = &a.net;
         let mut ignored = vec![];
-        if ss {
+        let physics_flags = a.substeps != 1
+            || a.mass.is_some()
+            || a.true_vehicle.is_some()
+            || a.vehicle_out.is_some();
+        if !phys && physics_flags {
+            ignored.push("--substeps/--mass/--true-vehicle/--vehicle-out (the physics model)");
+        }
+        if phys {
+            if !n.hidden.is_empty() || n.activation.is_some() || n.no_bias {
+                ignored.push("--hidden/--activation/--no-bias (neural layers)");
+            }
+            if n.order != 2 || n.output_order != 2 || n.burn_in != 0 {
+                ignored.push("--order/--output-order/--burn-in (the paper's network)");
+            }
+            if a.attitude != Attitude::Gravity {
+                ignored.push("--attitude (the physics model's attitude is roll and pitch)");
+            }
+            if a.latent != 0 || a.past != 10 || a.anchor != 1.0 {
+                ignored.push("--states/--past/--anchor (the state-space model's latent states)");
+            }
+        } else if ss {
             if n.order != 2 || n.output_order != 2 {
                 ignored.push("--order/--output-order (filter orders of the paper's network)");
             }
@@ -175,7 +233,7 @@ impl TrainArgs {
         for o in ignored {
             eprintln!("note: {o} does not apply to --model {}: ignored", a.model);
         }
-        if ss {
+        if ss || phys {
             let w: Vec<f64> = a
                 .windows
                 .iter()

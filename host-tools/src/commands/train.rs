@@ -39,8 +39,23 @@ pub struct TrainConfig {
     pub windows: Vec<f64>,
     /// Also measure whether the data suffice (25 % and 50 % of the data).
     pub sufficiency: bool,
+    /// The physics model's settings.
+    pub physics: PhysicsConfig,
     /// Model family, architecture and solver.
     pub recipe: Recipe,
+}
+
+/// The physics model's settings (`--model physics`).
+#[derive(Debug, Clone)]
+pub struct PhysicsConfig {
+    /// RK4 steps per sample (at least).
+    pub substeps: usize,
+    /// The rigid-body mass, kg, for the vehicle file.
+    pub mass: Option<f64>,
+    /// The vehicle the data came from (a preset or a file), when known.
+    pub true_vehicle: Option<String>,
+    /// The vehicle file to write.
+    pub vehicle_out: PathBuf,
 }
 
 pub(crate) fn hash_file(path: &Path) -> String {
@@ -66,9 +81,15 @@ pub(crate) fn hash_file(path: &Path) -> String {
 /// Fails early, before any training, if an output of `rovnet train`
 /// (model, report, checkpoint) cannot be written.
 fn check_outputs(c: &TrainConfig) -> Result<()> {
-    for p in [Some(&c.out), Some(&c.report), c.recipe.checkpoint.as_ref()]
-        .into_iter()
-        .flatten()
+    let vehicle = (c.recipe.family == ModelFamily::Physics).then_some(&c.physics.vehicle_out);
+    for p in [
+        Some(&c.out),
+        Some(&c.report),
+        c.recipe.checkpoint.as_ref(),
+        vehicle,
+    ]
+    .into_iter()
+    .flatten()
     {
         crate::atomic::check_writable(p)?;
     }
@@ -136,6 +157,9 @@ pub fn train(c: &TrainConfig) -> Result<()> {
     };
     if c.recipe.family == ModelFamily::Statespace {
         return train_state_space(c, &inputs, &signals);
+    }
+    if c.recipe.family == ModelFamily::Physics {
+        return train_physics(c, &inputs, &signals);
     }
     let (train_seqs, dt) = load_sequences(&c.data, &inputs, outputs, c.current, c.sampling)?;
     let (val_seqs, dtv) = if c.val.is_empty() {
@@ -224,6 +248,79 @@ fn train_state_space(c: &TrainConfig, inputs: &[String], signals: &Signals) -> R
     interrupted_error(&report, &c.out)
 }
 
+/// The physics model's options of a training.
+fn physics_options(c: &TrainConfig) -> Result<crate::identify::physics::fit::PhysicsOptions> {
+    let true_vehicle = match &c.physics.true_vehicle {
+        Some(v) => Some((
+            v.clone(),
+            *crate::simulate::vehicle::load(v)
+                .map_err(|e| crate::error::err!("--true-vehicle: {e}"))?
+                .params(),
+        )),
+        None => None,
+    };
+    if let Some(m) = c.physics.mass {
+        if !(m > 0.0) || !m.is_finite() {
+            bail!("--mass must be a number of kg > 0 (got {m})");
+        }
+    }
+    Ok(crate::identify::physics::fit::PhysicsOptions {
+        windows: c.windows.clone(),
+        substeps: c.physics.substeps,
+        mass: c.physics.mass,
+        true_vehicle,
+        vehicle_out: c.physics.vehicle_out.clone(),
+    })
+}
+
+/// A training of the physics model.
+fn train_physics(c: &TrainConfig, inputs: &[String], signals: &Signals) -> Result<()> {
+    let o = physics_options(c)?;
+    let meta = serde_json::json!({ "data": data_meta(&c.data) });
+    let rep = crate::identify::physics::fit::fit_physics(
+        &c.recipe, &o, inputs, &c.outputs, c.current, c.sampling, &c.data, &c.val, &c.out, signals,
+        meta,
+    )?;
+    let mut json = serde_json::json!({ "training": rep.training, "physics": {
+        "start": rep.start, "coefficients": rep.coefficients, "warnings": rep.warnings,
+        "vehicle_file": rep.vehicle_file, "vehicle_note": rep.vehicle_note,
+    }});
+    let truth = o.true_vehicle.as_ref().map(|(n, _)| n.as_str());
+    println!(
+        "{}",
+        crate::identify::physics::fit::table(
+            &rep.coefficients,
+            &c.out.display().to_string(),
+            truth
+        )
+    );
+    if c.sufficiency && !rep.training.interrupted {
+        let dt = crate::evaluate::load_model(&c.out)?.sample_time;
+        json["sufficiency"] = sufficiency_or_note(sufficiency(c, inputs, signals, dt, None));
+    }
+    if !c.val.is_empty() {
+        let ev = crate::evaluate::evaluate(&EvalConfig {
+            sampling: c.sampling,
+            ..EvalConfig::new(vec![c.out.clone()], c.val.clone())
+        })?;
+        println!("validation data:\n{}", crate::report::table(&ev));
+        json["validation"] = serde_json::to_value(&ev)?;
+    } else {
+        println!("(no --val given: no validation scores)");
+    }
+    write_or_withdraw(&c.report, &serde_json::to_string_pretty(&json)?, &c.out)?;
+    match &rep.vehicle_file {
+        Some(v) => println!(
+            "wrote {}, {} and the identified vehicle {}",
+            c.out.display(),
+            c.report.display(),
+            v.display()
+        ),
+        None => println!("wrote {} and {}", c.out.display(), c.report.display()),
+    }
+    interrupted_error(&rep.training, &c.out)
+}
+
 /// The data-sufficiency result for the JSON report; a failure (e.g. a
 /// quarter of a short file is too short to train on) is said, and the
 /// model already written and its report are kept.
@@ -287,6 +384,25 @@ fn sufficiency(
                     val_seqs.clone(),
                     None,
                     dt,
+                    scratch,
+                    signals,
+                    serde_json::json!({}),
+                )?;
+            }
+            ModelFamily::Physics => {
+                let o = crate::identify::physics::fit::PhysicsOptions {
+                    vehicle_out: scratch.with_extension("toml"),
+                    ..physics_options(c)?
+                };
+                crate::identify::physics::fit::fit_physics(
+                    &recipe,
+                    &o,
+                    inputs,
+                    outputs,
+                    c.current,
+                    c.sampling,
+                    files,
+                    &c.val,
                     scratch,
                     signals,
                     serde_json::json!({}),

@@ -202,6 +202,9 @@ pub enum Kind {
         Box<crate::identify::state_space::HostStateSpace>,
         Vec<String>,
     ),
+    /// The physics model (Fossen's equations), started from the measured
+    /// state `u v w p q r φ θ`, and its state.
+    Physics(Box<dynnet::Physics<f64>>, dynnet::PhysState<f64>),
 }
 
 impl LoadedModel {
@@ -213,14 +216,16 @@ impl LoadedModel {
                 let latent = self.encoder.as_ref().map_or(0, |(e, _)| e.latent);
                 names[..names.len() - latent].to_vec()
             }
+            Kind::Physics(..) => crate::identify::physics::fit::states(),
         }
     }
 
-    /// `"network"` or `"statespace"`.
+    /// `"network"`, `"statespace"` or `"physics"`.
     pub fn kind_name(&self) -> &'static str {
         match &self.kind {
             Kind::Network(_) => "network",
             Kind::StateSpace(..) => "statespace",
+            Kind::Physics(..) => "physics",
         }
     }
 
@@ -287,6 +292,27 @@ impl LoadedModel {
                     })
                     .collect()
             }
+            Kind::Physics(m, s) => {
+                // From the measured state, the previous sample's input
+                // before the file's start its first.
+                let started = match m.start(&y[k0], &x[k0.saturating_sub(1)]) {
+                    Ok(st) => {
+                        *s = st;
+                        true
+                    }
+                    Err(_) => false,
+                };
+                let mut out = vec![0.0; 6];
+                x[k0..end]
+                    .iter()
+                    .map(|u| {
+                        if !started || m.step_state(s, u, &mut out).is_err() {
+                            out.fill(f64::NAN);
+                        }
+                        out.clone()
+                    })
+                    .collect()
+            }
         }
     }
 
@@ -316,6 +342,13 @@ impl LoadedModel {
         let started = match &mut self.kind {
             Kind::Network(net) => net.reset_to_rest(&zero, &mut y).is_ok(),
             Kind::StateSpace(m, names) => m.set_state(&rest_state(names)).is_ok(),
+            Kind::Physics(m, s) => match m.start(&[0.0; 8], &zero) {
+                Ok(st) => {
+                    *s = st;
+                    true
+                }
+                Err(_) => false,
+            },
         };
         for k in 0..steps {
             let u = input(k);
@@ -323,6 +356,7 @@ impl LoadedModel {
                 && match &mut self.kind {
                     Kind::Network(net) => net.step(u, &mut y).is_ok(),
                     Kind::StateSpace(m, _) => m.step(u, &mut y).is_ok(),
+                    Kind::Physics(m, s) => m.step_state(s, u, &mut y).is_ok(),
                 };
             for i in 0..n_out {
                 let v = if ok && y[i].is_finite() {
@@ -486,6 +520,19 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
             )
             .map_err(|e| err!("{}: {e}", path.display()))?;
             Kind::StateSpace(Box::new(model), states)
+        }
+        dynnet::AnyModel::Physics(m) => {
+            let mut flat = vec![0.0f32; m.model.param_count()];
+            m.model.to_flat(&mut flat);
+            let flat64: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
+            let model = dynnet::Physics::<f64>::from_flat(
+                m.model.n_inputs(),
+                m.model.substeps(),
+                meta.sample_time as f64,
+                &flat64,
+            )
+            .map_err(|e| err!("{}: {e}", path.display()))?;
+            Kind::Physics(Box::new(model), Default::default())
         }
     };
     Ok(LoadedModel {

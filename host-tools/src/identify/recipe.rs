@@ -16,13 +16,15 @@ pub const DENSE_BFGS_MAX: usize = 2000;
 /// Correction pairs of the default L-BFGS.
 pub const LBFGS_PAIRS: usize = 20;
 
-/// The two model families rovnet fits.
+/// The model families rovnet fits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum ModelFamily {
     /// The paper's dynamic feedforward network.
     Network,
     /// The recurrent neural state-space model.
     Statespace,
+    /// Fossen's equations with identified coefficients.
+    Physics,
 }
 
 impl std::fmt::Display for ModelFamily {
@@ -30,6 +32,7 @@ impl std::fmt::Display for ModelFamily {
         f.write_str(match self {
             ModelFamily::Network => "network",
             ModelFamily::Statespace => "statespace",
+            ModelFamily::Physics => "physics",
         })
     }
 }
@@ -140,11 +143,23 @@ impl Recipe {
         }
     }
 
+    /// The physics model with rovnet's defaults: 200 iterations per
+    /// window stage from the least-squares start, patience 40.
+    pub fn physics() -> Recipe {
+        Recipe {
+            family: ModelFamily::Physics,
+            iters: 200,
+            patience: 40,
+            ..Recipe::network()
+        }
+    }
+
     /// The defaults of `family`.
     pub fn of(family: ModelFamily) -> Recipe {
         match family {
             ModelFamily::Network => Recipe::network(),
             ModelFamily::Statespace => Recipe::state_space(),
+            ModelFamily::Physics => Recipe::physics(),
         }
     }
 
@@ -313,7 +328,11 @@ mod tests {
     fn iterations_not_the_clock_decide_when_training_ends() {
         // No default time limit (a slow machine must not change the
         // result).
-        for family in [ModelFamily::Network, ModelFamily::Statespace] {
+        for family in [
+            ModelFamily::Network,
+            ModelFamily::Statespace,
+            ModelFamily::Physics,
+        ] {
             let r = Recipe::of(family);
             assert!(r.time_limit.is_infinite());
             assert!(r.check().is_ok());

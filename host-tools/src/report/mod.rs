@@ -200,6 +200,89 @@ pub(crate) fn describe(model: &LoadedModel) -> String {
                 names.join(" ")
             )
         }
+        Kind::Physics(m, _) => format!(
+            "physics model (Fossen's 6-DOF equations with identified coefficients): states u v w p q r φ θ, {} inputs ({}), {} RK4 step{} per sample",
+            m.n_inputs(),
+            if model.metadata["forces"] == true {
+                "forces as given"
+            } else {
+                "unitless commands through an identified input map"
+            },
+            m.substeps(),
+            if m.substeps() == 1 { "" } else { "s" }
+        ),
+    }
+}
+
+/// The identified coefficients of each physics model among `models`,
+/// with their 95 % intervals (and the true values, when the training data
+/// came from a known vehicle), from the model file's training record.
+pub fn coefficient_tables(models: &[LoadedModel], files: &[std::path::PathBuf]) -> Vec<Table> {
+    models
+        .iter()
+        .zip(files)
+        .filter(|(m, _)| matches!(m.kind, Kind::Physics(..)))
+        .filter_map(|(m, f)| {
+            let rows: Vec<crate::identify::physics::intervals::Interval> =
+                serde_json::from_value(m.metadata["coefficients"].clone()).ok()?;
+            Some(coefficient_table(
+                &rows,
+                &f.display().to_string(),
+                m.metadata["true_vehicle"].as_str(),
+            ))
+        })
+        .collect()
+}
+
+/// One physics model's coefficient table.
+pub fn coefficient_table(
+    rows: &[crate::identify::physics::intervals::Interval],
+    file: &str,
+    truth: Option<&str>,
+) -> Table {
+    let with_truth = rows.iter().any(|r| r.truth.is_some());
+    let mut header: Vec<String> = ["coefficient", "unit", "identified", "95 % interval"]
+        .map(String::from)
+        .to_vec();
+    if with_truth {
+        header.extend(["true".to_string(), "error %".to_string()]);
+    }
+    let f = |v: f64| format!("{v:.4}");
+    Table {
+        heading: format!("Identified coefficients ({file})"),
+        caption: format!(
+            "Fossen's equations as identified: total masses M = m + added mass, couplings m·r_g, damping magnitudes (SNAME derivatives are their negatives), restoring, the input map and the alignment; 95 % intervals from the Gauss–Newton Hessian of the simulation error (block sandwich); \"fixed\": not identified (forces given in N, or the scale mass of unitless commands); \"not identifiable\": the data do not determine it{}.",
+            truth.map_or(String::new(), |t| format!(", beside the true values of {t}"))
+        ),
+        header,
+        rows: rows
+            .iter()
+            .map(|r| {
+                let iv = match (r.fixed, r.lo.zip(r.hi), r.identifiable) {
+                    (true, _, _) => "fixed".to_string(),
+                    (false, None, _) => "not identifiable".to_string(),
+                    (false, Some((lo, hi)), true) => format!("[{}, {}]", f(lo), f(hi)),
+                    (false, Some((lo, hi)), false) => {
+                        format!("[{}, {}] not identifiable", f(lo), f(hi))
+                    }
+                };
+                let mut row = vec![r.name.clone(), r.unit.clone(), f(r.value), iv];
+                if with_truth {
+                    match r.truth {
+                        Some(t) => {
+                            row.push(f(t));
+                            row.push(if t != 0.0 {
+                                format!("{:+.1}", 100.0 * (r.value - t) / t.abs())
+                            } else {
+                                "—".into()
+                            });
+                        }
+                        None => row.extend(["—".to_string(), "—".to_string()]),
+                    }
+                }
+                row
+            })
+            .collect(),
     }
 }
 
@@ -248,6 +331,7 @@ pub fn evaluation_page(
         ..Default::default()
     };
     scores.tables.push(per_file_table(ev));
+    scores.tables.extend(coefficient_tables(models, &a.models));
     let mut figs = Section {
         heading: "Figures".into(),
         figures: ev.figures.iter().map(|f| Figure::of(f, &dir)).collect(),

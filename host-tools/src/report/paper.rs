@@ -56,6 +56,7 @@ pub fn display_name(label: &str) -> String {
     match label {
         "network" => "the paper's network".into(),
         "statespace" => "the state-space model".into(),
+        "physics" => "the physics model".into(),
         l => l.to_string(),
     }
 }

@@ -1,8 +1,8 @@
 //! One loader for either model kind.
 
 use super::{
-    decode, load, load_state_space, LoadError, Model, ModelMeta, StateSpaceModel, KIND_DYNAMIC,
-    KIND_STATE_SPACE,
+    decode, load, load_physics, load_state_space, LoadError, Model, ModelMeta, PhysicsModel,
+    StateSpaceModel, KIND_DYNAMIC, KIND_PHYSICS, KIND_STATE_SPACE,
 };
 
 /// A model file of either kind, loaded at the capacities
@@ -26,6 +26,8 @@ pub enum AnyModel<
     Network(Model<'a, L, N, W, S>),
     /// The recurrent state-space model (kind 1).
     StateSpace(StateSpaceModel<'a, NX, NU, H, H2>),
+    /// The physics-structured model (kind 2).
+    Physics(PhysicsModel<'a>),
 }
 
 impl<
@@ -50,14 +52,16 @@ impl<
         match self {
             AnyModel::Network(m) => &m.meta,
             AnyModel::StateSpace(m) => &m.meta,
+            AnyModel::Physics(m) => &m.meta,
         }
     }
 
-    /// `"network"` or `"statespace"`.
+    /// `"network"`, `"statespace"` or `"physics"`.
     pub fn kind_name(&self) -> &'static str {
         match self {
             AnyModel::Network(_) => "network",
             AnyModel::StateSpace(_) => "statespace",
+            AnyModel::Physics(_) => "physics",
         }
     }
 
@@ -67,6 +71,7 @@ impl<
         match self {
             AnyModel::Network(m) => m.network.param_count(),
             AnyModel::StateSpace(m) => m.model.param_count(),
+            AnyModel::Physics(m) => m.model.param_count(),
         }
     }
 }
@@ -87,6 +92,7 @@ pub fn load_any<
     match decode(bytes)?.kind {
         KIND_DYNAMIC => load(bytes).map(AnyModel::Network),
         KIND_STATE_SPACE => load_state_space(bytes).map(AnyModel::StateSpace),
+        KIND_PHYSICS => load_physics(bytes).map(AnyModel::Physics),
         kind => Err(LoadError::UnknownKind { kind }),
     }
 }

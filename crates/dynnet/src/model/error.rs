@@ -53,6 +53,14 @@ pub enum LoadError {
     ParamBytes,
     /// The shape or parameters are invalid for this network type.
     Network(NetError),
+    /// The physics model's coefficients or shape are invalid.
+    Physics(crate::physics::PhysError),
+}
+
+impl From<crate::physics::PhysError> for LoadError {
+    fn from(e: crate::physics::PhysError) -> Self {
+        LoadError::Physics(e)
+    }
 }
 
 impl From<NetError> for LoadError {
@@ -90,6 +98,7 @@ impl core::fmt::Display for LoadError {
             LoadError::UnknownCurrent { code } => write!(f, "unknown current mode {code}"),
             LoadError::ParamBytes => write!(f, "parameter block does not match the shape"),
             LoadError::Network(e) => write!(f, "{e}"),
+            LoadError::Physics(e) => write!(f, "physics model: {e}"),
         }
     }
 }
@@ -98,6 +107,7 @@ impl core::error::Error for LoadError {
     fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
         match self {
             LoadError::Network(e) => Some(e),
+            LoadError::Physics(e) => Some(e),
             _ => None,
         }
     }

@@ -104,7 +104,7 @@ pub(super) fn decode(bytes: &[u8]) -> Result<Decoded<'_>, LoadError> {
 
 /// The kind check's error: a kind this build knows, or one it does not.
 pub(crate) fn wrong_kind(found: u8, expected: u8) -> LoadError {
-    if found == KIND_DYNAMIC || found == KIND_STATE_SPACE {
+    if found == KIND_DYNAMIC || found == KIND_STATE_SPACE || found == KIND_PHYSICS {
         LoadError::WrongKind { found, expected }
     } else {
         LoadError::UnknownKind { kind: found }
@@ -183,6 +183,47 @@ pub fn load_state_space_into<
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
     model.assign_from_flat_iter(shape, d.meta.sample_time, values, count)?;
     Ok(d.meta)
+}
+
+/// Validates and loads a physics model file (kind 2): `layers` holds
+/// `[n_inputs, substeps]`, the states are `u v w p q r phi theta`, the
+/// outputs `u v w p q r`, `params` the [`Layout`](crate::physics::Layout)
+/// of the inputs.
+pub fn load_physics(bytes: &[u8]) -> Result<PhysicsModel<'_>, LoadError> {
+    let d = decode(bytes)?;
+    if d.kind != KIND_PHYSICS {
+        return Err(wrong_kind(d.kind, KIND_PHYSICS));
+    }
+    let (n_in, substeps) = match d.layers {
+        [a, b] => (*a as usize, *b as usize),
+        _ => return Err(LoadError::Malformed),
+    };
+    if d.n_inputs as usize != n_in || d.meta.inputs.len() != n_in {
+        return Err(LoadError::NameCount);
+    }
+    let names = crate::physics::PHYS_STATE_NAMES;
+    if !d.meta.outputs.names_are(&names[..6])
+        || !(d.meta.states.len() == names.len() && d.meta.states.iter().eq(names))
+    {
+        return Err(crate::physics::PhysError::States.into());
+    }
+    let count = crate::physics::Layout::of(n_in).count();
+    if n_in == 0 || n_in > crate::physics::PHYS_MAX_INPUTS {
+        return Err(crate::physics::PhysError::InputCount.into());
+    }
+    if d.params.len() != 4 * count {
+        return Err(LoadError::ParamBytes);
+    }
+    let values = d
+        .params
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
+    let model =
+        crate::physics::Physics::from_flat_iter(n_in, substeps, d.meta.sample_time, values, count)?;
+    Ok(PhysicsModel {
+        model,
+        meta: d.meta,
+    })
 }
 
 /// Validates and loads a model file into a network of capacity

@@ -15,15 +15,15 @@
 //! |---|---|---|
 //! | `magic` | `[u8; 4]` | `b"RVNT"` |
 //! | `version` | `u16` | format version, [`VERSION`] |
-//! | `kind` | `u8` | 0 = dynamic feedforward network (paper §3), 1 = state-space model |
+//! | `kind` | `u8` | 0 = dynamic feedforward network (paper §3), 1 = state-space model, 2 = physics model |
 //! | `sample_time` | `f32` | s, > 0 |
 //! | `n_inputs` | `u8` | model inputs |
-//! | `layers` | bytes | kind 0: 3 bytes per layer: width, filter order, activation code (0 tanh, 1 logistic, 2 linear, 3 fast tanh); kind 1: `nx, nu, h, n_out[, h2[, activation]]` (no `h2`: one hidden layer; no activation byte: tanh) |
+//! | `layers` | bytes | kind 0: 3 bytes per layer: width, filter order, activation code (0 tanh, 1 logistic, 2 linear, 3 fast tanh); kind 1: `nx, nu, h, n_out[, h2[, activation]]` (no `h2`: one hidden layer; no activation byte: tanh); kind 2: `n_inputs, substeps` |
 //! | `inputs` | bytes: seq of [`Channel`] | one per input: name, unit, training range |
 //! | `outputs` | bytes: seq of [`Channel`] | one per output: name, unit, training range |
-//! | `states` | bytes: seq of str | kind 1: the name of every state (outputs first); kind 0: empty |
+//! | `states` | bytes: seq of str | kinds 1 and 2: the name of every state (outputs first; kind 2: `u v w p q r phi theta`); kind 0: empty |
 //! | `current` | `u8` | how the ocean current entered training, [`CurrentUse`] |
-//! | `params` | bytes | the runtime parameters as `f32` little-endian, in the layout of [`Network::from_flat`](crate::Network::from_flat) (kind 0) or [`StateSpace::from_flat`](crate::StateSpace::from_flat) (kind 1) |
+//! | `params` | bytes | the runtime parameters as `f32` little-endian, in the layout of [`Network::from_flat`](crate::Network::from_flat) (kind 0), [`StateSpace::from_flat`](crate::StateSpace::from_flat) (kind 1) or [`Physics::from_flat`](crate::Physics::from_flat) (kind 2: the coefficients of [`Layout`](crate::physics::Layout)) |
 //! | `notes` | str | free-text training record (the trainer writes JSON: data hashes, flags, seed, costs) |
 //!
 //! A [`Channel`] is `name: str, unit: str, range: Option<[f32; 2]>`: the
@@ -71,6 +71,8 @@ pub const VERSION: u16 = 2;
 pub const KIND_DYNAMIC: u8 = 0;
 /// `kind` of the recurrent neural state-space model.
 pub const KIND_STATE_SPACE: u8 = 1;
+/// `kind` of the physics-structured model (Fossen's equations).
+pub const KIND_PHYSICS: u8 = 2;
 /// Most inputs, outputs or states a model file may name.
 pub const MAX_CHANNELS: usize = 255;
 
@@ -203,6 +205,15 @@ impl<'a> ModelMeta<'a> {
 pub struct Model<'a, const L: usize, const N: usize, const W: usize, const S: usize> {
     /// The network, filter states at zero.
     pub network: Network<f32, L, N, W, S>,
+    /// Names, units, ranges, sample time, notes.
+    pub meta: ModelMeta<'a>,
+}
+
+/// A loaded physics model and what the file says about it.
+#[derive(Clone, Debug)]
+pub struct PhysicsModel<'a> {
+    /// The model.
+    pub model: crate::physics::Physics<f32>,
     /// Names, units, ranges, sample time, notes.
     pub meta: ModelMeta<'a>,
 }

@@ -117,6 +117,26 @@ pub fn state_space_to_bytes(
     encode(KIND_STATE_SPACE, nu, &layers, params, info)
 }
 
+/// Encodes a physics model (kind 2) of `n_inputs` inputs and `substeps`
+/// RK4 steps per sample from its coefficients (the
+/// [`Layout`](crate::physics::Layout), rounded to `f32`). The states are
+/// always [`PHYS_STATE_NAMES`](crate::physics::PHYS_STATE_NAMES): `info`'s
+/// `states` are ignored.
+pub fn physics_to_bytes(
+    n_inputs: usize,
+    substeps: usize,
+    params: &[f64],
+    info: &ModelInfo,
+) -> Result<Vec<u8>, EncodeError> {
+    let mut info = info.clone();
+    info.states = crate::physics::PHYS_STATE_NAMES
+        .iter()
+        .map(|s| String::from(*s))
+        .collect();
+    let layers = [byte(n_inputs)?, byte(substeps)?];
+    encode(KIND_PHYSICS, n_inputs, &layers, params, &info)
+}
+
 /// Encodes a network from its shape and runtime parameters (rounded to
 /// `f32`). The result loads with [`load`] into any network whose capacity
 /// fits the shape.

@@ -118,6 +118,9 @@ pub enum StepError {
     /// An input was NaN or infinite: the sample was rejected, the filter
     /// states are unchanged and `y` holds the previous output.
     NonFiniteInput,
+    /// The step would not have stayed finite (a physics model with a
+    /// nearly singular mass matrix): the state is unchanged.
+    NonFiniteState,
 }
 
 impl core::fmt::Display for StepError {
@@ -125,6 +128,9 @@ impl core::fmt::Display for StepError {
         match self {
             StepError::Shape => write!(f, "input or output slice of the wrong length"),
             StepError::NonFiniteInput => write!(f, "a non-finite input (the sample was rejected)"),
+            StepError::NonFiniteState => {
+                write!(f, "the step did not stay finite (the state is unchanged)")
+            }
         }
     }
 }
