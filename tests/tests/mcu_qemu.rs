@@ -87,7 +87,14 @@ fn run_qemu(elf: &std::path::Path, seconds: u32) -> std::process::Output {
 #[test]
 #[ignore = "needs qemu-system-arm and the thumbv7em-none-eabihf target; .ci/run runs it with --ignored"]
 fn mcu_image_matches_the_host_bit_for_bit() {
-    matches_the_host(&[], &[("T ", "zak110.rvnt"), ("S ", "zak110_ss.rvnt")]);
+    matches_the_host(
+        &[],
+        &[
+            ("T ", "zak110.rvnt"),
+            ("S ", "zak110_ss.rvnt"),
+            ("P ", "zak110_physics.rvnt"),
+        ],
+    );
 }
 
 /// The state-space model with two latent states (the demo's recipe with
@@ -278,6 +285,7 @@ fn defmt_image_logs_the_models_and_health_lines_the_host_computes() {
     for (tag, file) in [
         ("network", "zak110.rvnt"),
         ("state-space", "zak110_ss.rvnt"),
+        ("physics", "zak110_physics.rvnt"),
     ] {
         let model = std::fs::read(ws.join("firmware-sim/models").join(file)).unwrap();
         let mut storage = Box::new(onboard::ModelStorage::placeholder());

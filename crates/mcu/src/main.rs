@@ -1,18 +1,21 @@
-//! The Cortex-M4F firmware image: boots, validates the two models whose
+//! The Cortex-M4F firmware image: boots, validates the three models whose
 //! weights the build script put into flash as `static`s (the paper's
-//! network and the state-space model; only their filter and model states
-//! are in RAM), runs `onboard::Controller::tick()` with each over the
-//! self-test input
+//! network, the state-space model and the physics model; only their
+//! filter and model states are in RAM), runs `onboard::Controller::tick()`
+//! with each over the self-test input
 //! sequence (`onboard::selftest`, with a DVL dropout and injected bad
 //! readings), prints every tick's outputs as exact `f32` bit patterns over
 //! semihosting (`T` lines for the network, `S` lines for the state-space
-//! model), reports the stack high-water mark, and exits through semihosting
-//! (status 0 on success, 1 on a model error).
+//! model, `P` lines for the physics model), reports the stack high-water
+//! mark, and exits through semihosting (status 0 on success, 1 on a model
+//! error).
 //!
 //! Marker functions around one network step (`bench_net_begin` /
 //! `bench_net_end`), one state-space step (`bench_ss_begin` /
-//! `bench_ss_end`) and one full tick with each (`bench_tick_begin` /
-//! `bench_tick_end`, `bench_sstick_begin` / `bench_sstick_end`) let
+//! `bench_ss_end`), one physics step (`bench_phys_begin` /
+//! `bench_phys_end`) and one full tick with each (`bench_tick_begin` /
+//! `bench_tick_end`, `bench_sstick_begin` / `bench_sstick_end`,
+//! `bench_phystick_begin` / `bench_phystick_end`) let
 //! `shared/tools/qemu-insn` count the instructions in between.
 //!
 //! On the host this crate compiles to an empty program, so that
@@ -60,6 +63,8 @@ mod image {
         Ok(m) => m,
         Err(_) => panic!("the state-space model does not fit the image's capacity"),
     };
+    /// The physics model's coefficients, in flash (validated at boot).
+    static PHYS: onboard::PhysNet = dynnet::Physics::from_parts(models::PHYS_PARTS);
     /// The models' exact-shape kernels (the dimensions from build.rs), so
     /// that the compiler unrolls their loops inside `Controller::tick`.
     struct Exact;
@@ -73,6 +78,7 @@ mod image {
                 WeightsRef::StateSpace(m) => {
                     m.is_shape([models::SS_NX, models::SS_NU, models::SS_H, models::SS_H2])
                 }
+                WeightsRef::Physics(m) => m.n_inputs() == 3,
             }
         }
         #[inline(always)]
@@ -155,6 +161,27 @@ mod image {
         unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), 0x8888_0008) }
     }
 
+    #[inline(never)]
+    #[no_mangle]
+    pub extern "C" fn bench_phys_begin() {
+        unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), 0x9999_0009) }
+    }
+    #[inline(never)]
+    #[no_mangle]
+    pub extern "C" fn bench_phys_end() {
+        unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), 0xAAAA_000A) }
+    }
+    #[inline(never)]
+    #[no_mangle]
+    pub extern "C" fn bench_phystick_begin() {
+        unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), 0xBBBB_000B) }
+    }
+    #[inline(never)]
+    #[no_mangle]
+    pub extern "C" fn bench_phystick_end() {
+        unsafe { core::ptr::write_volatile(core::ptr::addr_of_mut!(MARK), 0xCCCC_000C) }
+    }
+
     extern "C" {
         static mut __sheap: u32; // end of .bss/.data (cortex-m-rt)
         static _stack_start: u32; // top of RAM
@@ -209,6 +236,10 @@ mod image {
         }
         if let Err(e) = SS.validate() {
             let _ = writeln!(out, "SS MODEL INVALID: {e}");
+            exit(false);
+        }
+        if let Err(e) = PHYS.validate() {
+            let _ = writeln!(out, "PHYSICS MODEL INVALID: {e}");
             exit(false);
         }
         {
@@ -292,6 +323,48 @@ mod image {
             bench_sstick_begin,
             bench_sstick_end,
         );
+        drop(ctl);
+        let mut ctl = Controller::<Exact>::with_kernels(
+            Config::ZAK110,
+            ModelRef {
+                weights: WeightsRef::Physics(&PHYS),
+                inputs: &models::PHYS_INPUTS,
+                outputs: &models::PHYS_OUTPUTS,
+                states: &models::PHYS_STATES,
+            },
+        );
+        if !ctl.has_model() {
+            let _ = writeln!(
+                out,
+                "PHYSICS MODEL INVALID for the controller (needs tau_x,tau_z,tau_n -> u,v,w,p,q,r)"
+            );
+            exit(false);
+        }
+        let _ = writeln!(out, "BOOT physics model {} bytes", models::PHYS_FILE_BYTES);
+        // One physics step (the input map and one state's RK4 sample).
+        let p = core::hint::black_box(&PHYS);
+        let mut s = dynnet::PhysState {
+            x: [0.0f32; 8],
+            prev: [0.0; 6],
+        };
+        let u = core::hint::black_box([230.0f32, -60.0, 40.0]);
+        bench_phys_begin();
+        let r = p.step_state(&mut s, &u, &mut y);
+        bench_phys_end();
+        let _ = writeln!(
+            out,
+            "PHYS {:08x} {:08x} {}",
+            s.x[0].to_bits(),
+            s.x[5].to_bits(),
+            r.is_ok()
+        );
+        run(
+            &mut ctl,
+            &mut out,
+            "P",
+            bench_phystick_begin,
+            bench_phystick_end,
+        );
         let _ = writeln!(out, "STACK {}", stack_used());
         let _ = writeln!(out, "DONE");
         exit(true)
@@ -352,6 +425,10 @@ mod image {
             defmt::error!("state-space model invalid: {}", e);
             exit(false);
         }
+        if let Err(e) = PHYS.validate() {
+            defmt::error!("physics model invalid: {}", e);
+            exit(false);
+        }
         let s = SS.shape();
         defmt::info!(
             "boot: network v{=u16}, {=usize} params ({=usize} B file), {=usize} -> {=usize} -> {=usize}, sample time {=f32} s",
@@ -383,6 +460,15 @@ mod image {
             models::SS_INPUT_UNITS,
             models::SS_OUTPUTS
         );
+        defmt::info!(
+            "boot: physics v{=u16}, {=usize} params ({=usize} B file), sample time {=f32} s, inputs {=[?]} in {=[?]}",
+            models::PHYS_VERSION,
+            models::PHYS_PARAMS,
+            models::PHYS_FILE_BYTES,
+            models::PHYS_SAMPLE_TIME,
+            models::PHYS_INPUTS,
+            models::PHYS_INPUT_UNITS
+        );
         for (tag, weights, inputs, outputs, states) in [
             (
                 "network",
@@ -397,6 +483,13 @@ mod image {
                 &models::SS_INPUTS[..],
                 &models::SS_OUTPUTS[..],
                 &models::SS_STATES[..],
+            ),
+            (
+                "physics",
+                WeightsRef::Physics(&PHYS),
+                &models::PHYS_INPUTS[..],
+                &models::PHYS_OUTPUTS[..],
+                &models::PHYS_STATES[..],
             ),
         ] {
             let mut ctl = Controller::<Exact>::with_kernels(

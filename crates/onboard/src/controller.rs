@@ -15,6 +15,7 @@ impl<'n> Controller<'n> {
         let ModelStorage {
             network,
             state_space,
+            physics,
         } = storage;
         let names_fit = |meta: &dynnet::ModelMeta<'_>| {
             meta.inputs_are(&MODEL_INPUTS) && meta.outputs_are(&MODEL_OUTPUTS)
@@ -35,6 +36,10 @@ impl<'n> Controller<'n> {
                     _ => None,
                 }
             }
+            Ok(dynnet::model::KIND_PHYSICS) => match dynnet::load_physics(model) {
+                Ok(m) if names_fit(&m.meta) => Some(WeightsRef::Physics(physics.insert(m.model))),
+                _ => None,
+            },
             _ => None,
         };
         Self::flying(config, weights, measured)
@@ -61,6 +66,9 @@ impl<'n, K: Kernels> Controller<'n, K> {
                 m.validate().is_ok(),
                 Measured::of(m.shape().nx, model.states.iter().copied()),
             ),
+            // A physics model's states are u v w p q r φ θ by its kind
+            // (the loader refuses a file that names others).
+            WeightsRef::Physics(m) => (m.validate().is_ok(), None),
         };
         Self::flying(config, (names && valid).then_some(model.weights), measured)
     }
@@ -83,6 +91,9 @@ impl<'n, K: Kernels> Controller<'n, K> {
                     && K::MEASURED.is_none_or(|k| k == meas) =>
             {
                 Some(Model::StateSpace(m, meas.rest(), meas))
+            }
+            (Some(WeightsRef::Physics(m)), _) if m.n_inputs() == 3 => {
+                Some(Model::Physics(m, PhysStates::default()))
             }
             _ => None,
         };
@@ -112,6 +123,7 @@ impl<'n, K: Kernels> Controller<'n, K> {
             None => ModelKind::None,
             Some(Model::Network(..)) => ModelKind::Network,
             Some(Model::StateSpace(..)) => ModelKind::StateSpace,
+            Some(Model::Physics(..)) => ModelKind::Physics,
         }
     }
 
@@ -120,6 +132,7 @@ impl<'n, K: Kernels> Controller<'n, K> {
         match &self.model {
             Some(Model::Network(w, _)) => Some(WeightsRef::Network(w)),
             Some(Model::StateSpace(m, ..)) => Some(WeightsRef::StateSpace(m)),
+            Some(Model::Physics(m, ..)) => Some(WeightsRef::Physics(m)),
             None => None,
         }
     }
@@ -326,6 +339,47 @@ impl<'n, K: Kernels> Controller<'n, K> {
                 // Both states in one pass over the weights.
                 let mut y = [0.0f32; 6];
                 if K::ss_step_pair(m, f, open, &tau, &mut y, &mut net_nu).is_ok() {
+                    fused_nu = Some(y);
+                    have_net = true;
+                }
+            }
+            Some(Model::Physics(m, st)) => {
+                // As the state-space model with roll and pitch states: the
+                // corrected and the open-loop state take the AHRS's rates
+                // and attitude, the corrected one the DVL fix; both step
+                // with the same force.
+                let PhysStates {
+                    fused: f,
+                    open,
+                    prev,
+                } = st;
+                if !started {
+                    *open = [0.0; 8];
+                    *f = [0.0; 8];
+                    // The previous force at the start: this tick's.
+                    if let Ok(now) = m.force(&tau) {
+                        *prev = now;
+                    }
+                }
+                if let Some(a) = ahrs {
+                    let e = [
+                        a.rates[0],
+                        a.rates[1],
+                        a.rates[2],
+                        a.attitude[0],
+                        a.attitude[1],
+                    ];
+                    f[3..8].copy_from_slice(&e);
+                    open[3..8].copy_from_slice(&e);
+                }
+                if let Some(v) = dvl {
+                    let g = c.fix_gain.clamp(0.0, 1.0);
+                    for i in 0..3 {
+                        f[i] += g * ((v[i] - cur_b[i]) - f[i]);
+                    }
+                }
+                let mut y = [0.0f32; 6];
+                if K::phys_step_pair(m, f, open, prev, &tau, &mut y, &mut net_nu).is_ok() {
                     fused_nu = Some(y);
                     have_net = true;
                 }

@@ -273,7 +273,22 @@ impl Measured {
     }
 }
 
-/// Storage for either kind of model, owned by the caller (a `static` on
+/// The physics model the controller flies (Fossen's equations with
+/// identified coefficients; its state `u v w p q r φ θ`).
+pub type PhysNet = dynnet::Physics<f32>;
+
+/// The physics model's states in the controller.
+#[derive(Clone, Copy, Debug, Default)]
+struct PhysStates {
+    /// Corrected at every DVL fix.
+    fused: [f32; 8],
+    /// Driven by thrust alone.
+    open: [f32; 8],
+    /// The previous tick's force.
+    prev: [f32; 6],
+}
+
+/// Storage for any kind of model, owned by the caller (a `static` on
 /// the MCU, a `Box` on a desktop); the model file is loaded into it in
 /// place.
 #[derive(Debug)]
@@ -282,6 +297,8 @@ pub struct ModelStorage {
     pub network: Net,
     /// The recurrent state-space model.
     pub state_space: SsNet,
+    /// The physics model (`None` until a physics model file is loaded).
+    pub physics: Option<PhysNet>,
 }
 
 impl ModelStorage {
@@ -290,6 +307,7 @@ impl ModelStorage {
         ModelStorage {
             network: Net::placeholder(),
             state_space: SsNet::placeholder(),
+            physics: None,
         }
     }
 }
@@ -304,6 +322,8 @@ pub enum ModelKind {
     Network,
     /// The recurrent state-space model.
     StateSpace,
+    /// The physics model.
+    Physics,
 }
 
 /// A model whose weights live elsewhere, e.g. a `static` in flash that a
@@ -324,13 +344,15 @@ pub struct ModelRef<'n> {
     pub states: &'n [&'n str],
 }
 
-/// Weights of either kind.
+/// Weights of any kind.
 #[derive(Clone, Copy, Debug)]
 pub enum WeightsRef<'n> {
     /// The paper's dynamic network.
     Network(&'n NetWeights),
     /// The recurrent state-space model.
     StateSpace(&'n SsNet),
+    /// The physics model.
+    Physics(&'n PhysNet),
 }
 
 // No allocation on the MCU, and one model at a time: the 328 B variant
@@ -343,6 +365,10 @@ enum Model<'n> {
     /// The weights, the open-loop state (driven by thrust alone), and
     /// which states are measured.
     StateSpace(&'n SsNet, SsState, Measured),
+    /// The coefficients, the corrected and the open-loop state
+    /// `u v w p q r φ θ`, and the previous tick's force (which both
+    /// share).
+    Physics(&'n PhysNet, PhysStates),
 }
 
 /// How the controller steps its model. [`Generic`] runs any shape; an MCU
@@ -398,6 +424,20 @@ pub trait Kernels {
         yb: &mut [f32],
     ) -> Result<(), dynnet::StepError> {
         m.step_pair(xa, xb, u, ya, yb)
+    }
+    /// One physics step of two states the controller owns with the same
+    /// input and previous force ([`dynnet::Physics::step_pair`]).
+    #[inline(always)]
+    fn phys_step_pair(
+        m: &PhysNet,
+        xa: &mut [f32; 8],
+        xb: &mut [f32; 8],
+        prev: &mut [f32; 6],
+        u: &[f32],
+        ya: &mut [f32],
+        yb: &mut [f32],
+    ) -> Result<(), dynnet::StepError> {
+        m.step_pair(xa, xb, prev, u, ya, yb)
     }
 }
 

@@ -136,6 +136,7 @@ pub fn run(
     let model_kind = match ctl.model_kind() {
         onboard::ModelKind::Network => "network",
         onboard::ModelKind::StateSpace => "statespace",
+        onboard::ModelKind::Physics => "physics",
         onboard::ModelKind::None => "none",
     };
     let mut plant = Plant::new(vehicle);

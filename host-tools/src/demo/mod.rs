@@ -1,5 +1,5 @@
 //! `rovnet demo`: the whole job on the built-in vehicle, end to end:
-//! simulated logs, both model kinds trained, scored on test manoeuvres of
+//! simulated logs, the three model kinds trained, scored on test manoeuvres of
 //! the training families and on a held-out family in a held-out current,
 //! a data-sufficiency check, the firmware in the loop, and the report
 //! (assembled in its `page` module).
@@ -279,8 +279,56 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         ))
         .into());
     }
+    // The third model: Fossen's equations with identified coefficients.
     eprintln!(
-        "[{:5.1} s] evaluating both models and ARX on the test manoeuvres (free run, 10 s and 60 s horizons, the horizon curve, 30-min boundedness), drawing figures",
+        "[{:5.1} s] training the physics model",
+        start.elapsed().as_secs_f64()
+    );
+    let ph_net = Recipe {
+        iters: if a.quick { 10 } else { 200 },
+        ..Recipe::physics()
+    };
+    let ph_model = a.out.join("physics_model.rvnt");
+    let ph_opts = crate::identify::physics::fit::PhysicsOptions {
+        windows: vec![6.0, 30.0, 0.0],
+        substeps: 1,
+        mass: None,
+        true_vehicle: Some(("zak110".into(), dynamics::ZAK110)),
+        vehicle_out: a.out.join("physics_vehicle.toml"),
+    };
+    let fit_ph = |net: &Recipe, train: &[PathBuf], out: &Path, vehicle: PathBuf, meta| {
+        let o = crate::identify::physics::fit::PhysicsOptions {
+            vehicle_out: vehicle,
+            ..ph_opts.clone()
+        };
+        crate::identify::physics::fit::fit_physics(
+            net, &o, &inputs, &outputs, mode, None, train, &va, out, &signals, meta,
+        )
+    };
+    let ph = fit_ph(
+        &ph_net,
+        &tr,
+        &ph_model,
+        ph_opts.vehicle_out.clone(),
+        serde_json::json!({"demo": true, "vehicle": "zak110", "quick": a.quick}),
+    )?;
+    let ph_json = serde_json::json!({"training": ph.training, "physics": {
+        "start": ph.start, "coefficients": ph.coefficients, "warnings": ph.warnings,
+        "vehicle_file": ph.vehicle_file, "vehicle_note": ph.vehicle_note,
+    }});
+    crate::atomic::write_bytes(
+        &ph_model.with_extension("json"),
+        serde_json::to_string_pretty(&ph_json)?.as_bytes(),
+    )?;
+    if ph.training.interrupted {
+        return Err(Interrupted(format!(
+            "the demo stopped while training the physics model ({} holds the best so far); no report was written",
+            ph_model.display()
+        ))
+        .into());
+    }
+    eprintln!(
+        "[{:5.1} s] evaluating the three models and ARX on the test manoeuvres (free run, 10 s and 60 s horizons, the horizon curve, 30-min boundedness), drawing figures",
         start.elapsed().as_secs_f64()
     );
     let figures = a.out.join("figures");
@@ -292,7 +340,10 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         }),
         plots: Some(figures.clone()),
         train_report: Some(train_json.clone()),
-        ..EvalConfig::new(vec![model.clone(), ss_model.clone()], te.clone())
+        ..EvalConfig::new(
+            vec![model.clone(), ss_model.clone(), ph_model.clone()],
+            te.clone(),
+        )
     };
     let ev = crate::evaluate::evaluate(&eval_args)?;
     eprintln!(
@@ -308,7 +359,7 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     // How much data the models need: the same recipes on 25 % and 50 % of
     // each training file, scored on the validation file.
     eprintln!(
-        "[{:5.1} s] data sufficiency: both recipes again on 25 % and 50 % of the training data",
+        "[{:5.1} s] data sufficiency: the three recipes again on 25 % and 50 % of the training data",
         start.elapsed().as_secs_f64()
     );
     let quiet = |n: &Recipe| Recipe {
@@ -316,13 +367,14 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         checkpoint: None,
         ..n.clone()
     };
-    let (net_q, ss_q) = (quiet(&net), quiet(&ss_net));
+    let (net_q, ss_q, ph_q) = (quiet(&net), quiet(&ss_net), quiet(&ph_net));
     let full = vec![
         ("network".to_string(), val_fit(&model, &va, mode, None)?),
         (
             "statespace".to_string(),
             val_fit(&ss_model, &va, mode, None)?,
         ),
+        ("physics".to_string(), val_fit(&ph_model, &va, mode, None)?),
         ("ARX".to_string(), arx_full),
     ];
     let curves = crate::identify::sufficiency::measure(&tr, dt, full, |files, scratch| {
@@ -343,9 +395,18 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         let net_fit = val_fit(scratch, &va, mode, None)?;
         fit_ss(&ss_q, files, scratch, serde_json::json!({}))?;
         let ss_fit = val_fit(scratch, &va, mode, None)?;
+        fit_ph(
+            &ph_q,
+            files,
+            scratch,
+            scratch.with_extension("toml"),
+            serde_json::json!({}),
+        )?;
+        let ph_fit = val_fit(scratch, &va, mode, None)?;
         Ok(vec![
             ("network".to_string(), net_fit),
             ("statespace".to_string(), ss_fit),
+            ("physics".to_string(), ph_fit),
             ("ARX".to_string(), arx),
         ])
     })?;
@@ -368,13 +429,15 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     if a.quick {
         sc.duration = sc.duration.min(240.0);
     }
-    // Both models fly the same scenario; the logs are sim_lawnmower.csv
-    // (network) and sim_lawnmower_ss.csv (state-space).
+    // Every model flies the same scenario; the logs are
+    // sim_lawnmower.csv (network), sim_lawnmower_ss.csv (state-space) and
+    // sim_lawnmower_physics.csv (physics).
     let mut sims = vec![];
     let mut sim_text = String::new();
     for (path, log) in [
         (&model, "sim_lawnmower.csv"),
         (&ss_model, "sim_lawnmower_ss.csv"),
+        (&ph_model, "sim_lawnmower_physics.csv"),
     ] {
         let bytes = std::fs::read(path)?;
         let (rows, sim) = rovnet_scenario::sim::run(
@@ -401,7 +464,7 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     )?;
     page.write(&report_path)?;
     let json = serde_json::json!({
-        "training": {"network": o.report, "statespace": ss_report},
+        "training": {"network": o.report, "statespace": ss_report, "physics": ph_json},
         "test": ev,
         "heldout": ev_ho,
         "sufficiency": curves,
@@ -419,9 +482,19 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     println!();
     print!("{sim_text}");
     println!(
-        "models:  {} (paper's network), {} (state-space)\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
+        "{}",
+        crate::identify::physics::fit::table(
+            &ph.coefficients,
+            &ph_model.display().to_string(),
+            Some("zak110")
+        )
+    );
+    println!(
+        "models:  {} (paper's network), {} (state-space), {} (physics; its vehicle file {})\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
         model.display(),
         ss_model.display(),
+        ph_model.display(),
+        ph_opts.vehicle_out.display(),
         report_path.display(),
         figures.display(),
         data_dir.display(),

@@ -65,7 +65,7 @@ pub(super) fn demo_page(
     page.title = "rovnet demo: zak110 identified from simulated logs".into();
     page.intro.insert(
         0,
-        "The demo simulates the paper's vehicle (zak110) driven by an operator, multisine and PRBS inputs in Gauss–Markov currents, trains the paper's dynamic network and the recurrent state-space model on those logs, and scores both against a least-squares ARX model on new manoeuvres of the same families and on a held-out family in a held-out current. Figures are in figures/ (PNG and SVG).".into(),
+        "The demo simulates the paper's vehicle (zak110) driven by an operator, multisine and PRBS inputs in Gauss–Markov currents, trains the paper's dynamic network, the recurrent state-space model and the physics model (Fossen's equations with identified coefficients) on those logs, and scores them against a least-squares ARX model on new manoeuvres of the same families and on a held-out family in a held-out current. Figures are in figures/ (PNG and SVG).".into(),
     );
     let mut held = Section {
         heading: "Held-out manoeuvres: a survey pattern in a 3-D current".into(),

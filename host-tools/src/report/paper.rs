@@ -42,11 +42,11 @@ fn figure(paths: Vec<PathBuf>, caption: String) -> Option<FigureFile> {
 
 /// "measured in black; network in blue, …" for the models in order.
 fn colours(labels: &[String]) -> String {
-    let names = ["blue", "orange", "green"];
+    let names = ["blue", "orange", "green", "purple"];
     let models: Vec<String> = labels
         .iter()
         .enumerate()
-        .map(|(k, l)| format!("{} {}", display_name(l), names[k % 3]))
+        .map(|(k, l)| format!("{} {}", display_name(l), names[k % names.len()]))
         .collect();
     format!("measured in black; {}", models.join(", "))
 }

@@ -217,21 +217,6 @@ pub struct PhysState<T> {
     pub prev: [T; 6],
 }
 
-/// The bits of the values [`Physics::from_flat`] derives (`M⁻¹`, the step
-/// count and size), for [`Physics::validate`].
-#[derive(PartialEq)]
-struct DerivedBits([u64; 38]);
-
-impl FromIterator<u64> for DerivedBits {
-    fn from_iter<I: IntoIterator<Item = u64>>(it: I) -> Self {
-        let mut b = [0u64; 38];
-        for (d, v) in b.iter_mut().zip(it) {
-            *d = v;
-        }
-        DerivedBits(b)
-    }
-}
-
 /// The full mass matrix of a diagonal and the couplings `m·x_g, m·y_g,
 /// m·z_g` (the pattern of `M_RB`'s off-diagonal blocks).
 pub fn mass_matrix<T: Real>(diag: &[T; 6], c: &[T; 3]) -> [[T; 6]; 6] {
@@ -381,22 +366,52 @@ impl<T: Real> Physics<T> {
         self.p
     }
 
-    /// Checks the fields as [`Physics::from_flat`] does, and that `m_inv`
-    /// is the inverse it computes, bit for bit.
+    /// Checks the fields as [`Physics::from_flat`] does (bounds and
+    /// finiteness), and that `m_inv`, `steps` and `h` are the values it
+    /// computes, bit for bit.
     pub fn validate(&self) -> Result<(), PhysError> {
+        let p = &self.p;
+        if p.n_in == 0 || p.n_in > PHYS_MAX_INPUTS {
+            return Err(PhysError::InputCount);
+        }
+        if p.substeps == 0 || p.substeps > PHYS_MAX_SUBSTEPS {
+            return Err(PhysError::Substeps);
+        }
+        if !(p.dt > T::zero()) || !p.dt.is_finite() {
+            return Err(PhysError::SampleTime);
+        }
+        let l = Layout::of(p.n_in);
+        let lim = T::of(COEF_LIMIT);
+        // Every coefficient finite and within its bounds, in the flat
+        // order (one loop: the image keeps this small).
         let mut flat = [T::zero(); Layout::of(PHYS_MAX_INPUTS).count()];
         let n = self.to_flat(&mut flat);
-        let again = Self::from_flat(self.p.n_in, self.p.substeps, self.p.dt, &flat[..n])?;
-        let (a, b) = (&again.p, &self.p);
-        let derived = |p: &'_ PhysParts<T>| {
-            p.m_inv
-                .iter()
-                .flatten()
-                .chain([&p.steps, &p.h])
-                .map(|v| Real::to_f64(*v).to_bits())
-                .collect::<DerivedBits>()
-        };
-        let same = derived(a) == derived(b);
+        for (i, v) in flat[..n].iter().enumerate() {
+            if !v.is_finite() || v.abs() > lim {
+                return Err(PhysError::NonFinite { index: i });
+            }
+            let low = if i < Layout::COUPLING {
+                T::of(MASS_MIN)
+            } else if (Layout::LINEAR..Layout::RESTORING).contains(&i)
+                || (l.dead_band()..l.bias()).contains(&i)
+                || i == l.align()
+            {
+                T::zero()
+            } else {
+                -lim
+            };
+            if !(*v >= low) || (i == l.align() && !(*v <= T::one())) {
+                return Err(PhysError::OutOfRange { index: i });
+            }
+        }
+        let inv = spd_inverse(&mass_matrix(&p.mass, &p.coupling))
+            .ok_or(PhysError::NotPositiveDefinite)?;
+        let steps = <T as num_traits::NumCast>::from(p.substeps).unwrap_or(T::one());
+        // Equal values (none is NaN: the inverse of a checked matrix).
+        let mut same = steps == p.steps && p.dt / steps == p.h;
+        for (a, b) in inv.iter().flatten().zip(p.m_inv.iter().flatten()) {
+            same &= *a == *b && a.abs() <= T::of(INVERSE_LIMIT);
+        }
         if same {
             Ok(())
         } else {
@@ -408,33 +423,31 @@ impl<T: Real> Physics<T> {
     /// [`Layout::count`] long) and returns its length.
     pub fn to_flat(&self, out: &mut [T]) -> usize {
         let p = &self.p;
-        let l = Layout::of(p.n_in);
-        let n = l.count().min(out.len());
-        let mut put = |i: usize, v: T| {
-            if i < n {
-                out[i] = v;
+        let n_in = p.n_in.min(PHYS_MAX_INPUTS);
+        let mut all = [T::zero(); Layout::of(PHYS_MAX_INPUTS).count()];
+        let mut k = 0;
+        let mut push = |vs: &[T]| {
+            for v in vs {
+                all[k] = *v;
+                k += 1;
             }
         };
+        push(&p.mass);
+        push(&p.coupling);
+        push(&p.linear);
+        push(&p.quadratic);
+        push(&p.restoring);
         for i in 0..6 {
-            put(Layout::MASS + i, p.mass[i]);
-            put(Layout::LINEAR + i, p.linear[i]);
-            put(Layout::QUADRATIC + i, p.quadratic[i]);
-            put(l.bias() + i, p.bias[i]);
-            for j in 0..p.n_in {
-                put(Layout::GAIN + i * p.n_in + j, p.gain[j][i]);
+            for j in 0..n_in {
+                push(&[p.gain[j][i]]);
             }
         }
-        for i in 0..3 {
-            put(Layout::COUPLING + i, p.coupling[i]);
-        }
-        for i in 0..4 {
-            put(Layout::RESTORING + i, p.restoring[i]);
-        }
-        for j in 0..p.n_in {
-            put(l.quad() + j, p.quad[j]);
-            put(l.dead_band() + j, p.dead_band[j]);
-        }
-        put(l.align(), p.align);
+        push(&p.quad[..n_in]);
+        push(&p.dead_band[..n_in]);
+        push(&p.bias);
+        push(&[p.align]);
+        let n = k.min(out.len());
+        out[..n].copy_from_slice(&all[..n]);
         n
     }
 

@@ -17,7 +17,7 @@ impl<T: Real> Physics<T> {
     /// before the alignment): per input the dead band
     /// `z = c − δ·c/√(c² + δ²)` and the quadratic term `s = z + Q·z·|z|`.
     /// A non-finite input is refused ([`StepError::NonFiniteInput`]).
-    #[inline(always)]
+    #[inline(never)]
     pub fn force(&self, u: &[T]) -> Result<[T; 6], StepError> {
         let p = &self.p;
         if u.len() != p.n_in {
@@ -51,8 +51,10 @@ impl<T: Real> Physics<T> {
         core::array::from_fn(|i| b * now[i] + a * prev[i])
     }
 
-    /// `ẋ` at `x` under the force `tau`.
-    #[inline(always)]
+    /// `ẋ` at `x` under the force `tau`. Not inlined: one copy serves the
+    /// four stages of every RK4 step (inlined, each copy of a step in an
+    /// MCU image's tick cost about a kilobyte of flash per stage).
+    #[inline(never)]
     pub fn derivative(&self, x: &[T; PHYS_STATES], tau: &[T; 6]) -> [T; PHYS_STATES] {
         let p = &self.p;
         let (sf, cf) = x[6].sincos();
@@ -146,7 +148,7 @@ impl<T: Real> Physics<T> {
             ADAPTIVE_MAX
         } else {
             // `need` is in (base, ADAPTIVE_MAX): its ceiling.
-            let n = Real::to_f64(need) as usize;
+            let n = num_traits::ToPrimitive::to_usize(&need).unwrap_or(ADAPTIVE_MAX);
             if count::<T>(n) < need {
                 n + 1
             } else {
@@ -159,7 +161,7 @@ impl<T: Real> Physics<T> {
     /// held. The roll angle is wrapped into (−π, π] and every state
     /// clamped within ±[`STATE_LIMIT`]; a step that does not stay finite
     /// leaves `x` unchanged ([`StepError::NonFiniteState`]).
-    #[inline(always)]
+    #[inline(never)]
     pub fn advance(&self, x: &mut [T; PHYS_STATES], tau: &[T; 6]) -> Result<(), StepError> {
         let p = &self.p;
         let n = self.steps_for(x);
@@ -233,7 +235,7 @@ impl<T: Real> Physics<T> {
     /// Two states under the same inputs (the controller's corrected and
     /// open-loop ones, which share the previous force `prev`): the bits of
     /// two [`Physics::step_state`]s, the input map evaluated once.
-    #[inline(always)]
+    #[inline(never)]
     pub fn step_pair(
         &self,
         a: &mut [T; PHYS_STATES],
@@ -285,11 +287,10 @@ fn wrap_pi<T: Real>(a: T) -> T {
     };
     // Turns to the nearest multiple of 2π (half away from zero, by a
     // truncating conversion).
-    let t = Real::to_f64(a / tau);
-    let k = if t >= 0.0 {
-        (t + 0.5) as i64
-    } else {
-        (t - 0.5) as i64
-    };
-    a - T::of(k as f64) * tau
+    let t = a / tau;
+    let half = T::of(0.5);
+    let t = if t >= T::zero() { t + half } else { t - half };
+    // Truncation of t ± ½: the nearest whole number of turns.
+    let k = num_traits::ToPrimitive::to_i64(&t).unwrap_or(0);
+    a - <T as num_traits::NumCast>::from(k).unwrap_or(T::zero()) * tau
 }

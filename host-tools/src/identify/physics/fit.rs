@@ -9,7 +9,7 @@ use super::sim::{Seq, Setup};
 use super::{ls, PhysProblem};
 use crate::data::sequences::{load_sequences, CurrentMode, Resample};
 use crate::error::{bail, err, Result};
-use crate::identify::fit::{check_bounded, Signals};
+use crate::identify::fit::{require_bounded, stability_of, Signals};
 use crate::identify::recipe::Recipe;
 use crate::identify::trainer::{train, TrainReport};
 use crate::progress::Progress;
@@ -325,6 +325,7 @@ pub fn fit_physics(
         window: usize::MAX / 4,
         schedule: windows.clone(),
         precond: None,
+        holds: vec![],
     };
     let t1 = std::time::Instant::now();
     pr.precondition(&pr.start());
@@ -383,6 +384,92 @@ pub fn fit_physics(
         &mut progress,
     )?;
     eprintln!("{}", report.summary());
+    let mut report = report;
+    let mut x = x;
+    // The model file of the coefficients `c` with the record `meta`.
+    let out_channels = crate::data::signals::channels(outputs, &ranges.targets, &signals.units);
+    let encode = |c: &[f64], meta: &serde_json::Value| -> Result<Vec<u8>> {
+        let info = dynnet::model::write::ModelInfo {
+            sample_time: dt as f32,
+            inputs: in_channels.clone(),
+            outputs: out_channels.clone(),
+            states: st.clone(),
+            current: signals.current,
+            notes: meta.to_string(),
+        };
+        let bytes = dynnet::model::write::physics_to_bytes(inputs.len(), o.substeps, c, &info)
+            .map_err(|e| err!("cannot encode the model: {e}"))?;
+        dynnet::HostModel::load(&bytes)
+            .map_err(|e| err!("internal error: the model does not validate: {e}"))?;
+        Ok(bytes)
+    };
+    let mut meta = metadata;
+    meta["kind"] = "physics".into();
+    meta["windows"] = serde_json::json!(o.windows);
+    meta["substeps"] = o.substeps.into();
+    meta["forces"] = forces.into();
+    meta["seed"] = recipe.seed.into();
+    meta["input_levels"] = serde_json::json!(crate::evaluate::input_levels(
+        train_raw.iter().flat_map(|s| s.x.clone())
+    ));
+    if let Some((n, _)) = &o.true_vehicle {
+        meta["true_vehicle"] = n.as_str().into();
+    }
+    let bounded =
+        |c: &[f64], meta: &serde_json::Value| -> Result<(crate::evaluate::Stability, String)> {
+            stability_of(
+                &encode(c, meta)?,
+                out,
+                train_raw.iter().flat_map(|s| &s.x),
+                train_raw.iter().flat_map(|s| s.y.iter().map(|r| &r[..6])),
+            )
+        };
+    let (mut stab, mut text) = bounded(&pr.coefficients(&pr.theta(&x)), &meta)?;
+    // Repair: the model is passive, but a damping the data leave small
+    // can let a velocity under inputs held at their extremes for 30
+    // minutes pass the check's bound. Training continues on the whole
+    // sequences with a hinge penalty on free runs from rest at zero, full
+    // ± and random input wherever a velocity passes 80 % of the bound, the
+    // runs growing from 2 minutes to the check's 30, until it passes.
+    if !stab.bounded && !recipe.allow_unbounded && !report.interrupted {
+        let bound: [f64; 6] = core::array::from_fn(|i| stab.bound[i]);
+        let repair = crate::identify::trainer::TrainOptions {
+            restarts: 1,
+            checkpoint: None,
+            resume: false,
+            fingerprint: format!("{}-repair", opts.fingerprint),
+            ..opts.clone()
+        };
+        let schedule = pr.schedule.clone();
+        pr.schedule = vec![1e9];
+        for hold_s in [120.0, 600.0, stab.seconds] {
+            if stab.bounded || repair.interrupted() {
+                break;
+            }
+            eprintln!(
+                "the model is {text}: training on with a penalty on {hold_s:.0}-s free runs at zero, full ± and random input"
+            );
+            pr.add_holds(&bound, hold_s, 0.8);
+            let (x2, r2) =
+                train::<_, PhysProblem>(&mut pr, None, &repair, Some(&x), &mut progress)?;
+            eprintln!(
+                "repair: {} iterations in {:.1} s, final penalised cost {:.6}",
+                r2.iterations,
+                r2.seconds,
+                r2.cost.last().copied().unwrap_or(f64::NAN)
+            );
+            if r2.iterations == 0 {
+                continue;
+            }
+            x = x2;
+            report.append(&r2);
+            meta["repaired"] = true.into();
+            (stab, text) = bounded(&pr.coefficients(&pr.theta(&x)), &meta)?;
+        }
+        pr.holds.clear();
+        pr.schedule = schedule;
+    }
+    require_bounded(&stab, &text, recipe.allow_unbounded)?;
     let c = pr.coefficients(&pr.theta(&x));
     // Intervals from whole-sequence runs of the training data.
     let mut whole = pr.clone();
@@ -395,41 +482,10 @@ pub fn fit_physics(
     for w in &warnings {
         eprintln!("warning: {w}");
     }
-    // The model file.
-    let mut meta = metadata;
-    meta["kind"] = "physics".into();
-    meta["windows"] = serde_json::json!(o.windows);
-    meta["substeps"] = o.substeps.into();
-    meta["forces"] = forces.into();
-    meta["seed"] = recipe.seed.into();
     meta["bfgs_iterations"] = report.iterations.into();
     meta["final_cost"] = report.cost.last().copied().unwrap_or(f64::NAN).into();
-    meta["input_levels"] = serde_json::json!(crate::evaluate::input_levels(
-        train_raw.iter().flat_map(|s| s.x.clone())
-    ));
     meta["coefficients"] = serde_json::to_value(&coefficients)?;
-    if let Some((n, _)) = &o.true_vehicle {
-        meta["true_vehicle"] = n.as_str().into();
-    }
-    let info = dynnet::model::write::ModelInfo {
-        sample_time: dt as f32,
-        inputs: in_channels,
-        outputs: crate::data::signals::channels(outputs, &ranges.targets, &signals.units),
-        states: st.clone(),
-        current: signals.current,
-        notes: meta.to_string(),
-    };
-    let bytes = dynnet::model::write::physics_to_bytes(inputs.len(), o.substeps, &c, &info)
-        .map_err(|e| err!("cannot encode the model: {e}"))?;
-    dynnet::HostModel::load(&bytes)
-        .map_err(|e| err!("internal error: the model does not validate: {e}"))?;
-    check_bounded(
-        &bytes,
-        out,
-        train_raw.iter().flat_map(|s| &s.x),
-        train_raw.iter().flat_map(|s| s.y.iter().map(|r| &r[..6])),
-        recipe.allow_unbounded,
-    )?;
+    let bytes = encode(&c, &meta)?;
     // The vehicle file: forces in N and N·m from the input map's largest
     // force over the training commands.
     let tau_max = force_limits(&c, &spec, &train_raw);

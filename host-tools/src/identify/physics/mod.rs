@@ -54,6 +54,10 @@ pub struct PhysProblem {
     /// The trainer's variables `z` map to θ by `θ = θ₀ + P·z`
     /// ([`PhysProblem::precondition`]; `None`: `z = θ`).
     pub precond: Option<Precond>,
+    /// Hold runs of the repair ([`PhysProblem::add_holds`]): free runs
+    /// from rest under held or random inputs, penalised where a velocity
+    /// leaves its bound. Empty: none.
+    pub holds: Vec<(Seq, [f64; 6])>,
 }
 
 /// A linear change of the trainer's variables, `θ = θ₀ + P·z`, with
@@ -213,7 +217,10 @@ impl PhysProblem {
         out
     }
 
+    /// The runs of a cost: `(sequence, start, end)`, sequences past the
+    /// data being hold runs (each whole).
     fn tasks(&self) -> Vec<(usize, usize, usize)> {
+        let n = self.seqs.len();
         self.seqs
             .iter()
             .enumerate()
@@ -222,15 +229,66 @@ impl PhysProblem {
                     .into_iter()
                     .map(move |(a, b)| (i, a, b))
             })
+            .chain(
+                self.holds
+                    .iter()
+                    .enumerate()
+                    .map(|(j, (h, _))| (n + j, 0, h.u.len())),
+            )
             .collect()
     }
 
-    /// The number of errors the cost averages.
+    /// The number of errors the cost averages (the data's; hold runs add
+    /// their penalty on the same scale).
     pub fn total(&self) -> f64 {
         self.tasks()
             .iter()
+            .filter(|(i, _, _)| *i < self.seqs.len())
             .map(|(_, a, b)| (b - a - 1) as f64 * 8.0)
             .sum()
+    }
+
+    /// Adds the repair's hold runs of `seconds` from rest: at zero, at
+    /// the training inputs' largest and smallest values (all inputs at
+    /// once, as the boundedness check holds them), and under random
+    /// piecewise-constant inputs of the repair's seeds (not the check's),
+    /// each velocity penalised beyond `fraction` of the check's bound
+    /// (`bound`: 3× its largest training magnitude; the random runs
+    /// [`crate::evaluate::RANDOM_BOUND`]×).
+    pub fn add_holds(&mut self, bound: &[f64; 6], seconds: f64, fraction: f64) {
+        let nu = self.spec.n_in();
+        let (mut lo, mut hi) = (vec![f64::INFINITY; nu], vec![f64::NEG_INFINITY; nu]);
+        for s in &self.seqs {
+            for u in &s.u {
+                for j in 0..nu {
+                    lo[j] = lo[j].min(u[j]);
+                    hi[j] = hi[j].max(u[j]);
+                }
+            }
+        }
+        let steps = ((seconds / self.setup.dt).round() as usize).max(2);
+        let levels = crate::evaluate::input_levels(self.seqs.iter().flat_map(|s| s.u.clone()));
+        let b: [f64; 6] = bound.map(|v| fraction * v);
+        let random = crate::evaluate::REPAIR_SEEDS
+            .map(|seed| crate::evaluate::random_inputs(&levels, &[], steps, self.setup.dt, seed));
+        self.holds = [vec![0.0; nu], hi, lo]
+            .into_iter()
+            .map(|u| (vec![u; steps], b))
+            .chain(
+                random
+                    .into_iter()
+                    .map(|u| (u, b.map(|v| v / 3.0 * crate::evaluate::RANDOM_BOUND))),
+            )
+            .map(|(u, b)| {
+                (
+                    Seq {
+                        u,
+                        x: vec![[0.0; 8]],
+                    },
+                    b,
+                )
+            })
+            .collect();
     }
 
     /// Cost and (with `grad`) its gradient in θ.
@@ -245,12 +303,20 @@ impl PhysProblem {
             .par_iter()
             .map(|&(i, a, b)| {
                 let mut g = vec![0.0; if grad { count } else { 0 }];
+                let (seq, bound) = match self.seqs.get(i) {
+                    Some(s) => (s, None),
+                    None => {
+                        let (s, b) = &self.holds[i - self.seqs.len()];
+                        (s, Some(b))
+                    }
+                };
                 let sse = sim::window(
                     &co,
                     &self.setup,
-                    &self.seqs[i],
+                    seq,
                     a,
                     b,
+                    bound,
                     grad.then_some(&mut g[..]),
                 );
                 (sse, g)

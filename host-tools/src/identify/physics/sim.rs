@@ -33,11 +33,16 @@ fn wrap(a: f64) -> f64 {
 }
 
 /// The normalised error of a predicted state against the measured one
-/// (angles the short way round).
-fn error(s: &Setup, xh: &[f64; 8], x: &[f64; 8]) -> [f64; 8] {
+/// (angles the short way round), or with `bound` the hinge: how far each
+/// velocity is beyond `±bound` (the attitude unbounded).
+fn error(s: &Setup, xh: &[f64; 8], x: &[f64; 8], bound: Option<&[f64; 6]>) -> [f64; 8] {
     core::array::from_fn(|i| {
-        let d = xh[i] - x[i];
-        let d = if i == 6 { wrap(d) } else { d };
+        let d = match bound {
+            Some(b) if i < 6 => xh[i] - xh[i].clamp(-b[i], b[i]),
+            Some(_) => 0.0,
+            None if i == 6 => wrap(xh[i] - x[i]),
+            None => xh[i] - x[i],
+        };
         d / s.sigma[i]
     })
 }
@@ -98,15 +103,17 @@ fn prev_input(seq: &Seq, k: usize) -> &[f64] {
 }
 
 /// The sum of squared normalised errors of a free run over samples
-/// `a..b` of `seq` from the measured `x[a]`, and, with `grad`, its
-/// gradient in every coefficient added into `grad` (the flat layout). A
-/// run that does not stay finite is +∞.
+/// `a..b` of `seq` from the measured `x[a]` (with `bound`, of the hinge
+/// beyond ±bound instead: a hold run of the repair), and, with `grad`,
+/// its gradient in every coefficient added into `grad` (the flat layout).
+/// A run that does not stay finite is +∞.
 pub fn window(
     co: &Coefs,
     s: &Setup,
     seq: &Seq,
     a: usize,
     b: usize,
+    bound: Option<&[f64; 6]>,
     grad: Option<&mut [f64]>,
 ) -> f64 {
     let keep = grad.is_some();
@@ -126,7 +133,7 @@ pub fn window(
         {
             return f64::INFINITY;
         }
-        let e = error(s, &y, &seq.x[k + 1]);
+        let e = error(s, &y, seq.x.get(k + 1).unwrap_or(&y), bound);
         sse += e.iter().map(|v| v * v).sum::<f64>();
         if keep {
             samples.push(sample);
@@ -155,6 +162,7 @@ fn backward(
     let mut lam = [0.0f64; 8];
     for (idx, (smp, e)) in samples.iter().zip(errors).enumerate().rev() {
         let k = a + idx;
+        // The hinge's derivative is the error's (zero inside the bound).
         for i in 0..8 {
             lam[i] += 2.0 * e[i] / s.sigma[i];
         }
@@ -345,7 +353,7 @@ pub fn sensitivities(
         }
         x = y;
         f_prev = f_now;
-        let e = error(s, &x, &seq.x[k + 1]);
+        let e = error(s, &x, &seq.x[k + 1], None);
         for i in 0..8 {
             info.sse += e[i] * e[i];
             if k > a {

@@ -69,6 +69,7 @@ fn problem(spec: Spec, c: &[f64], seqs: Vec<Seq>) -> PhysProblem {
         window: 60,
         schedule: vec![],
         precond: None,
+        holds: vec![],
     }
 }
 
@@ -119,7 +120,7 @@ fn the_derivative_is_dynnets_step_and_the_dynamics_crates_vehicle() {
     // A window of one step whose target is dynnet's result: no error.
     let mut co0 = co.clone();
     co0.align = 0.0;
-    assert!(window(&co0, &setup, &seq, 0, 2, None) < 1e-20);
+    assert!(window(&co0, &setup, &seq, 0, 2, None, None) < 1e-20);
 }
 
 #[test]
@@ -242,10 +243,15 @@ fn the_gradient_is_the_central_difference_of_the_cost() {
             *v *= 1.0 + 0.05 * ((i * 7 % 11) as f64 - 5.0) / 5.0;
         }
     }
-    let pr = problem(sp, &c0, seqs);
+    let mut pr = problem(sp, &c0, seqs);
+    // With the repair's hold runs, their hinge active.
+    pr.add_holds(&[0.1, 0.02, 0.02, 0.01, 0.01, 0.02], 10.0, 0.8);
     let theta = pr.start();
     let (f0, g) = pr.cost_grad(&theta);
     assert!(f0 > 0.0 && f0.is_finite());
+    let mut no_holds = pr.clone();
+    no_holds.holds.clear();
+    assert!(f0 > no_holds.cost(&theta) * 1.01, "the hinge is active");
     let mut worst = 0.0f64;
     for i in 0..theta.len() {
         let h = 1e-5;
@@ -279,7 +285,7 @@ fn forward_sensitivities_give_the_adjoint_gradient() {
     let pr = problem(sp, &c0, seqs);
     let co = Coefs::new(3, &c0).unwrap();
     let mut g = vec![0.0; c0.len()];
-    window(&co, &pr.setup, &pr.seqs[0], 0, 120, Some(&mut g));
+    window(&co, &pr.setup, &pr.seqs[0], 0, 120, None, Some(&mut g));
     let cols: Vec<usize> = pr.free.iter().map(|f| f.index).collect();
     let mut info = Info::default();
     sim::sensitivities(&co, &pr.setup, &pr.seqs[0], 0, 120, &cols, 1000, &mut info);

@@ -25,8 +25,14 @@ pub(crate) fn init_font() {
 }
 
 pub(super) const MODEL: RGBColor = RGBColor(0, 80, 220);
-/// Colours of the model series, in order (blue, orange-red, green).
-pub(super) const MODELS: [RGBColor; 3] = [MODEL, RGBColor(220, 70, 0), RGBColor(0, 150, 70)];
+/// Colours of the model series, in order (blue, orange-red, green,
+/// purple).
+pub(super) const MODELS: [RGBColor; 4] = [
+    MODEL,
+    RGBColor(220, 70, 0),
+    RGBColor(0, 150, 70),
+    RGBColor(140, 40, 170),
+];
 pub(super) const SIZE: (u32, u32) = (1000, 750);
 /// Colour of the stage boundaries in Fig. 11.
 pub(super) const STAGE: RGBColor = RGBColor(220, 110, 0);
