@@ -32,6 +32,12 @@ pub struct SimulateArgs {
     /// to the next; output row k is the state at t_k.
     #[arg(long, conflicts_with_all = ["excitation", "duration"])]
     pub inputs: Option<PathBuf>,
+    /// With --inputs: the tau_* columns are commands (e.g. unitless stick
+    /// deflections), turned into forces by the input map (and alignment)
+    /// of this physics model (rovnet train --model physics), as the
+    /// identified vehicle file it wrote needs.
+    #[arg(long, value_name = "MODEL", requires = "inputs")]
+    pub input_map: Option<PathBuf>,
     /// Generate τ: operator (joystick-like holds), multisine, prbs or steps.
     #[arg(long, value_enum, default_value = "operator")]
     pub excitation: Excitation,
@@ -235,6 +241,7 @@ impl SimulateArgs {
             current: a.current_spec()?,
             noise: a.noise,
             initial,
+            input_map: a.input_map.clone(),
             out: a.out.clone(),
         })
     }

@@ -26,6 +26,9 @@ pub struct SimulateConfig {
     pub noise: f64,
     /// Initial state.
     pub initial: State,
+    /// With a replay: the physics model whose input map turns the
+    /// commands into forces.
+    pub input_map: Option<PathBuf>,
     /// Output CSV.
     pub out: PathBuf,
 }
@@ -81,7 +84,11 @@ pub fn simulate(a: &SimulateConfig) -> Result<()> {
         }
         Drive::Replay(path) => {
             let t = read_table(path)?;
-            let rows = inputs_from_table(&t)?;
+            let mut rows = inputs_from_table(&t)?;
+            if let Some(m) = &a.input_map {
+                let (model, names) = crate::simulate::input_map::load(m)?;
+                crate::simulate::input_map::apply(&model, &names, &mut rows)?;
+            }
             if rows.iter().any(|r| r.current.is_some()) && !matches!(a.current, CurrentSpec::None) {
                 bail!(
                     "{}: the file has current columns; drop --current/--current-gm",

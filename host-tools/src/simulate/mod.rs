@@ -8,6 +8,7 @@
 //! runs the same engine, so replaying its CSV gives the same states.
 
 pub mod excitation;
+pub mod input_map;
 pub mod real_log;
 pub mod vehicle;
 

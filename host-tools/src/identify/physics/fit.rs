@@ -5,7 +5,8 @@
 
 use super::intervals::{interval, standard_errors, Interval};
 use super::params::{dof_of, Spec};
-use super::sim::{Seq, Setup};
+use super::sim::Setup;
+use super::start::{best_start, force_limits, sigmas, to_seqs, typical};
 use super::{ls, PhysProblem};
 use crate::data::sequences::{load_sequences, CurrentMode, Resample};
 use crate::error::{bail, err, Result};
@@ -13,7 +14,7 @@ use crate::identify::fit::{require_bounded, stability_of, Signals};
 use crate::identify::recipe::Recipe;
 use crate::identify::trainer::{train, TrainReport};
 use crate::progress::Progress;
-use dynnet::physics::{Layout, PHYS_STATE_NAMES};
+use dynnet::physics::PHYS_STATE_NAMES;
 use std::path::{Path, PathBuf};
 
 /// A stage ends when the cost changes by less than this (relative) over
@@ -59,75 +60,6 @@ pub struct PhysReport {
 /// The states a physics model runs on.
 pub fn states() -> Vec<String> {
     PHYS_STATE_NAMES.iter().map(|s| s.to_string()).collect()
-}
-
-fn to_seqs(seqs: &[crate::identify::network::Sequence]) -> Vec<Seq> {
-    seqs.iter()
-        .map(|s| Seq {
-            u: s.x.clone(),
-            x: s.y.iter().map(|r| core::array::from_fn(|i| r[i])).collect(),
-        })
-        .collect()
-}
-
-/// Per state, the standard deviation of the training data (the error
-/// scale), at least 1e-3.
-fn sigmas(seqs: &[Seq]) -> [f64; 8] {
-    let mut s = [0.0; 8];
-    let mut s2 = [0.0; 8];
-    let mut n = 0.0;
-    for q in seqs {
-        for x in &q.x {
-            for i in 0..8 {
-                s[i] += x[i];
-                s2[i] += x[i] * x[i];
-            }
-            n += 1.0;
-        }
-    }
-    core::array::from_fn(|i| ((s2[i] / n - (s[i] / n).powi(2)).max(0.0)).sqrt().max(1e-3))
-}
-
-/// A typical magnitude per coefficient of the start `c` (the floor of
-/// its θ scale, and what "near zero" means for identifiability).
-fn typical(spec: &Spec, c: &[f64], seqs: &[Seq]) -> Vec<f64> {
-    let l = spec.layout();
-    let lin = c[..3].iter().cloned().fold(0.0f64, f64::max);
-    let rot = c[3..6].iter().cloned().fold(0.0f64, f64::max);
-    let mut t = vec![1.0; l.count()];
-    for i in 0..6 {
-        let m = if i < 3 { lin } else { rot };
-        t[i] = m;
-        t[Layout::LINEAR + i] = 0.05 * c[i];
-        t[Layout::QUADRATIC + i] = 0.05 * c[i];
-    }
-    for i in 6..9 {
-        t[i] = 0.01 * (lin * rot).sqrt();
-    }
-    t[Layout::RESTORING] = 0.01 * lin * 9.81;
-    for i in 1..4 {
-        t[Layout::RESTORING + i] = 0.01 * rot * 9.81;
-    }
-    let n = spec.n_in();
-    for r in 0..6 {
-        let row = (0..n)
-            .map(|j| c[Layout::GAIN + r * n + j].abs())
-            .fold(0.0f64, f64::max);
-        for j in 0..n {
-            t[Layout::GAIN + r * n + j] = (0.05 * row).max(1e-6);
-        }
-        t[l.bias() + r] = (0.05 * row).max(1e-6);
-    }
-    for j in 0..n {
-        let amp = seqs
-            .iter()
-            .flat_map(|s| s.u.iter().map(move |u| u[j].abs()))
-            .fold(0.0f64, f64::max);
-        t[l.quad() + j] = 1.0 / amp.max(1e-9);
-        t[l.dead_band() + j] = 0.05 * amp.max(1e-9);
-    }
-    t[l.align()] = 1.0;
-    t
 }
 
 /// The intervals of the coefficients `c` (free ones from the
@@ -253,21 +185,27 @@ pub fn fit_physics(
     let forces = in_channels.iter().all(|c| c.unit == "N" || c.unit == "N·m");
     let truth_v = o.true_vehicle.as_ref().map(|(_, v)| *v);
     // Unitless commands: each input's gain on its own degree of freedom
-    // fixed, at the true vehicle's thrust limit (the convention of
-    // real-style logs, τ = d·τ_max) or at 1.
-    let own_gain: Vec<f64> = inputs
-        .iter()
-        .map(|n| match (&truth_v, dof_of(n)) {
-            (Some(v), Some(d)) if v.actuation.tau_max[d] > 0.0 => v.actuation.tau_max[d],
-            _ => 1.0,
-        })
-        .collect();
+    // fixed at the true vehicle's thrust limit (the convention of
+    // real-style logs, τ = d·τ_max); without a known vehicle, the surge
+    // mass fixed at 1 and every gain identified.
+    let own_gain: Option<Vec<f64>> = truth_v.map(|v| {
+        inputs
+            .iter()
+            .map(|n| match dof_of(n) {
+                Some(d) if v.actuation.tau_max[d] > 0.0 => v.actuation.tau_max[d],
+                _ => 1.0,
+            })
+            .collect()
+    });
     if !forces {
         eprintln!(
-            "the inputs are unitless commands: identifying the input map (cross-couplings, quadratic terms, dead bands, biases, alignment) with each command's gain on its own degree of freedom fixed at {} (commands say nothing about force: each degree of freedom's equation is known up to a factor, which this sets)",
-            match &o.true_vehicle {
-                Some((n, _)) => format!("{n}'s thrust limit ({})", own_gain.iter().map(|g| g.to_string()).collect::<Vec<_>>().join(", ")),
-                None => "1 (forces in units of the full command; --true-vehicle sets them)".into(),
+            "the inputs are unitless commands: identifying the input map (gains, cross-couplings, quadratic terms, dead bands, biases, alignment) with {} (commands say nothing about force: the coefficients are known up to one common factor, which this sets)",
+            match (&o.true_vehicle, &own_gain) {
+                (Some((n, _)), Some(g)) => format!(
+                    "each command's gain on its own degree of freedom fixed at {n}'s thrust limit ({})",
+                    g.iter().map(|g| g.to_string()).collect::<Vec<_>>().join(", ")
+                ),
+                _ => "the surge mass M11 fixed at 1 (forces per unit of surge mass; --true-vehicle gives them in N)".into(),
             }
         );
     }
@@ -278,8 +216,13 @@ pub fn fit_physics(
         substeps: o.substeps,
     };
     let seqs = to_seqs(&train_raw);
+    let setup = Setup {
+        dt,
+        substeps: o.substeps,
+        sigma: sigmas(&seqs),
+    };
     let t0 = std::time::Instant::now();
-    let start = ls::start(&spec, &seqs, dt)?;
+    let start = best_start(&spec, &setup, &seqs)?;
     let names = spec.names();
     eprintln!(
         "least-squares start on the equation error in {:.2} s: RMS {} (N, N·m){}",
@@ -306,11 +249,6 @@ pub fn fit_physics(
     );
     let typ = typical(&spec, &start.coefficients, &seqs);
     let free = spec.free(&start.coefficients, &typ);
-    let setup = Setup {
-        dt,
-        substeps: o.substeps,
-        sigma: sigmas(&seqs),
-    };
     let windows: Vec<f64> = o
         .windows
         .iter()
@@ -328,9 +266,18 @@ pub fn fit_physics(
         holds: vec![],
     };
     let t1 = std::time::Instant::now();
+    // The preconditioner from the first stage's windows: over long free
+    // runs from a poor start, the sensitivities of a run that tumbles say
+    // nothing of the stage the training begins with.
+    pr.window = pr.stage_window(windows[0]);
     pr.precondition(&pr.start());
     eprintln!(
-        "Gauss–Newton preconditioner at the start in {:.2} s",
+        "{} in {:.2} s",
+        if pr.precond.is_some() {
+            "Gauss–Newton preconditioner at the start"
+        } else {
+            "no Gauss–Newton preconditioner (the start's sensitivities do not stay finite)"
+        },
         t1.elapsed().as_secs_f64()
     );
     let val_pr = (!val_raw.is_empty()).then(|| PhysProblem {
@@ -367,6 +314,11 @@ pub fn fit_physics(
     // on the optimum in tens of iterations; a relative change of the cost
     // under COST_TOL over five iterations ends a stage.
     opts.settings.cost_tol = COST_TOL;
+    // In the preconditioned variables a unit step changes the cost by
+    // about half its curvature's worth: the first trial step moves no
+    // variable further (directions the data hardly see have a floored
+    // curvature, and a full step along them leaves the valid region).
+    opts.settings.first_step = Some(1.0);
     let mut progress = Progress::new(
         (recipe.iters * windows.len() * recipe.restarts.max(1)) as u64,
         "train",
@@ -425,49 +377,24 @@ pub fn fit_physics(
             )
         };
     let (mut stab, mut text) = bounded(&pr.coefficients(&pr.theta(&x)), &meta)?;
-    // Repair: the model is passive, but a damping the data leave small
-    // can let a velocity under inputs held at their extremes for 30
-    // minutes pass the check's bound. Training continues on the whole
-    // sequences with a hinge penalty on free runs from rest at zero, full
-    // ± and random input wherever a velocity passes 80 % of the bound, the
-    // runs growing from 2 minutes to the check's 30, until it passes.
     if !stab.bounded && !recipe.allow_unbounded && !report.interrupted {
-        let bound: [f64; 6] = core::array::from_fn(|i| stab.bound[i]);
-        let repair = crate::identify::trainer::TrainOptions {
-            restarts: 1,
-            checkpoint: None,
-            resume: false,
-            fingerprint: format!("{}-repair", opts.fingerprint),
-            ..opts.clone()
+        let mut r = super::repair::Repair {
+            pr: &mut pr,
+            val: val_pr.as_ref(),
+            opts: &opts,
+            progress: &mut progress,
+            x: &mut x,
+            report: &mut report,
         };
-        let schedule = pr.schedule.clone();
-        pr.schedule = vec![1e9];
-        for hold_s in [120.0, 600.0, stab.seconds] {
-            if stab.bounded || repair.interrupted() {
-                break;
-            }
-            eprintln!(
-                "the model is {text}: training on with a penalty on {hold_s:.0}-s free runs at zero, full ± and random input"
-            );
-            pr.add_holds(&bound, hold_s, 0.8);
-            let (x2, r2) =
-                train::<_, PhysProblem>(&mut pr, None, &repair, Some(&x), &mut progress)?;
-            eprintln!(
-                "repair: {} iterations in {:.1} s, final penalised cost {:.6}",
-                r2.iterations,
-                r2.seconds,
-                r2.cost.last().copied().unwrap_or(f64::NAN)
-            );
-            if r2.iterations == 0 {
-                continue;
-            }
-            x = x2;
-            report.append(&r2);
+        r.floors(&stab, &text, &train_raw)?;
+        (stab, text) = bounded(&r.coefficients(), &meta)?;
+        if !stab.bounded {
+            meta["damping_floors"] = true.into();
+            (stab, text) = r.hinge(&stab, &text, &|c: &[f64]| bounded(c, &meta))?;
             meta["repaired"] = true.into();
-            (stab, text) = bounded(&pr.coefficients(&pr.theta(&x)), &meta)?;
+        } else {
+            meta["damping_floors"] = true.into();
         }
-        pr.holds.clear();
-        pr.schedule = schedule;
     }
     require_bounded(&stab, &text, recipe.allow_unbounded)?;
     let c = pr.coefficients(&pr.theta(&x));
@@ -540,22 +467,4 @@ pub fn fit_physics(
         vehicle_file,
         vehicle_note,
     })
-}
-
-/// Per degree of freedom, the largest |force| the input map gives over
-/// the training inputs (the vehicle file's `tau_max`; 0 where none).
-fn force_limits(c: &[f64], spec: &Spec, seqs: &[crate::identify::network::Sequence]) -> [f64; 6] {
-    let Some(co) = super::deriv::Coefs::new(spec.n_in(), c) else {
-        return [0.0; 6];
-    };
-    let mut m = [0.0f64; 6];
-    for s in seqs {
-        for u in &s.x {
-            let f = super::deriv::force(&co, u, None);
-            for i in 0..6 {
-                m[i] = m[i].max(f[i].abs());
-            }
-        }
-    }
-    m
 }

@@ -139,6 +139,7 @@ fn solve(
     align: f64,
     w: &[f64; 6],
     fixed: &[Option<f64>],
+    floor: &[Option<f64>],
 ) -> Option<(Vec<f64>, [f64; 6])> {
     let count = spec.layout().count();
     let unknown: Vec<usize> = (0..count).filter(|i| fixed[*i].is_none()).collect();
@@ -182,6 +183,11 @@ fn solve(
             }
             _ => None,
         })
+        .zip(unknown.iter())
+        .map(|(l, &c)| match (l, floor.get(c).copied().flatten()) {
+            (Some(a), Some(b)) => Some(f64::max(a, b)),
+            (a, b) => a.or(b),
+        })
         .collect();
     let x = ne.solve_bounded(1e-9, &lower)?;
     let mut rss = [0.0f64; 6];
@@ -203,8 +209,17 @@ fn solve(
     Some((c, core::array::from_fn(|r| rss[r] / cnt[r].max(1.0))))
 }
 
-/// The least-squares start of `spec` on the sequences (sample time `dt`).
-pub fn start(spec: &Spec, seqs: &[Seq], dt: f64) -> crate::error::Result<Start> {
+/// The least-squares start of `spec` on the sequences (sample time `dt`),
+/// with the further lower bounds `floor` (by flat index; empty: none) and,
+/// with `masses`, the diagonal masses fixed there (unitless commands
+/// without known gains: each equation's scale).
+pub fn start(
+    spec: &Spec,
+    seqs: &[Seq],
+    dt: f64,
+    floor: &[Option<f64>],
+    masses: Option<[f64; 6]>,
+) -> crate::error::Result<Start> {
     let l = spec.layout();
     let count = l.count();
     let mut fixed: Vec<Option<f64>> = vec![None; count];
@@ -218,9 +233,16 @@ pub fn start(spec: &Spec, seqs: &[Seq], dt: f64) -> crate::error::Result<Start> 
             }
         }
     } else {
-        for (j, name) in spec.inputs.iter().enumerate() {
-            if let Some(d) = dof_of(name) {
-                fixed[Layout::GAIN + d * spec.n_in() + j] = Some(spec.own_gain[j]);
+        if let Some(g) = &spec.own_gain {
+            for (j, name) in spec.inputs.iter().enumerate() {
+                if let Some(d) = dof_of(name) {
+                    fixed[Layout::GAIN + d * spec.n_in() + j] = Some(g[j]);
+                }
+            }
+        }
+        if let Some(m) = masses {
+            for i in 0..6 {
+                fixed[i] = Some(m[i]);
             }
         }
         for i in l.quad()..l.bias() {
@@ -248,7 +270,7 @@ pub fn start(spec: &Spec, seqs: &[Seq], dt: f64) -> crate::error::Result<Start> 
             if n > 0 && pass > 0 {
                 break;
             }
-            let (c, ms) = solve(spec, seqs, dt, a, &w, &fx).ok_or_else(|| {
+            let (c, ms) = solve(spec, seqs, dt, a, &w, &fx, floor).ok_or_else(|| {
                 crate::error::err!(
                     "the least-squares start is singular: the data does not move the vehicle"
                 )
@@ -293,7 +315,7 @@ pub fn start(spec: &Spec, seqs: &[Seq], dt: f64) -> crate::error::Result<Start> 
         }
     }
     if refit {
-        if let Some((c2, ms2)) = solve(spec, seqs, dt, c[l.align()], &w, &fixed2) {
+        if let Some((c2, ms2)) = solve(spec, seqs, dt, c[l.align()], &w, &fixed2, floor) {
             c = c2;
             ms = ms2;
         }
@@ -304,6 +326,23 @@ pub fn start(spec: &Spec, seqs: &[Seq], dt: f64) -> crate::error::Result<Start> 
         rms: ms.map(f64::sqrt),
         clipped,
     })
+}
+
+/// The further bounds of the self-righting start: the vertical restoring
+/// moment `z_g·W − z_b·B` non-negative (the centre of gravity below the
+/// centre of buoyancy) and every quadratic damping at least 1 % of its
+/// degree of freedom's mass in `a` (per metre or radian). Where a
+/// stabiliser flies a degree of freedom, its commands are a function of
+/// the state, and the equation error fits the controller's law as well as
+/// the vehicle's — negative restoring and no damping, a start whose free
+/// run runs away. Stable vehicles, and most ROVs, are self-righting.
+pub fn self_righting(spec: &Spec, a: &Start) -> Vec<Option<f64>> {
+    let mut f = vec![None; spec.layout().count()];
+    f[Layout::RESTORING + 3] = Some(0.0);
+    for i in 0..6 {
+        f[Layout::QUADRATIC + i] = Some(0.01 * a.coefficients[i]);
+    }
+    f
 }
 
 /// Moves the coefficients into the model's bounds: masses above zero (a

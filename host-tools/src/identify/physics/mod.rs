@@ -12,6 +12,8 @@
 //! * this module: the simulation-error objective the one trainer
 //!   ([`crate::identify::trainer`]) minimises, over windows growing to
 //!   whole files;
+//! * [`start`]: which least-squares start the training takes, and
+//!   [`repair`]: what a model that fails the boundedness check gets;
 //! * [`intervals`]: standard errors and identifiability from the
 //!   Gauss–Newton Hessian;
 //! * [`vehicle`]: the identified vehicle as a vehicle TOML file;
@@ -23,7 +25,9 @@ pub mod intervals;
 pub mod linalg;
 pub mod ls;
 pub mod params;
+pub mod repair;
 pub mod sim;
+pub mod start;
 pub mod vehicle;
 
 use deriv::Coefs;
@@ -127,8 +131,9 @@ impl PhysProblem {
         }
     }
 
-    /// The Gauss–Newton information `Σ JᵀJ` of whole-sequence free runs
-    /// at θ in the free coefficients (the natural units).
+    /// The Gauss–Newton information `Σ JᵀJ` of the free runs over the
+    /// current windows (of the data; no hold runs) at θ, in the free
+    /// coefficients (the natural units).
     pub fn information(&self, theta: &[f64]) -> Option<sim::Info> {
         self.information_at(&self.coefficients(theta))
     }
@@ -138,12 +143,23 @@ impl PhysProblem {
         let co = Coefs::new(self.spec.n_in(), c)?;
         let cols: Vec<usize> = self.free.iter().map(|f| f.index).collect();
         let block = ((intervals::BLOCK_S / self.setup.dt).round() as usize).max(2);
-        let infos: Vec<sim::Info> = self
-            .seqs
+        let n = self.seqs.len();
+        let tasks: Vec<(usize, usize, usize)> =
+            self.tasks().into_iter().filter(|t| t.0 < n).collect();
+        let infos: Vec<sim::Info> = tasks
             .par_iter()
-            .map(|s| {
+            .map(|&(i, a, b)| {
                 let mut info = sim::Info::default();
-                sim::sensitivities(&co, &self.setup, s, 0, s.x.len(), &cols, block, &mut info);
+                sim::sensitivities(
+                    &co,
+                    &self.setup,
+                    &self.seqs[i],
+                    a,
+                    b,
+                    &cols,
+                    block,
+                    &mut info,
+                );
                 info
             })
             .collect();
@@ -164,7 +180,7 @@ impl PhysProblem {
         };
         let n = theta0.len();
         // H in θ: D·H_c·D with D = dc/dθ, scaled like the cost (½·sse/total).
-        let total = self.total_whole();
+        let total = self.total();
         let d: Vec<f64> = self
             .free
             .iter()
@@ -174,9 +190,14 @@ impl PhysProblem {
         let h: Vec<Vec<f64>> = (0..n)
             .map(|i| (0..n).map(|j| d[i] * info.h[i][j] * d[j] / total).collect())
             .collect();
+        // A free run whose sensitivities overflow (a start that tumbles)
+        // gives no Hessian: BFGS starts from the identity instead.
+        if h.iter().flatten().any(|v| !v.is_finite()) {
+            return;
+        }
         let (lam, v) = linalg::sym_eigen(&h);
         let top = lam.iter().cloned().fold(0.0f64, f64::max);
-        if !(top > 0.0) || !top.is_finite() {
+        if !(top > 0.0) || !top.is_finite() || lam.iter().any(|l| !l.is_finite()) {
             return;
         }
         let p: Vec<Vec<f64>> = (0..n)
@@ -190,15 +211,6 @@ impl PhysProblem {
             theta0: theta0.to_vec(),
             p,
         });
-    }
-
-    /// The errors of whole-sequence windows (the information's count).
-    fn total_whole(&self) -> f64 {
-        self.seqs
-            .iter()
-            .map(|s| (s.x.len().saturating_sub(1) * 8) as f64)
-            .sum::<f64>()
-            .max(1.0)
     }
 
     /// Windows `(start, end)` of a sequence of `n` samples: half

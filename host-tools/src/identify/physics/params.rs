@@ -32,6 +32,9 @@ pub struct Free {
     pub transform: Transform,
     /// Its scale `S`.
     pub scale: f64,
+    /// A floor the coefficient stays above (`c = floor + …`; 0 but for a
+    /// quadratic damping the repair raised).
+    pub floor: f64,
 }
 
 fn softplus(t: f64) -> f64 {
@@ -51,7 +54,7 @@ impl Free {
     pub fn value(&self, t: f64) -> f64 {
         match self.transform {
             Transform::Log => self.scale * t.exp(),
-            Transform::Softplus => self.scale * softplus(t),
+            Transform::Softplus => self.floor + self.scale * softplus(t),
             Transform::Logistic => logistic(t),
             Transform::Linear => self.scale * t,
         }
@@ -76,7 +79,7 @@ impl Free {
         match self.transform {
             Transform::Log => (c.max(1e-9 * self.scale) / self.scale).ln(),
             Transform::Softplus => {
-                let y = (c / self.scale).max(1e-3);
+                let y = ((c - self.floor) / self.scale).max(1e-3);
                 if y > 30.0 {
                     y
                 } else {
@@ -109,12 +112,12 @@ pub struct Spec {
     /// gains, cross-couplings, quadratic terms, dead bands and biases are
     /// identified.
     pub forces: bool,
-    /// With unitless commands: each input's gain on its own degree of
-    /// freedom, fixed (unitless commands say nothing about force: each
-    /// degree of freedom's equation is known up to a factor, and fixing
-    /// its own command's gain sets it; 1: forces in units of the full
-    /// command).
-    pub own_gain: Vec<f64>,
+    /// With unitless commands, which say nothing about force (each degree
+    /// of freedom's equation is known up to a factor): each input's gain on
+    /// its own degree of freedom, fixed (a known vehicle's thrust limits);
+    /// `None`: the surge mass `M₁₁` is fixed at 1 instead (one common
+    /// factor; the gains identified in its units).
+    pub own_gain: Option<Vec<f64>>,
     /// RK4 steps per sample.
     pub substeps: usize,
 }
@@ -140,14 +143,18 @@ impl Spec {
     }
 
     /// Whether coefficient `i` of the flat vector is identified (else it
-    /// keeps its start value: the fixed map of forces, the own gains of
-    /// unitless commands).
+    /// keeps its start value: the fixed map of forces; with unitless
+    /// commands, the known own gains or the surge mass, which set the
+    /// scale).
     pub fn is_free(&self, i: usize) -> bool {
         let l = self.layout();
+        if i == Layout::MASS {
+            return self.forces || self.own_gain.is_some();
+        }
         if i < Layout::GAIN || i == l.align() {
             return true;
         }
-        !self.forces && !self.is_own_gain(i)
+        !self.forces && !(self.is_own_gain(i) && self.own_gain.is_some())
     }
 
     /// The transform of coefficient `i`.
@@ -155,6 +162,7 @@ impl Spec {
         let l = self.layout();
         match i {
             0..6 => Transform::Log,
+            _ if self.is_own_gain(i) => Transform::Log,
             9..21 => Transform::Softplus,
             _ if i >= l.dead_band() && i < l.bias() => Transform::Softplus,
             _ if i == l.align() => Transform::Logistic,
@@ -218,6 +226,7 @@ impl Spec {
                 index: i,
                 transform: self.transform(i),
                 scale: c0[i].abs().max(floor[i]).max(1e-12),
+                floor: 0.0,
             })
             .collect()
     }
@@ -253,6 +262,7 @@ mod tests {
                 index: 0,
                 transform: tr,
                 scale: 3.0,
+                floor: if tr == Transform::Softplus { 0.1 } else { 0.0 },
             };
             let cs: &[f64] = if tr == Transform::Logistic {
                 &[0.1, 0.3, 0.7]
@@ -277,14 +287,20 @@ mod tests {
         let s = Spec {
             inputs: vec!["tau_x".into(), "tau_z".into()],
             forces: false,
-            own_gain: vec![1.0; 2],
+            own_gain: None,
             substeps: 1,
         };
         assert_eq!(s.names().len(), s.layout().count());
         assert_eq!(s.units().len(), s.layout().count());
-        assert!(s.is_free(0));
-        assert!(!s.is_free(Layout::GAIN), "tau_x on X: the scale");
-        assert!(s.is_free(Layout::GAIN + 1), "tau_z on X");
+        assert!(!s.is_free(0), "the surge mass: the scale");
+        assert!(s.is_free(1) && s.is_free(Layout::GAIN));
+        let known = Spec {
+            own_gain: Some(vec![86.0, 122.0]),
+            ..s.clone()
+        };
+        assert!(known.is_free(0));
+        assert!(!known.is_free(Layout::GAIN), "tau_x on X: known");
+        assert!(known.is_free(Layout::GAIN + 1), "tau_z on X");
         let f = Spec { forces: true, ..s };
         assert!(f.is_free(0) && !f.is_free(Layout::GAIN) && f.is_free(f.layout().align()));
         assert_eq!(dof_of("tau_n"), Some(5));

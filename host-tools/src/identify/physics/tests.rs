@@ -20,7 +20,7 @@ fn spec(forces: bool) -> Spec {
     Spec {
         inputs: ["tau_x", "tau_z", "tau_n"].map(String::from).to_vec(),
         forces,
-        own_gain: vec![1.0; 3],
+        own_gain: Some(vec![1.0; 3]),
         substeps: 1,
     }
 }
@@ -312,7 +312,7 @@ fn least_squares_recovers_a_model_from_its_own_noise_free_runs() {
     let seqs: Vec<Seq> = (0..3)
         .map(|s| simulate(&c, 3, 3000, 10 + s, &[460.0, 300.0, 120.0]))
         .collect();
-    let st = ls::start(&sp, &seqs, 0.1).unwrap();
+    let st = ls::start(&sp, &seqs, 0.1, &[], None).unwrap();
     // Surge, heave and yaw: the driven axes, within 10 % from the
     // trapezoidal equation error alone (a start: the trapezoid over a
     // 0.1-s sample is not the RK4 step).
