@@ -12,7 +12,7 @@ use clap::{Parser, Subcommand};
     name = "rovnet",
     version,
     about,
-    after_help = "Start with `rovnet demo`: it simulates the paper's vehicle, trains the paper's network\nand the state-space model, scores both against ARX on in-family and held-out manoeuvres,\nchecks whether the data suffice, and writes the models, figures and a report into\n./rovnet-demo. `rovnet <COMMAND> --help` explains each command."
+    after_help = "Start with `rovnet demo`: it simulates the paper's vehicle, trains the paper's network,\nthe state-space model and the physics model, scores them against ARX on in-family and held-out manoeuvres,\nchecks whether the data suffice, and writes the models, figures and a report into\n./rovnet-demo. `rovnet <COMMAND> --help` explains each command."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -22,7 +22,7 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     Simulate(host_tools::cli::simulate::SimulateArgs),
-    Train(host_tools::cli::train::TrainArgs),
+    Train(Box<host_tools::cli::train::TrainArgs>),
     Evaluate(host_tools::cli::evaluate::EvalArgs),
     Demo(host_tools::cli::demo::DemoArgs),
     BenchData(host_tools::cli::bench_data::BenchDataArgs),

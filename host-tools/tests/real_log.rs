@@ -245,3 +245,108 @@ fn both_kinds_train_bounded_on_a_real_style_log_and_are_scored_against_a_fair_ar
         }
     }
 }
+
+/// FIT of `y` against `yh`, %.
+fn fit(y: &[f64], yh: &[f64]) -> f64 {
+    let m = y.iter().sum::<f64>() / y.len() as f64;
+    let num: f64 = y.iter().zip(yh).map(|(a, b)| (a - b).powi(2)).sum();
+    let den: f64 = y.iter().map(|a| (a - m).powi(2)).sum();
+    100.0 * (1.0 - (num / den).sqrt())
+}
+
+/// A column of a CSV file.
+fn column(path: &Path, name: &str) -> Vec<f64> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let i = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == name)
+        .unwrap();
+    lines
+        .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
+        .collect()
+}
+
+/// The physics model on the real-style fixture (unitless commands through
+/// a stabiliser, irregular sampling, noise): bounded, far ahead of ARX's
+/// mean, and its vehicle file, replayed with the model's input map in
+/// front, reproduces the test runs as well as the model does.
+#[test]
+fn the_physics_model_of_a_real_style_log_beats_arx_and_its_vehicle_file_replays_it() {
+    let d = tempfile::tempdir().unwrap();
+    let files = fixture(d.path(), "400");
+    let model = d.path().join("phys.rvnt");
+    let t0 = std::time::Instant::now();
+    ok(&mut train(
+        &files,
+        &model,
+        &["--model", "physics", "--true-vehicle", "bluerov2-heavy"],
+    ));
+    let seconds = t0.elapsed().as_secs_f64();
+    let mut c = rovnet();
+    c.args([
+        "evaluate",
+        "--json",
+        "--resample",
+        "0.1",
+        "--horizons",
+        "10",
+    ])
+    .arg("--model")
+    .arg(&model);
+    for f in &files[5..] {
+        c.arg("--data").arg(f);
+    }
+    for f in &files[..4] {
+        c.arg("--arx-data").arg(f);
+    }
+    c.arg("--arx-val").arg(&files[4]);
+    let o = run(&mut c);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ev: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let fits = |m: &serde_json::Value| -> Vec<f64> {
+        m["free"]["fit"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let (phys, arx) = (fits(&ev["models"][0]), fits(&ev["models"][1]));
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert_eq!(ev["models"][0]["stability"]["bounded"], true);
+    // The vehicle file and the input map replay runs 6 and 7 from rest at
+    // their own (irregular) time stamps.
+    let vehicle = model.with_extension("toml");
+    let (mut y, mut yh) = (vec![vec![]; 6], vec![vec![]; 6]);
+    for f in &files[5..] {
+        let replay = d.path().join("replay.csv");
+        ok(rovnet()
+            .args(["simulate", "--vehicle"])
+            .arg(&vehicle)
+            .arg("--input-map")
+            .arg(&model)
+            .arg("--inputs")
+            .arg(f)
+            .arg("--out")
+            .arg(&replay));
+        for (i, c) in ["u", "v", "w", "p", "q", "r"].iter().enumerate() {
+            y[i].extend(column(f, c));
+            yh[i].extend(column(&replay, c));
+        }
+    }
+    let replayed: Vec<f64> = (0..6).map(|i| fit(&y[i], &yh[i])).collect();
+    println!(
+        "real-style fixture, free-run FIT on runs 6-7 (u v w p q r, mean):\n physics        {phys:.1?} {:.1}\n vehicle replay {replayed:.1?} {:.1}\n ARX            {arx:.1?} {:.1}\n training: physics {seconds:.1} s",
+        mean(&phys),
+        mean(&replayed),
+        mean(&arx)
+    );
+    assert!(mean(&phys) > mean(&arx) + 20.0, "{phys:?} vs ARX {arx:?}");
+    assert!(
+        mean(&replayed) > mean(&phys) - 2.0,
+        "the replay {replayed:?} against the model {phys:?}"
+    );
+}

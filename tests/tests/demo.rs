@@ -44,6 +44,20 @@ fn demo_quick_produces_model_report_and_data() {
         "sim summary in the report"
     );
     assert!(out.join("sim_lawnmower.csv").exists() && out.join("sim_lawnmower_ss.csv").exists());
+    // The physics model: its model file, the vehicle file it identified,
+    // the coefficient table beside zak110's, its flight in the loop.
+    let phys = std::fs::read(out.join("physics_model.rvnt")).unwrap();
+    assert_eq!(
+        dynnet::McuModel::load(&phys).unwrap().kind_name(),
+        "physics"
+    );
+    assert!(
+        out.join("physics_vehicle.toml").exists() && out.join("sim_lawnmower_physics.csv").exists()
+    );
+    assert!(
+        report.contains("Identified coefficients") && report.contains("<td>M11</td>"),
+        "the coefficient table"
+    );
     // Every figure exists, is a valid, non-trivial PNG/SVG, and the report
     // shows each PNG: the paper's figures once per test file (and for the
     // held-out file), the training curve, the horizon curve and the
@@ -103,7 +117,7 @@ fn demo_quick_produces_model_report_and_data() {
         .iter()
         .map(|m| m["label"].as_str().unwrap())
         .collect();
-    assert_eq!(labels, ["network", "statespace", "ARX"]);
+    assert_eq!(labels, ["network", "statespace", "physics", "ARX"]);
     let fits = models[0]["free"]["fit"].as_array().unwrap();
     assert_eq!(fits.len(), 6);
     for m in models {
@@ -129,7 +143,7 @@ fn demo_quick_produces_model_report_and_data() {
     // Links relative to the report's folder (it can be moved whole).
     assert!(!report.contains("src=\"/") && report.contains("src=\"figures/test_operator/"));
     let ho = json["heldout"]["models"].as_array().unwrap();
-    assert_eq!(ho.len(), 3);
+    assert_eq!(ho.len(), 4);
     assert_eq!(
         json["heldout"]["models"][0]["per_file"]
             .as_array()
@@ -157,7 +171,7 @@ fn demo_quick_produces_model_report_and_data() {
             > 10
     );
     let suff = json["sufficiency"].as_array().unwrap();
-    assert_eq!(suff.len(), 3);
+    assert_eq!(suff.len(), 4);
     for c in suff {
         assert_eq!(c["points"].as_array().unwrap().len(), 3);
         assert!(c["sentence"].as_str().unwrap().len() > 40);

@@ -104,15 +104,51 @@ fn zak110_identification_beats_arx_and_meets_the_fit_targets() {
     for (made, fixture) in [
         ("model.rvnt", "firmware-sim/models/zak110.rvnt"),
         ("ss_model.rvnt", "firmware-sim/models/zak110_ss.rvnt"),
+        (
+            "physics_model.rvnt",
+            "firmware-sim/models/zak110_physics.rvnt",
+        ),
     ] {
         assert!(
             std::fs::read(out.join(made)).unwrap() == std::fs::read(ws.join(fixture)).unwrap(),
             "{fixture} is not what `rovnet demo` trains: copy {made} from a demo run"
         );
     }
-    // Both trained models stay bounded for 30 min at zero and full ±
+    // The physics model: free-run mean FIT at least 95 in-family and 93
+    // on the held-out survey; zak110's masses and damping of the driven
+    // axes (surge, heave, yaw) within 3 %, the others within 10 % or not
+    // identifiable, every interval covering the truth.
+    let phys = get("physics");
+    let pf = fits(phys, "free");
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let ph = mean_ho("physics");
+    println!(
+        "physics in-family {:.2} ({pf:?}), held-out {ph:.2}",
+        mean(&pf)
+    );
+    assert!(mean(&pf) >= 95.0 && ph >= 93.0, "{} / {ph}", mean(&pf));
+    let rep: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("physics_model.json")).unwrap()).unwrap();
+    for r in rep["physics"]["coefficients"].as_array().unwrap() {
+        let i = r["index"].as_u64().unwrap() as usize;
+        let dof = match i {
+            0..6 => i,
+            9..21 => (i - 9) % 6,
+            _ => continue,
+        };
+        let (c, t) = (r["value"].as_f64().unwrap(), r["truth"].as_f64().unwrap());
+        let limit = if [0, 2, 5].contains(&dof) { 0.03 } else { 0.10 };
+        if r["identifiable"] == true {
+            assert!((c - t).abs() <= limit * t, "{}: {c} against {t}", r["name"]);
+            let (lo, hi) = (r["lo"].as_f64().unwrap(), r["hi"].as_f64().unwrap());
+            assert!(lo <= t && t <= hi, "{}: [{lo}, {hi}] misses {t}", r["name"]);
+        } else {
+            assert!(limit > 0.03, "{}: a driven axis not identified", r["name"]);
+        }
+    }
+    // Every trained model stays bounded for 30 min at zero and full ±
     // thrust, and under three random inputs.
-    for m in [net, ss] {
+    for m in [net, ss, phys] {
         let st = &m["stability"];
         assert_eq!(st["seconds"].as_f64(), Some(1800.0));
         let cases: Vec<&str> = st["cases"]

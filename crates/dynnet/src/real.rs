@@ -138,13 +138,8 @@ impl Real for f64 {
 /// clamped there (a physics model's angles stay within ±π). NaN gives NaN.
 #[inline(always)]
 pub fn sin_cos_f32(x: f32) -> (f32, f32) {
-    let x = if x > 1e4 {
-        1e4
-    } else if x < -1e4 {
-        -1e4
-    } else {
-        x
-    };
+    // (NaN passes through `clamp` as NaN.)
+    let x = x.clamp(-1e4, 1e4);
     let t = x * core::f32::consts::FRAC_2_PI;
     // Rounding half away from zero by truncation: one conversion.
     let k = if t >= 0.0 {

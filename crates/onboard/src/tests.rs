@@ -1,16 +1,17 @@
-//! The controller's behaviour: shaping, the estimator with either model
+//! The controller's behaviour: shaping, the estimator with each model
 //! kind, rejection of bad readings, flags.
 
 use super::*;
 
 const MODEL: &[u8] = include_bytes!("../../dynnet/tests/fixtures/reference.rvnt");
+const PHYS_MODEL: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_physics.rvnt");
 
 /// A configuration with negative or NaN limits is odd but not a
 /// panic (`f32::clamp` would panic on it).
 #[test]
 fn odd_limits_in_the_configuration_do_not_panic() {
     let ss_file: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
-    for file in [MODEL, ss_file] {
+    for file in [MODEL, ss_file, PHYS_MODEL] {
         for bad in [-1.0f32, f32::NAN] {
             let mut config = Config::ZAK110;
             config.max_speed = bad;
@@ -33,7 +34,7 @@ fn odd_limits_in_the_configuration_do_not_panic() {
 #[test]
 fn weights_kept_elsewhere_fly_bit_for_bit_as_the_loaded_file() {
     let ss_file: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
-    for file in [MODEL, ss_file] {
+    for file in [MODEL, ss_file, PHYS_MODEL] {
         let mut storage = ModelStorage::placeholder();
         let mut loaded = Controller::new(Config::ZAK110, &mut storage, file);
         assert!(loaded.has_model());
@@ -44,6 +45,9 @@ fn weights_kept_elsewhere_fly_bit_for_bit_as_the_loaded_file() {
             )),
             WeightsRef::StateSpace(m) => WeightsRef::StateSpace(std::boxed::Box::leak(
                 std::boxed::Box::new(SsNet::from_parts(m.parts()).unwrap()),
+            )),
+            WeightsRef::Physics(m) => WeightsRef::Physics(std::boxed::Box::leak(
+                std::boxed::Box::new(PhysNet::from_parts(m.parts())),
             )),
         };
         let model = ModelRef {
@@ -85,10 +89,22 @@ fn weights_kept_elsewhere_fly_bit_for_bit_as_the_loaded_file() {
     let mut p = storage.state_space.parts();
     p.w1x[1][4] = f32::INFINITY;
     let bad_ss = SsNet::from_parts(p).unwrap();
+    // A physics model with a negative damping, and one whose M⁻¹ is not
+    // its mass matrix's inverse.
+    let _ = Controller::new(Config::ZAK110, &mut storage, PHYS_MODEL);
+    let phys = storage.physics.unwrap();
+    let mut p = phys.parts();
+    p.linear[2] = -1.0;
+    let neg = PhysNet::from_parts(p);
+    let mut p = phys.parts();
+    p.m_inv[0][0] *= 2.0;
+    let wrong_inv = PhysNet::from_parts(p);
     for weights in [
         WeightsRef::Network(&nan),
         WeightsRef::Network(&unstable),
         WeightsRef::StateSpace(&bad_ss),
+        WeightsRef::Physics(&neg),
+        WeightsRef::Physics(&wrong_inv),
     ] {
         let mut c = Controller::with_weights(
             Config::ZAK110,
@@ -180,6 +196,76 @@ fn sensors(dvl: Option<[f32; 3]>) -> Sensors {
         }),
         depth: Some(5.0),
     }
+}
+
+/// The physics model flies as the state-space model does: reset to each
+/// fix, propagated between fixes by Fossen's equations (the bits of its
+/// own f32 step), accelerating under full thrust.
+#[test]
+fn physics_model_is_reset_at_each_fix_and_propagated_between_fixes() {
+    let mut st = ModelStorage::placeholder();
+    let mut c = Controller::new(Config::ZAK110, &mut st, PHYS_MODEL);
+    assert_eq!(c.model_kind(), ModelKind::Physics);
+    let full = Sticks {
+        surge: 1.0,
+        heave: 0.0,
+        yaw: 0.0,
+    };
+    let fix = [0.8f32, 0.0, 0.02];
+    for _ in 0..200 {
+        c.tick(&full, &sensors(Some(fix)));
+    }
+    let c_before = c.est.current;
+    let fix2 = [0.5f32, 0.0, 0.0];
+    let att = [0.0f32, 0.0, 0.3];
+    let o = c.tick(&full, &sensors(Some(fix2)));
+    let c_after = c.est.current;
+    let a = c.tick(&full, &sensors(None)).estimate.nu;
+    // By hand: the corrected state reset to the fix minus the current,
+    // stepped twice with this tick's τ (the previous force is the same τ:
+    // it has not changed since the fix).
+    let m = dynnet::load_physics(PHYS_MODEL).unwrap().model;
+    let cb = ned_to_body(&att, &c_before);
+    let mut s = m
+        .start(
+            &[
+                fix2[0] - cb[0],
+                fix2[1] - cb[1],
+                fix2[2] - cb[2],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            ],
+            &o.tau,
+        )
+        .unwrap();
+    let mut y = [0.0f32; 6];
+    m.step_state(&mut s, &o.tau, &mut y).unwrap();
+    m.step_state(&mut s, &o.tau, &mut y).unwrap();
+    let ca = ned_to_body(&att, &c_after);
+    for i in 0..3 {
+        assert!(
+            (a[i] - (y[i] + ca[i])).abs() < 1e-6,
+            "axis {i}: estimate {} vs the model from the fix {}",
+            a[i],
+            y[i] + ca[i]
+        );
+    }
+    let mut b = a;
+    for _ in 0..20 {
+        b = c.tick(&full, &sensors(None)).estimate.nu;
+    }
+    assert!(
+        b[0] > a[0] + 0.05,
+        "full thrust accelerates: {} → {}",
+        a[0],
+        b[0]
+    );
+    let o = c.tick(&full, &sensors(Some([f32::NAN, 0.0, 0.0])));
+    assert!(o.flags & flags::DVL_REJECTED != 0);
+    assert!(o.estimate.nu.iter().all(|v| v.is_finite()));
 }
 
 #[test]

@@ -289,8 +289,8 @@ pub fn coefficient_table(
 /// The method, in words (how each model was run and scored).
 fn method(a: &EvalConfig, first: &LoadedModel) -> String {
     format!(
-        "Free run: the state-space model from the first measured state, ARX from the first measured output, the paper's network from the measured state (the least-squares steady state of the first measured outputs; with --start rest, from rest); none sees measured states afterwards. \
-         Horizon H: each file is cut into windows of H s, each predicted from its start — the state-space model from the measured state there, ARX from the measured past outputs, \
+        "Free run: the state-space and physics models from the first measured state, ARX from the first measured output, the paper's network from the measured state (the least-squares steady state of the first measured outputs; with --start rest, from rest); none sees measured states afterwards. \
+         Horizon H: each file is cut into windows of H s, each predicted from its start — the state-space and physics models from the measured state there, ARX from the measured past outputs, \
          the paper's network from the measured state there (with --start rest: from rest after a burn-in on the preceding {} s of inputs); the start sample is not scored. \
          Boundedness: 30 minutes of free run from rest at zero, full positive and full negative input (each input at the training data's extreme), bounded when every output stays finite and within 3× the largest |output| of the training data. \
          FIT = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖). Sample time {} s; current: {}.",

@@ -202,9 +202,10 @@ pub fn load_physics(bytes: &[u8]) -> Result<PhysicsModel<'_>, LoadError> {
         return Err(LoadError::NameCount);
     }
     let names = crate::physics::PHYS_STATE_NAMES;
-    if !d.meta.outputs.names_are(&names[..6])
-        || !(d.meta.states.len() == names.len() && d.meta.states.iter().eq(names))
-    {
+    let named = d.meta.outputs.names_are(&names[..6])
+        && d.meta.states.len() == names.len()
+        && d.meta.states.iter().eq(names);
+    if !named {
         return Err(crate::physics::PhysError::States.into());
     }
     let count = crate::physics::Layout::of(n_in).count();

@@ -154,7 +154,8 @@ impl Spec {
         if i < Layout::GAIN || i == l.align() {
             return true;
         }
-        !self.forces && !(self.is_own_gain(i) && self.own_gain.is_some())
+        let known_own = self.is_own_gain(i) && self.own_gain.is_some();
+        !(self.forces || known_own)
     }
 
     /// The transform of coefficient `i`.

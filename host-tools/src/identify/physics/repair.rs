@@ -25,6 +25,9 @@ use dynnet::physics::Layout;
 /// check's bound is 3×; the hinge's penalty starts at 80 % of that).
 pub const FLOOR_SPEED: f64 = 2.4;
 
+/// The boundedness check of coefficients: its result and its description.
+pub type Check<'a> = dyn Fn(&[f64]) -> Result<(Stability, String)> + 'a;
+
 /// A training to repair: the problem, its validation, the trainer's
 /// options, and the iterate and report it updates.
 pub struct Repair<'a> {
@@ -127,7 +130,7 @@ impl Repair<'_> {
         &mut self,
         st: &Stability,
         text: &str,
-        bounded: &dyn Fn(&[f64]) -> Result<(Stability, String)>,
+        bounded: &Check<'_>,
     ) -> Result<(Stability, String)> {
         let bound: [f64; 6] = core::array::from_fn(|i| st.bound[i]);
         let o = self.options("repair");
