@@ -33,6 +33,7 @@ impl onboard::Kernels for Exact {
         match model {
             WeightsRef::Network(w) => w.is_shape(NET_I, &[NET_H, NET_O]),
             WeightsRef::StateSpace(m) => m.is_shape([SS_NX, SS_NU, SS_H, SS_H2]),
+            WeightsRef::Physics(_) => false,
         }
     }
     #[inline(always)]

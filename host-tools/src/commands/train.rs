@@ -42,8 +42,23 @@ pub struct TrainConfig {
     pub windows: Vec<f64>,
     /// Also measure whether the data suffice (25 % and 50 % of the data).
     pub sufficiency: bool,
+    /// The physics model's settings.
+    pub physics: PhysicsConfig,
     /// Model family, architecture and solver.
     pub recipe: Recipe,
+}
+
+/// The physics model's settings (`--model physics`).
+#[derive(Debug, Clone)]
+pub struct PhysicsConfig {
+    /// RK4 steps per sample (at least).
+    pub substeps: usize,
+    /// The rigid-body mass, kg, for the vehicle file.
+    pub mass: Option<f64>,
+    /// The vehicle the data came from (a preset or a file), when known.
+    pub true_vehicle: Option<String>,
+    /// The vehicle file to write.
+    pub vehicle_out: PathBuf,
 }
 
 pub(crate) fn hash_file(path: &Path) -> String {
@@ -101,6 +116,8 @@ fn resolve_inputs(c: &TrainConfig) -> Result<Vec<String>> {
 struct Declared {
     outs: Outputs,
     model: Out,
+    /// The physics model's identified vehicle file.
+    vehicle: Option<Out>,
     figure: Option<(Out, Out)>,
     report: Option<Out>,
 }
@@ -149,6 +166,10 @@ fn declare(c: &TrainConfig) -> Result<Declared> {
         _ => None,
     };
     let report = report.map(|r| outs.file("--report", &r)).transpose()?;
+    let vehicle = match c.recipe.family {
+        ModelFamily::Physics => Some(outs.file("--vehicle-out", &c.physics.vehicle_out)?),
+        _ => None,
+    };
     if let Some(ck) = &c.recipe.checkpoint {
         if c.recipe.resume {
             outs.inputs("--checkpoint", [ck]);
@@ -158,6 +179,7 @@ fn declare(c: &TrainConfig) -> Result<Declared> {
     Ok(Declared {
         outs,
         model,
+        vehicle,
         figure,
         report,
     })
@@ -200,6 +222,7 @@ pub fn train(c: &TrainConfig) -> Result<()> {
     let (mut json, training, dt, table, arx_full) = match c.recipe.family {
         ModelFamily::Network => train_network(c, &inputs, &signals, &staged)?,
         ModelFamily::Statespace => train_state_space(c, &inputs, &signals, &staged)?,
+        ModelFamily::Physics => train_physics(c, &inputs, &signals, &staged, &d)?,
     };
     let bytes = std::fs::read(&staged)?;
     json["model"] = model_record(&c.out, &bytes);
@@ -380,6 +403,88 @@ fn train_state_space(
     Ok((json, report, dt, text, None))
 }
 
+/// The physics model's options of a training (its vehicle file written
+/// to `vehicle_out`).
+pub(crate) fn physics_options(
+    c: &TrainConfig,
+    vehicle_out: &Path,
+) -> Result<crate::identify::physics::fit::PhysicsOptions> {
+    let true_vehicle = match &c.physics.true_vehicle {
+        Some(v) => Some((
+            v.clone(),
+            *crate::simulate::vehicle::load(v)
+                .map_err(|e| crate::error::err!("--true-vehicle: {e}"))?
+                .params(),
+        )),
+        None => None,
+    };
+    if let Some(m) = c.physics.mass {
+        if !(m > 0.0) || !m.is_finite() {
+            bail!("--mass must be a number of kg > 0 (got {m})");
+        }
+    }
+    Ok(crate::identify::physics::fit::PhysicsOptions {
+        windows: c.windows.clone(),
+        substeps: c.physics.substeps,
+        mass: c.physics.mass,
+        true_vehicle,
+        vehicle_out: vehicle_out.to_path_buf(),
+    })
+}
+
+/// A training of the physics model, its model written to `model` and its
+/// vehicle file to the staged `--vehicle-out`.
+fn train_physics(
+    c: &TrainConfig,
+    inputs: &[String],
+    signals: &Signals,
+    model: &Path,
+    d: &Declared,
+) -> Result<Trained> {
+    let vehicle = d.vehicle.map(|v| d.outs.path(v).to_path_buf());
+    let o = physics_options(c, vehicle.as_deref().unwrap_or(model))?;
+    let meta = serde_json::json!({ "data": data_meta(&c.data) });
+    let rep = crate::identify::physics::fit::fit_physics(
+        &c.recipe, &o, inputs, &c.outputs, c.current, c.sampling, &c.data, &c.val, model, signals,
+        meta,
+    )?;
+    let shown = rep
+        .vehicle_file
+        .as_ref()
+        .map(|_| c.physics.vehicle_out.clone());
+    let mut json = serde_json::json!({ "training": rep.training, "physics": {
+        "start": rep.start, "coefficients": rep.coefficients, "warnings": rep.warnings,
+        "vehicle_file": shown, "vehicle_note": rep.vehicle_note,
+    }});
+    let truth = o.true_vehicle.as_ref().map(|(n, _)| n.as_str());
+    let mut text = crate::identify::physics::fit::table(
+        &rep.coefficients,
+        &c.out.display().to_string(),
+        truth,
+    );
+    let dt = crate::evaluate::load_model(model)?.sample_time;
+    if c.val.is_empty() {
+        text.push_str("\n(no --val given: no validation scores)");
+    } else {
+        let mut ev = crate::evaluate::evaluate(
+            &EvalConfig {
+                sampling: c.sampling,
+                ..EvalConfig::new(vec![model.to_path_buf()], c.val.clone())
+            },
+            &mut Outputs::new(),
+        )?;
+        for m in &mut ev.models {
+            m.file = Some(c.out.clone());
+        }
+        json["validation"] = serde_json::to_value(&ev)?;
+        text.push_str(&format!("\nvalidation data:\n{}", crate::report::table(&ev)));
+    }
+    if let Some(v) = &shown {
+        text.push_str(&format!("\nthe identified vehicle: {}", v.display()));
+    }
+    Ok((json, rep.training, dt, text, None))
+}
+
 /// `sufficiency`: the recipe of `c` again on 25 % and 50 % of each
 /// training file, every model (and ARX) scored in free run on the
 /// validation files ([`crate::identify::sufficiency::Run`]); `model` is the
@@ -392,6 +497,10 @@ fn sufficiency(
     arx_full: Option<Vec<f64>>,
     model: &Path,
 ) -> Result<Vec<crate::identify::sufficiency::Curve>> {
+    let physics = match c.recipe.family {
+        ModelFamily::Physics => Some(physics_options(c, model)?),
+        _ => None,
+    };
     let run = crate::identify::sufficiency::Run {
         train: &c.data,
         val: &c.val,
@@ -404,6 +513,7 @@ fn sufficiency(
         signals,
         dt,
         arx_orders: c.recipe.arx_orders,
+        physics: physics.as_ref(),
     };
     let full = crate::identify::sufficiency::val_fit(model, &c.val, c.current, c.sampling)?;
     let _stop = rovnet_io::signals::graceful(

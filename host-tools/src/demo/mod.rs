@@ -1,5 +1,5 @@
 //! `rovnet demo`: the whole job on the built-in vehicle, end to end:
-//! simulated logs, both model kinds trained, scored on test manoeuvres of
+//! simulated logs, the three model kinds trained, scored on test manoeuvres of
 //! the training families and on a held-out family in a held-out current,
 //! a data-sufficiency check, the firmware in the loop, and the report
 //! (the logs simulated in its `data` module, the page assembled in its
@@ -204,8 +204,58 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
             "while training the state-space model (ss_model.rvnt holds the best so far)",
         );
     }
+    // The third model: Fossen's equations with identified coefficients.
     eprintln!(
-        "[{:5.1} s] evaluating both models and ARX on the test manoeuvres (free run, 10 s and 60 s horizons, the horizon curve, 30-min boundedness), drawing figures",
+        "[{:5.1} s] training the physics model",
+        start.elapsed().as_secs_f64()
+    );
+    let ph_net = Recipe {
+        iters: if a.quick { 10 } else { 200 },
+        ..Recipe::physics()
+    };
+    let ph_model = dir.join("physics_model.rvnt");
+    let ph_opts = crate::identify::physics::fit::PhysicsOptions {
+        windows: vec![6.0, 30.0, 0.0],
+        substeps: 1,
+        mass: None,
+        true_vehicle: Some(("zak110".into(), dynamics::ZAK110)),
+        vehicle_out: dir.join("physics_vehicle.toml"),
+    };
+    let fit_ph = |net: &Recipe, train: &[PathBuf], out: &Path, vehicle: PathBuf, meta| {
+        let o = crate::identify::physics::fit::PhysicsOptions {
+            vehicle_out: vehicle,
+            ..ph_opts.clone()
+        };
+        crate::identify::physics::fit::fit_physics(
+            net, &o, &inputs, &outputs, mode, None, train, &va, out, &signals, meta,
+        )
+    };
+    let ph = fit_ph(
+        &ph_net,
+        &tr,
+        &ph_model,
+        ph_opts.vehicle_out.clone(),
+        serde_json::json!({"demo": true, "vehicle": "zak110", "quick": a.quick}),
+    )?;
+    let ph_json = serde_json::json!({"training": ph.training, "physics": {
+        "start": ph.start, "coefficients": ph.coefficients, "warnings": ph.warnings,
+        "vehicle_file": ph.vehicle_file.as_ref().map(|_| a.out.join("physics_vehicle.toml")),
+        "vehicle_note": ph.vehicle_note,
+    }});
+    crate::atomic::write_bytes(
+        &ph_model.with_extension("json"),
+        serde_json::to_string_pretty(&ph_json)?.as_bytes(),
+    )?;
+    if ph.training.interrupted || rovnet_io::signals::stopped() {
+        return stopped(
+            outs,
+            &dir,
+            &a.out,
+            "while training the physics model (physics_model.rvnt holds the best so far)",
+        );
+    }
+    eprintln!(
+        "[{:5.1} s] evaluating the three models and ARX on the test manoeuvres (free run, 10 s and 60 s horizons, the horizon curve, 30-min boundedness), drawing figures",
         start.elapsed().as_secs_f64()
     );
     let figures = dir.join("figures");
@@ -217,7 +267,10 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         }),
         plots: Some(figures.clone()),
         train_report: Some(train_json.clone()),
-        ..EvalConfig::new(vec![model.clone(), ss_model.clone()], te.clone())
+        ..EvalConfig::new(
+            vec![model.clone(), ss_model.clone(), ph_model.clone()],
+            te.clone(),
+        )
     };
     // Each evaluation's figures are committed into the staged run.
     let evaluate = |args: &EvalConfig| -> Result<crate::evaluate::Evaluation> {
@@ -246,7 +299,7 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     // How much data the models need: the same recipes on 25 % and 50 % of
     // each training file, scored on the validation file.
     eprintln!(
-        "[{:5.1} s] data sufficiency: both recipes again on 25 % and 50 % of the training data",
+        "[{:5.1} s] data sufficiency: the three recipes again on 25 % and 50 % of the training data",
         start.elapsed().as_secs_f64()
     );
     let run = crate::identify::sufficiency::Run {
@@ -261,10 +314,12 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         signals: &signals,
         dt,
         arx_orders: None,
+        physics: Some(&ph_opts),
     };
     let models = [
         (net.clone(), val_fit(&model, &va, mode, None)?),
         (ss_net.clone(), val_fit(&ss_model, &va, mode, None)?),
+        (ph_net.clone(), val_fit(&ph_model, &va, mode, None)?),
     ];
     let curves = match run.measure(&models, Some(arx_full)) {
         Err(e) if e.interrupted().is_some() => {
@@ -291,13 +346,15 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     if a.quick {
         sc.duration = sc.duration.min(240.0);
     }
-    // Both models fly the same scenario; the logs are sim_lawnmower.csv
-    // (network) and sim_lawnmower_ss.csv (state-space).
+    // Every model flies the same scenario; the logs are
+    // sim_lawnmower.csv (network), sim_lawnmower_ss.csv (state-space) and
+    // sim_lawnmower_physics.csv (physics).
     let mut sims = vec![];
     let mut sim_text = String::new();
     for (path, log) in [
         (&model, "sim_lawnmower.csv"),
         (&ss_model, "sim_lawnmower_ss.csv"),
+        (&ph_model, "sim_lawnmower_physics.csv"),
     ] {
         if rovnet_io::signals::stopped() {
             return stopped(outs, &dir, &a.out, "in the firmware-in-the-loop runs");
@@ -350,7 +407,7 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     )?;
     page.write(&dir.join("report.html"))?;
     let json = serde_json::json!({
-        "training": {"network": o.report, "statespace": ss_report},
+        "training": {"network": o.report, "statespace": ss_report, "physics": ph_json},
         "test": ev,
         "heldout": ev_ho,
         "sufficiency": curves,
@@ -361,9 +418,11 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
     outs.commit()?;
-    let (model, ss_model, figures, data_dir) = (
+    let (model, ss_model, ph_model, ph_vehicle, figures, data_dir) = (
         a.out.join("model.rvnt"),
         a.out.join("ss_model.rvnt"),
+        a.out.join("physics_model.rvnt"),
+        a.out.join("physics_vehicle.toml"),
         a.out.join("figures"),
         a.out.join("data"),
     );
@@ -375,9 +434,19 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     outln!();
     out!("{sim_text}");
     outln!(
-        "models:  {} (paper's network), {} (state-space)\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
+        "{}",
+        crate::identify::physics::fit::table(
+            &ph.coefficients,
+            &ph_model.display().to_string(),
+            Some("zak110")
+        )
+    );
+    outln!(
+        "models:  {} (paper's network), {} (state-space), {} (physics; its vehicle file {})\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
         model.display(),
         ss_model.display(),
+        ph_model.display(),
+        ph_vehicle.display(),
         report_path.display(),
         figures.display(),
         data_dir.display(),

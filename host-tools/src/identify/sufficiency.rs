@@ -224,6 +224,9 @@ pub(crate) struct Run<'a> {
     pub dt: f64,
     /// The ARX baseline's fixed orders, if any.
     pub arx_orders: Option<(usize, usize, usize)>,
+    /// The physics model's options (its vehicle file goes beside the
+    /// scratch model), when a recipe is the physics model's.
+    pub physics: Option<&'a crate::identify::physics::fit::PhysicsOptions>,
 }
 
 impl Run<'_> {
@@ -309,6 +312,30 @@ impl Run<'_> {
                         self.signals,
                         serde_json::json!({}),
                     )?,
+                    ModelFamily::Physics => {
+                        let Some(p) = self.physics else {
+                            crate::error::bail!("the physics model's data sufficiency needs its options");
+                        };
+                        let o = crate::identify::physics::fit::PhysicsOptions {
+                            vehicle_out: scratch.with_extension("toml"),
+                            true_vehicle: None,
+                            ..p.clone()
+                        };
+                        crate::identify::physics::fit::fit_physics(
+                            &quiet,
+                            &o,
+                            self.inputs,
+                            self.outputs,
+                            self.current,
+                            self.sampling,
+                            files,
+                            self.val,
+                            scratch,
+                            self.signals,
+                            serde_json::json!({}),
+                        )?
+                        .training
+                    }
                 };
                 if report.interrupted || rovnet_io::signals::stopped() {
                     stopped()?;
