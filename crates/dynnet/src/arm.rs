@@ -171,7 +171,8 @@ pub(crate) fn mac8x2<const M: usize>(
     true
 }
 
-/// `oa[i] ← bias[i] + Σ_j cols[j][i]·va[j]` and `ob` likewise with `vb`,
+/// `oa[i] ← bias.0[i] + Σ_j cols[j][i]·va[j]` and `ob` likewise with
+/// `bias.1` and `vb`,
 /// for all `i < M`, the terms in the order of `j` (`j < min(cols.len(),
 /// va.len(), vb.len())`): the output layer for two states, each neuron's
 /// ten weights loaded in one instruction. `false` (and nothing written)
@@ -180,7 +181,7 @@ pub(crate) fn mac8x2<const M: usize>(
 pub(crate) fn out10x2<const M: usize>(
     oa: &mut [f32; M],
     ob: &mut [f32; M],
-    bias: &[f32; M],
+    bias: (&[f32; M], &[f32; M]),
     cols: &[[f32; M]],
     va: &[f32],
     vb: &[f32],
@@ -189,8 +190,8 @@ pub(crate) fn out10x2<const M: usize>(
         return false;
     }
     let n = cols.len().min(va.len()).min(vb.len());
-    *oa = *bias;
-    *ob = *bias;
+    *oa = *bias.0;
+    *ob = *bias.1;
     if n == 0 {
         return true;
     }

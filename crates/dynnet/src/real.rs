@@ -42,14 +42,14 @@ pub trait Real: num_traits::Float + Default + Debug + Send + Sync + 'static {
         false
     }
 
-    /// A target's kernel for two states' output layer `oa[i] = bias[i] +
-    /// Σ_j cols[j][i]·va[j]`, `ob` likewise with `vb`, every `i < M`;
-    /// `false` where there is none.
+    /// A target's kernel for two states' output layer `oa[i] = bias.0[i] +
+    /// Σ_j cols[j][i]·va[j]`, `ob` likewise with `bias.1` and `vb`, every
+    /// `i < M`; `false` where there is none.
     #[inline(always)]
     fn out10x2<const M: usize>(
         _oa: &mut [Self; M],
         _ob: &mut [Self; M],
-        _bias: &[Self; M],
+        _bias: (&[Self; M], &[Self; M]),
         _cols: &[[Self; M]],
         _va: &[Self],
         _vb: &[Self],
@@ -93,7 +93,7 @@ impl Real for f32 {
     fn out10x2<const M: usize>(
         oa: &mut [f32; M],
         ob: &mut [f32; M],
-        bias: &[f32; M],
+        bias: (&[f32; M], &[f32; M]),
         cols: &[[f32; M]],
         va: &[f32],
         vb: &[f32],

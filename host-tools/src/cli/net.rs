@@ -135,7 +135,7 @@ impl NetArgs {
             allow_unbounded: self.allow_unbounded,
             latent: d.latent,
             past: d.past,
-            anchor: d.anchor,
+            integrate: d.integrate,
         };
         r.check()?;
         Ok(r)

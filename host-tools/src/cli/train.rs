@@ -80,19 +80,13 @@ pub struct TrainArgs {
     /// Past samples the latent states' encoder reads.
     #[arg(long, value_name = "K", default_value_t = 10)]
     pub past: usize,
-    /// With --states: how strongly the model with latent states is pulled
-    /// towards the model without them, which it starts from (a penalty
-    /// W·c₀·‖θ − θ₀‖²/‖θ₀‖² on its weights, c₀ the start's cost): the
-    /// latent states then change the dynamics only where the data pay for
-    /// it, and a manoeuvre unlike the training data's is flown much as the
-    /// model without them flies it. 0: no pull.
-    #[arg(
-        long,
-        value_name = "W",
-        default_value_t = 1.0,
-        allow_negative_numbers = true
-    )]
-    pub anchor: f64,
+    /// States of the state-space model that integrate (e.g. a position
+    /// whose velocity the latent states carry, as EMPS's axis): their
+    /// increment is a read-out of the other states and the inputs, and
+    /// they never feed back, so the rest of the model stays contracting.
+    /// Their boundedness is checked on that increment.
+    #[arg(long, value_delimiter = ',', value_name = "STATE,...")]
+    pub integrate: Vec<String>,
     /// Also check whether the data suffice: train the same recipe again on
     /// the first 25 % and 50 % of each training file, score every model
     /// (and ARX) in free run on --val, and report the FIT against the
@@ -116,7 +110,7 @@ impl TrainArgs {
         let mut recipe = self.net.recipe(self.model)?;
         recipe.latent = self.latent;
         recipe.past = self.past;
-        recipe.anchor = self.anchor;
+        recipe.integrate = self.integrate.clone();
         recipe.check()?;
         let (inputs, mut units) = if self.inputs.is_empty() {
             (None, vec![])
@@ -168,8 +162,8 @@ impl TrainArgs {
             if a.attitude != Attitude::Gravity {
                 ignored.push("--attitude (state-space states)");
             }
-            if a.latent != 0 || a.past != 10 || a.anchor != 1.0 {
-                ignored.push("--states/--past/--anchor (the state-space model's latent states)");
+            if a.latent != 0 || a.past != 10 || !a.integrate.is_empty() {
+                ignored.push("--states/--past/--integrate (the state-space model's states)");
             }
         }
         for o in ignored {

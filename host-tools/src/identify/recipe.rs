@@ -91,10 +91,9 @@ pub struct Recipe {
     pub latent: usize,
     /// Past samples the latent states' encoder reads.
     pub past: usize,
-    /// The pull of the model with latent states towards the model without
-    /// them: the cost adds `anchor·c₀·‖θ − θ₀‖²/‖θ₀‖²` over the model's
-    /// weights (`c₀` the start's cost), 0: none.
-    pub anchor: f64,
+    /// The state-space model's states that integrate (a position whose
+    /// velocity the model carries): never fed back into the dynamics.
+    pub integrate: Vec<String>,
 }
 
 impl Recipe {
@@ -123,7 +122,7 @@ impl Recipe {
             allow_unbounded: false,
             latent: 0,
             past: 10,
-            anchor: 1.0,
+            integrate: vec![],
         }
     }
 
@@ -172,12 +171,6 @@ impl Recipe {
             bail!(
                 "--past {}: the encoder reads 1 to 1000 past samples",
                 self.past
-            );
-        }
-        if !self.anchor.is_finite() || !(0.0..=1e6).contains(&self.anchor) {
-            bail!(
-                "--anchor {}: the pull towards the model without latent states is a number in 0..=1e6 (0: none)",
-                self.anchor
             );
         }
         if self.family == ModelFamily::Statespace && self.activation == Activation::Logistic {

@@ -119,8 +119,9 @@ pub fn kind_of(bytes: &[u8]) -> Result<u8, LoadError> {
 
 /// Validates and loads a state-space model file (kind 1): `layers` holds
 /// `[nx, nu, h, n_out]` (one hidden layer, tanh), `[nx, nu, h, n_out, h2]`
-/// (two, tanh) or `[nx, nu, h, n_out, h2, activation]` (`h2` may be 0),
-/// `params` the layout of [`StateSpace::from_flat`].
+/// (two, tanh), `[nx, nu, h, n_out, h2, activation]` (`h2` may be 0) or,
+/// from version 3, `[nx, nu, h, n_out, h2, activation, 1]` (with the
+/// linear part), `params` the layout of [`StateSpace::from_flat`].
 pub fn load_state_space<const NX: usize, const NU: usize, const H: usize, const H2: usize>(
     bytes: &[u8],
 ) -> Result<StateSpaceModel<'_, NX, NU, H, H2>, LoadError> {
@@ -149,14 +150,17 @@ pub fn load_state_space_into<
         [a, b, c, e, ..] => (*a as usize, *b as usize, *c as usize, *e as usize),
         _ => return Err(LoadError::Malformed),
     };
-    let (h2, activation) = match d.layers[4..] {
-        [] => (0, Activation::Tanh),
-        [g] if g > 0 => (g as usize, Activation::Tanh),
-        [g, code] => match Activation::from_code(code) {
-            Some(a @ (Activation::Tanh | Activation::FastTanh)) => (g as usize, a),
-            _ => return Err(LoadError::UnknownActivation { layer: 0 }),
-        },
+    let (h2, code, linear) = match d.layers[4..] {
+        [] => (0, None, false),
+        [g] if g > 0 => (g as usize, None, false),
+        [g, code] => (g as usize, Some(code), false),
+        [g, code, 1] if d.meta.version >= 3 => (g as usize, Some(code), true),
         _ => return Err(LoadError::Malformed),
+    };
+    let activation = match code.map(Activation::from_code) {
+        None => Activation::Tanh,
+        Some(Some(a @ (Activation::Tanh | Activation::FastTanh))) => a,
+        Some(_) => return Err(LoadError::UnknownActivation { layer: 0 }),
     };
     if d.n_inputs as usize != nu
         || d.meta.inputs.len() != nu
@@ -172,6 +176,7 @@ pub fn load_state_space_into<
         h2,
         n_out,
         activation,
+        linear,
     };
     let count = shape.param_count();
     if d.params.len() != 4 * count {

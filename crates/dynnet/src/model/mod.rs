@@ -1,7 +1,7 @@
 //! The model file: postcard, magic, version, CRC-32, and what a model
 //! says about itself in typed fields.
 //!
-//! # Wire format (version 2)
+//! # Wire format (version 3)
 //!
 //! A model file is one [postcard] message followed by the CRC-32
 //! (`CRC_32_ISO_HDLC`, the zlib/PNG CRC) of the message bytes, 4 bytes
@@ -18,7 +18,7 @@
 //! | `kind` | `u8` | 0 = dynamic feedforward network (paper §3), 1 = state-space model |
 //! | `sample_time` | `f32` | s, > 0 |
 //! | `n_inputs` | `u8` | model inputs |
-//! | `layers` | bytes | kind 0: 3 bytes per layer: width, filter order, activation code (0 tanh, 1 logistic, 2 linear, 3 fast tanh); kind 1: `nx, nu, h, n_out[, h2[, activation]]` (no `h2`: one hidden layer; no activation byte: tanh) |
+//! | `layers` | bytes | kind 0: 3 bytes per layer: width, filter order, activation code (0 tanh, 1 logistic, 2 linear, 3 fast tanh); kind 1: `nx, nu, h, n_out[, h2[, activation[, 1]]]` (no `h2`: one hidden layer; no activation byte: tanh; a last byte 1: the parameters hold the linear part, version 3 on) |
 //! | `inputs` | bytes: seq of [`Channel`] | one per input: name, unit, training range |
 //! | `outputs` | bytes: seq of [`Channel`] | one per output: name, unit, training range |
 //! | `states` | bytes: seq of str | kind 1: the name of every state (outputs first); kind 0: empty |
@@ -31,6 +31,9 @@
 //! dimensionless value (a unitless stick command in [-1, 1], a gravity
 //! direction), `""` when unknown; the range is the smallest and largest
 //! value in the training data.
+//!
+//! Version 2 is version 3 without the state-space model's linear part
+//! (a 7-byte `layers`); version 2 files load unchanged.
 //!
 //! Version 1 files (the same fields up to `n_inputs`, then comma-separated
 //! `input_names` and `output_names` strings, `params`, and a free-text
@@ -66,7 +69,7 @@ use serde::{Deserialize, Serialize};
 /// The first four bytes of every model file.
 pub const MAGIC: [u8; 4] = *b"RVNT";
 /// The format version this crate writes and the newest it reads.
-pub const VERSION: u16 = 2;
+pub const VERSION: u16 = 3;
 /// `kind` of the paper's dynamic feedforward network.
 pub const KIND_DYNAMIC: u8 = 0;
 /// `kind` of the recurrent neural state-space model.
@@ -167,7 +170,7 @@ struct WireV1<'a> {
 /// file).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ModelMeta<'a> {
-    /// Format version of the file (1 or 2).
+    /// Format version of the file (1 to 3).
     pub version: u16,
     /// Sample time, s.
     pub sample_time: f32,

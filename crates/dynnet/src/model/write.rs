@@ -105,11 +105,14 @@ pub fn state_space_to_bytes(
         h2,
         n_out,
         activation,
+        linear,
     } = shape;
     let mut layers = std::vec![byte(nx)?, byte(nu)?, byte(h)?, byte(n_out)?];
-    // Tanh models are written as before (4 or 5 bytes), so that older
-    // readers load them.
-    if activation != crate::Activation::Tanh {
+    // The shortest form that says the shape: the activation byte only when
+    // it is not tanh or the linear part follows.
+    if linear {
+        layers.extend_from_slice(&[byte(h2)?, activation as u8, 1]);
+    } else if activation != crate::Activation::Tanh {
         layers.extend_from_slice(&[byte(h2)?, activation as u8]);
     } else if h2 > 0 {
         layers.push(byte(h2)?);

@@ -11,7 +11,9 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     /// (nx each), `μ_u σ_u` (nu each), `S` (nx), `W₁` (h rows of nx + nu:
     /// the state part then the input part), `b₁` (h), with a second hidden
     /// layer `W₁₂` (h2 rows of h) and `b₁₂` (h2), then `W₂` (nx rows of h,
-    /// or of h2 with a second layer), `b₂` (nx). The state starts at `μ_x`.
+    /// or of h2 with a second layer), `b₂` (nx), and with the linear part
+    /// ([`StateSpaceShape::linear`]) `L` (nx rows of nx + nu: the state
+    /// part then the input part). The state starts at `μ_x`.
     pub fn from_flat(shape: StateSpaceShape, dt: T, p: &[T]) -> Result<Self, NetError> {
         let mut m = Self::placeholder();
         m.assign_from_flat_iter(shape, dt, p.iter().copied(), p.len())?;
@@ -31,6 +33,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             h2: 0,
             n_out: 1,
             act: Activation::Tanh,
+            linear: false,
             dt: T::one(),
             x_mean: [z; NX],
             x_std: [T::one(); NX],
@@ -49,6 +52,8 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             b12: [z; H2],
             w2: [[z; NX]; H],
             b2: [z; NX],
+            lx: [[z; NX]; NX],
+            lu: [[z; NX]; NU],
             x: [z; NX],
         }
     }
@@ -71,6 +76,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             h2,
             n_out,
             activation,
+            linear,
         } = shape;
         let m = self;
         m.nx = nx;
@@ -79,6 +85,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         m.h2 = h2;
         m.n_out = n_out;
         m.act = activation;
+        m.linear = linear;
         m.dt = dt;
         let mut it = p;
         let mut take = || it.next().unwrap_or_else(T::zero);
@@ -135,6 +142,15 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         for i in 0..nx {
             m.b2[i] = take();
         }
+        // Without a linear part, `L` is zero (what older files mean).
+        for i in 0..nx {
+            for j in 0..nx {
+                m.lx[j][i] = if linear { take() } else { T::zero() };
+            }
+            for j in 0..nu {
+                m.lu[j][i] = if linear { take() } else { T::zero() };
+            }
+        }
         let (mean, x) = (m.x_mean, &mut m.x);
         x[..nx].copy_from_slice(&mean[..nx]);
         Ok(())
@@ -151,6 +167,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             h2,
             n_out,
             activation,
+            linear: _,
         } = shape;
         if !matches!(activation, Activation::Tanh | Activation::FastTanh) {
             return Err(NetError::Activation);
@@ -246,6 +263,13 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             .chain(self.b12[..h2].iter().copied())
             .chain((0..nx).flat_map(move |i| (0..last).map(move |j| self.w2[j][i])))
             .chain(self.b2[..nx].iter().copied())
+            .chain(
+                (0..if self.linear { nx } else { 0 }).flat_map(move |i| {
+                    (0..nx)
+                        .map(move |j| self.lx[j][i])
+                        .chain((0..nu).map(move |j| self.lu[j][i]))
+                }),
+            )
     }
 
     /// Checks everything [`StateSpace::from_flat`] checks, and that the
@@ -253,6 +277,15 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     /// compile time with [`StateSpace::from_parts`], before it is used.
     pub fn validate(&self) -> Result<(), NetError> {
         Self::check(self.shape(), self.dt, self.flat(), self.param_count())?;
+        // Without a linear part the step still adds `L_x·x̂` in no term:
+        // `L` must be the zeros that mean so.
+        let stray = |c: &[T; NX]| c.iter().any(|v| *v != T::zero());
+        if !self.linear && (self.lx.iter().any(stray) || self.lu.iter().any(stray)) {
+            return Err(NetError::ParamCount {
+                expected: self.param_count(),
+                got: self.param_count() + self.nx * (self.nx + self.nu),
+            });
+        }
         let sig = T::of(STATE_SIGMAS);
         for i in 0..self.nx {
             if self.x_inv[i] != T::one() / self.x_std[i]
@@ -294,6 +327,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             h2: sh.h2,
             n_out: sh.n_out,
             act: sh.activation,
+            linear: sh.linear,
             dt: p.dt,
             x_mean: p.x_mean,
             x_std: p.x_std,
@@ -312,6 +346,8 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             b12: p.b12,
             w2: p.w2,
             b2: p.b2,
+            lx: p.lx,
+            lu: p.lu,
             x: p.x_mean,
         })
     }
@@ -338,6 +374,8 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             b12: self.b12,
             w2: self.w2,
             b2: self.b2,
+            lx: self.lx,
+            lu: self.lu,
         }
     }
 
@@ -368,6 +406,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             h2: self.h2,
             n_out: self.n_out,
             activation: self.act,
+            linear: self.linear,
         }
     }
 

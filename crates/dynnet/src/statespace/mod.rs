@@ -6,9 +6,17 @@
 //! x̂ = (x − μ_x)/σ_x,   û = clamp((u − μ_u)/σ_u)
 //! z = F(W₁ · [x̂; û] + b₁)             (h neurons)
 //! z ← F(W₁₂ · z + b₁₂)                 (second layer, h₂ neurons, optional)
-//! x(k+1) = x(k) + Δt · S ⊙ (W₂ · z + b₂)
+//! d = b₂ + L_u · û + W₂ · z + L_x · x̂  (the linear part L optional)
+//! x(k+1) = x(k) + Δt · S ⊙ d
 //! y(k)   = x(k)[..n_out]            (the velocity part)
 //! ```
+//!
+//! With the linear part `L = [L_x L_u]` (`StateSpaceShape::linear`), the
+//! normalised step is `x̂⁺ = A·x̂ + B·û + B_z·z + b` with
+//! `A = I + diag(Δt·S/σ_x)·L_x`: the form in which the trainer keeps the
+//! model contracting for every parameter value (host-tools'
+//! `identify::state_space::contracting`). Without it (older files), `A = I`
+//! and the network alone gives the increment.
 //!
 //! `F` is `tanh` (libm) or the fast rational tanh
 //! ([`Activation::FastTanh`]: one division, no `exp`, what an MCU wants).
@@ -46,6 +54,9 @@ pub struct StateSpaceShape {
     /// Activation of both hidden layers: [`Activation::Tanh`] or
     /// [`Activation::FastTanh`].
     pub activation: Activation,
+    /// Whether the parameters hold the linear part `L = [L_x L_u]` (`nx`
+    /// rows of `nx + nu`); without it `L` is zero.
+    pub linear: bool,
 }
 
 impl StateSpaceShape {
@@ -55,7 +66,8 @@ impl StateSpaceShape {
     pub const fn param_count(&self) -> usize {
         let (nx, nu, h, h2) = (self.nx, self.nu, self.h, self.h2);
         let last = if h2 == 0 { h } else { h2 };
-        3 * nx + 2 * nu + h * (nx + nu) + h + h2 * h + h2 + nx * last + nx
+        let lin = if self.linear { nx * (nx + nu) } else { 0 };
+        3 * nx + 2 * nu + h * (nx + nu) + h + h2 * h + h2 + nx * last + nx + lin
     }
 }
 
@@ -126,6 +138,12 @@ pub struct SsParts<T, const NX: usize, const NU: usize, const H: usize, const H2
     /// `W₂` by columns: `w2[j][i]` weighs hidden neuron `j` into state `i`.
     pub w2: [[T; NX]; H],
     pub b2: [T; NX],
+    /// `L_x` by columns: `lx[j][i]` weighs state `j` into state `i`'s
+    /// increment.
+    pub lx: [[T; NX]; NX],
+    /// `L_u` by columns: `lu[j][i]` weighs input `j` into state `i`'s
+    /// increment.
+    pub lu: [[T; NX]; NU],
 }
 
 /// A state-space model with capacities `NX` states, `NU` inputs, `H`
@@ -157,6 +175,9 @@ pub struct StateSpace<T, const NX: usize, const NU: usize, const H: usize, const
     b12: [T; H2],
     w2: [[T; NX]; H],
     b2: [T; NX],
+    linear: bool,
+    lx: [[T; NX]; NX],
+    lu: [[T; NX]; NU],
     x: [T; NX],
 }
 

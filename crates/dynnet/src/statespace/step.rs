@@ -214,7 +214,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         }
     }
 
-    /// `x ← x + Δt·S⊙(W₂·F(W₁·[x̂; û] + b₁) + b₂)` for a finite input
+    /// `x ← x + Δt·S⊙(b₂ + L_u·û + W₂·F(W₁·[x̂; û] + b₁) + L_x·x̂)` for a finite input
     /// `u` of the right length, clamped into the bounds if `clamp` (the
     /// model's own state; a caller's is sanitised on entry to the next
     /// step instead, which gives the next step the same values).
@@ -262,13 +262,14 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         // row-by-row product.
         let parts = [(&self.w1u[..], &un[..nu]), (&self.w1x[..], &xn[..nx])];
         dense(hid, &self.b1, h, &parts);
+        let lin = self.lin_input(&un, nx, nu);
         let mut d = [T::zero(); NX];
         if h2 == 0 && d1.is_none() && self.act == Activation::FastTanh {
             // One layer of fast tanh, nothing to report: each neuron is
             // activated as the output layer takes it, in a register
             // (no store and reload of the layer), the sums in the same
             // order as `dense`, so the same bits.
-            dense_tanh(&mut d, &self.b2, nx, &self.w2[..h], &hid[..h]);
+            dense_tanh(&mut d, &lin, nx, &self.w2[..h], &hid[..h]);
         } else if h2 > 0 {
             self.activate(&mut hid[..h], d1);
             // The second layer's buffer: the caller's (to report it) or
@@ -277,10 +278,14 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             let hid2 = hid2.unwrap_or(&mut own);
             dense(hid2, &self.b12, h2, &[(&self.w12[..], &hid[..h])]);
             self.activate(&mut hid2[..h2], d2);
-            dense(&mut d, &self.b2, nx, &[(&self.w2[..], &hid2[..h2])]);
+            dense(&mut d, &lin, nx, &[(&self.w2[..], &hid2[..h2])]);
         } else {
             self.activate(&mut hid[..h], d1);
-            dense(&mut d, &self.b2, nx, &[(&self.w2[..], &hid[..h])]);
+            dense(&mut d, &lin, nx, &[(&self.w2[..], &hid[..h])]);
+        }
+        if self.linear {
+            let part = d;
+            dense(&mut d, &part, nx, &[(&self.lx[..], &xn[..nx])]);
         }
         for i in 0..nx {
             x[i] = x[i] + self.dt_scale[i] * d[i];
@@ -288,6 +293,17 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         if clamp {
             self.clamp_n(x, nx);
         }
+    }
+
+    /// `b₂ + L_u·û`, the increment's start (`b₂` without a linear part).
+    #[inline(always)]
+    fn lin_input(&self, un: &[T; NU], nx: usize, nu: usize) -> [T; NX] {
+        if !self.linear {
+            return self.b2;
+        }
+        let mut lin = [T::zero(); NX];
+        dense(&mut lin, &self.b2, nx, &[(&self.lu[..], &un[..nu])]);
+        lin
     }
 
     /// The normalised, clamped input `û` (its first `nu` entries).
@@ -461,12 +477,13 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             self.activate(&mut hab[1][..h], None);
         }
         let [ha, hb] = &hab;
+        let lin = self.lin_input(&un, nx, nu);
         let (mut da, mut db) = ([T::zero(); NX], [T::zero(); NX]);
         if h2 > 0 {
             let (mut ga, mut gb) = ([T::zero(); H2], [T::zero(); H2]);
             dense_pair(
                 (&mut ga, &mut gb),
-                &self.b12,
+                (&self.b12, &self.b12),
                 h2,
                 &self.w12[..],
                 (&ha[..h], &hb[..h]),
@@ -475,7 +492,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
             self.activate(&mut gb[..h2], None);
             dense_pair(
                 (&mut da, &mut db),
-                &self.b2,
+                (&lin, &lin),
                 nx,
                 &self.w2[..],
                 (&ga[..h2], &gb[..h2]),
@@ -483,10 +500,20 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
         } else {
             dense_pair(
                 (&mut da, &mut db),
-                &self.b2,
+                (&lin, &lin),
                 nx,
                 &self.w2[..],
                 (&ha[..h], &hb[..h]),
+            );
+        }
+        if self.linear {
+            let (pa, pb) = (da, db);
+            dense_pair(
+                (&mut da, &mut db),
+                (&pa, &pb),
+                nx,
+                &self.lx[..],
+                (&xna[..nx], &xnb[..nx]),
             );
         }
         for i in 0..nx {
@@ -559,15 +586,15 @@ fn pair_sums<T: Real, const M: usize, const W: usize>(
     }
 }
 
-/// [`dense`] of one part for two vectors `v.0`, `v.1` at once (one
-/// `bias`): each weight loaded once for both, each sum's terms in the
+/// [`dense`] of one part for two vectors `v.0`, `v.1` at once (each with
+/// its bias): each weight loaded once for both, each sum's terms in the
 /// order of `i`. Blocks of constant
 /// width (8, then 4, 2, 1 for what is left), so that no block copies
 /// through a `memcpy` call.
 #[inline(always)]
 fn dense_pair<T: Real, const M: usize>(
     out: (&mut [T; M], &mut [T; M]),
-    bias: &[T; M],
+    bias: (&[T; M], &[T; M]),
     n: usize,
     cols: &[[T; M]],
     v: (&[T], &[T]),
@@ -598,14 +625,15 @@ fn dense_pair<T: Real, const M: usize>(
 fn pair_block<T: Real, const M: usize, const W: usize>(
     oa: &mut [T; M],
     ob: &mut [T; M],
-    bias: &[T; M],
+    bias: (&[T; M], &[T; M]),
     j0: usize,
     cols: &[[T; M]],
     v: (&[T], &[T]),
 ) {
     let mut a = [T::zero(); W];
-    a.copy_from_slice(&bias[j0..j0 + W]);
-    let mut b = a;
+    a.copy_from_slice(&bias.0[j0..j0 + W]);
+    let mut b = [T::zero(); W];
+    b.copy_from_slice(&bias.1[j0..j0 + W]);
     pair_sums(&mut a, &mut b, j0, cols, v);
     oa[j0..j0 + W].copy_from_slice(&a);
     ob[j0..j0 + W].copy_from_slice(&b);

@@ -82,17 +82,25 @@ fn cost_and_gradient_never_panic_at_extreme_parameters_and_data() {
                 ]
             })
             .collect();
-        let mut pr = StateProblem::new(
+        let spec = crate::identify::state_space::Spec {
+            hidden: 3,
+            n_out: 1,
+            latent: 1,
+            past: 3,
+            rest: vec![0.0, 1.0],
+            integrating: vec![1],
+            shared_scale: vec![],
+            activation: Activation::Tanh,
+            schedule: vec![crate::identify::state_space::Window::Seconds(10.0 * dt)],
+        };
+        let pr = StateProblem::new(
             vec![StateSequence {
                 u: u.clone(),
                 x: x.clone(),
             }],
-            3,
-            1,
+            &spec,
             dt,
-            10,
         );
-        pr.add_holds(&[0.0, 1.0], 3.0 * dt, 0.5, true);
         let seqs = vec![Sequence {
             name: "s".into(),
             x: u.clone(),
