@@ -57,6 +57,7 @@ fn a_corrupt_or_empty_model_is_an_error_unless_allowed() {
         h2: 0,
         n_out: 1,
         activation: dynnet::Activation::Tanh,
+        linear: false,
     };
     let other = dynnet::model::write::state_space_to_bytes(
         shape,

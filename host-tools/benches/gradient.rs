@@ -7,7 +7,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use host_tools::data::sequences::{load_sequences, CurrentMode};
 use host_tools::identify::network::{Arch, Norm, Problem};
-use host_tools::identify::state_space::{StateProblem, StateSequence};
+use host_tools::identify::state_space::{Spec, StateProblem, StateSequence, Window};
 
 fn bench(c: &mut Criterion) {
     let dir = std::env::temp_dir().join("rovnet-bench-gradient");
@@ -60,8 +60,11 @@ fn bench(c: &mut Criterion) {
         .into_iter()
         .map(|s| StateSequence { u: s.x, x: s.y })
         .collect();
-    let mut sp = StateProblem::new(ss, 32, 6, 0.1, 60);
-    sp.activation = dynnet::Activation::FastTanh;
+    let spec = Spec {
+        activation: dynnet::Activation::FastTanh,
+        ..Spec::plain(32, 6, 8, Window::Seconds(6.0))
+    };
+    let sp = StateProblem::new(ss, &spec, 0.1);
     let ss_theta = sp.init(1);
     let norm = Norm::from_data(&seqs);
     let pr = Problem {

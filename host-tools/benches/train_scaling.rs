@@ -6,7 +6,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use host_tools::identify::network::{Arch, Norm, Problem, Sequence};
-use host_tools::identify::state_space::{StateProblem, StateSequence};
+use host_tools::identify::state_space::{Spec, StateProblem, StateSequence, Window};
 
 /// `n` samples of 3 inputs and 6 outputs.
 fn data(n: usize) -> Sequence {
@@ -83,7 +83,8 @@ fn bench(c: &mut Criterion) {
                 x: s.y.clone(),
             })
             .collect();
-        let sp = StateProblem::new(ss, 32, 6, 0.1, 60);
+        let n = ss[0].x[0].len();
+        let sp = StateProblem::new(ss, &Spec::plain(32, 6, n, Window::Seconds(6.0)), 0.1);
         let theta = sp.init(1);
         g.bench_with_input(
             BenchmarkId::new("state-space cost+gradient (6 s windows)", format!("{h} h")),

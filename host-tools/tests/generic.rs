@@ -165,15 +165,7 @@ fn a_latent_state_carries_what_the_output_alone_cannot() {
     };
     train("plain.rvnt", "0");
     let log = train("latent.rvnt", "1");
-    assert!(log.contains("adding 1 latent states"), "{log}");
-    // One output of a second-order system is not a full state: the pull
-    // towards the model without the latent state holds it back, and a
-    // model trained without the pull is kept.
-    assert!(
-        log.contains("kept the warm start's model without the pull")
-            || log.contains("kept the fresh start's model"),
-        "{log}"
-    );
+    assert!(log.contains("2 states (V2 latent1)"), "{log}");
     let bytes = std::fs::read(p("latent.rvnt")).unwrap();
     let m = dynnet::HostModel::load(&bytes).unwrap();
     let states: Vec<&str> = m.meta().states.iter().collect();
@@ -185,8 +177,9 @@ fn a_latent_state_carries_what_the_output_alone_cannot() {
     let (f0, f1) = (fit("plain.rvnt"), fit("latent.rvnt"));
     println!("Duffing free-run FIT: no latent state {f0:.1} %, one latent state {f1:.1} %");
     assert!(f1 > f0 + 10.0, "latent {f1:.1} vs {f0:.1}");
-    // More states than the model holds; a pull that is not a number ≥ 0:
-    // errors naming the flag. (Then latent states on the network.)
+    // More states than the model holds; integrating a state the model does
+    // not have: errors naming the flag. (Then latent states on the
+    // network.)
     let refused = |flags: &[&str]| {
         let o = rovnet()
             .args(["train", "--model", "statespace", "--dt", "0.05"])
@@ -205,13 +198,11 @@ fn a_latent_state_carries_what_the_output_alone_cannot() {
         err.contains("at most 12 states") && err.contains("12 latent"),
         "{err}"
     );
-    for bad in ["-1", "nan"] {
-        let err = refused(&["--states", "1", "--anchor", bad]);
-        assert!(
-            err.contains("--anchor ") && err.contains(": the pull towards the model without"),
-            "{err}"
-        );
-    }
+    let err = refused(&["--states", "1", "--integrate", "V3"]);
+    assert!(
+        err.contains("--integrate V3: not a state of the model (its states: V2)"),
+        "{err}"
+    );
     let o = rovnet()
         .args(["train", "--dt", "0.05", "--states", "2", "--iters", "2"])
         .args(["--inputs", "V1", "--outputs", "V2", "--data"])

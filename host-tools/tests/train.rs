@@ -217,7 +217,6 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
             "60",
             "--windows",
             "6,0",
-            "--allow-unbounded",
             "--data",
         ])
         .arg(data.join("train_operator.csv"))
@@ -232,6 +231,7 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let bytes = std::fs::read(&out).unwrap();
     let m = dynnet::load_state_space::<12, 8, 64, 64>(&bytes).expect("a state-space model file");
+    assert!(m.model.shape().linear, "the model has its linear part");
     let sh = m.model.shape();
     assert_eq!((sh.nx, sh.nu, sh.h, sh.n_out), (9, 3, 8, 6));
     let states: Vec<&str> = m.meta.states.iter().collect();
@@ -268,48 +268,36 @@ fn state_space_model_trains_writes_a_kind_1_file_and_evaluates() {
     assert_eq!(fits.len(), 6);
     assert!(fits[0] > 50.0, "surge FIT {fits:?}");
 
-    // Two hidden layers; and a clear error for three.
-    let two = d.path().join("ss2.rvnt");
-    let run = |hidden: &str, out: &Path| {
-        rovnet()
+    // One hidden layer: two or three are a clear error, and nothing is
+    // written.
+    for hidden in ["8,6", "8,8,8"] {
+        let bad = d.path().join("ss2.rvnt");
+        let o = rovnet()
             .args(["train", "--model", "statespace", "--hidden", hidden])
             .args(["--iters", "10", "--windows", "6,0", "--data"])
             .arg(data.join("train_operator.csv"))
             .arg("--out")
-            .arg(out)
+            .arg(&bad)
             .output()
-            .unwrap()
-    };
-    let o = run("8,6", &two);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let bytes = std::fs::read(&two).unwrap();
-    let m = dynnet::load_state_space::<12, 8, 64, 64>(&bytes).unwrap();
-    assert_eq!((m.model.shape().h, m.model.shape().h2), (8, 6));
-    let o = rovnet()
-        .args(["evaluate", "--model"])
-        .arg(&two)
-        .arg("--data")
-        .arg(data.join("test_operator.csv"))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = run("8,8,8", &d.path().join("ss3.rvnt"));
-    assert_eq!(o.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("one or two widths"), "{err}");
-    assert!(!d.path().join("ss3.rvnt").exists());
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("one width in 1..=64"), "{err}");
+        assert!(!bad.exists());
+    }
 }
 
-/// A state-space fit that comes out unbounded (few iterations) is repaired
-/// with the hold penalty, and the model written passes the check.
+/// A state-space fit stopped after a few iterations, far from trained, is
+/// bounded all the same: its class cannot run away, so it passes the
+/// boundedness check with no repair and no flag.
 #[test]
-fn an_unbounded_state_space_fit_is_repaired_before_it_is_written() {
+fn a_barely_trained_state_space_model_is_bounded() {
     let d = tempfile::tempdir().unwrap();
     let data = common::demo_data();
     let out = d.path().join("ss.rvnt");
     let o = rovnet()
         .args(["train", "--model", "statespace", "--hidden", "8"])
-        .args(["--iters", "60", "--windows", "6,0", "--data"])
+        .args(["--iters", "5", "--windows", "6,0", "--data"])
         .arg(data.join("train_operator.csv"))
         .arg("--data")
         .arg(data.join("train_multisine.csv"))
@@ -321,10 +309,7 @@ fn an_unbounded_state_space_fit_is_repaired_before_it_is_written() {
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
-    assert!(
-        err.contains("NOT bounded") && err.contains("continuing the last stage with a penalty"),
-        "the fit should have needed the repair: {err}"
-    );
+    assert!(!err.contains("NOT bounded"), "{err}");
     let o = rovnet()
         .args(["evaluate", "--json", "--model"])
         .arg(&out)

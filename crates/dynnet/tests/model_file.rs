@@ -346,6 +346,7 @@ fn one_loader_for_either_kind() {
         h2: 0,
         n_out: 1,
         activation: Activation::Tanh,
+        linear: false,
     };
     let ss = state_space_to_bytes(
         shape,
@@ -374,6 +375,7 @@ fn state_space_activation_is_recorded_and_checked() {
         h2: 0,
         n_out: 1,
         activation: Activation::FastTanh,
+        linear: false,
     };
     let info = ModelInfo {
         states: vec!["u".into(), "v".into()],

@@ -59,6 +59,7 @@ fn sh(nx: usize, nu: usize, h: usize, h2: usize, n_out: usize) -> StateSpaceShap
         h2,
         n_out,
         activation: dynnet::Activation::Tanh,
+        linear: false,
     }
 }
 

@@ -87,6 +87,16 @@ pub struct SimulateArgs {
     /// through ±π).
     #[arg(long)]
     pub roll_over: bool,
+    /// With --log-style real: how the pilot commands: `sticks` (a
+    /// joystick, any level, moved at a hand's rate) or `keyboard` (steps
+    /// of ±0.25, ±0.5, ±0.75, at once).
+    #[arg(long, value_enum, default_value = "sticks")]
+    pub commands: crate::simulate::real_log::Commands,
+    /// With --log-style real: log a row every DT s (a multiple of 0.1 s,
+    /// with a few ms of jitter) instead of the bimodal 0.1/0.2 s of a
+    /// motion-capture stream.
+    #[arg(long, value_name = "DT", allow_negative_numbers = true)]
+    pub real_dt: Option<f64>,
     /// Output CSV (written atomically).
     #[arg(long, short)]
     pub out: PathBuf,
@@ -188,9 +198,11 @@ impl SimulateArgs {
             Drive::RealStyle {
                 duration: a.duration,
                 roll_over: a.roll_over,
+                commands: a.commands,
+                log_dt: a.real_dt,
             }
-        } else if a.roll_over {
-            bail!("--roll-over needs --log-style real");
+        } else if a.roll_over || a.real_dt.is_some() || a.commands != Default::default() {
+            bail!("--roll-over, --commands and --real-dt need --log-style real");
         } else if let Some(path) = &a.inputs {
             Drive::Replay(path.clone())
         } else {

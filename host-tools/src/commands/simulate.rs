@@ -50,6 +50,10 @@ pub enum Drive {
         duration: f64,
         /// The pilot rolls the vehicle over once.
         roll_over: bool,
+        /// How the pilot commands.
+        commands: crate::simulate::real_log::Commands,
+        /// Regular logging interval, s (`None`: bimodal 0.1/0.2 s).
+        log_dt: Option<f64>,
     },
 }
 
@@ -61,12 +65,16 @@ pub fn simulate(a: &SimulateConfig) -> Result<()> {
         Drive::RealStyle {
             duration,
             roll_over,
+            commands,
+            log_dt,
         } => {
             let spec = crate::simulate::real_log::RealLogSpec {
                 duration: *duration,
                 seed: a.seed,
                 roll_over: *roll_over,
                 t0: 1.7e9 + 1000.0 * a.seed as f64,
+                commands: *commands,
+                log_dt: *log_dt,
             };
             let rows = crate::simulate::real_log::generate(&vehicle, &spec)?;
             write_csv(&a.out, &crate::simulate::real_log::COLUMNS, &rows)?;

@@ -173,6 +173,13 @@ pub struct LoadedModel {
     pub input_range: Option<Vec<[f64; 2]>>,
     /// Each output's largest training magnitude, when the file records it.
     pub output_absmax: Option<Vec<f64>>,
+    /// Per output, whether it integrates (a state-space model's
+    /// `--integrate`): its boundedness is that of its rate.
+    pub integrating: Vec<bool>,
+    /// Per integrating output, the largest |rate| (per second) of the
+    /// training data (`rate_absmax` in the metadata), which bounds its
+    /// rate in the boundedness check.
+    pub rate_absmax: Option<Vec<f64>>,
     /// The training inputs' quantiles (`input_levels` in the metadata;
     /// [`crate::evaluate::input_levels`]), for the boundedness check's
     /// random-input runs.
@@ -313,6 +320,8 @@ impl LoadedModel {
         let (mut lo, mut hi) = (vec![f64::INFINITY; n_out], vec![f64::NEG_INFINITY; n_out]);
         let tail = steps - steps / 10;
         let zero = vec![0.0; self.inputs.len()];
+        let dt = self.sample_time;
+        let mut prev = vec![f64::NAN; n_out];
         let started = match &mut self.kind {
             Kind::Network(net) => net.reset_to_rest(&zero, &mut y).is_ok(),
             Kind::StateSpace(m, names) => m.set_state(&rest_state(names)).is_ok(),
@@ -329,6 +338,18 @@ impl LoadedModel {
                     y[i]
                 } else {
                     f64::INFINITY
+                };
+                // An integrating output is bounded through its rate.
+                let v = if self.integrating.get(i).copied().unwrap_or(false) {
+                    let r = if k == 0 { 0.0 } else { (v - prev[i]) / dt };
+                    prev[i] = v;
+                    if r.is_finite() {
+                        r
+                    } else {
+                        f64::INFINITY
+                    }
+                } else {
+                    v
                 };
                 max_abs[i] = max_abs[i].max(v.abs());
                 if k >= tail {
@@ -415,6 +436,19 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
             .map(|v| v.iter().filter_map(|x| x.as_f64()).collect());
         (range, abs)
     };
+    let out_names = names(&meta.outputs);
+    let integrate: Vec<&str> = notes["integrate"]
+        .as_array()
+        .map(|v| v.iter().filter_map(|x| x.as_str()).collect())
+        .unwrap_or_default();
+    let integrating: Vec<bool> = out_names
+        .iter()
+        .map(|n| integrate.contains(&n.as_str()))
+        .collect();
+    let rate_absmax = notes["rate_absmax"]
+        .as_array()
+        .map(|v| v.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect::<Vec<f64>>())
+        .filter(|v| v.len() == out_names.len());
     let input_levels = notes["input_levels"].as_array().map(|v| {
         v.iter()
             .map(|q| {
@@ -497,6 +531,8 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
         output_units: units(&meta.outputs),
         input_range,
         output_absmax,
+        integrating,
+        rate_absmax,
         input_levels,
         version: meta.version,
         inputs,

@@ -5,20 +5,16 @@ use super::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// Seeds of the check's random-input runs ([`random_inputs`]); the
-/// state-space model's repair penalises runs of other seeds
-/// ([`REPAIR_SEEDS`]), so that passing the check is not learnt by heart.
+/// Seeds of the check's random-input runs ([`random_inputs`]).
 pub const CHECK_SEEDS: [u64; 3] = [1, 2, 3];
-/// Seeds of the random-input runs the state-space model's repair trains on.
-pub const REPAIR_SEEDS: [u64; 3] = [101, 102, 103];
 
-/// The random-input runs' bound, in multiples of the largest |output| of
-/// the reference data (the constant holds': 3): inputs that move as the
-/// data's, but open-loop, can take a vehicle flown in a stabilised mode
-/// well past anything the data holds (the simulated bluerov2-heavy of the
-/// real-style logs: q to 2.8× its logs' largest), so this bound catches a
+/// The bound of every run, in multiples of the largest |output| of the
+/// reference data: inputs held or moved open-loop, as no log of a vehicle
+/// flown in a stabilised mode holds them, take the vehicle itself well past
+/// anything its logs show (it tumbles: a simulated BlueROV2 Heavy's pitch
+/// rate goes to several times its logs' largest), so the bound catches a
 /// model that runs away, not one that tumbles as the vehicle would.
-pub const RANDOM_BOUND: f64 = 10.0;
+pub const BOUND: f64 = 10.0;
 
 /// Longest level of a [`random_inputs`] run, s.
 pub const RANDOM_HOLD_MAX_S: f64 = 36.0;
@@ -127,19 +123,20 @@ pub struct HoldCase {
 /// ([`random_inputs`] from `levels`, [`input_levels`], seeds
 /// [`CHECK_SEEDS`]: a model can hold still at every constant input and
 /// still run away to a spurious attractor when the inputs move); bounded
-/// when every output stays finite and within `bound` (3× the largest
-/// |output| of the reference data; the random runs within
-/// `random_bound`, [`RANDOM_BOUND`]×).
+/// when every output stays finite and within `bound` ([`BOUND`]× the
+/// largest |output| of the reference data; an integrating output's rate
+/// within [`BOUND`]× the data's largest rate).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Stability {
     /// Length of each run, s.
     pub seconds: f64,
-    /// Per output, the constant holds' bound.
+    /// Per output, the runs' bound.
     pub bound: Vec<f64>,
-    /// Per output, the random-input runs' bound.
-    pub random_bound: Vec<f64>,
     /// The runs: zero, full±, then the random ones.
     pub cases: Vec<HoldCase>,
+    /// Per output, whether its rate is what is bounded (an integrating
+    /// output: a position, whose velocity the model carries).
+    pub rates: Vec<bool>,
     /// All runs bounded.
     pub bounded: bool,
 }
@@ -170,7 +167,16 @@ pub fn stability(
             })
             .collect()
     };
-    let bound: Vec<f64> = absmax.iter().map(|a| 3.0 * a.max(1e-3)).collect();
+    // An integrating output's bound is on its rate.
+    let absmax: Vec<f64> = absmax
+        .iter()
+        .enumerate()
+        .map(|(i, a)| match (&model.rate_absmax, model.integrating.get(i)) {
+            (Some(r), Some(true)) if r[i].is_finite() => r[i],
+            _ => *a,
+        })
+        .collect();
+    let bound: Vec<f64> = absmax.iter().map(|a| BOUND * a.max(1e-3)).collect();
     let mut cases = vec![];
     for (name, u) in [
         ("zero", level(&|_, _| 0.0)),
@@ -199,13 +205,14 @@ pub fn stability(
             final_spread,
         });
     }
-    let random_bound: Vec<f64> = bound.iter().map(|b| b / 3.0 * RANDOM_BOUND).collect();
     let mut st = Stability {
         // steps·dt, to the millisecond (dt comes from an f32 field).
         seconds: (steps as f64 * model.sample_time * 1e3).round() / 1e3,
         bound,
-        random_bound,
         cases,
+        rates: (0..absmax.len())
+            .map(|i| model.integrating.get(i).copied().unwrap_or(false))
+            .collect(),
         bounded: false,
     };
     st.bounded = st.cases.iter().all(|c| st.within(c));
@@ -213,30 +220,12 @@ pub fn stability(
 }
 
 impl Stability {
-    /// Whether the constant-input runs (zero, full ±) stay within their
-    /// bound (the random-input runs aside).
-    pub fn constant_bounded(&self) -> bool {
-        self.cases
-            .iter()
-            .filter(|c| !c.input.is_empty())
-            .all(|c| self.within(c))
-    }
-
     /// Whether every output of a case stays finite and within its bound.
     pub fn within(&self, case: &HoldCase) -> bool {
         case.max_abs
             .iter()
-            .zip(self.bound_of(case))
+            .zip(&self.bound)
             .all(|(m, b)| m.is_finite() && m <= b)
-    }
-
-    /// The bound a case is held to.
-    pub fn bound_of(&self, case: &HoldCase) -> &[f64] {
-        if case.input.is_empty() {
-            &self.random_bound
-        } else {
-            &self.bound
-        }
     }
 }
 
@@ -263,20 +252,28 @@ pub fn stability_text(st: &Stability, outputs: &[String], units: &[String]) -> S
         .flat_map(|c| {
             c.max_abs
                 .iter()
-                .zip(st.bound_of(c))
+                .zip(&st.bound)
                 .enumerate()
                 .map(move |(i, (m, b))| (m / b, i, c.case.as_str(), *b))
         })
         .max_by(|a, b| a.0.total_cmp(&b.0));
     match worst {
-        Some((r, i, case, b)) => format!(
-            "{} (largest: {} at {case} = {:.0} % of its bound {:.3} {})",
-            if st.bounded { "bounded" } else { "NOT bounded" },
-            outputs[i],
-            100.0 * r,
-            b,
-            units.get(i).map_or("", |u| u)
-        ),
+        Some((r, i, case, b)) => {
+            let rate = st.rates.get(i).copied().unwrap_or(false);
+            format!(
+                "{} (largest: {} at {case} = {:.0} % of its bound {:.3} {}{})",
+                if st.bounded { "bounded" } else { "NOT bounded" },
+                if rate {
+                    format!("the rate of {}", outputs[i])
+                } else {
+                    outputs[i].clone()
+                },
+                100.0 * r,
+                b,
+                units.get(i).map_or("", |u| u),
+                if rate { "/s" } else { "" }
+            )
+        }
         None => "—".into(),
     }
 }

@@ -253,6 +253,39 @@ pub(crate) fn state_names(
     Ok(states)
 }
 
+/// Share of each training sequence held out for validation when no
+/// validation data is given.
+const HOLDOUT: f64 = 0.2;
+
+/// Without validation data: the last [`HOLDOUT`] of each training sequence
+/// long enough to spare it (at least 50 samples left either side) as the
+/// validation data, cut off the training data. Training selects on data it
+/// was not fitted to: a state-space model has enough parameters to learn
+/// a few minutes of log by heart, and the training cost alone then picks
+/// the iterate that does so best.
+fn holdout(train: &mut [Sequence]) -> Vec<Sequence> {
+    let mut val = vec![];
+    for s in train.iter_mut() {
+        let n = s.x.len();
+        let cut = n - (HOLDOUT * n as f64).round() as usize;
+        if cut >= 50 && n - cut >= 50 {
+            val.push(Sequence {
+                name: format!("{} (last {:.0} %)", s.name, 100.0 * HOLDOUT),
+                x: s.x.split_off(cut),
+                y: s.y.split_off(cut),
+            });
+        }
+    }
+    if !val.is_empty() {
+        eprintln!(
+            "no --val: the last {:.0} % of each training file validates ({} files; training selects on it)",
+            100.0 * HOLDOUT,
+            val.len()
+        );
+    }
+    val
+}
+
 /// Trains a state-space model on `train` (selected on `val`) and writes it
 /// to `out`; returns the training report.
 pub(crate) fn fit_state_space(
@@ -316,9 +349,9 @@ pub(crate) fn fit_state_space(
             })
             .collect::<Vec<_>>()
     };
-    let (train_seqs, dt) = load_sequences(train, inputs, &states, current, resample)?;
+    let (mut train_seqs, dt) = load_sequences(train, inputs, &states, current, resample)?;
     let val_seqs = if val.is_empty() {
-        vec![]
+        holdout(&mut train_seqs)
     } else {
         let (v, dtv) = load_sequences(val, inputs, &states, current, resample)?;
         if (dtv - dt).abs() > 1e-6 * dt {
@@ -392,7 +425,21 @@ pub(crate) fn fit_state_space(
     meta["windows"] = serde_json::json!(windows_s);
     meta["parametrisation"] = "contracting".into();
     if !recipe.integrate.is_empty() {
+        // An integrating output's boundedness is its rate's: the largest
+        // |rate| of the training data bounds it.
+        let rates: Vec<f64> = (0..outputs.len())
+            .map(|q| {
+                if !integrating.contains(&q) {
+                    return f64::NAN;
+                }
+                train_seqs
+                    .iter()
+                    .flat_map(|s| s.y.windows(2).map(move |w| ((w[1][q] - w[0][q]) / dt).abs()))
+                    .fold(0.0, f64::max)
+            })
+            .collect();
         meta["integrate"] = serde_json::json!(recipe.integrate);
+        meta["rate_absmax"] = serde_json::json!(rates);
     }
     if let Some(e) = pr.encoder() {
         meta["latent"] = latent.into();

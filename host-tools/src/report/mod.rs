@@ -95,7 +95,7 @@ pub fn score_tables(ev: &Evaluation, about: &str) -> Vec<Table> {
         },
         Table {
             heading: "Models: size and boundedness".into(),
-            caption: "Parameters in each model file, and the 30-minute free runs from rest at zero and at full ± input (bounded: every output finite and within 3× the training data's largest |output|) and under three random inputs drawn as the training data's (within 10×).".into(),
+            caption: "Parameters in each model file, and the 30-minute free runs from rest at zero, at full ± input and under three random inputs drawn as the training data's (bounded: every output finite and within 10× the training data's largest |output|; an integrating output's rate within 10× its largest rate).".into(),
             header: vec![
                 "model".into(),
                 "parameters in the file".into(),
@@ -209,7 +209,7 @@ fn method(a: &EvalConfig, first: &LoadedModel) -> String {
         "Free run: the state-space model from the first measured state, ARX from the first measured output, the paper's network from the measured state (the least-squares steady state of the first measured outputs; with --start rest, from rest); none sees measured states afterwards. \
          Horizon H: each file is cut into windows of H s, each predicted from its start — the state-space model from the measured state there, ARX from the measured past outputs, \
          the paper's network from the measured state there (with --start rest: from rest after a burn-in on the preceding {} s of inputs); the start sample is not scored. \
-         Boundedness: 30 minutes of free run from rest at zero, full positive and full negative input (each input at the training data's extreme), bounded when every output stays finite and within 3× the largest |output| of the training data. \
+         Boundedness: 30 minutes of free run from rest at zero, full positive and full negative input (each input at the training data's extreme), bounded when every output stays finite and within 10× the largest |output| of the training data (an integrating output: its rate). \
          FIT = 100·(1 − ‖y − ŷ‖/‖y − ȳ‖). Sample time {} s; current: {}.",
         a.burn_in,
         crate::data::sequences::short(first.sample_time),

@@ -10,7 +10,8 @@
 //! - **unitless commands**: the six `tau_*` columns are the pilot's stick
 //!   deflections in [−1, 1] (τ = d·τ_max inside the plant), on every
 //!   channel the vehicle actuates, small on roll and pitch as a pilot
-//!   trims them;
+//!   trims them; or ([`Commands::Keyboard`]) a keyboard pilot's steps of
+//!   ±0.25, ±0.5 and ±0.75 (never ±1), held and released at once;
 //! - **sensor noise** (the `--noise 1` levels) and a fixed **roll offset**
 //!   of the attitude sensor;
 //! - a **start in mid-command**: the log begins at the first non-neutral
@@ -38,8 +39,30 @@ pub const COLUMNS: [&str; 19] = [
 /// pitch commands flip it through θ = ±90° by the Munk moment).
 pub const STICK_SCALE: [f64; 6] = [0.8, 0.8, 0.5, 0.04, 0.04, 0.3];
 
+/// The autopilot's pilot gain under keyboard commands: the thrust a
+/// logged translation or yaw command asks for, per unit of full thrust
+/// (ArduSub scales the pilot's input by its gain setting). A roll or pitch
+/// command is an attitude setpoint instead ([`KEYBOARD_ATTITUDE`]).
+pub const KEYBOARD_GAIN: [f64; 6] = [0.3, 0.3, 0.25, 0.0, 0.0, 0.12];
+
+/// Under keyboard commands, the roll and pitch setpoints of a full roll or
+/// pitch command, rad (the stabiliser tracks them).
+pub const KEYBOARD_ATTITUDE: f64 = 0.5;
+
 /// Attitude-sensor roll offset added to every logged φ, rad.
 pub const ROLL_OFFSET: f64 = 0.03;
+
+/// How the pilot commands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Commands {
+    /// Joystick sticks: levels anywhere in the channel's range, moved at a
+    /// hand's rate.
+    #[default]
+    Sticks,
+    /// A keyboard: steps of ±0.25, ±0.5 or ±0.75 of full scale (never ±1),
+    /// at once.
+    Keyboard,
+}
 
 /// What to generate.
 #[derive(Clone, Copy, Debug)]
@@ -52,15 +75,22 @@ pub struct RealLogSpec {
     pub roll_over: bool,
     /// Time stamp of the first row (Unix-epoch seconds).
     pub t0: f64,
+    /// How the pilot commands.
+    pub commands: Commands,
+    /// Log a row every this many seconds (a multiple of the control rate,
+    /// 0.1 s) with a few ms of jitter; `None`: the bimodal 0.1/0.2 s of a
+    /// motion-capture stream at about 6 Hz.
+    pub log_dt: Option<f64>,
 }
 
 /// Control rate of the pilot's commands and of the plant's input, s.
 const CONTROL_DT: f64 = 0.1;
 
 /// One channel of operator-like commands in [−1, 1]: holds of 2–12 s at
-/// random levels, about half of them idle, moved at a hand's rate. With
-/// `start` the first hold is non-neutral.
-fn channel(rng: &mut ChaCha8Rng, n: usize, start: bool) -> Vec<f64> {
+/// random levels, about half of them idle, moved at a hand's rate (a
+/// keyboard's: at once, to a quarter step). With `start` the first hold is
+/// non-neutral.
+fn channel(rng: &mut ChaCha8Rng, n: usize, start: bool, commands: Commands) -> Vec<f64> {
     let mut target = Vec::with_capacity(n);
     let mut first = true;
     while target.len() < n {
@@ -69,7 +99,10 @@ fn channel(rng: &mut ChaCha8Rng, n: usize, start: bool) -> Vec<f64> {
         let level = if idle {
             0.0
         } else {
-            let mag: f64 = rng.random_range(0.2..1.0);
+            let mag: f64 = match commands {
+                Commands::Sticks => rng.random_range(0.2..1.0),
+                Commands::Keyboard => 0.25 * rng.random_range(1..=3) as f64,
+            };
             if rng.random_bool(0.5) {
                 mag
             } else {
@@ -81,8 +114,12 @@ fn channel(rng: &mut ChaCha8Rng, n: usize, start: bool) -> Vec<f64> {
         target.extend(std::iter::repeat_n(level, len));
     }
     target.truncate(n);
-    // Rate-limited from centre: a non-neutral first hold is non-zero at once.
-    rate_limit(&target, CONTROL_DT)
+    match commands {
+        // Rate-limited from centre: a non-neutral first hold is non-zero
+        // at once.
+        Commands::Sticks => rate_limit(&target, CONTROL_DT),
+        Commands::Keyboard => target,
+    }
 }
 
 /// Roll and pitch stabiliser of the pilot's autopilot (as ArduSub's
@@ -104,6 +141,19 @@ pub fn generate(vehicle: &Vehicle, spec: &RealLogSpec) -> Result<Vec<Vec<f64>>> 
             spec.duration
         );
     }
+    // The logging interval in control steps (regular sampling).
+    let every = match spec.log_dt {
+        None => None,
+        Some(dt) => {
+            let k = (dt / CONTROL_DT).round();
+            if !(k >= 1.0 && k <= 1e4 && (k * CONTROL_DT - dt).abs() < 1e-9 * dt.max(1.0)) {
+                crate::error::bail!(
+                    "--real-dt {dt}: a real-style log is sampled every multiple of the control step {CONTROL_DT} s, up to 1000 s"
+                );
+            }
+            Some(k as usize)
+        }
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed ^ 0x5EA1_0000_0000_0017);
     let n = (spec.duration / CONTROL_DT).round() as usize + 1;
     let tau_max = vehicle.params().actuation.tau_max;
@@ -111,9 +161,13 @@ pub fn generate(vehicle: &Vehicle, spec: &RealLogSpec) -> Result<Vec<Vec<f64>>> 
     // mid-command.
     let mut sticks = vec![[0.0f64; 6]; n];
     for i in (0..6).filter(|&i| tau_max[i] > 0.0) {
-        let d = channel(&mut rng, n, i == 0);
+        let d = channel(&mut rng, n, i == 0, spec.commands);
+        let scale = match spec.commands {
+            Commands::Sticks => STICK_SCALE[i],
+            Commands::Keyboard => 1.0,
+        };
         for k in 0..n {
-            sticks[k][i] = d[k] * STICK_SCALE[i];
+            sticks[k][i] = d[k] * scale;
         }
     }
     let mut manual = vec![false; n];
@@ -151,12 +205,23 @@ pub fn generate(vehicle: &Vehicle, spec: &RealLogSpec) -> Result<Vec<Vec<f64>>> 
         }
         meas[9] = wrap_angle(meas[9] + ROLL_OFFSET);
         meas[11] = wrap_angle(meas[11]);
-        // The command: sticks, plus the stabiliser on roll and pitch.
+        // The command and the thrust it asks for. Sticks: the stick plus
+        // the stabiliser on roll and pitch, logged as flown. Keyboard: the
+        // pilot's keys as logged; the thrust their gain, and on roll and
+        // pitch the stabiliser tracking the keys' attitude setpoints.
         let mut d = sticks[k];
+        let mut tau = [0.0f64; 6];
         for (a, (kp, kd)) in STABILISE.iter().enumerate() {
-            if !(manual[k] && a == 0) {
-                let angle = wrap_angle(meas[9 + a] - if a == 0 { ROLL_OFFSET } else { 0.0 });
-                d[3 + a] -= kp * angle + kd * meas[3 + a];
+            let angle = wrap_angle(meas[9 + a] - if a == 0 { ROLL_OFFSET } else { 0.0 });
+            let manual_roll = manual[k] && a == 0;
+            match spec.commands {
+                Commands::Sticks if !manual_roll => d[3 + a] -= kp * angle + kd * meas[3 + a],
+                Commands::Sticks => {}
+                Commands::Keyboard if manual_roll => tau[3 + a] = d[3 + a],
+                Commands::Keyboard => {
+                    let target = KEYBOARD_ATTITUDE * d[3 + a];
+                    tau[3 + a] = kp * wrap_angle(target - angle) - kd * meas[3 + a];
+                }
             }
         }
         for (i, v) in d.iter_mut().enumerate() {
@@ -165,6 +230,13 @@ pub fn generate(vehicle: &Vehicle, spec: &RealLogSpec) -> Result<Vec<Vec<f64>>> 
             } else {
                 0.0
             };
+        }
+        for i in 0..6 {
+            tau[i] = match spec.commands {
+                Commands::Sticks => d[i],
+                Commands::Keyboard if i == 3 || i == 4 => tau[i].clamp(-1.0, 1.0),
+                Commands::Keyboard => d[i] * KEYBOARD_GAIN[i],
+            } * tau_max[i];
         }
         if k == next_logged {
             let jitter = if k == 0 {
@@ -177,10 +249,15 @@ pub fn generate(vehicle: &Vehicle, spec: &RealLogSpec) -> Result<Vec<Vec<f64>>> 
             row.extend_from_slice(&d);
             row.extend_from_slice(&meas);
             rows.push(row);
-            // Bimodal sampling: the next row 0.1 or 0.2 s later.
-            next_logged += if rng.random_bool(0.35) { 1 } else { 2 };
+            // Bimodal sampling: the next row 0.1 or 0.2 s later (or the
+            // regular interval).
+            next_logged += match every {
+                Some(k) => k,
+                None if rng.random_bool(0.35) => 1,
+                None => 2,
+            };
         }
-        let tau: [f64; 6] = core::array::from_fn(|i| d[i] * tau_max[i]);
+
         for _ in 0..sub {
             plant.step(&tau, &[0.0; 3], &[0.0; 3], h).map_err(|e| {
                 crate::error::err!("real-style log at t = {:.1} s: {e}", k as f64 * CONTROL_DT)
@@ -202,6 +279,8 @@ mod tests {
             seed: 3,
             roll_over: true,
             t0: 1.7e9,
+            commands: Commands::Sticks,
+            log_dt: None,
         };
         let rows = generate(&v, &spec).unwrap();
         assert_eq!(rows, generate(&v, &spec).unwrap(), "seeded");

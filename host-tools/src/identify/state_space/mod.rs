@@ -109,6 +109,25 @@ pub struct Spec {
     pub schedule: Vec<Window>,
 }
 
+impl Spec {
+    /// `hidden` tanh neurons over `n_states` measured states (the first
+    /// `n_out` the outputs), at rest at zero, no latent or integrating
+    /// state, one stage of `window`.
+    pub fn plain(hidden: usize, n_out: usize, n_states: usize, window: Window) -> Spec {
+        Spec {
+            hidden,
+            n_out,
+            latent: 0,
+            past: 10,
+            rest: vec![0.0; n_states],
+            integrating: vec![],
+            shared_scale: vec![],
+            activation: dynnet::Activation::Tanh,
+            schedule: vec![window],
+        }
+    }
+}
+
 /// The state-space identification problem: the data, the model's shape
 /// and normalisation, and the window of the current stage.
 #[derive(Debug)]
@@ -538,6 +557,16 @@ impl StateProblem {
         }
         let gx = self.explicit_grad(&g[..tail.len()]);
         let mut out = self.dims.pullback(&cache, &gx);
+        if std::env::var("ROVNET_FREEZE").is_ok() {
+            let l = self.dims.lengths();
+            let mut at = 0;
+            for (bi, len) in l.iter().enumerate() {
+                if [0usize, 1, 6, 7].contains(&bi) {
+                    out[at..at + len].iter_mut().for_each(|v| *v = 0.0);
+                }
+                at += len;
+            }
+        }
         out.extend_from_slice(&g[tail.len()..]);
         (c, out)
     }
