@@ -86,14 +86,13 @@ pub struct TrainArgs {
     /// Past samples the latent states' encoder reads [default: 10].
     #[arg(long, value_name = "K", value_parser = crate::cli::whole::<usize>)]
     pub past: Option<usize>,
-    /// With --states: how strongly the model with latent states is pulled
-    /// towards the model without them, which it starts from (a penalty
-    /// W·c₀·‖θ − θ₀‖²/‖θ₀‖² on its weights, c₀ the start's cost): the
-    /// latent states then change the dynamics only where the data pay for
-    /// it, and a manoeuvre unlike the training data's is flown much as the
-    /// model without them flies it. 0: no pull [default: 1].
-    #[arg(long, value_name = "W")]
-    pub anchor: Option<f64>,
+    /// States of the state-space model that integrate (e.g. a position
+    /// whose velocity the latent states carry, as EMPS's axis): their
+    /// increment is a read-out of the other states and the inputs, and
+    /// they never feed back, so the rest of the model stays contracting.
+    /// Their boundedness is checked on that increment.
+    #[arg(long, value_delimiter = ',', value_name = "STATE,...")]
+    pub integrate: Vec<String>,
     /// Also check whether the data suffice: train the same recipe again on
     /// the first 25 % and 50 % of each training file, score every model
     /// (and ARX) in free run on --val, and report the FIT against the
@@ -141,7 +140,7 @@ impl TrainArgs {
         let mut recipe = self.net.recipe(self.model)?;
         recipe.latent = self.latent.unwrap_or(recipe.latent);
         recipe.past = self.past.unwrap_or(recipe.past);
-        recipe.anchor = self.anchor.unwrap_or(recipe.anchor);
+        recipe.integrate = self.integrate.clone();
         recipe.check()?;
         let (inputs, mut units) = if self.inputs.is_empty() {
             (None, vec![])
@@ -203,8 +202,8 @@ impl TrainArgs {
             if a.attitude.is_some() {
                 ignored.push("--attitude (the physics model's attitude is roll and pitch)");
             }
-            if a.latent.is_some() || a.past.is_some() || a.anchor.is_some() {
-                ignored.push("--states/--past/--anchor (the state-space model's latent states)");
+            if a.latent.is_some() || a.past.is_some() || !a.integrate.is_empty() {
+                ignored.push("--states/--past/--integrate (the state-space model's states)");
             }
         } else if ss {
             if n.order.is_some() || n.output_order.is_some() {
@@ -220,8 +219,8 @@ impl TrainArgs {
             if a.attitude.is_some() {
                 ignored.push("--attitude (state-space states)");
             }
-            if a.latent.is_some() || a.past.is_some() || a.anchor.is_some() {
-                ignored.push("--states/--past/--anchor (the state-space model's latent states)");
+            if a.latent.is_some() || a.past.is_some() || !a.integrate.is_empty() {
+                ignored.push("--states/--past/--integrate (the state-space model's states)");
             }
         }
         for o in ignored {

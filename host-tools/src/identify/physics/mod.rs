@@ -78,6 +78,11 @@ pub struct Precond {
     pub p: Vec<Vec<f64>>,
 }
 
+/// The random input runs the repair trains on: other seeds than the
+/// boundedness check's ([`crate::evaluate::CHECK_SEEDS`]), so that the
+/// check stays a test the repair did not see.
+const REPAIR_SEEDS: [u64; 3] = [101, 102, 103];
+
 impl Precond {
     /// θ of `z`.
     pub fn theta(&self, z: &[f64]) -> Vec<f64> {
@@ -265,8 +270,8 @@ impl PhysProblem {
     /// once, as the boundedness check holds them), and under random
     /// piecewise-constant inputs of the repair's seeds (not the check's),
     /// each velocity penalised beyond `fraction` of the check's bound
-    /// (`bound`: 3× its largest training magnitude; the random runs
-    /// [`crate::evaluate::RANDOM_BOUND`]×).
+    /// (`bound`: [`crate::evaluate::BOUND`]× its largest training
+    /// magnitude, for every run).
     pub fn add_holds(&mut self, bound: &[f64; 6], seconds: f64, fraction: f64) {
         let nu = self.spec.n_in();
         let (mut lo, mut hi) = (vec![f64::INFINITY; nu], vec![f64::NEG_INFINITY; nu]);
@@ -281,16 +286,12 @@ impl PhysProblem {
         let steps = ((seconds / self.setup.dt).round() as usize).max(2);
         let levels = crate::evaluate::input_levels(self.seqs.iter().flat_map(|s| s.u.clone()));
         let b: [f64; 6] = bound.map(|v| fraction * v);
-        let random = crate::evaluate::REPAIR_SEEDS
+        let random = REPAIR_SEEDS
             .map(|seed| crate::evaluate::random_inputs(&levels, &[], steps, self.setup.dt, seed));
         self.holds = [vec![0.0; nu], hi, lo]
             .into_iter()
             .map(|u| (vec![u; steps], b))
-            .chain(
-                random
-                    .into_iter()
-                    .map(|u| (u, b.map(|v| v / 3.0 * crate::evaluate::RANDOM_BOUND))),
-            )
+            .chain(random.into_iter().map(|u| (u, b)))
             .map(|(u, b)| {
                 (
                     Seq {

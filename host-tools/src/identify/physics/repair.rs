@@ -1,7 +1,7 @@
 //! What a physics model that fails the 30-minute boundedness check gets.
 //! The model is passive, so its velocities under held inputs settle where
 //! the damping balances the force; a damping the data leave small lets
-//! that speed pass the check's bound (3× the training data's largest).
+//! that speed pass the check's bound (10× the training data's largest).
 //!
 //! * [`Repair::floors`]: each quadratic damping is kept at least at the
 //!   value that holds its degree of freedom at [`FLOOR_SPEED`]× the
@@ -22,7 +22,7 @@ use dynnet::physics::Layout;
 
 /// The speed, in multiples of the training data's largest, at which the
 /// damping floors hold a degree of freedom under its largest force (the
-/// check's bound is 3×; the hinge's penalty starts at 80 % of that).
+/// check's bound is 10×; the hinge's penalty starts at 80 % of that).
 pub const FLOOR_SPEED: f64 = 2.4;
 
 /// The boundedness check of coefficients: its result and its description.
@@ -82,7 +82,7 @@ impl Repair<'_> {
         let forces = super::start::force_limits(&c, &spec, data);
         let mut raised = vec![];
         for i in 0..6 {
-            let v = st.bound[i] / 3.0 * FLOOR_SPEED;
+            let v = st.bound[i] / crate::evaluate::BOUND * FLOOR_SPEED;
             let floor = forces[i] / (v * v);
             let k = Layout::QUADRATIC + i;
             if let Some(f) = self.pr.free.iter_mut().find(|f| f.index == k) {
