@@ -210,7 +210,7 @@ fn state_space(src: &mut String, p: &dynnet::McuSsParts<f32>) {
     writeln!(
         src,
         "pub const SS_PARTS: dynnet::McuSsParts<f32> = dynnet::SsParts {{
-    shape: dynnet::StateSpaceShape {{ nx: {}, nu: {}, h: {}, h2: {}, n_out: {}, activation: dynnet::Activation::{:?} }},
+    shape: dynnet::StateSpaceShape {{ nx: {}, nu: {}, h: {}, h2: {}, n_out: {}, activation: dynnet::Activation::{:?}, linear: {} }},
     dt: {},
     x_mean: {},
     x_std: {},
@@ -229,6 +229,8 @@ fn state_space(src: &mut String, p: &dynnet::McuSsParts<f32>) {
     b12: {},
     w2: {},
     b2: {},
+    lx: {},
+    lu: {},
 }};",
         s.nx,
         s.nu,
@@ -236,6 +238,7 @@ fn state_space(src: &mut String, p: &dynnet::McuSsParts<f32>) {
         s.h2,
         s.n_out,
         s.activation,
+        s.linear,
         f(p.dt),
         floats(&p.x_mean),
         floats(&p.x_std),
@@ -254,6 +257,8 @@ fn state_space(src: &mut String, p: &dynnet::McuSsParts<f32>) {
         floats(&p.b12),
         arr(&p.w2, |r| floats(r)),
         floats(&p.b2),
+        arr(&p.lx, |r| floats(r)),
+        arr(&p.lu, |r| floats(r)),
     )
     .unwrap();
 }

@@ -37,12 +37,33 @@ fn fixture_is_the_reference_model() {
     );
 }
 
+/// The same reference model as written by version 2 (before the
+/// state-space model's linear part): it still loads, with the same
+/// parameters.
+#[test]
+fn a_version_2_file_still_loads() {
+    let (p, _) = reference_bytes();
+    let v2 = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/reference_v2.rvnt"
+    ))
+    .unwrap();
+    assert_eq!(v2[4], 2, "the fixture is a version-2 file");
+    let m = load::<2, 16, 160, 1>(&v2).unwrap();
+    assert_eq!(m.meta.version, 2);
+    let mut flat = vec![0.0f32; p.len()];
+    assert_eq!(m.network.to_flat(&mut flat), Some(p.len()));
+    for (a, b) in flat.iter().zip(&p) {
+        assert_eq!(a.to_bits(), (*b as f32).to_bits());
+    }
+}
+
 #[test]
 fn round_trip_is_bit_exact() {
     let (p, bytes) = reference_bytes();
     let m = load::<2, 16, 160, 1>(&bytes).unwrap();
     assert_eq!(m.meta.sample_time, 0.1);
-    assert_eq!(m.meta.version, 2);
+    assert_eq!(m.meta.version, dynnet::model::VERSION);
     assert!(m.meta.inputs_are(&["tau_x", "tau_z", "tau_n"]));
     assert!(m.meta.outputs_are(&["u", "v", "w", "p", "q", "r"]));
     assert_eq!(m.meta.notes, "{\"note\":\"test fixture\"}");
@@ -76,8 +97,8 @@ fn each_corruption_has_its_own_error() {
     assert_eq!(ld(&b), LoadError::BadMagic);
     // Newer version (varint at byte 4).
     let mut b = bytes.clone();
-    b[4] = 3;
-    assert_eq!(ld(&b), LoadError::UnsupportedVersion { found: 3 });
+    b[4] = 4;
+    assert_eq!(ld(&b), LoadError::UnsupportedVersion { found: 4 });
     b[4] = 0;
     assert_eq!(ld(&b), LoadError::UnsupportedVersion { found: 0 });
     // A flipped bit in the payload.

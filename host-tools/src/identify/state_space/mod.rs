@@ -565,16 +565,6 @@ impl StateProblem {
         }
         let gx = self.explicit_grad(&g[..tail.len()]);
         let mut out = self.dims.pullback(&cache, &gx);
-        if std::env::var("ROVNET_FREEZE").is_ok() {
-            let l = self.dims.lengths();
-            let mut at = 0;
-            for (bi, len) in l.iter().enumerate() {
-                if [0usize, 1, 6, 7].contains(&bi) {
-                    out[at..at + len].iter_mut().for_each(|v| *v = 0.0);
-                }
-                at += len;
-            }
-        }
         out.extend_from_slice(&g[tail.len()..]);
         (c, out)
     }
