@@ -1,13 +1,15 @@
 //! Puts memory.x on the linker path and links with cortex-m-rt's link.x, so
 //! the image builds from any directory (`cargo build -p mcu --target
-//! thumbv7em-none-eabihf`), and turns the two model files into `static`
+//! thumbv7em-none-eabihf`), and turns the three model files into `static`
 //! weights in flash.
 //!
 //! The models (`MCU_MODEL`, default `firmware-sim/models/zak110.rvnt`, the
 //! network `rovnet demo` trains; `MCU_SS_MODEL`, default
-//! `firmware-sim/models/zak110_ss.rvnt`) are loaded here with dynnet's own
-//! loader — magic, version, CRC, shape, values — and written out as
-//! `NetParts` / `SsParts` literals (every `f32` as its exact bit pattern)
+//! `firmware-sim/models/zak110_ss.rvnt`; `MCU_PHYS_MODEL`, default
+//! `firmware-sim/models/zak110_physics.rvnt`, the physics model) are
+//! loaded here with dynnet's own loader — magic, version, CRC, shape,
+//! values — and written out as `NetParts` / `SsParts` / `PhysParts`
+//! literals (every `f32` as its exact bit pattern)
 //! into `$OUT_DIR/models.rs`, which the image includes. A file that does
 //! not load fails the build with the file and the reason; the image
 //! validates the weights again at boot before flying them.
@@ -50,6 +52,10 @@ fn main() {
         "../../firmware-sim/models/zak110_ss.rvnt"
     };
     let ss_path = path("MCU_SS_MODEL", ss_default);
+    let phys_path = path(
+        "MCU_PHYS_MODEL",
+        "../../firmware-sim/models/zak110_physics.rvnt",
+    );
     let read = |p: &PathBuf| {
         fs::read(p).unwrap_or_else(|e| fail(&format!("cannot read {}: {e}", p.display())))
     };
@@ -108,6 +114,21 @@ fn main() {
         &ss.meta,
         ss.model.param_count(),
         ss_bytes.len(),
+    );
+    let phys_bytes = read(&phys_path);
+    let dynnet::AnyModel::Physics(ph) = load(&phys_bytes, &phys_path, "MCU_PHYS_MODEL") else {
+        fail(&format!(
+            "{} (MCU_PHYS_MODEL): not a physics model, where the image flies one",
+            phys_path.display()
+        ))
+    };
+    physics(&mut src, &ph.model.parts());
+    meta(
+        &mut src,
+        "PHYS",
+        &ph.meta,
+        ph.model.param_count(),
+        phys_bytes.len(),
     );
     fs::write(out.join("models.rs"), src).unwrap();
     thrusters(&out);
@@ -254,6 +275,47 @@ fn state_space(src: &mut String, p: &dynnet::McuSsParts<f32>) {
         floats(&p.b12),
         arr(&p.w2, |r| floats(r)),
         floats(&p.b2),
+    )
+    .unwrap();
+}
+
+fn physics(src: &mut String, p: &dynnet::PhysParts<f32>) {
+    writeln!(
+        src,
+        "pub const PHYS_PARTS: dynnet::PhysParts<f32> = dynnet::PhysParts {{
+    n_in: {},
+    substeps: {},
+    dt: {},
+    mass: {},
+    coupling: {},
+    linear: {},
+    quadratic: {},
+    restoring: {},
+    gain: {},
+    quad: {},
+    dead_band: {},
+    bias: {},
+    align: {},
+    m_inv: {},
+    steps: {},
+    h: {},
+}};",
+        p.n_in,
+        p.substeps,
+        f(p.dt),
+        floats(&p.mass),
+        floats(&p.coupling),
+        floats(&p.linear),
+        floats(&p.quadratic),
+        floats(&p.restoring),
+        arr(&p.gain, |r| floats(r)),
+        floats(&p.quad),
+        floats(&p.dead_band),
+        floats(&p.bias),
+        f(p.align),
+        arr(&p.m_inv, |r| floats(r)),
+        f(p.steps),
+        f(p.h),
     )
     .unwrap();
 }

@@ -45,4 +45,12 @@ markers! {
     bench_link_begin = 0xBBBB_000B;
     /// After it.
     bench_link_end = 0xCCCC_000C;
+    /// Before one physics step.
+    bench_phys_begin = 0xDDDD_000D;
+    /// After it.
+    bench_phys_end = 0xEEEE_000E;
+    /// Before one self-test tick with the physics model.
+    bench_phystick_begin = 0xFFFF_000F;
+    /// After it.
+    bench_phystick_end = 0x1010_0010;
 }

@@ -1,4 +1,4 @@
-//! What the firmware images share: the two models whose weights the
+//! What the firmware images share: the three models whose weights the
 //! build script put into flash as `static`s, with the exact-shape kernels
 //! that fly them; the MAVLink link's serving loop and its instruction
 //! benchmark; the marker functions `crates/mcu/tools/qemu-insn` counts

@@ -3,11 +3,13 @@
 //! (only their filter and model states are in RAM), and then:
 //!
 //! * the self-test image (default): runs `onboard::Controller::tick()`
-//!   with each model, the paper's network and the state-space model,
-//!   over the self-test input sequence (`onboard::selftest`, with a DVL
-//!   dropout and injected bad readings), prints every tick's outputs as
-//!   exact `f32` bit patterns over semihosting (`T` lines for the network,
-//!   `S` lines for the state-space model) and the stack high-water mark,
+//!   with each model, the paper's network, the state-space model and the
+//!   physics model, over the self-test input sequence
+//!   (`onboard::selftest`, with a DVL dropout and injected bad readings),
+//!   prints every tick's outputs as exact `f32` bit patterns over
+//!   semihosting (`T` lines for the network, `S` lines for the
+//!   state-space model, `P` lines for the physics model) and the stack
+//!   high-water mark,
 //!   and exits through semihosting (status 0 on success, 1 on a model
 //!   error);
 //! * the link image (`--features link`): serves the MAVLink link on UART0
@@ -17,7 +19,8 @@
 //!   high-water mark and exits.
 //!
 //! Marker functions (`mcu::bench`) around one network step, one
-//! state-space step, one self-test tick with each, and every link tick
+//! state-space step, one physics step, one self-test tick with each, and
+//! every link tick
 //! let `crates/mcu/tools/qemu-insn/count.sh` count the instructions in
 //! between.
 //!
@@ -53,9 +56,9 @@ mod image {
 
     #[cfg(not(any(feature = "link", feature = "defmt")))]
     use mcu::bench::*;
-    #[cfg(not(feature = "link"))]
-    use mcu::models::NET;
     use mcu::models::{self, Exact, SS};
+    #[cfg(not(feature = "link"))]
+    use mcu::models::{NET, PHYS};
     use mcu::stack;
 
     fn exit(ok: bool) -> ! {
@@ -104,7 +107,7 @@ mod image {
         let Ok(mut out) = hio::hstdout() else {
             exit(false)
         };
-        // Both models are validated before they fly (the build script
+        // The models are validated before they fly (the build script
         // loaded the files; this checks the weights in flash).
         if let Err(e) = NET.validate() {
             let _ = writeln!(out, "MODEL INVALID: {e}");
@@ -112,6 +115,10 @@ mod image {
         }
         if let Err(e) = SS.validate() {
             let _ = writeln!(out, "SS MODEL INVALID: {e}");
+            exit(false);
+        }
+        if let Err(e) = PHYS.validate() {
+            let _ = writeln!(out, "PHYSICS MODEL INVALID: {e}");
             exit(false);
         }
         {
@@ -195,6 +202,39 @@ mod image {
             bench_sstick_begin,
             bench_sstick_end,
         );
+        drop(ctl);
+        let mut ctl = Controller::<Exact>::with_kernels(Config::ZAK110, models::physics());
+        if !ctl.has_model() {
+            let _ = writeln!(
+                out,
+                "PHYSICS MODEL INVALID for the controller (needs tau_x,tau_z,tau_n -> u,v,w,p,q,r)"
+            );
+            exit(false);
+        }
+        let _ = writeln!(out, "BOOT physics model {} bytes", models::PHYS_FILE_BYTES);
+        // One physics step (the input map and one state's RK4 sample).
+        let mut s = dynnet::PhysState {
+            x: [0.0f32; 8],
+            prev: [0.0; 6],
+        };
+        let u = core::hint::black_box([230.0f32, -60.0, 40.0]);
+        bench_phys_begin();
+        let r = core::hint::black_box(&PHYS).step_state(&mut s, &u, &mut y);
+        bench_phys_end();
+        let _ = writeln!(
+            out,
+            "PHYS {:08x} {:08x} {}",
+            s.x[0].to_bits(),
+            s.x[5].to_bits(),
+            r.is_ok()
+        );
+        run(
+            &mut ctl,
+            &mut out,
+            "P",
+            bench_phystick_begin,
+            bench_phystick_end,
+        );
         let _ = writeln!(out, "STACK {}", stack::used());
         let _ = writeln!(out, "DONE");
         exit(true)
@@ -255,6 +295,10 @@ mod image {
             defmt::error!("state-space model invalid: {}", e);
             exit(false);
         }
+        if let Err(e) = PHYS.validate() {
+            defmt::error!("physics model invalid: {}", e);
+            exit(false);
+        }
         let s = SS.shape();
         defmt::info!(
             "boot: network v{=u16}, {=usize} params ({=usize} B file), {=usize} -> {=usize} -> {=usize}, sample time {=f32} s",
@@ -286,6 +330,15 @@ mod image {
             models::SS_INPUT_UNITS,
             models::SS_OUTPUTS
         );
+        defmt::info!(
+            "boot: physics v{=u16}, {=usize} params ({=usize} B file), sample time {=f32} s, inputs {=[?]} in {=[?]}",
+            models::PHYS_VERSION,
+            models::PHYS_PARAMS,
+            models::PHYS_FILE_BYTES,
+            models::PHYS_SAMPLE_TIME,
+            models::PHYS_INPUTS,
+            models::PHYS_INPUT_UNITS
+        );
         for (tag, weights, inputs, outputs, states) in [
             (
                 "network",
@@ -300,6 +353,13 @@ mod image {
                 &models::SS_INPUTS[..],
                 &models::SS_OUTPUTS[..],
                 &models::SS_STATES[..],
+            ),
+            (
+                "physics",
+                WeightsRef::Physics(&PHYS),
+                &models::PHYS_INPUTS[..],
+                &models::PHYS_OUTPUTS[..],
+                &models::PHYS_STATES[..],
             ),
         ] {
             let mut ctl = Controller::<Exact>::with_kernels(

@@ -3,7 +3,7 @@
 
 use onboard::{Measured, WeightsRef};
 
-/// The generated constants: `NetParts` / `SsParts`, the models' names,
+/// The generated constants: `NetParts` / `SsParts` / `PhysParts`, the models' names,
 /// units and dimensions.
 #[allow(dead_code, missing_docs)] // the metadata an image does not print
 pub mod gen {
@@ -22,6 +22,8 @@ pub static SS: onboard::SsNet = match onboard::SsNet::from_parts(SS_PARTS) {
     Ok(m) => m,
     Err(_) => panic!("the state-space model does not fit the image's capacity"),
 };
+/// The physics model's coefficients, in flash (validated at boot).
+pub static PHYS: onboard::PhysNet = dynnet::Physics::from_parts(PHYS_PARTS);
 
 /// The models' exact-shape kernels (the dimensions from build.rs), so
 /// that the compiler unrolls their loops inside `Controller::tick`.
@@ -33,7 +35,10 @@ impl onboard::Kernels for Exact {
         match model {
             WeightsRef::Network(w) => w.is_shape(NET_I, &[NET_H, NET_O]),
             WeightsRef::StateSpace(m) => m.is_shape([SS_NX, SS_NU, SS_H, SS_H2]),
-            WeightsRef::Physics(_) => false,
+            // The physics model's step has one shape (8 states, 6
+            // degrees of freedom) for any input count: the generic
+            // kernel steps every physics model.
+            WeightsRef::Physics(_) => true,
         }
     }
     #[inline(always)]
@@ -84,5 +89,15 @@ pub fn network() -> onboard::ModelRef<'static> {
         inputs: &NET_INPUTS,
         outputs: &NET_OUTPUTS,
         states: &NET_STATES,
+    }
+}
+
+/// The physics model as the controller takes it.
+pub fn physics() -> onboard::ModelRef<'static> {
+    onboard::ModelRef {
+        weights: WeightsRef::Physics(&PHYS),
+        inputs: &PHYS_INPUTS,
+        outputs: &PHYS_OUTPUTS,
+        states: &PHYS_STATES,
     }
 }
