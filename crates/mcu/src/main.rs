@@ -155,13 +155,7 @@ mod image {
             bench_net_begin();
             let r = <Exact as onboard::Kernels>::net_step(&NET, &mut st, &x, &mut y);
             bench_net_end();
-            let _ = writeln!(
-                out,
-                "NET {:08x} {:08x} {}",
-                y[0].to_bits(),
-                y[5].to_bits(),
-                r.is_ok()
-            );
+            step_line(&mut out, "NET", y[0], y[5], r.is_ok());
             run(&mut ctl, &mut out, "T", bench_tick_begin, bench_tick_end);
         }
         let mut ctl = Controller::<Exact>::with_kernels(
@@ -188,13 +182,7 @@ mod image {
         let r =
             <Exact as onboard::Kernels>::ss_step(core::hint::black_box(&SS), &mut x, &u, &mut y);
         bench_ss_end();
-        let _ = writeln!(
-            out,
-            "SS {:08x} {:08x} {}",
-            x[0].to_bits(),
-            x[5].to_bits(),
-            r.is_ok()
-        );
+        step_line(&mut out, "SS", x[0], x[5], r.is_ok());
         run(
             &mut ctl,
             &mut out,
@@ -221,13 +209,7 @@ mod image {
         bench_phys_begin();
         let r = core::hint::black_box(&PHYS).step_state(&mut s, &u, &mut y);
         bench_phys_end();
-        let _ = writeln!(
-            out,
-            "PHYS {:08x} {:08x} {}",
-            s.x[0].to_bits(),
-            s.x[5].to_bits(),
-            r.is_ok()
-        );
+        step_line(&mut out, "PHYS", s.x[0], s.x[5], r.is_ok());
         run(
             &mut ctl,
             &mut out,
@@ -238,6 +220,16 @@ mod image {
         let _ = writeln!(out, "STACK {}", stack::used());
         let _ = writeln!(out, "DONE");
         exit(true)
+    }
+
+    /// A model step's line: `tag`, two outputs' bits, whether it stepped.
+    /// Strings go out with `write_str`, not `{}`, which links the
+    /// formatter's padding.
+    #[cfg(not(any(feature = "defmt", feature = "link")))]
+    fn step_line(out: &mut hio::HostStream, tag: &str, a: f32, b: f32, ok: bool) {
+        let _ = out.write_str(tag);
+        let _ = write!(out, " {:08x} {:08x} ", a.to_bits(), b.to_bits());
+        let _ = out.write_str(if ok { "true\n" } else { "false\n" });
     }
 
     /// The self-test sequence through `ctl`, one `tag` line per tick; tick
@@ -261,7 +253,8 @@ mod image {
                 ctl.tick(&sticks, &sensors)
             };
             let r = selftest::record(&o);
-            let _ = write!(out, "{tag} {k}");
+            let _ = out.write_str(tag);
+            let _ = write!(out, " {k}");
             for v in &r[..11] {
                 let _ = write!(out, " {v:08x}");
             }
@@ -273,7 +266,12 @@ mod image {
     #[panic_handler]
     fn panic(info: &PanicInfo) -> ! {
         if let Ok(mut out) = hio::hstdout() {
-            let _ = writeln!(out, "PANIC at {:?}", info.location().map(|l| l.line()));
+            // The line as a number, not `Option`'s `Debug` (which links
+            // the formatter's padding and escaping machinery).
+            let _ = match info.location() {
+                Some(l) => writeln!(out, "PANIC at line {}", l.line()),
+                None => writeln!(out, "PANIC"),
+            };
         }
         exit(false)
     }
