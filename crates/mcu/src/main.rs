@@ -107,18 +107,21 @@ mod image {
         let Ok(mut out) = hio::hstdout() else {
             exit(false)
         };
-        // The models are validated before they fly (the build script
-        // loaded the files; this checks the weights in flash).
-        if let Err(e) = NET.validate() {
-            let _ = writeln!(out, "MODEL INVALID: {e}");
+        // The models are validated before they fly: the build script
+        // loaded the files and failed on a bad one with its reason; this
+        // checks the weights in flash and says which model, without the
+        // reason (whose text would link the error types' `Display` and
+        // the formatter into the image), as the STM32F405 image does.
+        if NET.validate().is_err() {
+            let _ = out.write_str("MODEL INVALID\n");
             exit(false);
         }
-        if let Err(e) = SS.validate() {
-            let _ = writeln!(out, "SS MODEL INVALID: {e}");
+        if SS.validate().is_err() {
+            let _ = out.write_str("SS MODEL INVALID\n");
             exit(false);
         }
-        if let Err(e) = PHYS.validate() {
-            let _ = writeln!(out, "PHYSICS MODEL INVALID: {e}");
+        if PHYS.validate().is_err() {
+            let _ = out.write_str("PHYSICS MODEL INVALID\n");
             exit(false);
         }
         {
@@ -147,8 +150,8 @@ mod image {
             // One network step between markers, on a state of its own.
             let mut st = NET.zero_state();
             let mut y = [0.0f32; 6];
-            if let Err(e) = NET.reset_to_rest(&mut st, &[0.0; 3], &mut y) {
-                let _ = writeln!(out, "NET REST FAILED: {e}");
+            if NET.reset_to_rest(&mut st, &[0.0; 3], &mut y).is_err() {
+                let _ = out.write_str("NET REST FAILED\n");
                 exit(false);
             }
             let x = core::hint::black_box([230.0f32, -60.0, 40.0]);
