@@ -161,39 +161,44 @@ mod image {
             step_line(&mut out, "NET", y[0], y[5], r.is_ok());
             run(&mut ctl, &mut out, "T", bench_tick_begin, bench_tick_end);
         }
-        let mut ctl = Controller::<Exact>::with_kernels(
-            Config::ZAK110,
-            ModelRef {
-                weights: WeightsRef::StateSpace(&SS),
-                inputs: &models::SS_INPUTS,
-                outputs: &models::SS_OUTPUTS,
-                states: &models::SS_STATES,
-            },
-        );
-        if !ctl.has_model() {
-            let _ = writeln!(
-                out,
-                "SS MODEL INVALID for the controller (needs tau_x,tau_z,tau_n -> u,v,w,p,q,r)"
+        {
+            let mut ctl = Controller::<Exact>::with_kernels(
+                Config::ZAK110,
+                ModelRef {
+                    weights: WeightsRef::StateSpace(&SS),
+                    inputs: &models::SS_INPUTS,
+                    outputs: &models::SS_OUTPUTS,
+                    states: &models::SS_STATES,
+                },
             );
-            exit(false);
+            if !ctl.has_model() {
+                let _ = writeln!(
+                    out,
+                    "SS MODEL INVALID for the controller (needs tau_x,tau_z,tau_n -> u,v,w,p,q,r)"
+                );
+                exit(false);
+            }
+            let _ = writeln!(out, "BOOT ss model {} bytes", models::SS_FILE_BYTES);
+            let mut y = [0.0f32; 6];
+            let mut x = core::hint::black_box(models::SS_MEASURED.rest());
+            let u = core::hint::black_box([230.0f32, -60.0, 40.0]);
+            bench_ss_begin();
+            let r = <Exact as onboard::Kernels>::ss_step(
+                core::hint::black_box(&SS),
+                &mut x,
+                &u,
+                &mut y,
+            );
+            bench_ss_end();
+            step_line(&mut out, "SS", x[0], x[5], r.is_ok());
+            run(
+                &mut ctl,
+                &mut out,
+                "S",
+                bench_sstick_begin,
+                bench_sstick_end,
+            );
         }
-        let _ = writeln!(out, "BOOT ss model {} bytes", models::SS_FILE_BYTES);
-        let mut y = [0.0f32; 6];
-        let mut x = core::hint::black_box(models::SS_MEASURED.rest());
-        let u = core::hint::black_box([230.0f32, -60.0, 40.0]);
-        bench_ss_begin();
-        let r =
-            <Exact as onboard::Kernels>::ss_step(core::hint::black_box(&SS), &mut x, &u, &mut y);
-        bench_ss_end();
-        step_line(&mut out, "SS", x[0], x[5], r.is_ok());
-        run(
-            &mut ctl,
-            &mut out,
-            "S",
-            bench_sstick_begin,
-            bench_sstick_end,
-        );
-        drop(ctl);
         let mut ctl = Controller::<Exact>::with_kernels(Config::ZAK110, models::physics());
         if !ctl.has_model() {
             let _ = writeln!(
@@ -204,6 +209,7 @@ mod image {
         }
         let _ = writeln!(out, "BOOT physics model {} bytes", models::PHYS_FILE_BYTES);
         // One physics step (the input map and one state's RK4 sample).
+        let mut y = [0.0f32; 6];
         let mut s = dynnet::PhysState {
             x: [0.0f32; 8],
             prev: [0.0; 6],
