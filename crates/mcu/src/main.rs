@@ -3,11 +3,13 @@
 //! (only their filter and model states are in RAM), and then:
 //!
 //! * the self-test image (default): runs `onboard::Controller::tick()`
-//!   with each model, the paper's network and the state-space model,
-//!   over the self-test input sequence (`onboard::selftest`, with a DVL
-//!   dropout and injected bad readings), prints every tick's outputs as
-//!   exact `f32` bit patterns over semihosting (`T` lines for the network,
-//!   `S` lines for the state-space model) and the stack high-water mark,
+//!   with each model, the paper's network, the state-space model and the
+//!   physics model, over the self-test input sequence
+//!   (`onboard::selftest`, with a DVL dropout and injected bad readings),
+//!   prints every tick's outputs as exact `f32` bit patterns over
+//!   semihosting (`T` lines for the network, `S` lines for the
+//!   state-space model, `P` lines for the physics model) and the stack
+//!   high-water mark,
 //!   and exits through semihosting (status 0 on success, 1 on a model
 //!   error);
 //! * the link image (`--features link`): serves the MAVLink link on UART0
@@ -17,7 +19,8 @@
 //!   high-water mark and exits.
 //!
 //! Marker functions (`mcu::bench`) around one network step, one
-//! state-space step, one self-test tick with each, and every link tick
+//! state-space step, one physics step, one self-test tick with each, and
+//! every link tick
 //! let `crates/mcu/tools/qemu-insn/count.sh` count the instructions in
 //! between.
 //!
@@ -53,9 +56,9 @@ mod image {
 
     #[cfg(not(any(feature = "link", feature = "defmt")))]
     use mcu::bench::*;
-    #[cfg(not(feature = "link"))]
-    use mcu::models::NET;
     use mcu::models::{self, Exact, SS};
+    #[cfg(not(feature = "link"))]
+    use mcu::models::{NET, PHYS};
     use mcu::stack;
 
     fn exit(ok: bool) -> ! {
@@ -104,14 +107,21 @@ mod image {
         let Ok(mut out) = hio::hstdout() else {
             exit(false)
         };
-        // Both models are validated before they fly (the build script
-        // loaded the files; this checks the weights in flash).
-        if let Err(e) = NET.validate() {
-            let _ = writeln!(out, "MODEL INVALID: {e}");
+        // The models are validated before they fly: the build script
+        // loaded the files and failed on a bad one with its reason; this
+        // checks the weights in flash and says which model, without the
+        // reason (whose text would link the error types' `Display` and
+        // the formatter into the image), as the STM32F405 image does.
+        if NET.validate().is_err() {
+            let _ = out.write_str("MODEL INVALID\n");
             exit(false);
         }
-        if let Err(e) = SS.validate() {
-            let _ = writeln!(out, "SS MODEL INVALID: {e}");
+        if SS.validate().is_err() {
+            let _ = out.write_str("SS MODEL INVALID\n");
+            exit(false);
+        }
+        if PHYS.validate().is_err() {
+            let _ = out.write_str("PHYSICS MODEL INVALID\n");
             exit(false);
         }
         {
@@ -140,64 +150,95 @@ mod image {
             // One network step between markers, on a state of its own.
             let mut st = NET.zero_state();
             let mut y = [0.0f32; 6];
-            if let Err(e) = NET.reset_to_rest(&mut st, &[0.0; 3], &mut y) {
-                let _ = writeln!(out, "NET REST FAILED: {e}");
+            if NET.reset_to_rest(&mut st, &[0.0; 3], &mut y).is_err() {
+                let _ = out.write_str("NET REST FAILED\n");
                 exit(false);
             }
             let x = core::hint::black_box([230.0f32, -60.0, 40.0]);
             bench_net_begin();
             let r = <Exact as onboard::Kernels>::net_step(&NET, &mut st, &x, &mut y);
             bench_net_end();
-            let _ = writeln!(
-                out,
-                "NET {:08x} {:08x} {}",
-                y[0].to_bits(),
-                y[5].to_bits(),
-                r.is_ok()
-            );
+            step_line(&mut out, "NET", y[0], y[5], r.is_ok());
             run(&mut ctl, &mut out, "T", bench_tick_begin, bench_tick_end);
         }
-        let mut ctl = Controller::<Exact>::with_kernels(
-            Config::ZAK110,
-            ModelRef {
-                weights: WeightsRef::StateSpace(&SS),
-                inputs: &models::SS_INPUTS,
-                outputs: &models::SS_OUTPUTS,
-                states: &models::SS_STATES,
-            },
-        );
+        {
+            let mut ctl = Controller::<Exact>::with_kernels(
+                Config::ZAK110,
+                ModelRef {
+                    weights: WeightsRef::StateSpace(&SS),
+                    inputs: &models::SS_INPUTS,
+                    outputs: &models::SS_OUTPUTS,
+                    states: &models::SS_STATES,
+                },
+            );
+            if !ctl.has_model() {
+                let _ = writeln!(
+                    out,
+                    "SS MODEL INVALID for the controller (needs tau_x,tau_z,tau_n -> u,v,w,p,q,r)"
+                );
+                exit(false);
+            }
+            let _ = writeln!(out, "BOOT ss model {} bytes", models::SS_FILE_BYTES);
+            let mut y = [0.0f32; 6];
+            let mut x = core::hint::black_box(models::SS_MEASURED.rest());
+            let u = core::hint::black_box([230.0f32, -60.0, 40.0]);
+            bench_ss_begin();
+            let r = <Exact as onboard::Kernels>::ss_step(
+                core::hint::black_box(&SS),
+                &mut x,
+                &u,
+                &mut y,
+            );
+            bench_ss_end();
+            step_line(&mut out, "SS", x[0], x[5], r.is_ok());
+            run(
+                &mut ctl,
+                &mut out,
+                "S",
+                bench_sstick_begin,
+                bench_sstick_end,
+            );
+        }
+        let mut ctl = Controller::<Exact>::with_kernels(Config::ZAK110, models::physics());
         if !ctl.has_model() {
             let _ = writeln!(
                 out,
-                "SS MODEL INVALID for the controller (needs tau_x,tau_z,tau_n -> u,v,w,p,q,r)"
+                "PHYSICS MODEL INVALID for the controller (needs tau_x,tau_z,tau_n -> u,v,w,p,q,r)"
             );
             exit(false);
         }
-        let _ = writeln!(out, "BOOT ss model {} bytes", models::SS_FILE_BYTES);
+        let _ = writeln!(out, "BOOT physics model {} bytes", models::PHYS_FILE_BYTES);
+        // One physics step (the input map and one state's RK4 sample).
         let mut y = [0.0f32; 6];
-        let mut x = core::hint::black_box(models::SS_MEASURED.rest());
+        let mut s = dynnet::PhysState {
+            x: [0.0f32; 8],
+            prev: [0.0; 6],
+        };
         let u = core::hint::black_box([230.0f32, -60.0, 40.0]);
-        bench_ss_begin();
-        let r =
-            <Exact as onboard::Kernels>::ss_step(core::hint::black_box(&SS), &mut x, &u, &mut y);
-        bench_ss_end();
-        let _ = writeln!(
-            out,
-            "SS {:08x} {:08x} {}",
-            x[0].to_bits(),
-            x[5].to_bits(),
-            r.is_ok()
-        );
+        bench_phys_begin();
+        let r = core::hint::black_box(&PHYS).step_state(&mut s, &u, &mut y);
+        bench_phys_end();
+        step_line(&mut out, "PHYS", s.x[0], s.x[5], r.is_ok());
         run(
             &mut ctl,
             &mut out,
-            "S",
-            bench_sstick_begin,
-            bench_sstick_end,
+            "P",
+            bench_phystick_begin,
+            bench_phystick_end,
         );
         let _ = writeln!(out, "STACK {}", stack::used());
         let _ = writeln!(out, "DONE");
         exit(true)
+    }
+
+    /// A model step's line: `tag`, two outputs' bits, whether it stepped.
+    /// Strings go out with `write_str`, not `{}`, which links the
+    /// formatter's padding.
+    #[cfg(not(any(feature = "defmt", feature = "link")))]
+    fn step_line(out: &mut hio::HostStream, tag: &str, a: f32, b: f32, ok: bool) {
+        let _ = out.write_str(tag);
+        let _ = write!(out, " {:08x} {:08x} ", a.to_bits(), b.to_bits());
+        let _ = out.write_str(if ok { "true\n" } else { "false\n" });
     }
 
     /// The self-test sequence through `ctl`, one `tag` line per tick; tick
@@ -221,7 +262,8 @@ mod image {
                 ctl.tick(&sticks, &sensors)
             };
             let r = selftest::record(&o);
-            let _ = write!(out, "{tag} {k}");
+            let _ = out.write_str(tag);
+            let _ = write!(out, " {k}");
             for v in &r[..11] {
                 let _ = write!(out, " {v:08x}");
             }
@@ -233,7 +275,12 @@ mod image {
     #[panic_handler]
     fn panic(info: &PanicInfo) -> ! {
         if let Ok(mut out) = hio::hstdout() {
-            let _ = writeln!(out, "PANIC at {:?}", info.location().map(|l| l.line()));
+            // The line as a number, not `Option`'s `Debug` (which links
+            // the formatter's padding and escaping machinery).
+            let _ = match info.location() {
+                Some(l) => writeln!(out, "PANIC at line {}", l.line()),
+                None => writeln!(out, "PANIC"),
+            };
         }
         exit(false)
     }
@@ -253,6 +300,10 @@ mod image {
         }
         if let Err(e) = SS.validate() {
             defmt::error!("state-space model invalid: {}", e);
+            exit(false);
+        }
+        if let Err(e) = PHYS.validate() {
+            defmt::error!("physics model invalid: {}", e);
             exit(false);
         }
         let s = SS.shape();
@@ -286,6 +337,15 @@ mod image {
             models::SS_INPUT_UNITS,
             models::SS_OUTPUTS
         );
+        defmt::info!(
+            "boot: physics v{=u16}, {=usize} params ({=usize} B file), sample time {=f32} s, inputs {=[?]} in {=[?]}",
+            models::PHYS_VERSION,
+            models::PHYS_PARAMS,
+            models::PHYS_FILE_BYTES,
+            models::PHYS_SAMPLE_TIME,
+            models::PHYS_INPUTS,
+            models::PHYS_INPUT_UNITS
+        );
         for (tag, weights, inputs, outputs, states) in [
             (
                 "network",
@@ -300,6 +360,13 @@ mod image {
                 &models::SS_INPUTS[..],
                 &models::SS_OUTPUTS[..],
                 &models::SS_STATES[..],
+            ),
+            (
+                "physics",
+                WeightsRef::Physics(&PHYS),
+                &models::PHYS_INPUTS[..],
+                &models::PHYS_OUTPUTS[..],
+                &models::PHYS_STATES[..],
             ),
         ] {
             let mut ctl = Controller::<Exact>::with_kernels(
