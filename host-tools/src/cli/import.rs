@@ -22,7 +22,7 @@ use std::path::PathBuf;
 /// the depth sensor. It prints what the log holds (duration, armed time,
 /// channels and rates, gaps, corrupt frames) and what it lacks for
 /// identification. Corrupt frames are counted and skipped; an error writes
-/// nothing.
+/// nothing. A log may be up to 4 GiB (it is held in memory whole).
 ///
 /// Examples:
 ///
@@ -37,8 +37,9 @@ pub struct ImportArgs {
     /// The logs (.BIN, .tlog, .mcap, .db3 or a ROS 2 bag directory).
     #[arg(required = true)]
     pub logs: Vec<PathBuf>,
-    /// Output CSV (written atomically); with several logs, a directory
-    /// that gets one LOG_NAME.csv per log.
+    /// Output CSV (`-`: standard output); with several logs, a directory
+    /// that gets one LOG_NAME.csv per log. Written with --dump once every
+    /// log is imported: an error leaves the earlier files as they were.
     #[arg(long, short)]
     pub out: PathBuf,
     /// Sample time of the rows, s: inputs are held from their last sample,

@@ -2,11 +2,13 @@
 //! CSVs, with a summary of what each log holds and lacks.
 
 use crate::error::{bail, err, Result};
+use crate::import::open;
 use crate::import::rows::{rows, Inputs, RowOptions, Rows, Span};
 use crate::import::{
-    ardupilot, bag, dataflash, sniff, summary, tlog, LogFormat, Messages, Recording, SourceKind,
+    ardupilot, bag, dataflash, summary, tlog, LogFormat, Messages, Recording, SourceKind,
 };
 use dynamics::thrusters::{Frame, ThrusterLayout};
+use rovnet_io::outputs::Outputs;
 use std::path::{Path, PathBuf};
 
 /// An import's settings.
@@ -68,45 +70,10 @@ pub struct Imported {
     pub notes: Vec<String>,
 }
 
-/// The bag file of a ROS 2 bag directory (its first `.mcap` or `.db3`).
-fn bag_file(dir: &Path) -> Result<PathBuf> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(|e| err!("{}: {e}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "mcap" || x == "db3"))
-        .collect();
-    files.sort();
-    files.into_iter().next().ok_or_else(|| {
-        err!(
-            "{}: a directory without a .mcap or .db3 bag file",
-            dir.display()
-        )
-    })
-}
-
-/// Reads one log whole.
+/// Reads one log whole (at most [`open::MAX_LOG_BYTES`]).
 pub fn read_log(path: &Path) -> Result<(Recording, Messages)> {
-    let file;
-    let path = if path.is_dir() {
-        file = bag_file(path)?;
-        file.as_path()
-    } else {
-        path
-    };
-    let bytes = std::fs::read(path).map_err(|e| err!("{}: {e}", path.display()))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_default();
-    let Some(format) = sniff(&bytes[..bytes.len().min(64)], &name) else {
-        bail!(
-            "{}: not a DataFlash .BIN, MAVLink .tlog or ROS 2 bag (MCAP, sqlite3)",
-            path.display()
-        );
-    };
-    let (rec, messages) =
-        from_bytes(&bytes, format, path).map_err(|e| err!("{}: {e}", path.display()))?;
-    Ok((rec, messages))
+    let (file, format, bytes) = open::read(path).map_err(|e| err!("{e}"))?;
+    from_bytes(&bytes, format, &file).map_err(|e| err!("{}: {e}", file.display()))
 }
 
 /// A log in memory as a recording (`path` names an sqlite3 bag, which is
@@ -256,7 +223,7 @@ fn provenance(path: &Path, imp: &Imported) -> String {
     )
 }
 
-/// Writes the rows as a data CSV, atomically.
+/// Writes the rows as a data CSV at `out` (a staged output).
 pub fn write_rows(out: &Path, path: &Path, imp: &Imported) -> Result<()> {
     let head = provenance(path, imp);
     crate::atomic::write_with(out, |w| {
@@ -280,6 +247,7 @@ pub fn write_rows(out: &Path, path: &Path, imp: &Imported) -> Result<()> {
     Ok(())
 }
 
+/// Writes each message table as `dir/NAME.csv` (`dir`: staged).
 fn dump(dir: &Path, m: &Messages) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| err!("--dump {}: {e}", dir.display()))?;
     for name in &m.order {
@@ -309,40 +277,55 @@ fn dump(dir: &Path, m: &Messages) -> Result<()> {
     Ok(())
 }
 
-/// Runs an import: each log read, its rows written, its summary printed.
+/// The CSV name of `log` in a directory of several logs' CSVs.
+fn stem(log: &Path) -> String {
+    log.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// Runs an import: the logs and bag files declared as inputs and `--out`
+/// and `--dump` as outputs before any work, each log read, its rows
+/// written (staged), its summary printed; everything committed together
+/// once every log is imported, so a failure or a stop leaves the user's
+/// earlier files as they were.
 pub fn import(c: &ImportConfig) -> Result<()> {
     if !(c.dt > 0.0) || !c.dt.is_finite() {
         bail!("--dt must be > 0 s (got {})", c.dt);
     }
+    let mut outs = Outputs::new();
+    for l in &c.logs {
+        outs.inputs("LOG", [l]);
+        if let Ok(f) = open::log_file(l) {
+            outs.inputs("LOG", [f]);
+        }
+    }
     let many = c.logs.len() > 1;
     if many {
-        std::fs::create_dir_all(&c.out).map_err(|e| {
-            err!(
-                "--out {}: {e} (with several logs --out is a directory)",
-                c.out.display()
-            )
-        })?;
-    }
-    let outs: Vec<PathBuf> = c
-        .logs
-        .iter()
-        .map(|l| {
-            if many {
-                c.out.join(format!(
-                    "{}.csv",
-                    l.file_stem()
-                        .map(|s| s.to_string_lossy())
-                        .unwrap_or_default()
-                ))
-            } else {
-                c.out.clone()
+        if c.out == Path::new("-") {
+            bail!("--out -: with several logs --out is a directory (one LOG_NAME.csv per log), not standard output");
+        }
+        let mut seen = std::collections::BTreeMap::new();
+        for l in &c.logs {
+            if let Some(other) = seen.insert(stem(l), l) {
+                bail!(
+                    "{} and {} would both be {}.csv in --out {}: import them apart",
+                    other.display(),
+                    l.display(),
+                    stem(l),
+                    c.out.display()
+                );
             }
-        })
-        .collect();
-    for o in &outs {
-        crate::atomic::check_writable(o)?;
+        }
     }
-    for (log, out) in c.logs.iter().zip(&outs) {
+    let out = if many {
+        outs.dir("--out", &c.out)?
+    } else {
+        outs.csv("--out", &c.out)?
+    };
+    let dump_dir = c.dump.as_ref().map(|d| outs.dir("--dump", d)).transpose()?;
+    let mut wrote = vec![];
+    for log in &c.logs {
         let imp = import_one(log, c)?;
         let name = log.display().to_string();
         for line in summary::summary(&name, &imp.recording, Some(&imp.rows), c.dt) {
@@ -351,16 +334,30 @@ pub fn import(c: &ImportConfig) -> Result<()> {
         for n in &imp.notes {
             eprintln!("  note: {n}");
         }
-        write_rows(out, log, &imp)?;
-        if let Some(d) = &c.dump {
+        let csv = if many {
+            outs.path(out).join(format!("{}.csv", stem(log)))
+        } else {
+            outs.path(out).to_path_buf()
+        };
+        write_rows(&csv, log, &imp)?;
+        if let Some(d) = dump_dir {
             let d = if many {
-                d.join(log.file_stem().unwrap_or_default())
+                outs.path(d).join(stem(log))
             } else {
-                d.clone()
+                outs.path(d).to_path_buf()
             };
             dump(&d, &imp.messages)?;
         }
-        eprintln!("  wrote {} rows to {}", imp.rows.rows.len(), out.display());
+        let shown = if c.out == Path::new("-") {
+            PathBuf::from("standard output")
+        } else {
+            outs.shown(&csv)
+        };
+        wrote.push((imp.rows.rows.len(), shown));
+    }
+    outs.commit()?;
+    for (n, p) in wrote {
+        eprintln!("wrote {n} rows to {}", p.display());
     }
     Ok(())
 }

@@ -25,6 +25,7 @@ pub mod bag;
 pub mod cdr;
 pub mod dataflash;
 pub mod export;
+pub mod open;
 pub mod rows;
 pub mod summary;
 pub mod tlog;
