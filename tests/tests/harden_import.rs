@@ -197,7 +197,7 @@ fn out_dash_is_standard_output() {
     let x = tlog(t.path(), "x.tlog");
     let o = import(&[&x, Path::new("--out"), Path::new("-")]);
     assert!(o.status.success(), "{}", err(&o));
-    let text = String::from_utf8(o.stdout).unwrap();
+    let text = String::from_utf8(o.stdout.clone()).unwrap();
     let mut lines = text.lines();
     assert!(lines
         .next()
