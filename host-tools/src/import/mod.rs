@@ -18,7 +18,8 @@
 //! best source, p q r from the gyro, φ θ ψ from the attitude; [`summary`]
 //! says what the log holds and what is missing. [`export`] writes the
 //! synthetic `.tlog` and `.BIN` of a simulated run (the round trip's other
-//! half). `docs/import.md` documents every message and field used.
+//! half). [`open`] finds a log's file and reads it with a size limit.
+//! `docs/import.md` documents every message and field used.
 
 pub mod ardupilot;
 pub mod bag;
