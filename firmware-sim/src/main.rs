@@ -126,11 +126,7 @@ fn link_(cli: &Cli) -> Result<()> {
         let mut outs = Outputs::new();
         outs.inputs("--replay", [path]);
         outs.inputs("--model", &cli.model);
-        let written = cli
-            .out
-            .as_ref()
-            .map(|p| outs.file("--out", p))
-            .transpose()?;
+        let written = cli.out.as_ref().map(|p| outs.file("--out", p)).transpose()?;
         let r = mavlink::replay(&mavlink::read_tlog(path)?, &o)
             .with_context(|| format!("{}", path.display()))?;
         if let Some(w) = written {

@@ -111,11 +111,7 @@ pub fn simulate(a: &SimulateConfig) -> Result<()> {
     }
     outs.inputs("--vehicle", [&a.vehicle]);
     let log = outs.csv("--out", &a.out)?;
-    let tlog = a
-        .tlog
-        .as_ref()
-        .map(|p| outs.file("--tlog", p))
-        .transpose()?;
+    let tlog = a.tlog.as_ref().map(|p| outs.file("--tlog", p)).transpose()?;
     let bin = a.bin.as_ref().map(|p| outs.file("--bin", p)).transpose()?;
     let shown = outs.given(log).to_path_buf();
     let vehicle = crate::simulate::vehicle::load(&a.vehicle)?;

@@ -477,10 +477,7 @@ fn train_physics(
             m.file = Some(c.out.clone());
         }
         json["validation"] = serde_json::to_value(&ev)?;
-        text.push_str(&format!(
-            "\nvalidation data:\n{}",
-            crate::report::table(&ev)
-        ));
+        text.push_str(&format!("\nvalidation data:\n{}", crate::report::table(&ev)));
     }
     if let Some(v) = &shown {
         text.push_str(&format!("\nthe identified vehicle: {}", v.display()));

@@ -314,9 +314,7 @@ impl Run<'_> {
                     )?,
                     ModelFamily::Physics => {
                         let Some(p) = self.physics else {
-                            crate::error::bail!(
-                                "the physics model's data sufficiency needs its options"
-                            );
+                            crate::error::bail!("the physics model's data sufficiency needs its options");
                         };
                         let o = crate::identify::physics::fit::PhysicsOptions {
                             vehicle_out: scratch.with_extension("toml"),

@@ -179,11 +179,7 @@ fn without_input_the_energy_only_falls_and_extreme_input_stays_bounded() {
         // The terminal speeds of 10⁴ N and N·m against the quadratic
         // damping (yaw: √(10⁴/63.5) = 12.5 rad/s), and the roll wrapped.
         assert!(s.x[..6].iter().all(|v| v.abs() < 20.0), "{:?}", s.x);
-        assert!(
-            s.x[6].abs() <= core::f32::consts::PI && s.x[7].is_finite(),
-            "{:?}",
-            s.x
-        );
+        assert!(s.x[6].abs() <= core::f32::consts::PI && s.x[7].is_finite(), "{:?}", s.x);
     }
 }
 
