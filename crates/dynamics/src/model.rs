@@ -28,7 +28,7 @@ pub struct CurrentInBody {
     pub v_b_dot: V3,
 }
 
-/// Coriolis–centripetal matrix of any symmetric 6×6 mass matrix (SPEC §3):
+/// Coriolis–centripetal matrix of any symmetric 6×6 mass matrix (`docs/model.md` §3):
 /// `C(ν) = [[0, −S(p1)], [−S(p1), −S(p2)]]` with `p = M ν`.
 pub fn coriolis_matrix(m: &M6, nu: &V6) -> M6 {
     let p = mat6_vec(m, nu);
@@ -173,7 +173,7 @@ impl Vehicle {
         out
     }
 
-    /// Restoring forces `g(η)` (SPEC §3), depending only on roll and pitch.
+    /// Restoring forces `g(η)` (`docs/model.md` §3), depending only on roll and pitch.
     #[inline(always)]
     pub fn restoring(&self, phi: f64, theta: f64) -> V6 {
         let (sf, cf) = libm::sincos(phi);
@@ -235,7 +235,7 @@ impl Vehicle {
         }
     }
 
-    /// `ν̇` from the full equation (SPEC §3): rigid-body terms in ν, added
+    /// `ν̇` from the full equation (`docs/model.md` §3): rigid-body terms in ν, added
     /// mass and damping in ν_r, and `M_A ν̇_c` moved to the right-hand side:
     ///
     /// `(M_RB + M_A) ν̇ = τ − C_RB(ν)ν − C_A(ν_r)ν_r − D(ν_r)ν_r − g(η) + M_A ν̇_c`.

@@ -1,5 +1,5 @@
 //! Vehicle parameters: the serde struct behind the vehicle TOML file
-//! (`SPEC.md` §3.1), its validation, and the two presets.
+//! (`docs/formats.md` §2), its validation, and the two presets.
 //!
 //! All hydrodynamic quantities are stored as **magnitudes ≥ 0**; the SNAME
 //! derivatives (X_u, X_u|u|, X_u̇, …) are their negatives.
@@ -336,7 +336,7 @@ const fn name(s: &str) -> Name {
     }
 }
 
-/// The paper's vehicle (`SPEC.md` §3.1): m = 110 kg, 1.5 × 0.75 × 0.75 m,
+/// The paper's vehicle (`docs/model.md` §3.1): m = 110 kg, 1.5 × 0.75 × 0.75 m,
 /// actuated in surge, heave and yaw.
 pub const ZAK110: VehicleParams = VehicleParams {
     name: name("zak110"),

@@ -5,7 +5,7 @@
 //!
 //! # Layers of the design
 //!
-//! * **Neuron** (`SPEC.md` §5): `φ = Σ wᵢxᵢ + c` (eq. 7) → IIR filter of
+//! * **Neuron** (`docs/model.md` §5): `φ = Σ wᵢxᵢ + c` (eq. 7) → IIR filter of
 //!   order n, `γ(k) = −Σ a_m γ(k−m) + Σ b_m φ(k−m)` (eq. 8) →
 //!   `y = F(g_s·γ)` (eq. 9).
 //! * **Filter** ([`filter`]): order n as cascaded second-order sections in

@@ -1,4 +1,4 @@
-//! The data CSV format (`SPEC.md` §8): one row per sample, a header of
+//! The data CSV format (`docs/formats.md` §1): one row per sample, a header of
 //! fixed names, SI units, angles in rad.
 //!
 //! Readers accept any subset of the columns and report bad input with the

@@ -1,4 +1,4 @@
-//! Input generators (`SPEC.md` §4): how an operator, or an identification
+//! Input generators (`docs/model.md` §4): how an operator, or an identification
 //! experiment, drives the vehicle. Each produces stick deflections
 //! d ∈ [−1, 1] per actuated DOF at the control rate; τ = d·τ_max.
 //! All are seeded ([`rand_chacha::ChaCha8Rng`]) and reproducible.

@@ -1,5 +1,5 @@
 //! Loading a vehicle: a preset name or a TOML file in the schema of
-//! `SPEC.md` §3.1. Errors are one line that names the file, the line and
+//! `docs/formats.md` §2. Errors are one line that names the file, the line and
 //! column, and the field.
 
 use crate::error::{err, Result};

@@ -33,7 +33,9 @@
 //! value in the training data.
 //!
 //! Version 2 is version 3 without the state-space model's linear part
-//! (a 7-byte `layers`); version 2 files load unchanged.
+//! (a state-space model's `layers` has at most 6 bytes); version 2 files
+//! load unchanged, with the linear part zero. `docs/formats.md` §3 restates
+//! this format.
 //!
 //! Version 1 files (the same fields up to `n_inputs`, then comma-separated
 //! `input_names` and `output_names` strings, `params`, and a free-text
@@ -142,7 +144,7 @@ impl CurrentUse {
     }
 }
 
-/// Version 2 on the wire (borrowing from the file bytes).
+/// Versions 2 and 3 on the wire (borrowing from the file bytes).
 #[derive(Debug, Serialize, Deserialize)]
 struct Wire<'a> {
     magic: [u8; 4],

@@ -8,7 +8,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
     NetWeights<T, L, N, W, S>
 {
     /// Puts every filter at the steady state that the constant input `x0`
-    /// (physical units) would hold — "from rest" in `SPEC.md` §5 — and
+    /// (physical units) would hold — "from rest" in `docs/model.md` §5 — and
     /// writes the corresponding steady output to `y`.
     pub fn reset_to_rest(
         &self,

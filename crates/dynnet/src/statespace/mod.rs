@@ -15,7 +15,7 @@
 //! normalised step is `x̂⁺ = A·x̂ + B·û + B_z·z + b` with
 //! `A = I + diag(Δt·S/σ_x)·L_x`: the form in which the trainer keeps the
 //! model contracting for every parameter value (host-tools'
-//! `identify::state_space::contracting`). Without it (older files), `A = I`
+//! `identify::state_space::stable`, `docs/model.md` §9). Without it (older files), `A = I`
 //! and the network alone gives the increment.
 //!
 //! `F` is `tanh` (libm) or the fast rational tanh

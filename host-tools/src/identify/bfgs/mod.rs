@@ -1,4 +1,4 @@
-//! BFGS as in `SPEC.md` §6: the inverse-Hessian update
+//! BFGS as in `docs/model.md` §6: the inverse-Hessian update
 //! `V ← V + (1 + rᵀVr/sᵀr)·ssᵀ/sᵀr − (s rᵀV + V r sᵀ)/sᵀr`, O(P²) per
 //! iteration, `V(0) = I` (the paper) or scaled by `sᵀr/rᵀr` after the first
 //! step, with a line search satisfying the strong Wolfe conditions

@@ -1,4 +1,4 @@
-//! Identification of the dynamic network (`SPEC.md` §6): the cost of a free
+//! Identification of the dynamic network (`docs/model.md` §6): the cost of a free
 //! run from rest, its exact gradient by back-propagation through time
 //! through the filters, the rest initialisation and the stable
 //! parametrisation, and the mapping between trainable and runtime
