@@ -68,7 +68,10 @@ fn messages_say_what_is_wrong_in_the_users_terms() {
         err.contains("--order/--output-order") && err.contains("ignored"),
         "{err}"
     );
-    assert!(err.contains("parameters (") && err.contains(" in the model file)"), "{err}");
+    assert!(
+        err.contains("parameters (") && err.contains(" in the model file)"),
+        "{err}"
+    );
     // Without --val the last 20 % of each file validates, and says so.
     assert!(
         err.contains("no --val: the last 20 % of each training file validates"),
