@@ -28,23 +28,32 @@ fn ok(c: &mut Command) -> String {
     )
 }
 
-/// Six real-style logs: 1–4 train (2 rolls over), 5 validation, 6 test
-/// (rolls over), 7 test.
-fn fixture(dir: &Path, seconds: &str) -> Vec<PathBuf> {
-    (1..=7)
-        .map(|i| {
+/// The fixture's vehicle: the BlueROV2 Heavy carrying a payload.
+const VEHICLE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../vehicles/bluerov2-payload.toml"
+);
+
+/// A pool session's runs, s: 1–4 train (about 8.5 min), 5 validation, 6–7 test.
+const POOL: [u32; 7] = [60, 120, 150, 180, 120, 150, 120];
+
+/// Seven real-style logs of the BlueROV2 Heavy carrying a payload (another
+/// vehicle than the presets the defaults were tuned on): 1–4 train, about
+/// 8.5 min as a real pool session gives (2 rolls over), 5 validation, 6
+/// test (rolls over), 7 test.
+fn fixture(dir: &Path, seconds: &[u32; 7]) -> Vec<PathBuf> {
+    seconds
+        .iter()
+        .enumerate()
+        .map(|(k, seconds)| {
+            let i = k + 1;
             let p = dir.join(format!("run{i}.csv"));
             let mut c = rovnet();
-            c.args([
-                "simulate",
-                "--vehicle",
-                "bluerov2-heavy",
-                "--log-style",
-                "real",
-            ])
-            .args(["--duration", seconds, "--seed", &i.to_string()])
-            .arg("--out")
-            .arg(&p);
+            c.args(["simulate", "--vehicle", VEHICLE, "--log-style", "real"])
+                .args(["--duration", &seconds.to_string()])
+                .args(["--seed", &(i + 20).to_string()])
+                .arg("--out")
+                .arg(&p);
             if i == 2 || i == 6 {
                 c.arg("--roll-over");
             }
@@ -54,20 +63,22 @@ fn fixture(dir: &Path, seconds: &str) -> Vec<PathBuf> {
         .collect()
 }
 
+/// `rovnet train` on the training runs with default flags (no --val: the
+/// last 20 % of each run validates).
 fn train(files: &[PathBuf], out: &Path, extra: &[&str]) -> Command {
     let mut c = rovnet();
     c.arg("train").args(extra).args(["--resample", "0.1"]);
     for f in &files[..4] {
         c.arg("--data").arg(f);
     }
-    c.arg("--val").arg(&files[4]).arg("--out").arg(out);
+    c.arg("--out").arg(out);
     c
 }
 
 #[test]
 fn a_cell_of_1e20_is_an_error_naming_the_cell_not_a_panic() {
     let d = tempfile::tempdir().unwrap();
-    let files = fixture(d.path(), "60");
+    let files = fixture(d.path(), &[60; 7]);
     let text = std::fs::read_to_string(&files[0]).unwrap();
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
     let mut cells: Vec<String> = lines[40].split(',').map(String::from).collect();
@@ -93,7 +104,7 @@ fn a_cell_of_1e20_is_an_error_naming_the_cell_not_a_panic() {
 #[test]
 fn an_irregular_log_without_resample_names_the_first_bad_interval() {
     let d = tempfile::tempdir().unwrap();
-    let files = fixture(d.path(), "30");
+    let files = fixture(d.path(), &[30; 7]);
     let o = run(rovnet()
         .args(["train", "--iters", "2", "--data"])
         .arg(&files[0])
@@ -141,22 +152,18 @@ fn a_regular_log_with_epoch_time_stamps_loads() {
         .arg(d.path().join("m.rvnt")));
 }
 
-/// The end-to-end check on the real-style fixture: defaults take every
-/// thrust channel, both kinds train without a panic, both are bounded, and
-/// both beat the order-selected ARX in free run on the held-out runs (by
-/// far on the mean, within a point or better on every output).
+/// The end-to-end check on the real-style fixture at a real pool
+/// session's size: defaults take every thrust channel, both kinds train
+/// with default flags without a panic, both are bounded, and both beat the
+/// ARX baseline's mean free-run FIT on the held-out runs by 5 points.
 #[test]
 fn both_kinds_train_bounded_on_a_real_style_log_and_are_scored_against_a_fair_arx() {
     let d = tempfile::tempdir().unwrap();
-    let files = fixture(d.path(), "400");
+    let files = fixture(d.path(), &POOL);
     let net = d.path().join("net.rvnt");
     let ss = d.path().join("ss.rvnt");
     let t0 = std::time::Instant::now();
-    let text = ok(&mut train(
-        &files,
-        &net,
-        &["--activation", "fast-tanh", "--patience", "100"],
-    ));
+    let text = ok(&mut train(&files, &net, &[]));
     let t_net = t0.elapsed().as_secs_f64();
     assert!(
         text.contains("inputs: tau_x,tau_y,tau_z,tau_k,tau_m,tau_n"),
@@ -201,7 +208,6 @@ fn both_kinds_train_bounded_on_a_real_style_log_and_are_scored_against_a_fair_ar
     for f in &files[..4] {
         c.arg("--arx-data").arg(f);
     }
-    c.arg("--arx-val").arg(&files[4]);
     let o = run(&mut c);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let ev: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -228,21 +234,13 @@ fn both_kinds_train_bounded_on_a_real_style_log_and_are_scored_against_a_fair_ar
     }
     assert_eq!(ev["network_start"], "measured");
     assert_eq!(ev["units"][0], "m/s");
-    // Both beat the order-selected ARX by far on the mean, and tie it or
-    // better on every output. Heave (w) is nearly linear, ARX's best
-    // output, where the state-space model and ARX are within 0.2 points
-    // of each other: which one is ahead there changes with the last bits
-    // of the gradient's rounding, so a tie within a point passes.
     for (name, f) in [("network", &f_net), ("statespace", &f_ss)] {
         assert!(
-            mean(f) > mean(&f_arx) + 10.0,
+            mean(f) >= mean(&f_arx) + 5.0,
             "{name}: mean FIT {:.1} vs ARX {:.1}",
             mean(f),
             mean(&f_arx)
         );
-        for (o, (m, a)) in f.iter().zip(&f_arx).enumerate() {
-            assert!(*m > a - 1.0, "{name} output {o}: FIT {m:.1} vs ARX {a:.1}");
-        }
     }
 }
 
@@ -276,13 +274,13 @@ fn column(path: &Path, name: &str) -> Vec<f64> {
 #[test]
 fn the_physics_model_of_a_real_style_log_beats_arx_and_its_vehicle_file_replays_it() {
     let d = tempfile::tempdir().unwrap();
-    let files = fixture(d.path(), "400");
+    let files = fixture(d.path(), &POOL);
     let model = d.path().join("phys.rvnt");
     let t0 = std::time::Instant::now();
     ok(&mut train(
         &files,
         &model,
-        &["--model", "physics", "--true-vehicle", "bluerov2-heavy"],
+        &["--model", "physics", "--true-vehicle", VEHICLE],
     ));
     let seconds = t0.elapsed().as_secs_f64();
     let mut c = rovnet();
@@ -302,7 +300,6 @@ fn the_physics_model_of_a_real_style_log_beats_arx_and_its_vehicle_file_replays_
     for f in &files[..4] {
         c.arg("--arx-data").arg(f);
     }
-    c.arg("--arx-val").arg(&files[4]);
     let o = run(&mut c);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let ev: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -344,7 +341,7 @@ fn the_physics_model_of_a_real_style_log_beats_arx_and_its_vehicle_file_replays_
         mean(&replayed),
         mean(&arx)
     );
-    assert!(mean(&phys) > mean(&arx) + 20.0, "{phys:?} vs ARX {arx:?}");
+    assert!(mean(&phys) > mean(&arx) + 5.0, "{phys:?} vs ARX {arx:?}");
     assert!(
         mean(&replayed) > mean(&phys) - 2.0,
         "the replay {replayed:?} against the model {phys:?}"

@@ -179,15 +179,21 @@ mod image {
                 exit(false);
             }
             let _ = writeln!(out, "BOOT ss model {} bytes", models::SS_FILE_BYTES);
-            let mut y = [0.0f32; 6];
+            // One step of the pair kernel the tick uses (the corrected and
+            // the open-loop state through one pass over the weights); the
+            // image carries no single-state kernel the tick never calls.
+            let (mut y, mut yb) = ([0.0f32; 6], [0.0f32; 6]);
             let mut x = core::hint::black_box(models::SS_MEASURED.rest());
+            let mut xb = core::hint::black_box(models::SS_MEASURED.rest());
             let u = core::hint::black_box([230.0f32, -60.0, 40.0]);
             bench_ss_begin();
-            let r = <Exact as onboard::Kernels>::ss_step(
+            let r = <Exact as onboard::Kernels>::ss_step_pair(
                 core::hint::black_box(&SS),
                 &mut x,
+                &mut xb,
                 &u,
                 &mut y,
+                &mut yb,
             );
             bench_ss_end();
             step_line(&mut out, "SS", x[0], x[5], r.is_ok());

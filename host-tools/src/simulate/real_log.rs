@@ -146,7 +146,7 @@ pub fn generate(vehicle: &Vehicle, spec: &RealLogSpec) -> Result<Vec<Vec<f64>>> 
         None => None,
         Some(dt) => {
             let k = (dt / CONTROL_DT).round();
-            if !(k >= 1.0 && k <= 1e4 && (k * CONTROL_DT - dt).abs() < 1e-9 * dt.max(1.0)) {
+            if !((1.0..=1e4).contains(&k) && (k * CONTROL_DT - dt).abs() < 1e-9 * dt.max(1.0)) {
                 crate::error::bail!(
                     "--real-dt {dt}: a real-style log is sampled every multiple of the control step {CONTROL_DT} s, up to 1000 s"
                 );
