@@ -277,7 +277,7 @@ fn defmt_image_logs_the_models_and_health_lines_the_host_computes() {
     use std::io::Write as _;
     dec.stdin.take().unwrap().write_all(&out.stdout).unwrap();
     let text = String::from_utf8(dec.wait_with_output().unwrap().stdout).unwrap();
-    assert!(text.contains("boot: network v2, 316 params"), "{text}");
+    assert!(text.contains("boot: network v3, 316 params"), "{text}");
     assert!(
         text.contains("inputs [tau_x, tau_z, tau_n] in [N, N, N·m]"),
         "{text}"
