@@ -347,9 +347,11 @@ fn trained_f64(m: &StateSpace<f32, 9, 4, 32, 32>) -> StateSpace<f64, 9, 4, 32, 3
 fn trained_model_f32_agrees_with_f64_over_10000_steps() {
     let mut a = load_state_space::<9, 4, 32, 32>(TRAINED).unwrap().model;
     let mut b = trained_f64(&a);
-    // The demo trains it with the fast rational tanh (what the MCU flies).
+    // The demo trains it with the fast rational tanh (what the MCU flies)
+    // and the linear part of the class that is stable by construction.
     let shape = StateSpaceShape {
         activation: dynnet::Activation::FastTanh,
+        linear: true,
         ..sh(8, 3, 32, 0, 6)
     };
     assert_eq!(a.shape(), shape);

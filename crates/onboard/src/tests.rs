@@ -455,6 +455,22 @@ fn with_latent(latent: usize, feed_back: bool, last_name: &str) -> std::vec::Vec
     k += nx * h;
     q.extend(&p[k..k + nx]);
     q.extend(std::iter::repeat_n(0.0, latent));
+    k += nx;
+    // The linear part, row by row (`L_x` then `L_u`): the latent states
+    // neither act through it nor are acted on.
+    if sh.linear {
+        for i in 0..n {
+            if i < nx {
+                q.extend(&p[k..k + nx]);
+                q.extend(std::iter::repeat_n(0.0, latent));
+                q.extend(&p[k + nx..k + nx + nu]);
+                k += nx + nu;
+            } else {
+                q.extend(std::iter::repeat_n(0.0, n + nu));
+            }
+        }
+    }
+    assert_eq!(k, p.len());
     let shape = dynnet::StateSpaceShape { nx: n, ..sh };
     assert_eq!(q.len(), shape.param_count());
     let mut states: Vec<std::string::String> = ["u", "v", "w", "p", "q", "r", "phi", "theta"]
