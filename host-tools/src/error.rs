@@ -4,6 +4,7 @@
 //! `main` turns them into a message and an exit code.
 
 use std::fmt::Display;
+use std::path::PathBuf;
 
 /// What went wrong.
 #[derive(Debug, thiserror::Error)]
@@ -14,7 +15,7 @@ pub enum Error {
     Input(String),
     /// A data file could not be read (file, line, column).
     #[error(transparent)]
-    Data(#[from] crate::data::DataError),
+    Data(#[from] DataError),
     /// An output could not be written (nothing half-written is left).
     #[error(transparent)]
     Write(#[from] rovnet_io::atomic::WriteError),
@@ -186,4 +187,48 @@ mod tests {
             "writing the model: cannot write /x/y/m.rvnt: cannot create a file in /x/y: No such file or directory"
         );
     }
+}
+
+/// A bad data file, with where.
+#[derive(Debug, thiserror::Error)]
+pub enum DataError {
+    /// The file could not be opened or read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The data file.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// A problem at a line (and maybe a column).
+    #[error("{path}:{line}:{}{msg}", column.as_ref().map(|c| format!(" column `{c}`:")).unwrap_or_default())]
+    At {
+        /// The data file.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// Column name, when one is to blame.
+        column: Option<String>,
+        /// What is wrong.
+        msg: String,
+    },
+    /// A vehicle log given as data that `rovnet import`'s defaults cannot
+    /// read.
+    #[error("{path}: read as a vehicle log with rovnet import's defaults: {msg} (run rovnet import with the options it needs)")]
+    Log {
+        /// The log.
+        path: PathBuf,
+        /// Why.
+        msg: String,
+    },
+    /// Columns a command needs are absent.
+    #[error("{path}: missing column(s) {missing} (the file has: {have})")]
+    MissingColumns {
+        /// The data file.
+        path: PathBuf,
+        /// Comma-separated names.
+        missing: String,
+        /// Comma-separated names present.
+        have: String,
+    },
 }

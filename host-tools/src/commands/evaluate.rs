@@ -2,10 +2,19 @@
 //! together, its result printed.
 
 use crate::error::Result;
-use crate::evaluate::{evaluate as run, EvalConfig};
+use crate::evaluate::{EvalConfig, Evaluation};
 use crate::report::table;
 use rovnet_io::outln;
 use rovnet_io::outputs::Outputs;
+
+/// Runs an evaluation: scores it ([`crate::evaluate::evaluate`]) and
+/// hands the scores to the report ([`crate::report::write_evaluation`]),
+/// which stages the figures and the page in `outs` (the caller commits
+/// them).
+pub fn run(c: &EvalConfig, outs: &mut Outputs) -> Result<Evaluation> {
+    let scored = crate::evaluate::evaluate(c, outs)?;
+    crate::report::write_evaluation(scored, c, outs)
+}
 
 /// Runs an evaluation and prints it: the score table, the figures and the
 /// report written, or with `json` the metrics as JSON. The figures and

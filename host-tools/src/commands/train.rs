@@ -393,7 +393,8 @@ fn train_state_space(
                 ..EvalConfig::new(vec![model.to_path_buf()], c.val.clone())
             },
             &mut Outputs::new(),
-        )?;
+        )?
+        .ev;
         for m in &mut ev.models {
             m.file = Some(c.out.clone());
         }
@@ -457,11 +458,9 @@ fn train_physics(
         "vehicle_file": shown, "vehicle_note": rep.vehicle_note,
     }});
     let truth = o.true_vehicle.as_ref().map(|(n, _)| n.as_str());
-    let mut text = crate::identify::physics::fit::table(
-        &rep.coefficients,
-        &c.out.display().to_string(),
-        truth,
-    );
+    let mut text =
+        crate::report::coefficient_table(&rep.coefficients, &c.out.display().to_string(), truth)
+            .markdown();
     let dt = crate::evaluate::load_model(model)?.sample_time;
     if c.val.is_empty() {
         text.push_str("\n(no --val given: no validation scores)");
@@ -472,7 +471,8 @@ fn train_physics(
                 ..EvalConfig::new(vec![model.to_path_buf()], c.val.clone())
             },
             &mut Outputs::new(),
-        )?;
+        )?
+        .ev;
         for m in &mut ev.models {
             m.file = Some(c.out.clone());
         }

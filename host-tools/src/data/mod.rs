@@ -24,49 +24,7 @@ pub const ETA_COLUMNS: [&str; 6] = rovnet_io::columns::ETA;
 /// The optional NED current columns.
 pub const CURRENT_COLUMNS: [&str; 3] = rovnet_io::columns::CURRENT;
 
-/// A bad data file, with where.
-#[derive(Debug, thiserror::Error)]
-pub enum DataError {
-    /// The file could not be opened or read.
-    #[error("{path}: {source}")]
-    Io {
-        /// The data file.
-        path: PathBuf,
-        /// Cause.
-        source: std::io::Error,
-    },
-    /// A problem at a line (and maybe a column).
-    #[error("{path}:{line}:{}{msg}", column.as_ref().map(|c| format!(" column `{c}`:")).unwrap_or_default())]
-    At {
-        /// The data file.
-        path: PathBuf,
-        /// 1-based line.
-        line: u64,
-        /// Column name, when one is to blame.
-        column: Option<String>,
-        /// What is wrong.
-        msg: String,
-    },
-    /// A vehicle log given as data that `rovnet import`'s defaults cannot
-    /// read.
-    #[error("{path}: read as a vehicle log with rovnet import's defaults: {msg} (run rovnet import with the options it needs)")]
-    Log {
-        /// The log.
-        path: PathBuf,
-        /// Why.
-        msg: String,
-    },
-    /// Columns a command needs are absent.
-    #[error("{path}: missing column(s) {missing} (the file has: {have})")]
-    MissingColumns {
-        /// The data file.
-        path: PathBuf,
-        /// Comma-separated names.
-        missing: String,
-        /// Comma-separated names present.
-        have: String,
-    },
-}
+pub use crate::error::DataError;
 
 /// A parsed CSV file: its header and its rows, all finite numbers.
 #[derive(Clone, Debug)]

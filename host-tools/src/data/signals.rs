@@ -2,8 +2,8 @@
 //! ranges, and how they go into the model file's typed metadata.
 
 use crate::data::sequences::CurrentMode;
+use crate::data::sequences::Sequence;
 use crate::error::{bail, Result};
-use crate::identify::network::Sequence;
 use dynnet::model::write::ChannelInfo;
 use dynnet::CurrentUse;
 use std::path::PathBuf;
@@ -161,6 +161,11 @@ pub fn current_use(mode: CurrentMode, train: &[PathBuf]) -> Result<CurrentUse> {
             }
         }
     })
+}
+
+/// The degree of freedom an input named `tau_*` drives (surge 0 … yaw 5).
+pub fn dof_of(name: &str) -> Option<usize> {
+    crate::data::TAU_COLUMNS.iter().position(|c| *c == name)
 }
 
 #[cfg(test)]

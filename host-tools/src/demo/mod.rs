@@ -275,7 +275,7 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     // Each evaluation's figures are committed into the staged run.
     let evaluate = |args: &EvalConfig| -> Result<crate::evaluate::Evaluation> {
         let mut o = Outputs::new();
-        let ev = crate::evaluate::evaluate(args, &mut o)?;
+        let ev = crate::commands::evaluate::run(args, &mut o)?;
         o.commit()?;
         Ok(ev)
     };
@@ -435,11 +435,12 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     out!("{sim_text}");
     outln!(
         "{}",
-        crate::identify::physics::fit::table(
+        crate::report::coefficient_table(
             &ph.coefficients,
             &ph_model.display().to_string(),
             Some("zak110")
         )
+        .markdown()
     );
     outln!(
         "models:  {} (paper's network), {} (state-space), {} (physics; its vehicle file {})\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",

@@ -1,30 +1,44 @@
 //! Judging models on logs: each model file loaded in f64 ([`model`];
 //! the paper's network started as [`start`] says), run
 //! in free run and over horizon windows and scored ([`metrics`]), held at
-//! zero, full ± and random input ([`mod@stability`]), beside an ARX baseline; the
-//! figures and the report are drawn by [`crate::report`].
+//! zero, full ± and random input ([`mod@stability`]), beside an ARX baseline;
+//! the figures and the report are drawn by [`crate::report`] from what
+//! [`evaluate`] returns. The model loading, the scores and the
+//! boundedness check live in [`crate::identify`] (its fit runs them too)
+//! and are re-exported here.
 
 pub mod config;
 pub mod dead_reckoning;
-pub mod metrics;
-pub mod model;
-pub mod stability;
-pub mod start;
+pub mod train_report;
 
+pub use crate::identify::{metrics, model, stability, start};
 pub use config::*;
 pub use dead_reckoning::*;
 pub use metrics::*;
 pub use model::*;
 pub use stability::*;
 pub use start::*;
+use train_report::train_reports;
+pub use train_report::{file_crc, train_report};
 
 use crate::data::sequences::load_sequences;
-use crate::error::{bail, err, Result};
+use crate::data::sequences::Sequence;
+use crate::error::{bail, Result};
 use crate::identify::arx::Arx;
-use crate::identify::network::{Norm, Sequence};
-use crate::report::{draw_figures, horizon_figure};
-use rovnet_io::outputs::Outputs;
+use crate::identify::network::Norm;
+use rovnet_io::outputs::{Out, Outputs};
 use std::path::PathBuf;
+
+/// A figure written as PNG and SVG, with its caption.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FigureFile {
+    /// The PNG.
+    pub png: PathBuf,
+    /// The SVG.
+    pub svg: PathBuf,
+    /// What it shows, on which data.
+    pub caption: String,
+}
 
 /// One model's scores.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -66,7 +80,7 @@ pub struct Evaluation {
     /// The models (ARX last, if asked for).
     pub models: Vec<ModelEval>,
     /// Figures written, with their captions.
-    pub figures: Vec<crate::report::FigureFile>,
+    pub figures: Vec<FigureFile>,
     /// The ARX baseline's orders and how they were chosen.
     pub arx: Option<crate::identify::arx::OrderSelection>,
     /// How the paper's network started each run.
@@ -94,11 +108,31 @@ impl Evaluation {
 /// data), s.
 pub const DEFAULT_HORIZONS: [f64; 2] = [10.0, 60.0];
 
-/// Runs an evaluation: its inputs and outputs (`--plots`, then the
-/// `--report` that links the figures) declared in `outs` before any work,
-/// the figures and the report written staged there (the caller commits
-/// them); the figures' paths in the result are where the commit puts them.
-pub fn evaluate(a: &EvalConfig, outs: &mut Outputs) -> Result<Evaluation> {
+/// An evaluation's scores with what its figures and report are drawn
+/// from ([`crate::report::write_evaluation`] draws them).
+#[derive(Debug)]
+pub struct Evaluated {
+    /// The scores.
+    pub ev: Evaluation,
+    /// The first model's data, its outputs only (empty unless ARX or the
+    /// figures need it).
+    pub seqs: Vec<Sequence>,
+    /// Each model's free-run predictions per sequence (ARX last).
+    pub preds: Vec<Vec<Vec<Vec<f64>>>>,
+    /// The models, loaded.
+    pub models: Vec<LoadedModel>,
+    /// Each model's training report, for its Fig. 11.
+    pub train_reports: Vec<Option<serde_json::Value>>,
+    /// The `--plots` directory declared in the outputs.
+    pub plots: Option<Out>,
+    /// The `--report` page declared in the outputs.
+    pub report: Option<Out>,
+}
+
+/// Scores an evaluation: its inputs and outputs (`--plots`, then the
+/// `--report` that links the figures) declared in `outs` before any work;
+/// the figures and the report are [`crate::report::write_evaluation`]'s.
+pub fn evaluate(a: &EvalConfig, outs: &mut Outputs) -> Result<Evaluated> {
     if a.models.is_empty() {
         bail!("no --model given");
     }
@@ -362,7 +396,7 @@ pub fn evaluate(a: &EvalConfig, outs: &mut Outputs) -> Result<Evaluation> {
         });
         all_preds.push(ap);
     }
-    let mut ev = Evaluation {
+    let ev = Evaluation {
         units: models[0].output_units.clone(),
         outputs,
         horizons: horizons.clone(),
@@ -372,91 +406,15 @@ pub fn evaluate(a: &EvalConfig, outs: &mut Outputs) -> Result<Evaluation> {
         arx: arx_selection,
         network_start: a.start,
     };
-    if let Some(p) = plots {
-        let dir = outs.path(p).to_path_buf();
-        let preds: Vec<(String, &[Vec<Vec<f64>>])> = ev
-            .models
-            .iter()
-            .zip(&all_preds)
-            .map(|(e, p)| (e.label.clone(), p.as_slice()))
-            .collect();
-        let mut figures = draw_figures(&dir, &seqs, &preds, &models[0], a, &train_reports)?;
-        figures.extend(horizon_figure(&dir, &ev, &data_about(&a.data))?);
-        for f in &mut figures {
-            f.png = outs.shown(&f.png);
-            f.svg = outs.shown(&f.svg);
-        }
-        ev.figures = figures;
-    }
-    if let (Some(r), Some(path)) = (report, &a.report) {
-        let page = crate::report::evaluation_page(path, a, &models, &ev, "the test data");
-        page.write(outs.path(r))?;
-    }
-    Ok(ev)
-}
-
-/// The training report (JSON from `rovnet train`) of each model for its
-/// Fig. 11, checked before any work: `--train-report` (the first model's)
-/// must be one, and of that model (it records the model's CRC); a
-/// model's own `<model>.json` that is not (absent, another model's) is
-/// skipped with a note.
-fn train_reports(a: &EvalConfig) -> Result<Vec<Option<serde_json::Value>>> {
-    a.models
-        .iter()
-        .enumerate()
-        .map(|(i, m)| {
-            let given = a.train_report.as_ref().filter(|_| i == 0);
-            let path = given.cloned().unwrap_or_else(|| m.with_extension("json"));
-            if given.is_none() && !path.exists() {
-                return Ok(None);
-            }
-            match train_report(&path, m) {
-                Ok(j) => Ok(Some(j)),
-                Err(e) if given.is_some() => Err(crate::error::Error::Context {
-                    context: format!("--train-report {}", path.display()),
-                    source: Box::new(e),
-                }),
-                Err(e) => {
-                    eprintln!("note: no Fig. 11 for {}: {}", m.display(), e.chain());
-                    Ok(None)
-                }
-            }
-        })
-        .collect()
-}
-
-/// Largest training report read (its cost per iteration of every stage,
-/// the validation scores per window): a larger file is no report.
-pub const MAX_TRAIN_REPORT_BYTES: u64 = 64 << 20;
-
-/// The CRC-32 (ISO-HDLC, zlib's) of a file's bytes, as a training report
-/// records its model's.
-pub fn file_crc(bytes: &[u8]) -> u32 {
-    crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(bytes)
-}
-
-/// The training report at `path` of the model file `model`: JSON with
-/// the cost per iteration, and, when it records its model's CRC, that of
-/// `model`.
-pub fn train_report(path: &std::path::Path, model: &std::path::Path) -> Result<serde_json::Value> {
-    let bytes = rovnet_io::read::read_limited(path, MAX_TRAIN_REPORT_BYTES, "training report")?;
-    let j: serde_json::Value = serde_json::from_slice(&bytes)
-        .map_err(|e| err!("not a training report of rovnet train: not JSON ({e})"))?;
-    if !j["training"]["cost"].is_array() {
-        bail!("not a training report of rovnet train: it has no training.cost");
-    }
-    if let Some(crc) = j["model"]["crc32"].as_str() {
-        let m =
-            rovnet_io::read::read_limited(model, dynnet::model::MAX_FILE_BYTES as u64, "model")?;
-        let have = format!("{:08x}", file_crc(&m));
-        if crc != have {
-            bail!(
-                "the report of another model: it records a model of CRC {crc}, {} has {have} (trained again since, or by another run)",
-                model.display()
-            );
-        }
-    }
-    Ok(j)
+    Ok(Evaluated {
+        ev,
+        seqs,
+        preds: all_preds,
+        models,
+        train_reports,
+        plots,
+        report,
+    })
 }
 
 /// A model's scores: free run, the horizons asked for and the horizon

@@ -4,8 +4,8 @@
 
 use crate::data::sequences::{load_sequences, CurrentMode, Resample};
 use crate::error::{bail, Result};
-use crate::evaluate::metrics::scores;
 use crate::identify::arx::Arx;
+use crate::identify::metrics::scores;
 use crate::identify::network::{Norm, Problem, Sequence};
 use crate::identify::recipe::{Attitude, Recipe};
 use crate::identify::trainer::{train, TrainReport};
@@ -128,9 +128,9 @@ pub(crate) fn table(outputs: &[String], o: &Outcome) -> String {
     for (i, name) in outputs.iter().enumerate() {
         s += &format!(
             "| {name} | {} | {:.4} | {} | {:.4} |\n",
-            crate::evaluate::fit_text(o.fit_net[i]),
+            crate::identify::metrics::fit_text(o.fit_net[i]),
             o.rmse_net[i],
-            crate::evaluate::fit_text(o.fit_arx[i]),
+            crate::identify::metrics::fit_text(o.fit_arx[i]),
             o.rmse_arx[i]
         );
     }
@@ -146,25 +146,25 @@ pub(crate) fn stability_of<'a>(
     out: &Path,
     inputs: impl Iterator<Item = &'a Vec<f64>> + Clone,
     outputs: impl Iterator<Item = &'a [f64]>,
-) -> Result<(crate::evaluate::Stability, String)> {
-    let mut m = crate::evaluate::load_model_bytes(out, bytes)?;
-    let (range, _) = crate::evaluate::ranges(inputs.clone().cloned());
+) -> Result<(crate::identify::stability::Stability, String)> {
+    let mut m = crate::identify::model::load_model_bytes(out, bytes)?;
+    let (range, _) = crate::identify::stability::ranges(inputs.clone().cloned());
     let levels = m
         .input_levels
         .clone()
-        .unwrap_or_else(|| crate::evaluate::input_levels(inputs.cloned()));
-    let (_, absmax) = crate::evaluate::ranges(outputs.map(<[f64]>::to_vec));
-    let st = crate::evaluate::stability(&mut m, &range, &levels, &absmax, 1800.0);
-    let text = crate::evaluate::stability_text(&st, &m.outputs, &m.output_units);
+        .unwrap_or_else(|| crate::identify::stability::input_levels(inputs.cloned()));
+    let (_, absmax) = crate::identify::stability::ranges(outputs.map(<[f64]>::to_vec));
+    let st = crate::identify::stability::stability(&mut m, &range, &levels, &absmax, 1800.0);
+    let text = crate::identify::stability::stability_text(&st, &m.outputs, &m.output_units);
     Ok((st, text))
 }
 
 /// The quantiles of the first `n` columns of the training inputs
-/// ([`crate::evaluate::input_levels`]) as the model file's metadata
+/// ([`crate::identify::stability::input_levels`]) as the model file's metadata
 /// records them (`input_levels`): the boundedness check draws its
 /// random-input runs from them, in training and in `rovnet evaluate`.
 fn input_levels_json<'a>(rows: impl Iterator<Item = &'a Vec<f64>>, n: usize) -> serde_json::Value {
-    let mut levels = crate::evaluate::input_levels(rows.cloned());
+    let mut levels = crate::identify::stability::input_levels(rows.cloned());
     levels.truncate(n);
     serde_json::json!(levels)
 }
@@ -177,7 +177,7 @@ pub(crate) fn check_bounded<'a>(
     inputs: impl Iterator<Item = &'a Vec<f64>> + Clone,
     outputs: impl Iterator<Item = &'a [f64]>,
     allow: bool,
-) -> Result<crate::evaluate::Stability> {
+) -> Result<crate::identify::stability::Stability> {
     let (st, text) = stability_of(bytes, out, inputs, outputs)?;
     require_bounded(&st, &text, allow)?;
     Ok(st)
@@ -190,7 +190,7 @@ pub(crate) fn ss_stability(
     out: &Path,
     pr: &crate::identify::state_space::StateProblem,
     n_out: usize,
-) -> Result<(crate::evaluate::Stability, String)> {
+) -> Result<(crate::identify::stability::Stability, String)> {
     stability_of(
         bytes,
         out,
@@ -203,7 +203,7 @@ pub(crate) fn ss_stability(
 
 /// An error when `st` failed the boundedness check, unless `allow`.
 pub(crate) fn require_bounded(
-    st: &crate::evaluate::Stability,
+    st: &crate::identify::stability::Stability,
     text: &str,
     allow: bool,
 ) -> Result<()> {
@@ -373,7 +373,7 @@ pub(crate) fn fit_state_space(
         v
     };
     let ranges = crate::data::signals::Ranges::of(&train_seqs);
-    let rest = crate::evaluate::rest_state(&states);
+    let rest = crate::identify::model::rest_state(&states);
     let shared_scale: Vec<usize> = crate::data::sequences::GRAVITY_COLUMNS
         .iter()
         .filter_map(|g| states.iter().position(|s| s == g))
@@ -394,7 +394,8 @@ pub(crate) fn fit_state_space(
         activation: recipe.activation,
         schedule: windows.clone(),
     };
-    let levels = crate::evaluate::input_levels(train_seqs.iter().flat_map(|s| s.x.clone()));
+    let levels =
+        crate::identify::stability::input_levels(train_seqs.iter().flat_map(|s| s.x.clone()));
     let mut pr = StateProblem::new(to_ss(&train_seqs), &spec, dt);
     let val_pr = (!val_seqs.is_empty()).then(|| pr.on(to_ss(&val_seqs)));
     let all_states: Vec<String> = states

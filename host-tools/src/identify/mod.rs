@@ -2,14 +2,21 @@
 //! ([`network`], [`state_space`], [`physics`]), the one trainer over them
 //! ([`trainer`], with [`bfgs`]), the ARX baseline ([`arx`]), the fit
 //! from data to a model file ([`fit`]) by a [`recipe`], and whether the
-//! data suffice ([`sufficiency`]).
+//! data suffice ([`sufficiency`]); the model file loaded in f64
+//! ([`model`], the network's start in [`start`]), its scores
+//! ([`metrics`]) and boundedness check ([`mod@stability`]), which the fit
+//! and the evaluation both run.
 
 pub mod arx;
 pub mod bfgs;
 pub mod fit;
+pub mod metrics;
+pub mod model;
 pub mod network;
 pub mod physics;
 pub mod recipe;
+pub mod stability;
+pub mod start;
 pub mod state_space;
 pub mod sufficiency;
 pub mod trainer;
@@ -21,3 +28,6 @@ pub(crate) fn normal(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
     let (a, b): (f64, f64) = (rng.random::<f64>().max(1e-300), rng.random::<f64>());
     (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
 }
+
+#[cfg(test)]
+mod tests;

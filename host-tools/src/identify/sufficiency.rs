@@ -5,9 +5,9 @@
 
 use crate::data::sequences::{load_sequences, CurrentMode, Resample};
 use crate::error::{Context, Interrupted, Result};
-use crate::evaluate::metrics::{mean, scores};
-use crate::evaluate::model::load_model;
 use crate::identify::fit::{fit_and_score, fit_state_space, Signals};
+use crate::identify::metrics::{mean, scores};
+use crate::identify::model::load_model;
 use crate::identify::recipe::{Attitude, ModelFamily, Recipe};
 use std::path::{Path, PathBuf};
 
@@ -23,10 +23,10 @@ pub struct Point {
     /// Minutes of training data.
     pub minutes: f64,
     /// Validation FIT % per output, free run.
-    #[serde(serialize_with = "crate::evaluate::metrics::ser_fits")]
+    #[serde(serialize_with = "crate::identify::metrics::ser_fits")]
     pub fit: Vec<f64>,
     /// Their mean.
-    #[serde(serialize_with = "crate::evaluate::metrics::ser_fit")]
+    #[serde(serialize_with = "crate::identify::metrics::ser_fit")]
     pub mean_fit: f64,
 }
 

@@ -8,10 +8,12 @@ pub mod page;
 pub mod paper;
 pub mod ticks;
 
+use crate::error::Result;
 use crate::evaluate::EvalConfig;
 use crate::evaluate::*;
 use page::{Figure, ModelLine, Page, Section, Table};
 pub use paper::{display_name, FigureFile};
+use rovnet_io::outputs::Outputs;
 use std::path::Path;
 
 pub(crate) use paper::{draw_figures, horizon_figure, sufficiency_figure};
@@ -382,4 +384,41 @@ pub fn evaluation_page(
             },
         ],
     }
+}
+
+/// Draws a scored evaluation's figures into its `--plots` directory and
+/// its `--report` page, staged in `outs` (the caller commits them);
+/// returns the evaluation with the figures' paths where the commit puts
+/// them.
+pub fn write_evaluation(s: Evaluated, a: &EvalConfig, outs: &mut Outputs) -> Result<Evaluation> {
+    let Evaluated {
+        mut ev,
+        seqs,
+        preds: all_preds,
+        models,
+        train_reports,
+        plots,
+        report,
+    } = s;
+    if let Some(p) = plots {
+        let dir = outs.path(p).to_path_buf();
+        let preds: Vec<(String, &[Vec<Vec<f64>>])> = ev
+            .models
+            .iter()
+            .zip(&all_preds)
+            .map(|(e, p)| (e.label.clone(), p.as_slice()))
+            .collect();
+        let mut figures = draw_figures(&dir, &seqs, &preds, &models[0], a, &train_reports)?;
+        figures.extend(horizon_figure(&dir, &ev, &data_about(&a.data))?);
+        for f in &mut figures {
+            f.png = outs.shown(&f.png);
+            f.svg = outs.shown(&f.svg);
+        }
+        ev.figures = figures;
+    }
+    if let (Some(r), Some(path)) = (report, &a.report) {
+        let page = evaluation_page(path, a, &models, &ev, "the test data");
+        page.write(outs.path(r))?;
+    }
+    Ok(ev)
 }

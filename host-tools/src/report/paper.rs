@@ -7,24 +7,13 @@
 use super::figures::{self, LineChart, Panel};
 use super::ticks::{self, Ticks};
 use crate::data::read_table;
-use crate::data::sequences::CurrentMode;
+use crate::data::sequences::{CurrentMode, Sequence};
 use crate::error::{err, Result};
 use crate::evaluate::EvalConfig;
+pub use crate::evaluate::FigureFile;
 use crate::evaluate::*;
-use crate::identify::network::Sequence;
 use crate::identify::sufficiency::Curve;
 use std::path::{Path, PathBuf};
-
-/// A figure written as PNG and SVG, with its caption.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct FigureFile {
-    /// The PNG.
-    pub png: PathBuf,
-    /// The SVG.
-    pub svg: PathBuf,
-    /// What it shows, on which data.
-    pub caption: String,
-}
 
 fn figure(paths: Vec<PathBuf>, caption: String) -> Option<FigureFile> {
     let png = paths

@@ -42,7 +42,7 @@ pub fn apply(model: &dynnet::Physics<f64>, names: &[String], rows: &mut [InputRo
     let idx: Vec<usize> = names
         .iter()
         .map(|n| {
-            crate::identify::physics::params::dof_of(n)
+            crate::data::signals::dof_of(n)
                 .ok_or_else(|| err!("the input map's input {n} is not a tau_* column"))
         })
         .collect::<Result<_>>()?;

@@ -5,7 +5,18 @@
 
 use crate::data::{read_table, CURRENT_COLUMNS};
 use crate::error::{bail, Result};
-use crate::identify::network::Sequence;
+
+/// One training sequence in physical units: inputs and target outputs per
+/// sample.
+#[derive(Clone, Debug)]
+pub struct Sequence {
+    /// Name for messages.
+    pub name: String,
+    /// `T × n_inputs`.
+    pub x: Vec<Vec<f64>>,
+    /// `T × n_outputs`.
+    pub y: Vec<Vec<f64>>,
+}
 
 /// How the ocean current enters the identification.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]

@@ -40,17 +40,7 @@ pub fn run_free(net: &mut HostNetwork<f64>, x: &[Vec<f64>]) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// One training sequence in physical units: inputs and target outputs per
-/// sample.
-#[derive(Clone, Debug)]
-pub struct Sequence {
-    /// Name for messages.
-    pub name: String,
-    /// `T × n_inputs`.
-    pub x: Vec<Vec<f64>>,
-    /// `T × n_outputs`.
-    pub y: Vec<Vec<f64>>,
-}
+pub use crate::data::sequences::Sequence;
 
 /// Mean and standard deviation of inputs and outputs (training data only).
 #[derive(Clone, Debug, serde::Serialize)]

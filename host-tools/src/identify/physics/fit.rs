@@ -120,11 +120,6 @@ fn intervals_of(
     Ok((out, warn))
 }
 
-/// The coefficient table as Markdown (with the truth beside it when known).
-pub fn table(rows: &[Interval], file: &str, truth: Option<&str>) -> String {
-    crate::report::coefficient_table(rows, file, truth).markdown()
-}
-
 /// Trains a physics model on `train` (selected on `val`) and writes the
 /// model file `out` and the vehicle file; returns what it found.
 pub fn fit_physics(
@@ -361,21 +356,22 @@ pub fn fit_physics(
     meta["substeps"] = o.substeps.into();
     meta["forces"] = forces.into();
     meta["seed"] = recipe.seed.into();
-    meta["input_levels"] = serde_json::json!(crate::evaluate::input_levels(
+    meta["input_levels"] = serde_json::json!(crate::identify::stability::input_levels(
         train_raw.iter().flat_map(|s| s.x.clone())
     ));
     if let Some((n, _)) = &o.true_vehicle {
         meta["true_vehicle"] = n.as_str().into();
     }
-    let bounded =
-        |c: &[f64], meta: &serde_json::Value| -> Result<(crate::evaluate::Stability, String)> {
-            stability_of(
-                &encode(c, meta)?,
-                out,
-                train_raw.iter().flat_map(|s| &s.x),
-                train_raw.iter().flat_map(|s| s.y.iter().map(|r| &r[..6])),
-            )
-        };
+    let bounded = |c: &[f64],
+                   meta: &serde_json::Value|
+     -> Result<(crate::identify::stability::Stability, String)> {
+        stability_of(
+            &encode(c, meta)?,
+            out,
+            train_raw.iter().flat_map(|s| &s.x),
+            train_raw.iter().flat_map(|s| s.y.iter().map(|r| &r[..6])),
+        )
+    };
     let (mut stab, mut text) = bounded(&pr.coefficients(&pr.theta(&x)), &meta)?;
     if !stab.bounded && !recipe.allow_unbounded && !report.interrupted {
         let mut r = super::repair::Repair {

@@ -79,7 +79,7 @@ pub struct Precond {
 }
 
 /// The random input runs the repair trains on: other seeds than the
-/// boundedness check's ([`crate::evaluate::CHECK_SEEDS`]), so that the
+/// boundedness check's ([`crate::identify::stability::CHECK_SEEDS`]), so that the
 /// check stays a test the repair did not see.
 const REPAIR_SEEDS: [u64; 3] = [101, 102, 103];
 
@@ -270,7 +270,7 @@ impl PhysProblem {
     /// once, as the boundedness check holds them), and under random
     /// piecewise-constant inputs of the repair's seeds (not the check's),
     /// each velocity penalised beyond `fraction` of the check's bound
-    /// (`bound`: [`crate::evaluate::BOUND`]× its largest training
+    /// (`bound`: [`crate::identify::stability::BOUND`]× its largest training
     /// magnitude, for every run).
     pub fn add_holds(&mut self, bound: &[f64; 6], seconds: f64, fraction: f64) {
         let nu = self.spec.n_in();
@@ -284,10 +284,12 @@ impl PhysProblem {
             }
         }
         let steps = ((seconds / self.setup.dt).round() as usize).max(2);
-        let levels = crate::evaluate::input_levels(self.seqs.iter().flat_map(|s| s.u.clone()));
+        let levels =
+            crate::identify::stability::input_levels(self.seqs.iter().flat_map(|s| s.u.clone()));
         let b: [f64; 6] = bound.map(|v| fraction * v);
-        let random = REPAIR_SEEDS
-            .map(|seed| crate::evaluate::random_inputs(&levels, &[], steps, self.setup.dt, seed));
+        let random = REPAIR_SEEDS.map(|seed| {
+            crate::identify::stability::random_inputs(&levels, &[], steps, self.setup.dt, seed)
+        });
         self.holds = [vec![0.0; nu], hi, lo]
             .into_iter()
             .map(|u| (vec![u; steps], b))

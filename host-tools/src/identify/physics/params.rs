@@ -95,10 +95,7 @@ impl Free {
     }
 }
 
-/// The degree of freedom an input named `tau_*` drives (surge 0 … yaw 5).
-pub fn dof_of(name: &str) -> Option<usize> {
-    crate::data::TAU_COLUMNS.iter().position(|c| *c == name)
-}
+pub use crate::data::signals::dof_of;
 
 /// What the model is built for: its inputs and which coefficients the
 /// data identifies.

@@ -15,7 +15,7 @@
 use super::params::Spec;
 use super::PhysProblem;
 use crate::error::Result;
-use crate::evaluate::Stability;
+use crate::identify::stability::Stability;
 use crate::identify::trainer::{train, TrainOptions, TrainReport};
 use crate::progress::Progress;
 use dynnet::physics::Layout;
@@ -82,7 +82,7 @@ impl Repair<'_> {
         let forces = super::start::force_limits(&c, &spec, data);
         let mut raised = vec![];
         for i in 0..6 {
-            let v = st.bound[i] / crate::evaluate::BOUND * FLOOR_SPEED;
+            let v = st.bound[i] / crate::identify::stability::BOUND * FLOOR_SPEED;
             let floor = forces[i] / (v * v);
             let k = Layout::QUADRATIC + i;
             if let Some(f) = self.pr.free.iter_mut().find(|f| f.index == k) {

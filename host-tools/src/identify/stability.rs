@@ -1,7 +1,7 @@
 //! The boundedness check: 30-minute free runs from rest at zero and full
 //! ± input, and under random piecewise-constant input.
 
-use super::*;
+use super::model::LoadedModel;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

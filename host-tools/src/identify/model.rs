@@ -3,7 +3,7 @@
 
 use crate::data::sequences::CurrentMode;
 use crate::error::{bail, err, Result};
-use crate::evaluate::start::{reset_to_measured, Start};
+use crate::identify::start::{reset_to_measured, Start};
 use dynnet::HostNetwork;
 use std::path::Path;
 
@@ -36,7 +36,7 @@ pub struct LoadedModel {
     /// rate in the boundedness check.
     pub rate_absmax: Option<Vec<f64>>,
     /// The training inputs' quantiles (`input_levels` in the metadata;
-    /// [`crate::evaluate::input_levels`]), for the boundedness check's
+    /// [`crate::identify::stability::input_levels`]), for the boundedness check's
     /// random-input runs.
     pub input_levels: Option<Vec<Vec<f64>>>,
     /// The model file's format version.

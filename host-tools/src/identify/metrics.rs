@@ -1,6 +1,6 @@
 //! The scores: FIT and RMSE per output, in free run and over horizon windows.
 
-use crate::identify::network::Sequence;
+use crate::data::sequences::Sequence;
 
 /// What the tables and the JSON say for a FIT that cannot be computed: a
 /// measured output that does not vary (or no sample scored) has no
