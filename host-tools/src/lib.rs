@@ -10,10 +10,10 @@
 //! | simulation | [`simulate`] | the vehicle in the loop with an excitation ([`simulate::excitation`]), real-style logs ([`simulate::real_log`]), vehicle files ([`simulate::vehicle`]) |
 //! | objective | [`identify::network`], [`identify::state_space`] (latent states: [`identify::state_space::encoder`]) | each model kind's cost and exact gradient |
 //! | trainer | [`identify::trainer`], [`identify::bfgs`] | one training loop over any objective; BFGS / L-BFGS |
-//! | model file | [`identify::fit`] | data → objective → trainer → boundedness check → model file with typed metadata |
+//! | model file | [`identify::fit`] | data → objective → trainer → boundedness check ([`identify::stability`], on the model loaded in f64 by [`identify::model`], scored by [`identify::metrics`]) → model file with typed metadata |
 //! | baseline | [`identify::arx`] | ARX with orders chosen on validation |
 //! | data sufficiency | [`identify::sufficiency`] | the recipe again on 25 % and 50 % of the data, FIT against the amount |
-//! | evaluation | [`evaluate`] | models loaded in f64 ([`evaluate::model`]), free run, horizons, per-file and per-window scores and the horizon curve ([`evaluate::metrics`]), boundedness, dead reckoning |
+//! | evaluation | [`evaluate`] | models loaded in f64 ([`identify::model`]), free run, horizons, per-file and per-window scores and the horizon curve ([`identify::metrics`]), boundedness, dead reckoning; it returns the scores ([`evaluate::Evaluated`]) and the command hands them to [`report::write_evaluation`] |
 //! | report | [`report`] | ticks ([`report::ticks`]), drawing ([`report::figures`]), an evaluation's figures with captions ([`report::paper`]), the page from a template ([`report::page`]), the score tables |
 //! | demo | [`demo`] | the whole job on the built-in vehicle, its page in `demo`'s `page` module |
 //!
@@ -28,6 +28,8 @@
 //! or another output) and commits its outputs together at the end;
 //! [`atomic`] is the writer underneath (atomic, never replacing a device,
 //! FIFO, symlink or descriptor); [`progress`] reports on long jobs.
+//! The modules import one way (data ← identify ← evaluate ← report ←
+//! commands); `.ci/cycles` fails CI on an import cycle among them.
 //! `main.rs` only parses arguments, converts them into a config and maps
 //! errors to exit codes (130 after a stop, 141 quietly at a closed pipe).
 #![warn(missing_docs)]
