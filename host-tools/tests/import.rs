@@ -359,12 +359,22 @@ fn help_explains_every_flag() {
 #[test]
 fn a_malformed_mcap_chunk_is_not_a_crash() {
     let d = tempfile::tempdir().unwrap();
-    let bag =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/bags/mcap_chunk_overflow.mcap");
-    let (o, err) = run(rovnet()
-        .arg("import")
-        .arg(&bag)
-        .args(["--frame", "vectored-6dof", "--span", "all", "--out"])
-        .arg(d.path().join("x.csv")));
-    assert!(o.status.success() || err.starts_with("error: "), "{err}");
+    // Inputs the import fuzz target found: a chunk smaller than its records,
+    // and a record whose length runs past its chunk (mcap 0.26 panics on
+    // both).
+    for name in ["mcap_chunk_overflow.mcap", "mcap_slice_index.mcap"] {
+        let bag = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/fixtures/bags")
+            .join(name);
+        let (o, err) = run(rovnet()
+            .arg("import")
+            .arg(&bag)
+            .args(["--frame", "vectored-6dof", "--span", "all", "--out"])
+            .arg(d.path().join("x.csv")));
+        assert!(
+            o.status.success() || err.starts_with("error: "),
+            "{name}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    }
 }

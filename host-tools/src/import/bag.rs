@@ -38,12 +38,18 @@ fn messages(
     let mut out = vec![];
     match format {
         LogFormat::Mcap => {
-            // mcap 0.26 can panic (an integer overflow under debug
-            // assertions) on a chunk whose declared size is smaller than its
-            // records (found by the import fuzz target): such a file is an
-            // error here, not a crash.
+            // mcap 0.26 can panic on malformed records (found by the import
+            // fuzz target: an integer overflow under debug assertions on a
+            // chunk whose declared size is smaller than its records, a slice
+            // index out of range in its linear reader): such a file is an
+            // error here, not a crash, and the panic's own message is not
+            // printed (the hook is silent while the reader runs; the import
+            // runs on this thread alone).
+            let hook = std::panic::take_hook();
+            std::panic::set_hook(Box::new(|_| {}));
             let read =
                 std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| mcap_messages(bytes, p)));
+            std::panic::set_hook(hook);
             match read {
                 Ok(r) => (topics, out) = r?,
                 Err(_) => {
