@@ -6,7 +6,8 @@
 //! | arguments | [`cli`] | clap structs only, each converted into a plain config: [`cli::train::TrainArgs`] → [`commands::train::TrainConfig`] with its [`identify::recipe::Recipe`] ([`cli::net`]), [`cli::evaluate::EvalArgs`] → [`evaluate::EvalConfig`], [`cli::simulate::SimulateArgs`] → [`commands::simulate::SimulateConfig`], [`cli::demo::DemoArgs`] → [`demo::DemoConfig`] |
 //! | command | [`commands`] | what each command does with its config: check the outputs, read, fit or simulate, write, print |
 //! | data | [`data`] | CSV logs: read and validate ([`data`]), sequences, resampling and derived columns ([`data::sequences`]), signal names, units and ranges ([`data::signals`]); the column names are `rovnet_io::columns` |
-//! | import | [`import`] | vehicle logs (DataFlash, MAVLink telemetry, ROS 2 bags) into data CSV: readers, the thruster map, the grid, the summary; [`cli::import::ImportArgs`] → [`commands::import::ImportConfig`] |
+//! | import | [`import`] | vehicle logs (DataFlash, MAVLink telemetry, ROS 2 bags) into rows: readers, the thruster map, the grid, the summary, one log read into rows ([`import::pipeline`], also what [`data`] reads a `--data LOG` with); [`cli::import::ImportArgs`] → [`import::pipeline::ImportConfig`] |
+//! | leaves | [`vehicle`], [`angle`] | vehicle files (presets and TOML), angle wrapping: used by the jobs above, using none of them |
 //! | simulation | [`simulate`] | the vehicle in the loop with an excitation ([`simulate::excitation`]), real-style logs ([`simulate::real_log`]), vehicle files ([`simulate::vehicle`]) |
 //! | objective | [`identify::network`], [`identify::state_space`] (latent states: [`identify::state_space::encoder`]) | each model kind's cost and exact gradient |
 //! | trainer | [`identify::trainer`], [`identify::bfgs`] | one training loop over any objective; BFGS / L-BFGS |
@@ -28,12 +29,13 @@
 //! or another output) and commits its outputs together at the end;
 //! [`atomic`] is the writer underneath (atomic, never replacing a device,
 //! FIFO, symlink or descriptor); [`progress`] reports on long jobs.
-//! The modules import one way (data ← identify ← evaluate ← report ←
-//! commands); `.ci/cycles` fails CI on an import cycle among them.
+//! The modules import one way (vehicle, angle ← import ← data ←
+//! identify ← evaluate ← report ← commands); `.ci/cycles` fails CI on an import cycle among them.
 //! `main.rs` only parses arguments, converts them into a config and maps
 //! errors to exit codes (130 after a stop, 141 quietly at a closed pipe).
 #![warn(missing_docs)]
 
+pub mod angle;
 pub mod atomic;
 pub mod cli;
 pub mod commands;
@@ -46,3 +48,4 @@ pub mod import;
 pub mod progress;
 pub mod report;
 pub mod simulate;
+pub mod vehicle;

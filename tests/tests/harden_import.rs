@@ -119,6 +119,72 @@ fn an_output_that_is_the_log_under_any_name_is_refused_naming_both_and_the_log_k
     assert!(!csv.exists());
 }
 
+/// `train --data BAGDIR` and `evaluate --data BAGDIR` read the bag file
+/// inside the directory: an output naming that file is refused before any
+/// work, naming both flags, and the bag is kept.
+#[test]
+fn an_output_that_is_the_bag_file_of_a_data_directory_is_refused() {
+    let t = tempfile::tempdir().unwrap();
+    let bag = t.path().join("bag");
+    std::fs::create_dir(&bag).unwrap();
+    let file = bag.join("tank.mcap");
+    std::fs::copy(
+        workspace().join("host-tools/tests/fixtures/bags/tank_mcap/tank_mcap.mcap"),
+        &file,
+    )
+    .unwrap();
+    let b0 = read(&file);
+    let model = t.path().join("m.rvnt");
+    let runs: [(&str, Vec<&std::ffi::OsStr>); 3] = [
+        (
+            "--out",
+            vec![
+                "train".as_ref(),
+                "--data".as_ref(),
+                bag.as_os_str(),
+                "--out".as_ref(),
+                file.as_os_str(),
+            ],
+        ),
+        (
+            "--report",
+            vec![
+                "train".as_ref(),
+                "--data".as_ref(),
+                bag.as_os_str(),
+                "--out".as_ref(),
+                model.as_os_str(),
+                "--report".as_ref(),
+                file.as_os_str(),
+            ],
+        ),
+        (
+            "--report",
+            vec![
+                "evaluate".as_ref(),
+                "--model".as_ref(),
+                model.as_os_str(),
+                "--data".as_ref(),
+                bag.as_os_str(),
+                "--report".as_ref(),
+                file.as_os_str(),
+            ],
+        ),
+    ];
+    for (flag, args) in runs {
+        let o = rovnet().args(&args).output().unwrap();
+        let e = err(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {e}");
+        assert!(
+            e.contains(flag) && e.contains("--data") && e.contains("same file"),
+            "{args:?}: {e}"
+        );
+        assert_eq!(read(&file), b0, "{args:?}: the bag was replaced");
+        assert_eq!(names(&bag), ["tank.mcap"], "{args:?}");
+        assert!(!model.exists());
+    }
+}
+
 #[test]
 fn a_failed_import_keeps_the_earlier_csv_and_dump() {
     let t = tempfile::tempdir().unwrap();

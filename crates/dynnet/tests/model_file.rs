@@ -195,24 +195,36 @@ proptest! {
         let _ = load::<2, 16, 160, 1>(&bytes);
     }
 
+    /// Bytes of the message flipped and the CRC written anew, so that a
+    /// mutation reaches the checks after the CRC: the loader refuses the
+    /// file with an error other than a CRC mismatch, or accepts a model
+    /// whose outputs stay finite. A cut file (one or three bytes short,
+    /// its CRC not rewritten) is refused.
     #[test]
-    fn mutated_files_are_rejected_or_valid(flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 1..6), cut in any::<usize>()) {
-        let (_, mut bytes) = reference_bytes();
+    fn mutated_files_are_rejected_or_valid(flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 1..6), cut in 0usize..4) {
+        let (_, bytes) = reference_bytes();
+        let mut msg = bytes[..bytes.len() - 4].to_vec();
         for (pos, x) in flips {
-            let n = bytes.len();
-            bytes[pos % n] ^= x | 1;
+            let n = msg.len();
+            msg[pos % n] ^= x | 1;
         }
-        let cut = cut % (bytes.len() + 1);
-        let loaded = load::<2, 16, 160, 1>(&bytes[..cut.max(bytes.len() - 3 * (cut % 2))]);
-        if let Ok(m) = loaded {
-            {
+        let crc = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC).checksum(&msg);
+        msg.extend_from_slice(&crc.to_le_bytes());
+        if cut > 0 {
+            prop_assert!(load::<2, 16, 160, 1>(&msg[..msg.len() - cut]).is_err());
+        }
+        match load::<2, 16, 160, 1>(&msg) {
+            Err(e) => prop_assert!(!matches!(e, LoadError::BadCrc), "{e:?}"),
+            Ok(m) => {
                 // Accepted only if it is a valid, stable model.
                 let mut net = m.network;
-                let mut y = [0.0f32; 6];
+                let (ni, no) = (net.n_inputs(), net.n_outputs());
+                let x = [1.0f32; 16];
+                let mut y = [0.0f32; 16];
                 for _ in 0..100 {
-                    net.step(&[1.0, 2.0, 3.0], &mut y).unwrap();
+                    prop_assert!(net.step(&x[..ni], &mut y[..no]).is_ok());
                 }
-                prop_assert!(y.iter().all(|v| v.is_finite()));
+                prop_assert!(y[..no].iter().all(|v| v.is_finite()), "{y:?}");
             }
         }
     }

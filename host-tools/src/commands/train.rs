@@ -126,8 +126,8 @@ struct Declared {
 /// work: no output is an input or another output, each can be written.
 fn declare(c: &TrainConfig) -> Result<Declared> {
     let mut outs = Outputs::new();
-    outs.inputs("--data", &c.data);
-    outs.inputs("--val", &c.val);
+    outs.inputs("--data", crate::data::read_paths(&c.data));
+    outs.inputs("--val", crate::data::read_paths(&c.val));
     let model = outs.file("--out", &c.out)?;
     let file = outs.is_file(model);
     let report = match &c.report {

@@ -114,6 +114,22 @@ fn csv_reader<R: std::io::Read>(r: R) -> csv::Reader<R> {
         .from_reader(r)
 }
 
+/// The files a `--data`/`--val` argument reads, to declare as inputs: the
+/// path itself and, for a ROS 2 bag directory, the bag file inside it (so
+/// that no output may replace that file either).
+pub fn read_paths(paths: &[std::path::PathBuf]) -> Vec<std::path::PathBuf> {
+    let mut v = Vec::with_capacity(paths.len());
+    for p in paths {
+        v.push(p.clone());
+        if p.is_dir() {
+            if let Ok(f) = crate::import::open::log_file(p) {
+                v.push(f);
+            }
+        }
+    }
+    v
+}
+
 /// Whether `path` is a vehicle log (`.BIN`, `.tlog`, ROS 2 bag) rather
 /// than a CSV: `--data LOG` imports it with `rovnet import`'s defaults.
 pub fn is_log(path: &Path) -> bool {
@@ -131,11 +147,42 @@ pub fn is_log(path: &Path) -> bool {
     crate::import::sniff(&head[..n], &name).is_some()
 }
 
+/// A log as a data table with the default import (`--data LOG` on train
+/// and evaluate). Each log is imported once per process (its summary
+/// printed once), however often a command reads it.
 fn log_table(path: &Path) -> Result<Table, DataError> {
-    crate::commands::import::table(path).map_err(|e| DataError::Log {
+    use crate::import::pipeline::{import_one, ImportConfig};
+    static CACHE: std::sync::Mutex<Vec<Table>> = std::sync::Mutex::new(Vec::new());
+    if let Some(t) = CACHE
+        .lock()
+        .ok()
+        .and_then(|c| c.iter().find(|t| t.path == path).cloned())
+    {
+        return Ok(t);
+    }
+    let c = ImportConfig::defaults(path);
+    let imp = import_one(path, &c).map_err(|e| DataError::Log {
         path: path.to_owned(),
         msg: e.to_string(),
-    })
+    })?;
+    for line in crate::import::summary::summary(
+        &path.display().to_string(),
+        &imp.recording,
+        Some(&imp.rows),
+        c.dt,
+    ) {
+        eprintln!("{line}");
+    }
+    let t = Table {
+        path: path.to_path_buf(),
+        columns: imp.rows.columns.iter().map(|s| s.to_string()).collect(),
+        lines: (0..imp.rows.rows.len() as u64).map(|k| k + 1).collect(),
+        rows: imp.rows.rows,
+    };
+    if let Ok(mut c) = CACHE.lock() {
+        c.push(t.clone());
+    }
+    Ok(t)
 }
 
 /// The column names of a CSV data file, without reading its rows.

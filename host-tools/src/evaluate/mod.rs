@@ -138,10 +138,10 @@ pub fn evaluate(a: &EvalConfig, outs: &mut Outputs) -> Result<Evaluated> {
     }
     // Every input and output before the work.
     outs.inputs("--model", &a.models);
-    outs.inputs("--data", &a.data);
+    outs.inputs("--data", crate::data::read_paths(&a.data));
     if let Some(b) = &a.arx {
-        outs.inputs("--arx-data", &b.data);
-        outs.inputs("--arx-val", &b.val);
+        outs.inputs("--arx-data", crate::data::read_paths(&b.data));
+        outs.inputs("--arx-val", crate::data::read_paths(&b.val));
     }
     outs.inputs("--train-report", &a.train_report);
     let plots = a

@@ -3,7 +3,7 @@
 //! `docs/import.md`.
 
 use super::{Messages, MsgTable, Position, Recording, Series, SourceKind, VelFrame, Velocity};
-use crate::data::sequences::wrap_angle;
+use crate::angle::wrap_angle;
 
 /// Motor outputs of an ArduSub vehicle: `SERVOn_FUNCTION` 33–40 drive
 /// motors 1–8. Returns, for output channel n (0-based), the motor index it

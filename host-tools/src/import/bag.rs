@@ -17,7 +17,7 @@
 
 use super::cdr::{Cdr, Short};
 use super::{LogFormat, Position, Problems, Recording, Series, SourceKind, VelFrame, Velocity};
-use crate::data::sequences::wrap_angle;
+use crate::angle::wrap_angle;
 use std::collections::BTreeMap;
 use std::path::Path;
 

@@ -14,7 +14,7 @@
 //! `SERVOn_FUNCTION` come first; the vehicle is armed from the first row
 //! to the last.
 
-use crate::data::sequences::wrap_angle;
+use crate::angle::wrap_angle;
 use crate::error::{bail, Result};
 use dynamics::thrusters::{ThrusterLayout, T200};
 use mavlink::dialects::ardupilotmega as mav;

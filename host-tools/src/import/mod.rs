@@ -27,6 +27,7 @@ pub mod cdr;
 pub mod dataflash;
 pub mod export;
 pub mod open;
+pub mod pipeline;
 pub mod rows;
 pub mod summary;
 pub mod tlog;

@@ -10,7 +10,7 @@
 //! attitude of the same moment.
 
 use super::{Recording, Series, SourceKind, VelFrame};
-use crate::data::sequences::wrap_angle;
+use crate::angle::wrap_angle;
 use crate::error::{bail, Result};
 use dynamics::kinematics::ned_to_body;
 use dynamics::thrusters::{ThrusterLayout, T200};
@@ -259,7 +259,7 @@ pub fn rows(rec: &Recording, o: &RowOptions) -> Result<Rows> {
         );
     }
     let n = n.floor() as usize + 1;
-    out.columns = crate::data::TAU_COLUMNS.to_vec();
+    out.columns = rovnet_io::columns::TAU.to_vec();
     out.columns.insert(0, "t");
     if velocity.is_some() {
         out.columns.extend(["u", "v", "w"]);

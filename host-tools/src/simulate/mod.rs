@@ -10,7 +10,7 @@
 pub mod excitation;
 pub mod input_map;
 pub mod real_log;
-pub mod vehicle;
+pub use crate::vehicle;
 
 use crate::data::ALL_COLUMNS;
 use crate::error::{bail, Result};

@@ -87,15 +87,7 @@ pub fn gravity_direction(phi: f64, theta: f64) -> [f64; 3] {
 /// file holds means and deviations up to dynnet's `SCALE_LIMIT`.
 pub const VALUE_LIMIT: f64 = dynnet::network::SCALE_LIMIT;
 
-/// Wraps an angle to (−π, π].
-pub fn wrap_angle(a: f64) -> f64 {
-    let w = a.rem_euclid(std::f64::consts::TAU);
-    if w > std::f64::consts::PI {
-        w - std::f64::consts::TAU
-    } else {
-        w
-    }
-}
+pub use crate::angle::wrap_angle;
 
 /// Rows on a regular grid of `r.dt`: input columns held from the last
 /// sample at or before each grid time, all other columns interpolated

@@ -97,17 +97,13 @@ pub fn to_toml(p: &VehicleParams) -> String {
 mod tests {
     use super::*;
 
-    const GOOD: &str = include_str!("../../../vehicles/zak110.toml");
+    const GOOD: &str = include_str!("../../vehicles/zak110.toml");
 
     #[test]
     fn shipped_file_equals_the_preset() {
         let v = parse(GOOD, "zak110.toml").unwrap();
         assert_eq!(*v.params(), dynamics::ZAK110);
-        let b = parse(
-            include_str!("../../../vehicles/bluerov2-heavy.toml"),
-            "b.toml",
-        )
-        .unwrap();
+        let b = parse(include_str!("../../vehicles/bluerov2-heavy.toml"), "b.toml").unwrap();
         assert_eq!(*b.params(), dynamics::BLUEROV2_HEAVY);
     }
 
@@ -150,7 +146,7 @@ mod tests {
 
     #[test]
     fn thruster_errors_name_the_motor_and_its_line() {
-        let good = include_str!("../../../vehicles/bluerov2-heavy.toml");
+        let good = include_str!("../../vehicles/bluerov2-heavy.toml");
         // M3 turned to push like M2: its yaw moment has the wrong sign.
         let m3 = "position = [-0.15, 0.092, 0.0]\ndirection = [0.7071067811865476, 0.7071067811865476, 0.0]";
         assert!(good.contains(m3));
