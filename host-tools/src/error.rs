@@ -13,6 +13,15 @@ pub enum Error {
     /// message says what and where, in the user's terms.
     #[error("{0}")]
     Input(String),
+    /// A command-line flag whose value is out of its range or does not fit
+    /// the other flags: the flag, then what is wrong with it.
+    #[error("{flag} {msg}")]
+    Flag {
+        /// The flag as the user types it (`--dt`).
+        flag: &'static str,
+        /// What it must be, and the value given (`must be > 0 s (got -1)`).
+        msg: String,
+    },
     /// A data file could not be read (file, line, column).
     #[error(transparent)]
     Data(#[from] DataError),
@@ -126,6 +135,18 @@ macro_rules! bail_ {
 }
 pub(crate) use bail_ as bail;
 
+/// Returns an [`Error::Flag`]: the flag, then a format string saying what
+/// is wrong with its value.
+macro_rules! flag_bail_ {
+    ($flag:literal, $($t:tt)*) => {
+        return Err($crate::error::Error::Flag {
+            flag: $flag,
+            msg: format!($($t)*),
+        })
+    };
+}
+pub(crate) use flag_bail_ as flag_bail;
+
 /// Context for an error on the way up: what was being done.
 pub trait Context<T> {
     /// With the context `c`.
@@ -172,6 +193,10 @@ mod tests {
         let e = e.with_context(|| "reading a.csv").unwrap_err();
         assert_eq!(e.to_string(), "reading a.csv: --dt must be > 0 s (got -1)");
         assert!(e.interrupted().is_none());
+        let f = || -> Result<()> { flag_bail!("--dt", "must be > 0 s (got {})", -1) };
+        let e = f().unwrap_err();
+        assert!(matches!(e, Error::Flag { flag: "--dt", .. }), "{e:?}");
+        assert_eq!(e.to_string(), "--dt must be > 0 s (got -1)");
         assert!(None::<u8>.context("no model given").is_err());
         // The system's reason below a writer's error is printed once.
         let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file or directory");

@@ -2,7 +2,7 @@
 //! [`ImportConfig`].
 
 pub use crate::commands::import::ImportConfig;
-use crate::error::{bail, Result};
+use crate::error::{flag_bail, Result};
 use crate::import::rows::{Inputs, Span};
 use crate::import::SourceKind;
 use dynamics::thrusters::Frame;
@@ -98,7 +98,7 @@ impl ImportArgs {
     pub fn config(&self) -> Result<ImportConfig> {
         if let Some(b) = self.battery {
             if !(10.0..=20.0).contains(&b) {
-                bail!("--battery {b}: the T200 table covers 10–20 V");
+                flag_bail!("--battery", "{b}: the T200 table covers 10–20 V");
             }
         }
         let mot_direction = match &self.mot_direction {
@@ -107,8 +107,17 @@ impl ImportArgs {
                 let v: std::result::Result<Vec<i8>, _> =
                     s.split(',').map(|x| x.trim().parse::<i8>()).collect();
                 match v {
-                    Ok(v) if !v.is_empty() && v.len() <= 8 && v.iter().all(|d| *d == 1 || *d == -1) => Some(v),
-                    _ => bail!("--mot-direction {s:?}: expected up to 8 comma-separated values, each 1 or -1"),
+                    Ok(v)
+                        if !v.is_empty()
+                            && v.len() <= 8
+                            && v.iter().all(|d| *d == 1 || *d == -1) =>
+                    {
+                        Some(v)
+                    }
+                    _ => flag_bail!(
+                        "--mot-direction",
+                        "{s:?}: expected up to 8 comma-separated values, each 1 or -1"
+                    ),
                 }
             }
         };

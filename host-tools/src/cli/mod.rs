@@ -11,7 +11,7 @@ pub mod simulate;
 pub mod train;
 
 use crate::data::sequences::Resample;
-use crate::error::{bail, Result};
+use crate::error::{flag_bail, Result};
 
 /// `cmd` with every option that takes a value (and every subcommand's)
 /// taking a value that starts with `-` followed by a digit as a number:
@@ -49,16 +49,18 @@ pub fn sampling(
 ) -> Result<Option<Resample>> {
     if let Some(dt) = dt {
         if !(dt > 0.0) || !dt.is_finite() {
-            bail!("--dt must be > 0 s (got {dt})");
+            flag_bail!("--dt", "must be > 0 s (got {dt})");
         }
         return Ok(Some(Resample::rows(dt)));
     }
     Ok(match resample {
-        Some(dt) if !(dt > 0.0) || !dt.is_finite() => bail!("--resample must be > 0 s (got {dt})"),
+        Some(dt) if !(dt > 0.0) || !dt.is_finite() => {
+            flag_bail!("--resample", "must be > 0 s (got {dt})")
+        }
         Some(dt) => {
             let max_gap = max_gap.unwrap_or(5.0 * dt);
             if !(max_gap > 0.0) {
-                bail!("--max-gap must be > 0 s (got {max_gap})");
+                flag_bail!("--max-gap", "must be > 0 s (got {max_gap})");
             }
             Some(Resample {
                 dt,

@@ -2,7 +2,7 @@
 //! [`SimulateConfig`].
 
 pub use crate::commands::simulate::{Drive, SimulateConfig};
-use crate::error::{bail, Result};
+use crate::error::{bail, flag_bail, Result};
 use crate::simulate::excitation::Excitation;
 use crate::simulate::CurrentSpec;
 use dynamics::{current_ned, GaussMarkovParams, State};
@@ -209,10 +209,10 @@ impl SimulateArgs {
         let a = self;
         let drive = if a.log_style == LogStyle::Real {
             if a.inputs.is_some() || a.current.is_some() || a.current_gm.is_some() {
-                bail!("--log-style real generates its own commands in still water: drop --inputs, --current and --current-gm");
+                flag_bail!("--log-style", "real generates its own commands in still water: drop --inputs, --current and --current-gm");
             }
             if !(a.duration > 0.0) || !a.duration.is_finite() {
-                bail!("--duration must be > 0 s (got {})", a.duration);
+                flag_bail!("--duration", "must be > 0 s (got {})", a.duration);
             }
             check_rows(a.duration, 0.1)?;
             Drive::RealStyle {
@@ -227,10 +227,10 @@ impl SimulateArgs {
             Drive::Replay(path.clone())
         } else {
             if !(a.duration > 0.0) || !a.duration.is_finite() {
-                bail!("--duration must be > 0 s (got {})", a.duration);
+                flag_bail!("--duration", "must be > 0 s (got {})", a.duration);
             }
             if !(a.log_dt > 0.0) || !a.log_dt.is_finite() {
-                bail!("--log-dt must be > 0 s (got {})", a.log_dt);
+                flag_bail!("--log-dt", "must be > 0 s (got {})", a.log_dt);
             }
             check_rows(a.duration, a.log_dt)?;
             if a.log_dt > a.duration {
@@ -257,7 +257,7 @@ impl SimulateArgs {
             }
         };
         if !(a.noise >= 0.0) || !a.noise.is_finite() {
-            bail!("--noise must be >= 0 (got {})", a.noise);
+            flag_bail!("--noise", "must be >= 0 (got {})", a.noise);
         }
         Ok(SimulateConfig {
             vehicle: a.vehicle.clone(),

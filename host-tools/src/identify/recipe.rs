@@ -3,7 +3,7 @@
 //! line builds one from its flags (`cli::net`); the demo and library
 //! users build one directly ([`Recipe::network`], [`Recipe::state_space`]).
 
-use crate::error::{bail, Result};
+use crate::error::{bail, flag_bail, Result};
 use crate::identify::bfgs::{Method, Settings};
 use crate::identify::network::{Arch, Sequence};
 use crate::identify::trainer::TrainOptions;
@@ -167,7 +167,7 @@ impl Recipe {
     /// Errors for settings with which training cannot run.
     pub fn check(&self) -> Result<()> {
         if self.iters == 0 {
-            bail!("--iters 0: training needs at least one iteration");
+            flag_bail!("--iters", "0: training needs at least one iteration");
         }
         if !(self.time_limit > 0.0) {
             bail!(
@@ -176,7 +176,10 @@ impl Recipe {
             );
         }
         if self.restarts == 0 {
-            bail!("--restarts 0: at least one training run is needed (default 1)");
+            flag_bail!(
+                "--restarts",
+                "0: at least one training run is needed (default 1)"
+            );
         }
         if self.restarts > MAX_RESTARTS {
             bail!(
@@ -185,7 +188,7 @@ impl Recipe {
             );
         }
         if let Some(w) = self.hidden.iter().find(|w| **w == 0 || **w > 64) {
-            bail!("--hidden {w}: each hidden layer has 1 to 64 neurons");
+            flag_bail!("--hidden", "{w}: each hidden layer has 1 to 64 neurons");
         }
         if self.hidden.is_empty() {
             bail!("--hidden: at least one hidden layer");
@@ -197,7 +200,10 @@ impl Recipe {
             );
         }
         if self.family == ModelFamily::Statespace && self.activation == Activation::Logistic {
-            bail!("--activation logistic: the state-space model takes tanh or fast-tanh");
+            flag_bail!(
+                "--activation",
+                "logistic: the state-space model takes tanh or fast-tanh"
+            );
         }
         Ok(())
     }

@@ -13,7 +13,7 @@ pub mod real_log;
 pub use crate::vehicle;
 
 use crate::data::ALL_COLUMNS;
-use crate::error::{bail, Result};
+use crate::error::{bail, flag_bail, Result};
 use crate::progress::Progress;
 use dynamics::{GaussMarkov, GaussMarkovParams, Plant, State, Vehicle};
 use rand::SeedableRng;
@@ -126,7 +126,11 @@ pub fn run(
     progress: &mut Progress,
 ) -> Result<SimOutput> {
     if !(cfg.dt > 0.0) || !cfg.dt.is_finite() {
-        bail!("--dt must be a positive number of seconds (got {})", cfg.dt);
+        flag_bail!(
+            "--dt",
+            "must be a positive number of seconds (got {})",
+            cfg.dt
+        );
     }
     check_steps(inputs, cfg.dt)?;
     let mut plant = Plant::new(vehicle.clone());
