@@ -114,7 +114,7 @@ pub struct SsParts<T, const NX: usize, const NU: usize, const H: usize, const H2
     /// The state's bounds `μ_x ∓ STATE_SIGMAS·σ_x`, rounded as the loader
     /// rounds them.
     pub x_lo: [T; NX],
-    /// See `x_lo`.
+    /// The upper bounds `μ_x + STATE_SIGMAS·σ_x`, rounded as `x_lo`.
     pub x_hi: [T; NX],
     pub u_mean: [T; NU],
     pub u_std: [T; NU],
@@ -182,4 +182,6 @@ pub struct StateSpace<T, const NX: usize, const NU: usize, const H: usize, const
 }
 
 mod build;
+mod dense;
+mod pair;
 mod step;
