@@ -1,11 +1,12 @@
 //! Identification: the cost and exact gradient of each model kind
 //! ([`network`], [`state_space`], [`physics`]), the one trainer over them
-//! ([`trainer`], with [`bfgs`]), the ARX baseline ([`arx`]), the fit
-//! from data to a model file ([`fit`]) by a [`recipe`], and whether the
-//! data suffice ([`sufficiency`]); the model file loaded in f64
-//! ([`model`], the network's start in [`start`]), its scores
-//! ([`metrics`]) and boundedness check ([`mod@stability`]), which the fit
-//! and the evaluation both run.
+//! ([`trainer`], with [`bfgs`]) and the free-run windows it trains on
+//! ([`window`]), the ARX baseline ([`arx`]), the fit from data to a model
+//! file ([`fit`]) by a [`recipe`], and whether the data suffice
+//! ([`sufficiency`]); the model file loaded in f64 ([`model`], the
+//! network's start in [`start`]), its scores ([`metrics`]) and
+//! boundedness check ([`mod@stability`]), which the fit and the evaluation
+//! both run.
 
 pub mod arx;
 pub mod bfgs;
@@ -20,6 +21,7 @@ pub mod start;
 pub mod state_space;
 pub mod sufficiency;
 pub mod trainer;
+pub mod window;
 
 /// A standard normal draw (Box–Muller, two uniforms per draw): the
 /// seeded initialisations' one source of normal values.

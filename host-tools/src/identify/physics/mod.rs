@@ -221,17 +221,7 @@ impl PhysProblem {
     /// Windows `(start, end)` of a sequence of `n` samples: half
     /// overlapping, the last one ending at the sequence's end.
     pub fn windows(&self, n: usize) -> Vec<(usize, usize)> {
-        let w = self.window.min(n).max(2);
-        let mut out = vec![];
-        let mut k = 0;
-        while k + 1 < n {
-            out.push((k, (k + w).min(n)));
-            if k + w >= n {
-                break;
-            }
-            k += w / 2;
-        }
-        out
+        crate::identify::window::half_overlapping(n, self.window)
     }
 
     /// The runs of a cost: `(sequence, start, end)`, sequences past the

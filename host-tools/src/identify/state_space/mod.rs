@@ -50,46 +50,10 @@ pub struct StateSequence {
     pub x: Vec<Vec<f64>>,
 }
 
-/// How long a training window is.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Window {
-    /// This many seconds (at least two samples).
-    Seconds(f64),
-    /// The whole sequence.
-    Whole,
-}
-
-impl Window {
-    /// `0` is the whole sequence, any other value seconds.
-    pub fn from_seconds(s: f64) -> Window {
-        if s <= 0.0 {
-            Window::Whole
-        } else {
-            Window::Seconds(s)
-        }
-    }
-
-    /// Samples of a window at sample time `dt` in a sequence of `n`.
-    fn samples(self, dt: f64, n: usize) -> usize {
-        match self {
-            Window::Seconds(s) => ((s / dt).round() as usize).clamp(2, n.max(2)),
-            Window::Whole => n.max(2),
-        }
-    }
-
-    /// Its description in progress lines.
-    pub fn label(self) -> String {
-        match self {
-            Window::Seconds(s) => format!("{} s windows", crate::data::sequences::short(s)),
-            Window::Whole => "whole-sequence windows".into(),
-        }
-    }
-}
-
 /// What a state-space model is made of, besides the data.
 #[derive(Clone, Debug)]
 pub struct Spec {
-    /// Hidden neurons.
+    /// The width of the hidden layer (one layer of neurons).
     pub hidden: usize,
     /// Outputs (the leading states).
     pub n_out: usize,
@@ -147,14 +111,6 @@ pub struct StateProblem {
     segment: usize,
     wide: bool,
     encoder: Option<Encoder>,
-}
-
-/// The windows one task runs: `(sequence, start, end)`.
-struct Windows<'a> {
-    /// The encoder's weights (the tail of θ; empty without latent states).
-    enc_w: &'a [f64],
-    tasks: &'a [(usize, usize, usize)],
-    total: f64,
 }
 
 /// Whether this CPU runs the AVX2 kernel.
@@ -313,17 +269,19 @@ impl StateProblem {
         self.wide = wide;
     }
 
-    /// The model's shape.
+    /// The runtime model's dimensions and activation (the same for every
+    /// θ).
     pub fn shape(&self) -> dynnet::StateSpaceShape {
         self.shape
     }
 
-    /// Sample time, s.
+    /// The data's sample time, which is the model's step, s.
     pub fn dt(&self) -> f64 {
         self.dt
     }
 
-    /// The training sequences.
+    /// The sequences the cost runs over (the training data, or the
+    /// validation data of [`StateProblem::on`]).
     pub fn seqs(&self) -> &[StateSequence] {
         &self.seqs
     }
@@ -347,282 +305,6 @@ impl StateProblem {
     pub fn encoder_weights<'a>(&self, theta: &'a [f64]) -> &'a [f64] {
         &theta[self.n_model_params()..]
     }
-
-    /// `Δt·S/σ_x` per state: the runtime increment's scale in normalised
-    /// units.
-    fn delta(&self) -> Vec<f64> {
-        let nx = self.shape.nx;
-        let nu = self.shape.nu;
-        let f = &self.fixed;
-        (0..nx)
-            .map(|i| self.dt * f[2 * nx + 2 * nu + i] / f[nx + i])
-            .collect()
-    }
-
-    /// The runtime trainable parameters (`W₁ b₁ W₂ b₂ L`, the tail of the
-    /// runtime layout) of an explicit model.
-    fn runtime_tail(&self, ex: &Explicit) -> Vec<f64> {
-        let dynnet::StateSpaceShape { nx, nu, h, .. } = self.shape;
-        let delta = self.delta();
-        let inv = self.inverse_perm();
-        let mut t = Vec::with_capacity(h * (nx + nu) + h + nx * h + nx + nx * (nx + nu));
-        for j in 0..h {
-            t.extend((0..nx).map(|i| ex.w1[(j, inv[i])]));
-            t.extend((0..nu).map(|l| ex.u1[(j, l)]));
-        }
-        t.extend(ex.b1.iter());
-        for i in 0..nx {
-            t.extend((0..h).map(|j| ex.bz[(inv[i], j)] / delta[i]));
-        }
-        t.extend((0..nx).map(|i| ex.b[inv[i]] / delta[i]));
-        for i in 0..nx {
-            let k = inv[i];
-            t.extend((0..nx).map(|i2| {
-                let eye = if i2 == i { 1.0 } else { 0.0 };
-                (ex.a[(k, inv[i2])] - eye) / delta[i]
-            }));
-            t.extend((0..nu).map(|l| ex.bu[(k, l)] / delta[i]));
-        }
-        t
-    }
-
-    /// The gradient with respect to the explicit model of a gradient `g`
-    /// with respect to the runtime tail ([`StateProblem::runtime_tail`]).
-    fn explicit_grad(&self, g: &[f64]) -> Explicit {
-        let dynnet::StateSpaceShape { nx, nu, h, .. } = self.shape;
-        let delta = self.delta();
-        let inv = self.inverse_perm();
-        let mut gx = Explicit::zeros(&self.dims);
-        let ni = nx + nu;
-        for j in 0..h {
-            for i in 0..nx {
-                gx.w1[(j, inv[i])] = g[j * ni + i];
-            }
-            for l in 0..nu {
-                gx.u1[(j, l)] = g[j * ni + nx + l];
-            }
-        }
-        let mut it = h * ni;
-        for j in 0..h {
-            gx.b1[j] = g[it + j];
-        }
-        it += h;
-        for i in 0..nx {
-            for j in 0..h {
-                gx.bz[(inv[i], j)] = g[it + i * h + j] / delta[i];
-            }
-        }
-        it += nx * h;
-        for i in 0..nx {
-            gx.b[inv[i]] = g[it + i] / delta[i];
-        }
-        it += nx;
-        for i in 0..nx {
-            for i2 in 0..nx {
-                gx.a[(inv[i], inv[i2])] = g[it + i * ni + i2] / delta[i];
-            }
-            for l in 0..nu {
-                gx.bu[(inv[i], l)] = g[it + i * ni + nx + l] / delta[i];
-            }
-        }
-        gx
-    }
-
-    /// `inv[i]`: the parametrisation's index of runtime state `i`.
-    fn inverse_perm(&self) -> Vec<usize> {
-        let mut inv = vec![0; self.perm.len()];
-        for (k, &i) in self.perm.iter().enumerate() {
-            inv[i] = k;
-        }
-        inv
-    }
-
-    /// The runtime parameter vector for θ (`None` where θ has no finite
-    /// model).
-    pub fn runtime(&self, theta: &[f64]) -> Option<Vec<f64>> {
-        let mut p = self.fixed.clone();
-        let (ex, _) = self.dims.explicit(&theta[..self.n_model_params()])?;
-        p.extend(self.runtime_tail(&ex));
-        Some(p)
-    }
-
-    /// The runtime model for θ, or `None` when θ has no model dynnet
-    /// accepts (a trial point of the line search can be far out).
-    pub fn model(&self, theta: &[f64]) -> Option<Box<HostStateSpace>> {
-        let p = self.runtime(theta)?;
-        HostStateSpace::from_flat(self.shape, self.dt, &p)
-            .ok()
-            .map(Box::new)
-    }
-
-    /// Window start indices of a sequence of length `n`: windows of the
-    /// current stage's length, overlapping by half.
-    fn windows(&self, n: usize) -> Vec<(usize, usize)> {
-        let w = self.window.samples(self.dt, n).min(n).max(2);
-        let mut out = vec![];
-        let mut k = 0;
-        while k + 1 < n {
-            out.push((k, (k + w).min(n)));
-            if k + w >= n {
-                break;
-            }
-            k += w / 2;
-        }
-        out
-    }
-
-    fn tasks(&self) -> Vec<(usize, usize, usize)> {
-        self.seqs
-            .iter()
-            .enumerate()
-            .flat_map(|(i, s)| {
-                self.windows(s.x.len())
-                    .into_iter()
-                    .map(move |(a, b)| (i, a, b))
-            })
-            .collect()
-    }
-
-    fn total(&self, tasks: &[(usize, usize, usize)]) -> f64 {
-        tasks
-            .iter()
-            .map(|(_, a, b)| (b - a - 1) as f64)
-            .sum::<f64>()
-            * self.n_meas as f64
-    }
-
-    /// Cost `½·mean(((x̂ − x)/σ_x)²)` over all windows, measured states and
-    /// predicted samples.
-    pub fn cost(&self, theta: &[f64]) -> f64 {
-        self.cost_grad_impl(theta, false).0
-    }
-
-    /// Cost and exact gradient.
-    pub fn cost_grad(&self, theta: &[f64]) -> (f64, Vec<f64>) {
-        self.cost_grad_impl(theta, true)
-    }
-
-    fn cost_grad_impl(&self, theta: &[f64], grad: bool) -> (f64, Vec<f64>) {
-        let n_model = self.n_model_params();
-        let infinite = || {
-            let n = if grad { theta.len() } else { 0 };
-            (f64::INFINITY, vec![0.0; n])
-        };
-        let Some((ex, cache)) = self.dims.explicit(&theta[..n_model]) else {
-            return infinite();
-        };
-        let tail = self.runtime_tail(&ex);
-        let mut p = self.fixed.clone();
-        p.extend(&tail);
-        let Ok(proto) = HostStateSpace::from_flat(self.shape, self.dt, &p) else {
-            return infinite();
-        };
-        let proto = Box::new(proto);
-        let tasks = self.tasks();
-        let total = self.total(&tasks);
-        let n_enc = theta.len() - n_model;
-        let n_grad = tail.len() + n_enc;
-        // One task per window (not per sequence): balanced on any core
-        // count, and deterministic (summed in a fixed order).
-        let chunk = tasks.len().div_ceil(8).max(1);
-        let parts: Vec<(f64, Vec<f64>)> = tasks
-            .par_chunks(chunk)
-            .map(|ts| {
-                let mut model = proto.clone();
-                let mut g = vec![0.0; if grad { n_grad } else { 0 }];
-                // The thread's scratch buffers, kept from call to call (no
-                // allocation and no fresh pages per evaluation); every
-                // value in them is written before it is read.
-                let sse = SCRATCH.with(|cell| {
-                    let mut buf = cell.take();
-                    let run = Windows {
-                        enc_w: self.encoder_weights(theta),
-                        tasks: ts,
-                        total,
-                    };
-                    let sse =
-                        self.run_windows(&run, &tail, &mut model, &mut g, &mut buf, self.wide);
-                    if grad {
-                        buf.flush(&mut g, self.shape.h, self.shape.nx + self.shape.nu);
-                    }
-                    cell.set(buf);
-                    sse
-                });
-                (sse, g)
-            })
-            .collect();
-        let mut g = vec![0.0; if grad { n_grad } else { 0 }];
-        let mut j = 0.0;
-        for (c, gs) in &parts {
-            j += c;
-            for (a, b) in g.iter_mut().zip(gs) {
-                *a += b;
-            }
-        }
-        let c = 0.5 * j / total;
-        if !grad {
-            return (c, vec![]);
-        }
-        let gx = self.explicit_grad(&g[..tail.len()]);
-        let mut out = self.dims.pullback(&cache, &gx);
-        out.extend_from_slice(&g[tail.len()..]);
-        (c, out)
-    }
-
-    /// Runs a task's windows, with the AVX2 kernel if `wide`. Both
-    /// kernels are this code compiled twice: AVX2 only widens the vectors
-    /// (no fused multiply-add, every value computed in the same order), so
-    /// the result has the same bits on any x86-64, as the tests check.
-    fn run_windows(
-        &self,
-        w: &Windows,
-        tail: &[f64],
-        model: &mut HostStateSpace,
-        g: &mut [f64],
-        buf: &mut Buffers,
-        wide: bool,
-    ) -> f64 {
-        #[cfg(target_arch = "x86_64")]
-        if wide && wide_available() {
-            // SAFETY: the CPU has AVX2, checked on the line above.
-            #[allow(unsafe_code)]
-            let sse = unsafe { self.run_windows_avx2(w, tail, model, g, buf) };
-            return sse;
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = wide;
-        self.run_windows_plain(w, tail, model, g, buf)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn run_windows_avx2(
-        &self,
-        w: &Windows,
-        tail: &[f64],
-        model: &mut HostStateSpace,
-        g: &mut [f64],
-        buf: &mut Buffers,
-    ) -> f64 {
-        self.run_windows_plain(w, tail, model, g, buf)
-    }
-
-    #[inline(always)]
-    fn run_windows_plain(
-        &self,
-        w: &Windows,
-        tail: &[f64],
-        model: &mut HostStateSpace,
-        g: &mut [f64],
-        buf: &mut Buffers,
-    ) -> f64 {
-        let mut sse = 0.0;
-        for &(i, a, b) in w.tasks {
-            sse += self.window(w, tail, model, &self.seqs[i], a, b, g, buf);
-        }
-        sse
-    }
-
     /// The seeded initial θ: the linear one-step least-squares model of
     /// the measured states (made stable if it is not), the latent states
     /// a slow decay moved a little by the inputs, a random hidden layer
@@ -688,15 +370,15 @@ impl crate::identify::trainer::Objective for StateProblem {
 }
 
 mod bptt;
+mod cost;
 pub mod encoder;
 mod init;
+mod runtime;
 pub mod stable;
+pub use crate::identify::window::Window;
 use bptt::Buffers;
+use cost::Windows;
 pub use encoder::Encoder;
 
-thread_local! {
-    /// Each thread's [`Buffers`] for [`StateProblem::window`].
-    static SCRATCH: std::cell::Cell<Buffers> = std::cell::Cell::new(Buffers::default());
-}
 #[cfg(test)]
 mod tests;
