@@ -182,6 +182,6 @@ pub struct StateSpace<T, const NX: usize, const NU: usize, const H: usize, const
 }
 
 mod build;
-mod dense;
+mod kernel;
 mod pair;
 mod step;

@@ -183,7 +183,7 @@ struct Layer1<'a, T, const H: usize> {
 
 impl<T: Real, const H: usize> Layer1<'_, T, H> {
     /// Neurons `j0..j0 + W`: each neuron's terms in the order bias,
-    /// inputs, states (as [`dense`](super::dense::dense) adds them), so
+    /// inputs, states (as [`dense`](super::kernel::dense) adds them), so
     /// the bits of a single step.
     #[inline(always)]
     fn block<const W: usize>(&self, ha: &mut [T; H], hb: &mut [T; H], j0: usize) {
@@ -230,7 +230,7 @@ fn pair_sums<T: Real, const M: usize, const W: usize>(
     }
 }
 
-/// [`dense`](super::dense::dense) of one part for two vectors `v.0`,
+/// [`dense`](super::kernel::dense) of one part for two vectors `v.0`,
 /// `v.1` at once (each with its bias): each weight loaded once for both,
 /// each sum's terms in the order of `i`. Blocks of constant width (8, then
 /// 4, 2, 1 for what is left), so that no block copies through a `memcpy`

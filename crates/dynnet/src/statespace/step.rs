@@ -1,9 +1,9 @@
 //! Stepping a state-space model: its own state or a caller's, through
 //! the general or an exact-shape kernel, and the one forward pass they
-//! share (its dense layers are [`super::dense`]'s; two states at once are
+//! share (its dense layers are [`super::kernel`]'s; two states at once are
 //! [`super::pair`]'s).
 
-use super::dense::{dense, dense_tanh};
+use super::kernel::{dense, dense_tanh};
 use super::*;
 
 impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
