@@ -1,7 +1,7 @@
 //! Fitting a model to data and writing its file: the network and its ARX
 //! baseline trained and scored here, the state-space model in
-//! [`state_space`], the boundedness check every fit runs before it writes
-//! in [`bounded`]; each model file with its typed metadata.
+//! `state_space`, the boundedness check every fit runs before it writes
+//! in `bounded`; each model file with its typed metadata.
 
 use crate::error::Result;
 use crate::identify::arx::Arx;
