@@ -42,7 +42,7 @@ pub struct GaussMarkovParams {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct GaussMarkov {
-    /// The parameters.
+    /// Means, spreads, correlation time and speed clamp of the process.
     pub params: GaussMarkovParams,
     /// Current speed, m/s.
     pub speed: f64,

@@ -11,7 +11,8 @@ use crate::model::Vehicle;
 pub struct State {
     /// Position and attitude.
     pub eta: V6,
-    /// Body velocities.
+    /// Body-frame velocities `ν = [u v w p q r]`: m/s for u, v, w and
+    /// rad/s for p, q, r.
     pub nu: V6,
 }
 
@@ -106,13 +107,14 @@ pub fn rk4_step(
 /// A vehicle, its state, and counters: the thing a simulator steps.
 #[derive(Clone, Debug)]
 pub struct Plant {
-    /// The vehicle.
+    /// The vehicle model the plant steps (parameters and precomputed
+    /// matrices).
     pub vehicle: Vehicle,
     /// The state now.
     pub state: State,
     /// Simulated time, s.
     pub time: f64,
-    /// Steps taken.
+    /// Integration steps taken since the plant was made.
     pub steps: u64,
     /// Steps in which the commanded τ was saturated.
     pub saturated_steps: u64,

@@ -6,7 +6,7 @@
 //! unrolls everything. (A general crate such as `nalgebra` would do the same
 //! job with a much longer no_std build.)
 
-/// A 3-vector.
+/// A 3-vector (a position, velocity or force in x, y, z).
 pub type V3 = [f64; 3];
 /// A 6-vector (SNAME order u v w p q r, or X Y Z K M N).
 pub type V6 = [f64; 6];

@@ -151,7 +151,8 @@ impl Vehicle {
         mat6_add(&self.m_rb, &self.m_a)
     }
 
-    /// `M⁻¹`, precomputed.
+    /// The inverse of the mass matrix `M = M_RB + M_A`, computed once
+    /// when the vehicle is built.
     pub fn mass_matrix_inverse(&self) -> &M6 {
         &self.m_inv
     }

@@ -130,15 +130,16 @@ pub struct Actuation {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VehicleParams {
-    /// Vehicle name.
+    /// The vehicle's name (at most [`Name::CAPACITY`] bytes), e.g. `zak110`.
     pub name: Name,
-    /// The water.
+    /// `[environment]`: water density and gravity.
     pub environment: Environment,
-    /// Mass properties.
+    /// `[rigid_body]`: mass, volume, centres of gravity and buoyancy,
+    /// inertia.
     pub rigid_body: RigidBody,
     /// Added mass and damping.
     pub hydrodynamics: Hydrodynamics,
-    /// Thrust limits.
+    /// `[actuation]`: the largest generalised force per DOF.
     pub actuation: Actuation,
     /// Where the thrusters sit and how ArduSub mixes them (optional; what
     /// `rovnet import` turns motor PWM into τ with).
@@ -160,9 +161,9 @@ pub enum Problem {
     NotPositiveDefinite,
     /// Outside the range the value is defined for.
     OutOfRange {
-        /// Lowest allowed.
+        /// Lowest value the field may take (inclusive).
         min: f64,
-        /// Highest allowed.
+        /// Highest value the field may take (inclusive).
         max: f64,
     },
     /// A thruster list of the wrong length for its frame (the value is the

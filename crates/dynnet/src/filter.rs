@@ -66,7 +66,7 @@ pub struct Section<T> {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct SectionState<T> {
-    /// `s1, s2`.
+    /// The delay states `s1, s2`, in the units of the section's output.
     pub s: [T; 2],
 }
 

@@ -7,7 +7,7 @@ use core::fmt::Debug;
 pub trait Real: num_traits::Float + Default + Debug + Send + Sync + 'static {
     /// From an `f64` (rounded for `f32`).
     fn of(x: f64) -> Self;
-    /// To `f64`.
+    /// Converts to `f64` (exact for both `f32` and `f64`).
     fn to_f64(self) -> f64;
     /// `tanh` through `libm` always: `num_traits`' `tanh` is the platform's
     /// when another crate enables `std`, and the controller must compute

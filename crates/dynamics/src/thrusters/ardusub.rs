@@ -135,7 +135,8 @@ fn unit(x: f64) -> f64 {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Mixer {
-    /// The frame.
+    /// The frame class whose motor layout and mixing factors the mixer
+    /// uses.
     pub frame: Frame,
     /// `MOT_n_DIRECTION` of M1…: a negative value reverses the motor.
     pub reverse: [i8; MAX_MOTORS],

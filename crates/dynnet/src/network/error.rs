@@ -75,9 +75,9 @@ pub enum NetError {
     Unstable {
         /// The layer (0 is the first hidden layer).
         layer: usize,
-        /// Neuron index.
+        /// The neuron within the layer (0 is the first).
         neuron: usize,
-        /// Section index.
+        /// The section within the neuron's filter (0 is the first).
         section: usize,
     },
 }

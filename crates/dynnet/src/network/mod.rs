@@ -13,7 +13,8 @@ pub struct LayerShape {
     pub width: u8,
     /// Filter order n ≥ 1 of every neuron in the layer.
     pub order: u8,
-    /// Activation F.
+    /// The activation `F` of eq. 9 that every neuron of the layer
+    /// applies.
     pub activation: Activation,
 }
 
@@ -140,19 +141,22 @@ pub struct NetParts<T, const L: usize, const N: usize, const W: usize, const S: 
     pub shapes: [LayerShape; L],
     /// Weights, layer after layer, one row of `m` inputs per neuron.
     pub w: [T; W],
-    /// Biases `c`.
+    /// The bias `c_j` of eq. 7 of each neuron, per layer.
     pub bias: [[T; N]; L],
-    /// Slopes `g_s`.
+    /// The slope `g_sj` of eq. 9 of each neuron, per layer.
     pub slope: [[T; N]; L],
-    /// Filter sections.
+    /// The IIR filter of eq. 8 of each neuron, as cascaded sections,
+    /// per layer.
     pub sec: [[[Section<T>; S]; N]; L],
-    /// Input means.
+    /// Means subtracted from the inputs before the first layer
+    /// (normalisation).
     pub in_mean: [T; N],
     /// Input standard deviations.
     pub in_std: [T; N],
     /// Their reciprocals (`1 / in_std`, rounded as the loader rounds it).
     pub in_inv_std: [T; N],
-    /// Output means.
+    /// Means added back to the outputs after the last layer
+    /// (normalisation).
     pub out_mean: [T; N],
     /// Output standard deviations.
     pub out_std: [T; N],
@@ -226,7 +230,7 @@ impl<T: Real, const L: usize, const N: usize, const W: usize, const S: usize>
         Ok(())
     }
 
-    /// The weights.
+    /// The weights, shapes and normalisation this network steps with.
     pub fn weights(&self) -> &NetWeights<T, L, N, W, S> {
         &self.weights
     }

@@ -68,7 +68,7 @@ pub const INVERSE_LIMIT: f64 = 1e9;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Layout {
-    /// Inputs.
+    /// The number of inputs (forces) the layout is for.
     pub n_in: usize,
 }
 
@@ -451,7 +451,7 @@ impl<T: Real> Physics<T> {
         n
     }
 
-    /// Inputs.
+    /// The number of inputs (forces) the model takes.
     pub fn n_inputs(&self) -> usize {
         self.p.n_in
     }
