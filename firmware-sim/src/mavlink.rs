@@ -72,7 +72,8 @@ impl FrameKind {
 pub struct Options {
     /// The model file's bytes.
     pub model: Vec<u8>,
-    /// The thrusters.
+    /// The vehicle's thruster frame, whose thruster map turns the motor
+    /// PWM of `SERVO_OUTPUT_RAW` into forces.
     pub frame: FrameKind,
     /// The link's settings.
     pub config: LinkConfig,
@@ -224,11 +225,11 @@ pub fn serve(addr: &Address, o: &Options) -> Result<()> {
 /// What a replay gave.
 #[derive(Debug)]
 pub struct Replay {
-    /// Ticks run.
+    /// Controller ticks the replay ran.
     pub ticks: u64,
     /// Of them, with the DVL stale.
     pub stale: u64,
-    /// Frames read.
+    /// `.tlog` records read from the input, each one MAVLink frame.
     pub records: usize,
     /// The link's frames: a heartbeat, then each tick's, as `.tlog`
     /// records stamped with the time of the record that closed the tick.

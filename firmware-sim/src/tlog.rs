@@ -6,12 +6,13 @@
 
 use anyhow::{bail, Result};
 
-/// One record.
+/// One `.tlog` record: a time stamp and the MAVLink frame after it.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Record<'a> {
     /// Time stamp, µs.
     pub time_us: u64,
-    /// The frame.
+    /// The MAVLink frame, whole (header, payload, checksum, signature
+    /// if signed).
     pub frame: &'a [u8],
 }
 

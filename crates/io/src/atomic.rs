@@ -20,9 +20,9 @@ pub enum WriteError {
     /// The directory does not take a new file.
     #[error("cannot write {path}: cannot create a file in {dir}")]
     Create {
-        /// The output.
+        /// The file that was to be written.
         path: PathBuf,
-        /// Its directory.
+        /// The directory (of `path`) that refused a new file.
         dir: PathBuf,
         /// The system's reason.
         source: std::io::Error,
@@ -40,7 +40,7 @@ pub enum WriteError {
     /// Writing, syncing or renaming failed.
     #[error("cannot write {path}")]
     Io {
-        /// The output.
+        /// The file that was to be written.
         path: PathBuf,
         /// The system's reason.
         source: std::io::Error,

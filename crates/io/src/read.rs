@@ -16,7 +16,7 @@ pub enum ReadError {
     Io {
         /// What it was to be (`model`, `scenario`).
         what: &'static str,
-        /// The file.
+        /// The path of the file, as given.
         path: PathBuf,
         /// The system's reason.
         source: std::io::Error,
@@ -26,7 +26,7 @@ pub enum ReadError {
     TooLarge {
         /// What it was to be.
         what: &'static str,
-        /// The file.
+        /// The path of the file, as given.
         path: PathBuf,
         /// The limit, bytes.
         limit: u64,
@@ -36,7 +36,7 @@ pub enum ReadError {
     NotText {
         /// What it was to be.
         what: &'static str,
-        /// The file.
+        /// The path of the file, as given.
         path: PathBuf,
     },
 }

@@ -13,7 +13,7 @@ pub enum Error {
     Read {
         /// Which file, and what it is for.
         what: String,
-        /// Why.
+        /// The system's reason the file cannot be read.
         #[source]
         source: std::io::Error,
     },

@@ -69,20 +69,21 @@ fn default_tc() -> f64 {
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Keyframe {
-    /// Time, s.
+    /// Time of the keyframe, s from the start (finite, not before the
+    /// keyframe before it).
     pub t: f64,
-    /// Surge deflection.
+    /// Surge stick deflection in [-1, 1] (0 when left out).
     #[serde(default)]
     pub surge: f64,
-    /// Heave deflection.
+    /// Heave stick deflection in [-1, 1] (0 when left out).
     #[serde(default)]
     pub heave: f64,
-    /// Yaw deflection.
+    /// Yaw stick deflection in [-1, 1] (0 when left out).
     #[serde(default)]
     pub yaw: f64,
 }
 
-/// DVL model.
+/// `[dvl]`: when the simulated DVL reports and how noisy it is.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Dvl {
@@ -111,7 +112,7 @@ impl Default for Dvl {
     }
 }
 
-/// AHRS model.
+/// `[ahrs]`: the noise of the simulated attitude and rate sensor.
 #[derive(Debug, Clone, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct Ahrs {
@@ -136,14 +137,14 @@ pub struct Depth {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
-    /// Name.
+    /// The scenario's name, shown in the run's summary.
     pub name: String,
     /// Preset or vehicle TOML path.
     #[serde(default = "default_vehicle")]
     pub vehicle: String,
     /// Model file path.
     pub model: Option<PathBuf>,
-    /// Duration, s.
+    /// Simulated time, s (finite, > 0, at most [`MAX_DURATION`]).
     pub duration: f64,
     /// Seed of all noise and the current.
     #[serde(default = "default_seed")]
@@ -151,10 +152,12 @@ pub struct Scenario {
     /// Starting depth, m (the plant has no free surface: start deep enough).
     #[serde(default = "default_depth")]
     pub initial_depth: f64,
-    /// Current.
+    /// `[current]`: the water current, constant or Gauss–Markov (still water
+    /// when left out).
     #[serde(default)]
     pub current: CurrentSpec,
-    /// Stick script.
+    /// `[[keyframes]]`: the pilot's stick deflections over time,
+    /// interpolated linearly.
     #[serde(default)]
     pub keyframes: Vec<Keyframe>,
     /// The DVL: rate, noise and scripted dropouts.
@@ -163,7 +166,7 @@ pub struct Scenario {
     /// The AHRS: attitude and rate noise.
     #[serde(default)]
     pub ahrs: Ahrs,
-    /// Depth sensor.
+    /// `[depth]`: the noise of the simulated pressure (depth) sensor.
     #[serde(default)]
     pub depth: Depth,
     /// Directory of the scenario file (paths are relative to it).
@@ -302,7 +305,8 @@ impl Scenario {
             .then(|| self.base.join(&self.vehicle))
     }
 
-    /// The vehicle.
+    /// Builds the vehicle: the preset of that name, or else the vehicle
+    /// TOML at that path relative to the scenario file.
     pub fn vehicle(&self) -> Result<dynamics::Vehicle> {
         let params = match dynamics::preset(&self.vehicle) {
             Some(p) => p,
