@@ -57,7 +57,7 @@ pub enum Error {
     Context {
         /// What was being done.
         context: String,
-        /// The error.
+        /// The error that happened while doing it.
         #[source]
         source: Box<Error>,
     },
@@ -222,7 +222,7 @@ pub enum DataError {
     Io {
         /// The data file.
         path: PathBuf,
-        /// Cause.
+        /// The system's reason.
         source: std::io::Error,
     },
     /// A problem at a line (and maybe a column).
@@ -230,7 +230,7 @@ pub enum DataError {
     At {
         /// The data file.
         path: PathBuf,
-        /// 1-based line.
+        /// The line of the file, counting from 1.
         line: u64,
         /// Column name, when one is to blame.
         column: Option<String>,
@@ -241,9 +241,9 @@ pub enum DataError {
     /// read.
     #[error("{path}: read as a vehicle log with rovnet import's defaults: {msg} (run rovnet import with the options it needs)")]
     Log {
-        /// The log.
+        /// The vehicle log given as data.
         path: PathBuf,
-        /// Why.
+        /// What the import could not read, and why.
         msg: String,
     },
     /// Columns a command needs are absent.
@@ -251,7 +251,7 @@ pub enum DataError {
     MissingColumns {
         /// The data file.
         path: PathBuf,
-        /// Comma-separated names.
+        /// The absent columns' names, comma-separated.
         missing: String,
         /// Comma-separated names present.
         have: String,

@@ -91,7 +91,7 @@ impl Progress {
         }
     }
 
-    /// Done.
+    /// Ends the progress display and clears the bar.
     pub fn finish(&self) {
         if let Some(b) = &self.bar {
             b.finish_and_clear();

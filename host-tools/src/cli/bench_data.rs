@@ -20,13 +20,13 @@ use std::path::PathBuf;
 #[derive(Debug, Clone, clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct BenchDataArgs {
-    /// Which benchmark.
+    /// The benchmark whose published file(s) `--from` names.
     #[arg(value_enum)]
     pub benchmark: Benchmark,
     /// The published file(s).
     #[arg(long, required = true)]
     pub from: Vec<PathBuf>,
-    /// Output directory.
+    /// The directory to write train.csv, val.csv and test.csv into.
     #[arg(long)]
     pub out: PathBuf,
 }

@@ -12,7 +12,7 @@ use std::path::PathBuf;
 /// the models and a report.
 #[derive(Debug, clap::Args)]
 pub struct DemoArgs {
-    /// Output directory.
+    /// The directory to write the data, models and report into.
     #[arg(long, default_value = "rovnet-demo")]
     pub out: PathBuf,
     /// A short run (small data, few iterations) for tests and a first look.

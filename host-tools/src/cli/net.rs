@@ -87,9 +87,9 @@ pub struct NetArgs {
 /// Hidden activation choice.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Act {
-    /// tanh.
+    /// The hyperbolic tangent, output in (−1, 1).
     Tanh,
-    /// Logistic sigmoid.
+    /// The logistic sigmoid `1 / (1 + e^−x)`, output in (0, 1).
     Logistic,
     /// Rational approximation of tanh (fast on the MCU).
     FastTanh,

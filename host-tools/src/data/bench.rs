@@ -23,7 +23,7 @@
 use crate::error::{bail, Result};
 use std::path::{Path, PathBuf};
 
-/// Which benchmark.
+/// A public benchmark that `rovnet bench-data` converts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Benchmark {
     /// The Silverbox electronic Duffing oscillator.

@@ -31,7 +31,7 @@ pub use crate::error::DataError;
 pub struct Table {
     /// Where it came from.
     pub path: PathBuf,
-    /// Header names.
+    /// The column names of the header, in file order.
     pub columns: Vec<String>,
     /// Rows, each as long as the header.
     pub rows: Vec<Vec<f64>>,

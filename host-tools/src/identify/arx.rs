@@ -9,9 +9,9 @@ use crate::identify::network::{Norm, Sequence};
 /// A fitted ARX model (normalised units).
 #[derive(Clone, Debug)]
 pub struct Arx {
-    /// Output order.
+    /// Past outputs per output the model reads: `y(k−1) … y(k−na)`.
     pub na: usize,
-    /// Input order.
+    /// Past inputs per input the model reads (see `nk`).
     pub nb: usize,
     /// Input delay: the inputs used are `u(k−nk) … u(k−nk−nb+1)`; `nk = 0`
     /// is a direct term.

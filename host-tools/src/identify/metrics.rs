@@ -53,7 +53,7 @@ pub struct Metrics {
 /// Metrics of horizon-H predictions.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct HorizonMetrics {
-    /// H, s.
+    /// The prediction horizon H, s.
     pub seconds: f64,
     /// FIT and RMSE per output over all windows.
     #[serde(flatten)]
@@ -79,7 +79,8 @@ pub struct WindowScore {
 pub struct FileScores {
     /// The data file.
     pub file: String,
-    /// Free run.
+    /// Scores of the free run over the whole file (no measured state fed
+    /// back after the start).
     pub free: Metrics,
     /// Horizon-H predictions, per H (the evaluation's horizons).
     pub horizon: Vec<HorizonMetrics>,
@@ -223,7 +224,7 @@ pub(crate) struct HorizonRun {
 }
 
 impl HorizonRun {
-    /// H, s.
+    /// The prediction horizon H, s.
     pub(crate) fn seconds(&self) -> f64 {
         self.seconds
     }

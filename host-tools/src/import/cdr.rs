@@ -49,7 +49,7 @@ impl<'a> Cdr<'a> {
         Ok(self.take(1)?[0])
     }
 
-    /// A `u16`.
+    /// Reads a `u16`, aligned to 2 bytes, in the message's byte order.
     pub fn u16(&mut self) -> Result<u16, Short> {
         let s: [u8; 2] = self.take(2)?.try_into().map_err(|_| Short)?;
         Ok(if self.little {
@@ -59,7 +59,7 @@ impl<'a> Cdr<'a> {
         })
     }
 
-    /// A `u32`.
+    /// Reads a `u32`, aligned to 4 bytes, in the message's byte order.
     pub fn u32(&mut self) -> Result<u32, Short> {
         let s: [u8; 4] = self.take(4)?.try_into().map_err(|_| Short)?;
         Ok(if self.little {
@@ -69,12 +69,12 @@ impl<'a> Cdr<'a> {
         })
     }
 
-    /// An `f32`.
+    /// Reads an `f32`, aligned to 4 bytes, in the message's byte order.
     pub fn f32(&mut self) -> Result<f32, Short> {
         Ok(f32::from_bits(self.u32()?))
     }
 
-    /// An `f64`.
+    /// Reads an `f64`, aligned to 8 bytes, in the message's byte order.
     pub fn f64(&mut self) -> Result<f64, Short> {
         let s: [u8; 8] = self.take(8)?.try_into().map_err(|_| Short)?;
         Ok(f64::from_bits(if self.little {
@@ -110,7 +110,7 @@ impl<'a> Cdr<'a> {
         Ok((sec + nsec * 1e-9, self.string()?))
     }
 
-    /// A `uint16[]`.
+    /// Reads a `uint16[]`: a `u32` length, then that many `u16`.
     pub fn u16_seq(&mut self) -> Result<Vec<u16>, Short> {
         let n = self.u32()? as usize;
         if n > self.b.len() {

@@ -49,7 +49,7 @@ pub struct Messages {
 /// the text fields of each record in column order.
 #[derive(Clone, Debug, Default)]
 pub struct MsgTable {
-    /// Field names.
+    /// The message type's field names, one per column of `rows`.
     pub columns: Vec<String>,
     /// One row per record.
     pub rows: Vec<Vec<f64>>,
@@ -91,7 +91,7 @@ pub struct Problems {
 pub struct Series<const N: usize> {
     /// Sample times, s.
     pub t: Vec<f64>,
-    /// Values.
+    /// The values, one array per sample time in `t`.
     pub v: Vec<[f64; N]>,
 }
 
@@ -137,7 +137,7 @@ impl<const N: usize> Series<N> {
 pub enum VelFrame {
     /// Body axes (x forward, y starboard, z down).
     Body,
-    /// North-east-down.
+    /// North-east-down axes (the earth frame).
     Ned,
 }
 
@@ -157,13 +157,13 @@ pub enum SourceKind {
 /// A velocity source: which, what it was made from, its frame, its values.
 #[derive(Clone, Debug)]
 pub struct Velocity {
-    /// Kind.
+    /// What the velocity is measured by (or whether it is an estimate).
     pub kind: SourceKind,
     /// The messages or topic it came from.
     pub label: String,
     /// Frame of the values.
     pub frame: VelFrame,
-    /// m/s.
+    /// The velocities, m/s, in `frame`.
     pub series: Series<3>,
 }
 
@@ -197,9 +197,9 @@ pub struct Recording {
     pub gyro: Series<3>,
     /// Where the rates came from.
     pub gyro_label: String,
-    /// Velocity sources.
+    /// Every velocity source the log holds, measured or estimated.
     pub velocities: Vec<Velocity>,
-    /// Position sources.
+    /// Every position source the log holds, measured or estimated.
     pub positions: Vec<Position>,
     /// Depth, m (down positive), with its source.
     pub depth: Series<1>,

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 /// An import's settings.
 #[derive(Debug, Clone)]
 pub struct ImportConfig {
-    /// The logs.
+    /// The vehicle logs to import, each into its own rows.
     pub logs: Vec<PathBuf>,
     /// The CSV (one log) or a directory (several).
     pub out: PathBuf,
@@ -63,7 +63,7 @@ pub struct Imported {
     pub recording: Recording,
     /// The message tables (for `--dump`).
     pub messages: Messages,
-    /// The rows.
+    /// The rows of the CSV and what was chosen to make them.
     pub rows: Rows,
     /// Notes on choices made for the user.
     pub notes: Vec<String>,

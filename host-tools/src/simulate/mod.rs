@@ -23,7 +23,7 @@ use rand_distr::{Distribution, StandardNormal};
 /// One input sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct InputRow {
-    /// Time, s.
+    /// Time of the sample, s from the start.
     pub t: f64,
     /// Commanded τ (saturated by the plant).
     pub tau: [f64; 6],
@@ -34,7 +34,7 @@ pub struct InputRow {
 /// Where the current comes from when the inputs do not give it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum CurrentSpec {
-    /// Still water.
+    /// Still water: no current.
     None,
     /// Constant NED velocity.
     Constant([f64; 3]),
@@ -65,7 +65,7 @@ pub struct SimConfig {
     pub noise: f64,
     /// Seed for the current and the noise.
     pub seed: u64,
-    /// Initial state.
+    /// The plant's state at time 0 (position, attitude, velocities).
     pub initial: State,
 }
 

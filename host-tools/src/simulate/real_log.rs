@@ -67,7 +67,7 @@ pub enum Commands {
 /// What to generate.
 #[derive(Clone, Copy, Debug)]
 pub struct RealLogSpec {
-    /// Length, s.
+    /// Simulated time of the log, s.
     pub duration: f64,
     /// Seed of the commands, the sampling and the noise.
     pub seed: u64,

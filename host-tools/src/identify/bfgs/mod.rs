@@ -8,10 +8,10 @@
 //! Written here rather than taken from argmin: argmin 0.11's dense BFGS does
 //! an O(P³) update; this one is the paper's, O(P²), in ~150 lines.
 
-/// Solver settings.
+/// When the solver stops, and how it takes its first step.
 #[derive(Clone, Debug)]
 pub struct Settings {
-    /// Iteration cap.
+    /// The most iterations the solver takes.
     pub max_iters: usize,
     /// Stop when ‖∇J‖∞ falls below this.
     pub grad_tol: f64,
@@ -48,9 +48,10 @@ pub enum Stop {
     Gradient,
     /// Cost no longer changing.
     CostChange,
-    /// Iteration cap.
+    /// Reached [`Settings::max_iters`] iterations.
     MaxIters,
-    /// Wall-clock limit.
+    /// The wall-clock time allowed for the run ran out (see
+    /// [`Settings::time_limit`]).
     Time,
     /// The observer asked to stop.
     Observer,
@@ -84,7 +85,7 @@ pub struct Iter<'a> {
     pub iter: usize,
     /// The cost at `x`.
     pub cost: f64,
-    /// ‖∇J‖∞.
+    /// The largest absolute gradient component `‖∇J‖∞` at `x`.
     pub grad_inf: f64,
     /// The current parameters.
     pub x: &'a [f64],
@@ -109,9 +110,9 @@ pub enum Method {
 /// exactly (same iterates, bit for bit).
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct State {
-    /// Method.
+    /// The method the solver runs: dense BFGS or L-BFGS with its memory.
     pub method: Method,
-    /// Current point.
+    /// The parameters the solver is at.
     pub x: Vec<f64>,
     /// Cost at `x`.
     pub f: f64,
@@ -121,7 +122,7 @@ pub struct State {
     v: Vec<f64>,
     /// L-BFGS pairs (s, r), oldest first.
     pairs: Vec<(Vec<f64>, Vec<f64>)>,
-    /// Iterations done.
+    /// Iterations completed so far.
     pub iter: usize,
     first: bool,
     small: usize,

@@ -45,11 +45,13 @@ pub use crate::data::sequences::Sequence;
 /// Mean and standard deviation of inputs and outputs (training data only).
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Norm {
-    /// Input means.
+    /// Per input, the mean over the training data, in its physical
+    /// unit.
     pub in_mean: Vec<f64>,
     /// Input standard deviations.
     pub in_std: Vec<f64>,
-    /// Output means.
+    /// Per output, the mean over the training data, in its physical
+    /// unit.
     pub out_mean: Vec<f64>,
     /// Output standard deviations.
     pub out_std: Vec<f64>,
@@ -111,9 +113,10 @@ pub struct Arch {
 /// The identification problem: architecture, normalisation, data.
 #[derive(Debug)]
 pub struct Problem {
-    /// Architecture.
+    /// The network to identify: inputs, layers and their shapes.
     pub arch: Arch,
-    /// Normalisation.
+    /// Means and standard deviations that map the data to normalised
+    /// units.
     pub norm: Norm,
     /// The training sequences.
     pub seqs: Vec<Sequence>,

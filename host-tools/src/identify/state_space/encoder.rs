@@ -27,7 +27,7 @@ pub struct Encoder {
     pub past: usize,
     /// Measured states (the first `n_meas` states of the model).
     pub n_meas: usize,
-    /// Inputs.
+    /// The number of inputs the encoder reads per past sample.
     pub nu: usize,
     /// The measured states' rest values.
     pub rest: Vec<f64>,

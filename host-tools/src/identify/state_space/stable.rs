@@ -61,13 +61,13 @@ pub const EPS: f64 = 1e-4;
 /// The sizes of the parametrisation and the stable states' scales.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Dims {
-    /// Stable states.
+    /// The number of stable states `x_c`, `n`.
     pub n: usize,
-    /// Hidden neurons.
+    /// The number of hidden tanh neurons `z`, `q`.
     pub q: usize,
-    /// Inputs.
+    /// The number of inputs `u`, `m`.
     pub m: usize,
-    /// Integrating states.
+    /// The number of integrating states `x_p`, `p` (positions).
     pub p: usize,
     /// `δ` per stable state: its typical increment per step in
     /// normalised units.
@@ -91,7 +91,7 @@ pub struct Explicit {
     pub w1: DMatrix<f64>,
     /// `U` (`q × m`).
     pub u1: DMatrix<f64>,
-    /// `b₁` (`q`).
+    /// `b₁` (`q`): the hidden neurons' biases.
     pub b1: DVector<f64>,
 }
 
