@@ -6,8 +6,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// The pattern of commands a simulation drives the vehicle
-/// with.
+/// The pattern of commands a simulation drives the vehicle with.
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
 )]
