@@ -248,8 +248,8 @@ impl Vehicle {
     }
 
     /// As [`Vehicle::acceleration`] with the current already in the body
-    /// frame; `with_nu_c_dot = false` drops the `M_A ν̇_c` term (the known
-    /// bug; exposed for the test that detects it).
+    /// frame; `with_nu_c_dot = false` drops the `M_A ν̇_c` term (a wrong
+    /// model, exposed for the test that checks the term matters).
     #[inline(always)]
     pub fn acceleration_with(
         &self,

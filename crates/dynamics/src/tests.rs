@@ -159,7 +159,8 @@ fn small_roll_and_pitch_periods_match_theory() {
             ((got - want) / want).abs() < 0.02,
             "dof {idx}: period {got} want {want}"
         );
-        // And the zak110 figures quoted in the issue (its own W and B).
+        // And zak110's own periods, with its own W and B: 2.42 s in roll,
+        // 3.70 s in pitch.
         let bg0 = ZAK110.rigid_body.r_g[2] * ZAK110.weight()
             - ZAK110.rigid_body.r_b[2] * ZAK110.buoyancy();
         let zak = 2.0 * core::f64::consts::PI * (inertia / bg0).sqrt();

@@ -6,10 +6,9 @@
 //! `vldr` (two instructions per multiply-add); `vldmia` loads eight or
 //! ten consecutive weights in one instruction, which no safe Rust makes
 //! the compiler emit (it only forms `vldm` when the register allocator
-//! happens to pick consecutive registers). A state-space step with two
-//! latent states at the demo's size (13 × 32 + 32 × 10 weights) went from
-//! 2,636 to 2,246 instructions on the emulated MCU with them, and a tick
-//! (two states stepped together) from 5,532 to 4,965 (`.ci/mcu-report`).
+//! happens to pick consecutive registers). With these kernels a
+//! state-space step and a tick take fewer instructions on the MCU;
+//! `.ci/mcu-report` prints the counts and BENCHMARKS.md records them.
 //!
 //! Each kernel computes exactly what the safe loop it replaces computes:
 //! `vmla.f32` is the unfused multiply-add (the product rounded, then the

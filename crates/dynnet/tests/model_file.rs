@@ -232,8 +232,9 @@ proptest! {
 
 #[test]
 fn fuzz_found_model_with_non_finite_outputs_is_now_rejected() {
-    // cargo fuzz (CRC-recomputing mode) found a file that passed validation
-    // but whose outputs overflowed; parameter ranges are now checked.
+    // A file from cargo fuzz (CRC-recomputing mode) whose structure is
+    // valid but whose outputs overflow: the parameter range checks reject
+    // it.
     let bytes = std::fs::read(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/tests/fixtures/fuzz-crash-nonfinite.rvnt"
@@ -257,10 +258,10 @@ fn fuzz_found_model_with_non_finite_outputs_is_now_rejected() {
     }
 }
 
-/// The reference network written by the version-1 writer (before typed
-/// metadata): the same parameters as today's reference model.
+/// The reference network in format version 1 (no typed metadata): the
+/// same parameters as the current reference model.
 const V1_REFERENCE: &[u8] = include_bytes!("fixtures/v1_reference.rvnt");
-/// A version-1 state-space model (the demo's, before typed metadata).
+/// The demo's state-space model in format version 1 (no typed metadata).
 const V1_STATE_SPACE: &[u8] = include_bytes!("fixtures/v1_state_space.rvnt");
 
 #[test]

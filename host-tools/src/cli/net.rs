@@ -22,10 +22,9 @@ pub struct NetArgs {
     /// Hidden activation. Default for the network: fast-tanh, the rational
     /// tanh the demo trains and the firmware flies (one division, no `exp`;
     /// within 2e-4 of tanh). Default for the state-space model: tanh
-    /// (libm), which scored better on a real-style log (mean free-run FIT
-    /// 62.2 % against 61.2 %); pass fast-tanh to fly it on an MCU with
-    /// about a quarter fewer instructions per step, as the demo does. The
-    /// state-space model takes tanh or fast-tanh.
+    /// (libm), the more accurate of the two (BENCHMARKS.md); pass fast-tanh
+    /// to fly it on an MCU in fewer instructions per step, as the demo
+    /// does. The state-space model takes tanh or fast-tanh.
     #[arg(long, value_enum)]
     pub activation: Option<Act>,
     /// Neurons without bias.
@@ -44,8 +43,8 @@ pub struct NetArgs {
     #[arg(long)]
     pub time_limit: Option<f64>,
     /// Scale V(0) by sᵀr/rᵀr after the first step (the textbook start)
-    /// instead of the paper's V(0) = I. On the zak110 demo data the paper's
-    /// start reached the same cost in about half the iterations (3 seeds).
+    /// instead of the paper's V(0) = I, the default because it reaches the
+    /// same cost in fewer iterations on the demo's data (BENCHMARKS.md).
     #[arg(long)]
     pub scaled_start: bool,
     /// Seed of the initialisation.

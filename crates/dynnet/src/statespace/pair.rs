@@ -38,7 +38,7 @@ impl<T: Real, const NX: usize, const NU: usize, const H: usize, const H2: usize>
     /// [`StateSpace::step_pair`] through a kernel compiled for one shape,
     /// as [`StateSpace::step_state_exact`] is for one state (kept out of
     /// line: inlined into a caller as large as a controller's tick, its
-    /// loops are no longer unrolled).
+    /// loops would not be unrolled).
     #[inline(never)]
     pub fn step_pair_exact<
         const NXE: usize,
