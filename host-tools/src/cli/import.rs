@@ -51,7 +51,7 @@ pub struct ImportArgs {
     /// stick commands by train.
     #[arg(long, value_enum, default_value = "thrust")]
     pub inputs: Inputs,
-    /// A vehicle preset or TOML file whose [thrusters] section gives the
+    /// A vehicle preset or TOML file whose `[thrusters]` section gives the
     /// thruster positions and directions (see vehicles/bluerov2-heavy.toml).
     /// Default: the standard BlueROV2 layout of the log's FRAME_CONFIG.
     #[arg(long)]

@@ -109,7 +109,7 @@ pub struct SimulateArgs {
     /// Also write the run as the MAVLink telemetry log (.tlog) an ArduSub
     /// vehicle flying it would record: motor PWM, attitude, gyro rates, DVL
     /// position deltas, depth, and the frame's parameters; `rovnet import`
-    /// reads it back. The vehicle (it needs a [thrusters] section) then
+    /// reads it back. The vehicle (it needs a `[thrusters]` section) then
     /// flies the τ its thrusters deliver: each command's least-norm
     /// thrusts, scaled down together where a T200 cannot give them,
     /// through the inverse T200 map at the file's voltage and
