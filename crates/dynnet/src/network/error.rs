@@ -55,14 +55,19 @@ pub enum NetError {
         /// Index in the flat parameter vector.
         index: usize,
     },
-    /// A weight, bias, slope or numerator coefficient beyond ±[`PARAM_LIMIT`],
-    /// or a mean beyond ±[`SCALE_LIMIT`].
+    /// A weight, bias, slope or numerator coefficient beyond
+    /// ±[`PARAM_LIMIT`], or a mean beyond ±[`SCALE_LIMIT`].
+    ///
+    /// [`PARAM_LIMIT`]: crate::network::PARAM_LIMIT
+    /// [`SCALE_LIMIT`]: crate::network::SCALE_LIMIT
     OutOfRange {
         /// Index in the flat parameter vector.
         index: usize,
     },
     /// A normalisation standard deviation outside
     /// [1/[`SCALE_LIMIT`], [`SCALE_LIMIT`]].
+    ///
+    /// [`SCALE_LIMIT`]: crate::network::SCALE_LIMIT
     BadScale {
         /// Index in the flat parameter vector.
         index: usize,
@@ -72,6 +77,8 @@ pub enum NetError {
     Activation,
     /// A filter section has a pole outside [`POLE_RADIUS`], or a first-order
     /// section has non-zero second-order coefficients.
+    ///
+    /// [`POLE_RADIUS`]: crate::filter::POLE_RADIUS
     Unstable {
         /// The layer (0 is the first hidden layer).
         layer: usize,

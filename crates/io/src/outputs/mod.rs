@@ -10,7 +10,7 @@
 //! file system; for a device, FIFO or descriptor, in the system's
 //! temporary directory) and reads it back from there if it needs to.
 //! [`Outputs::commit`] renames everything into place once the whole
-//! command has succeeded (see [`commit`](mod@commit)); dropping an
+//! command has succeeded (all or none: `outputs/commit.rs`); dropping an
 //! [`Outputs`] instead — an error, a stop — removes every staged file, so
 //! the user's earlier files stay exactly as they were, and a signal that
 //! ends the process removes them too.
