@@ -1,6 +1,6 @@
-//! Issue #31: the simulator's rate check, the benchmark reader's cells
-//! and splits, scores that cannot be computed, and the minor items. One
-//! test per row of the issue's table (`rowNN_…`).
+//! Hardening rules: the simulator's rate check, the benchmark reader's
+//! cells and splits, scores that cannot be computed, and the minor items.
+//! One test per rule (`rowNN_…`, NN the rule's number).
 
 mod harden_common;
 use harden_common::{err, refused, zak110};

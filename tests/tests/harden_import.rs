@@ -1,4 +1,4 @@
-//! Issue #31's rules for `rovnet import` (issue #32): the logs are inputs
+//! The hardening rules for `rovnet import`: the logs are inputs
 //! that no output may be under any name, `--out` and `--dump` are
 //! committed together once every log is imported (a failure leaves the
 //! earlier files as they were, a `--dump` directory keeps what else it

@@ -1,7 +1,8 @@
-//! Issue #31: memory and work bounded up front — files that are devices
+//! Hardening rules: memory and work bounded up front — files that are devices
 //! or larger than any model are refused at their size limit before they are
 //! read, restarts are capped and stop at the time limit, evaluate holds no
-//! prediction per row. One test per row of the issue's table (`rowNN_…`).
+//! prediction per row. One test per rule (`rowNN_…`, NN the rule's
+//! number).
 
 mod harden_common;
 use harden_common::{err, refused, zak110};

@@ -1,7 +1,7 @@
-//! Issue #31, "never lose the user's files": no output is an input or
+//! Hardening rules, "never lose the user's files": no output is an input or
 //! another output, a failed run leaves the earlier outputs as they were,
 //! descriptors are written through, concurrent runs never mix their
-//! files. One test per row of the issue's table (`rowNN_…`).
+//! files. One test per rule (`rowNN_…`, NN the rule's number).
 
 use rovnet_tests::{output_within, rovnet, rovnet_sim, simulated, workspace};
 use std::path::{Path, PathBuf};

@@ -1,6 +1,6 @@
-//! Issue #31: a stop (Ctrl-C) in any phase keeps what is complete, says
-//! so and exits with 130; a closed pipe is a quiet end. One test per row
-//! of the issue's table (`rowNN_…`).
+//! Hardening rules: a stop (Ctrl-C) in any phase keeps what is complete,
+//! says so and exits with 130; a closed pipe is a quiet end. One test per
+//! rule (`rowNN_…`, NN the rule's number).
 
 use rovnet_tests::{
     interrupt_when, interrupt_when_training, rovnet, rovnet_sim, simulated, workspace,

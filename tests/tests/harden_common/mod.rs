@@ -1,4 +1,4 @@
-//! Helpers of the issue #31 tests (`harden_limits`, `harden_checks`):
+//! Helpers of the hardening tests (`harden_limits`, `harden_checks`):
 //! a command refused up front, and the model they run.
 
 use rovnet_tests::{output_within, workspace};
