@@ -69,8 +69,8 @@ fn default_tc() -> f64 {
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Keyframe {
-    /// Time of the keyframe, s from the start (finite, not before the
-    /// keyframe before it).
+    /// Time of the keyframe, s from the start (finite, and no earlier
+    /// than the previous keyframe's).
     pub t: f64,
     /// Surge stick deflection in [-1, 1] (0 when left out).
     #[serde(default)]
