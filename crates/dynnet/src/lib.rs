@@ -42,6 +42,7 @@ pub mod activation;
 #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
 mod arm;
 pub mod filter;
+pub mod hybrid;
 pub mod model;
 pub mod network;
 pub mod physics;
@@ -51,9 +52,9 @@ pub mod statespace;
 pub use activation::{fast_tanh, Activation, FAST_TANH_MAX_ERROR};
 pub use filter::{Section, SectionState, POLE_RADIUS};
 pub use model::{
-    load, load_any, load_into, load_physics, load_state_space, load_state_space_into, AnyModel,
-    Channel, CurrentUse, LoadError, Model, ModelMeta, PhysicsModel, StateSpaceModel, MAGIC,
-    MAX_CHANNELS, VERSION,
+    load, load_any, load_hybrid, load_into, load_physics, load_state_space, load_state_space_into,
+    AnyModel, Channel, CurrentUse, HybridModel, LoadError, Model, ModelMeta, PhysicsModel,
+    StateSpaceModel, MAGIC, MAX_CHANNELS, VERSION,
 };
 pub use network::{
     param_count, LayerShape, NetError, NetParts, NetState, NetWeights, Network, NoTrace, StepError,

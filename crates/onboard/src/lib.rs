@@ -300,7 +300,8 @@ pub struct ModelStorage {
     pub network: Net,
     /// The recurrent state-space model.
     pub state_space: SsNet,
-    /// The physics model (`None` until a physics model file is loaded).
+    /// The physics model (`None` until a physics or hybrid model file is
+    /// loaded; a hybrid's residual goes into `state_space`).
     pub physics: Option<PhysNet>,
 }
 
@@ -327,6 +328,8 @@ pub enum ModelKind {
     StateSpace,
     /// The physics model.
     Physics,
+    /// The physics model plus a state-space residual.
+    Hybrid,
 }
 
 /// A model whose weights live elsewhere, e.g. a `static` in flash that a
@@ -356,6 +359,11 @@ pub enum WeightsRef<'n> {
     StateSpace(&'n SsNet),
     /// The physics model.
     Physics(&'n PhysNet),
+    /// The hybrid: the physics model, the state-space residual (driven by
+    /// the same inputs; its states the residual velocities, then latent
+    /// ones) and the output mask (bit `i`: the residual corrects output
+    /// `i`; `dynnet::hybrid`).
+    Hybrid(&'n PhysNet, &'n SsNet, u8),
 }
 
 // No allocation on the MCU, and one model at a time: the 328 B variant
@@ -372,6 +380,9 @@ enum Model<'n> {
     /// `u v w p q r φ θ`, and the previous tick's force (which both
     /// share).
     Physics(&'n PhysNet, PhysStates),
+    /// The hybrid's parts and mask, the physics model's states, and the
+    /// residual's state (one for both: it reads the inputs alone).
+    Hybrid(&'n PhysNet, PhysStates, &'n SsNet, SsState, u8),
 }
 
 /// How the controller steps its model. [`Generic`] runs any shape; an MCU
@@ -482,5 +493,6 @@ pub mod link;
 pub mod selftest;
 #[cfg(test)]
 mod tests;
+mod tick;
 
 pub use geometry::*;

@@ -137,6 +137,7 @@ pub fn run(
         onboard::ModelKind::Network => "network",
         onboard::ModelKind::StateSpace => "statespace",
         onboard::ModelKind::Physics => "physics",
+        onboard::ModelKind::Hybrid => "hybrid",
         onboard::ModelKind::None => "none",
     };
     let mut plant = Plant::new(vehicle);

@@ -182,7 +182,7 @@ impl TrainArgs {
     fn check_family(&self) -> Result<()> {
         let a = self;
         let ss = a.model == ModelFamily::Statespace;
-        let phys = a.model == ModelFamily::Physics;
+        let phys = matches!(a.model, ModelFamily::Physics | ModelFamily::Hybrid);
         let n = &a.net;
         let mut ignored = vec![];
         let physics_flags = a.substeps != 1

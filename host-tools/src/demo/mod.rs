@@ -1,5 +1,5 @@
 //! `rovnet demo`: the whole job on the built-in vehicle, end to end:
-//! simulated logs, the three model kinds trained, scored on test manoeuvres of
+//! simulated logs, the four model kinds trained (the hybrid last), scored on test manoeuvres of
 //! the training families and on a held-out family in a held-out current,
 //! a data-sufficiency check, the firmware in the loop, and the report
 //! (the logs simulated in its `data` module, the page assembled in its
@@ -7,9 +7,9 @@
 
 mod data;
 mod page;
+mod stop;
 
 use crate::data::sequences::{load_sequences, CurrentMode};
-use crate::error::Interrupted;
 use crate::error::{Context, Result};
 use crate::evaluate::{ArxBaseline, EvalConfig};
 use crate::identify::fit::*;
@@ -20,6 +20,7 @@ use page::{demo_page, in_family_vs_held_out};
 use rovnet_io::outputs::Outputs;
 use rovnet_io::{out, outln};
 use std::path::{Path, PathBuf};
+use stop::stopped;
 
 /// What `rovnet demo` is asked for.
 #[derive(Debug, Clone)]
@@ -28,52 +29,6 @@ pub struct DemoConfig {
     pub out: PathBuf,
     /// A short run (small data, few iterations) for tests and a first look.
     pub quick: bool,
-}
-
-/// The files of the demo's report: removed from the staged run when the
-/// demo is stopped, so that the earlier run's report and figures stay as
-/// they were.
-const REPORT_FILES: [&str; 5] = [
-    "figures",
-    "report.html",
-    "report.json",
-    "sim_lawnmower.csv",
-    "sim_lawnmower_ss.csv",
-];
-
-/// Ends a stopped demo: what is complete (the data, the models trained so
-/// far and their training reports) is committed, the report's files are
-/// not, and the error says so.
-fn stopped(outs: Outputs, dir: &Path, out: &Path, stage: &str) -> Result<()> {
-    for f in REPORT_FILES {
-        let p = dir.join(f);
-        if p.is_dir() {
-            std::fs::remove_dir_all(&p).ok();
-        } else {
-            std::fs::remove_file(&p).ok();
-        }
-    }
-    let kept: Vec<String> = [
-        "data",
-        "model.rvnt",
-        "training.json",
-        "ss_model.rvnt",
-        "ss_model.json",
-    ]
-    .iter()
-    .filter(|f| dir.join(f).exists())
-    .map(|f| out.join(f).display().to_string())
-    .collect();
-    outs.commit()?;
-    Err(Interrupted(format!(
-        "the demo stopped {stage}; kept what was complete ({}); no report was written",
-        if kept.is_empty() {
-            "nothing".to_string()
-        } else {
-            kept.join(", ")
-        }
-    ))
-    .into())
 }
 
 /// Runs `rovnet demo`: everything is staged in its output directory and
@@ -254,8 +209,51 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
             "while training the physics model (physics_model.rvnt holds the best so far)",
         );
     }
+    // The fourth model: the physics model plus a state-space residual on
+    // what it leaves (its physics part trained as above, again: the
+    // hybrid's training is `rovnet train --model hybrid`'s).
     eprintln!(
-        "[{:5.1} s] evaluating the three models and ARX on the test manoeuvres (free run, 10 s and 60 s horizons, the horizon curve, 30-min boundedness), drawing figures",
+        "[{:5.1} s] training the hybrid (physics model + state-space residual)",
+        start.elapsed().as_secs_f64()
+    );
+    let hy_model = dir.join("hybrid_model.rvnt");
+    let hy_res = Recipe {
+        iters: if a.quick { 8 } else { 300 },
+        ..crate::identify::hybrid::fit::residual_recipe(&ph_net)
+    };
+    let hy_opts = crate::identify::physics::fit::PhysicsOptions {
+        vehicle_out: dir.join("hybrid_vehicle.toml"),
+        ..ph_opts.clone()
+    };
+    let (hy_ph, hy) = crate::identify::hybrid::fit::fit_hybrid(
+        &ph_net,
+        &hy_res,
+        &hy_opts,
+        &inputs,
+        &outputs,
+        mode,
+        None,
+        &tr,
+        &va,
+        &hy_model,
+        &signals,
+        serde_json::json!({"demo": true, "vehicle": "zak110", "quick": a.quick}),
+    )?;
+    let hy_json = serde_json::json!({"training": hy_ph.training, "hybrid": hy});
+    crate::atomic::write_bytes(
+        &hy_model.with_extension("json"),
+        serde_json::to_string_pretty(&hy_json)?.as_bytes(),
+    )?;
+    if hy_ph.training.interrupted || rovnet_io::signals::stopped() {
+        return stopped(
+            outs,
+            &dir,
+            &a.out,
+            "while training the hybrid (hybrid_model.rvnt holds the best so far)",
+        );
+    }
+    eprintln!(
+        "[{:5.1} s] evaluating the four models and ARX on the test manoeuvres (free run, 10 s and 60 s horizons, the horizon curve, 30-min boundedness), drawing figures",
         start.elapsed().as_secs_f64()
     );
     let figures = dir.join("figures");
@@ -268,7 +266,12 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         plots: Some(figures.clone()),
         train_report: Some(train_json.clone()),
         ..EvalConfig::new(
-            vec![model.clone(), ss_model.clone(), ph_model.clone()],
+            vec![
+                model.clone(),
+                ss_model.clone(),
+                ph_model.clone(),
+                hy_model.clone(),
+            ],
             te.clone(),
         )
     };
@@ -321,6 +324,7 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         (ss_net.clone(), val_fit(&ss_model, &va, mode, None)?),
         (ph_net.clone(), val_fit(&ph_model, &va, mode, None)?),
     ];
+    // (The hybrid's sufficiency is its physics part's: not run again.)
     let curves = match run.measure(&models, Some(arx_full)) {
         Err(e) if e.interrupted().is_some() => {
             return stopped(outs, &dir, &a.out, "in the data-sufficiency runs")
@@ -348,13 +352,15 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     }
     // Every model flies the same scenario; the logs are
     // sim_lawnmower.csv (network), sim_lawnmower_ss.csv (state-space) and
-    // sim_lawnmower_physics.csv (physics).
+    // sim_lawnmower_physics.csv (physics), sim_lawnmower_hybrid.csv
+    // (hybrid).
     let mut sims = vec![];
     let mut sim_text = String::new();
     for (path, log) in [
         (&model, "sim_lawnmower.csv"),
         (&ss_model, "sim_lawnmower_ss.csv"),
         (&ph_model, "sim_lawnmower_physics.csv"),
+        (&hy_model, "sim_lawnmower_hybrid.csv"),
     ] {
         if rovnet_io::signals::stopped() {
             return stopped(outs, &dir, &a.out, "in the firmware-in-the-loop runs");
@@ -407,7 +413,7 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     )?;
     page.write(&dir.join("report.html"))?;
     let json = serde_json::json!({
-        "training": {"network": o.report, "statespace": ss_report, "physics": ph_json},
+        "training": {"network": o.report, "statespace": ss_report, "physics": ph_json, "hybrid": hy_json},
         "test": ev,
         "heldout": ev_ho,
         "sufficiency": curves,
@@ -418,10 +424,11 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
     outs.commit()?;
-    let (model, ss_model, ph_model, ph_vehicle, figures, data_dir) = (
+    let (model, ss_model, ph_model, hy_model, ph_vehicle, figures, data_dir) = (
         a.out.join("model.rvnt"),
         a.out.join("ss_model.rvnt"),
         a.out.join("physics_model.rvnt"),
+        a.out.join("hybrid_model.rvnt"),
         a.out.join("physics_vehicle.toml"),
         a.out.join("figures"),
         a.out.join("data"),
@@ -443,11 +450,13 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         .markdown()
     );
     outln!(
-        "models:  {} (paper's network), {} (state-space), {} (physics; its vehicle file {})\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
+        "models:  {} (paper's network), {} (state-space), {} (physics; its vehicle file {}), {} (hybrid: {})\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
         model.display(),
         ss_model.display(),
         ph_model.display(),
         ph_vehicle.display(),
+        hy_model.display(),
+        hy.verdict,
         report_path.display(),
         figures.display(),
         data_dir.display(),

@@ -61,7 +61,7 @@ pub(super) fn demo_page(
     page.title = "rovnet demo: zak110 identified from simulated logs".into();
     page.intro.insert(
         0,
-        "The demo simulates the paper's vehicle (zak110) driven by an operator, multisine and PRBS inputs in Gauss–Markov currents, trains the paper's dynamic network, the recurrent state-space model and the physics model (Fossen's equations with identified coefficients) on those logs, and scores them against a least-squares ARX model on new manoeuvres of the same families and on a held-out family in a held-out current. Figures are in figures/ (PNG and SVG).".into(),
+        "The demo simulates the paper's vehicle (zak110) driven by an operator, multisine and PRBS inputs in Gauss–Markov currents, trains the paper's dynamic network, the recurrent state-space model, the physics model (Fossen's equations with identified coefficients) and the hybrid (the physics model plus a state-space residual trained on what it leaves, kept per output only where it improves validation) on those logs, and scores them against a least-squares ARX model on new manoeuvres of the same families and on a held-out family in a held-out current. Figures are in figures/ (PNG and SVG).".into(),
     );
     let mut held = Section {
         heading: "Held-out manoeuvres: a survey pattern in a 3-D current".into(),

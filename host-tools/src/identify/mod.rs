@@ -10,6 +10,7 @@
 pub mod arx;
 pub mod bfgs;
 pub mod fit;
+pub mod hybrid;
 pub mod metrics;
 pub mod model;
 pub mod network;

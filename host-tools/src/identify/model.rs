@@ -67,6 +67,10 @@ pub enum Kind {
     /// The physics model (Fossen's equations), started from the measured
     /// state `u v w p q r φ θ`, and its state.
     Physics(Box<dynnet::Physics<f64>>, dynnet::PhysState<f64>),
+    /// The hybrid model: the physics model and a state-space residual
+    /// (`dynnet::hybrid`), started as the physics model with the
+    /// residual at zero.
+    Hybrid(Box<crate::identify::hybrid::Hybrid>),
 }
 
 impl LoadedModel {
@@ -78,16 +82,17 @@ impl LoadedModel {
                 let latent = self.encoder.as_ref().map_or(0, |(e, _)| e.latent);
                 names[..names.len() - latent].to_vec()
             }
-            Kind::Physics(..) => crate::identify::physics::fit::states(),
+            Kind::Physics(..) | Kind::Hybrid(_) => crate::identify::physics::fit::states(),
         }
     }
 
-    /// `"network"`, `"statespace"` or `"physics"`.
+    /// `"network"`, `"statespace"`, `"physics"` or `"hybrid"`.
     pub fn kind_name(&self) -> &'static str {
         match &self.kind {
             Kind::Network(_) => "network",
             Kind::StateSpace(..) => "statespace",
             Kind::Physics(..) => "physics",
+            Kind::Hybrid(_) => "hybrid",
         }
     }
 
@@ -195,6 +200,16 @@ impl LoadedModel {
                     sink(&out);
                 }
             }
+            Kind::Hybrid(h) => {
+                let started = h.start(&y[k0], &x[k0.saturating_sub(1)]);
+                let mut out = vec![0.0; 6];
+                for u in &x[k0..end] {
+                    if !started || !h.step(u, &mut out) {
+                        out.fill(f64::NAN);
+                    }
+                    sink(&out);
+                }
+            }
         }
     }
 
@@ -233,6 +248,7 @@ impl LoadedModel {
                 }
                 Err(_) => false,
             },
+            Kind::Hybrid(h) => h.start(&[0.0; 8], &zero),
         };
         for k in 0..steps {
             let u = input(k);
@@ -241,6 +257,7 @@ impl LoadedModel {
                     Kind::Network(net) => net.step(u, &mut y).is_ok(),
                     Kind::StateSpace(m, _) => m.step(u, &mut y).is_ok(),
                     Kind::Physics(m, s) => m.step_state(s, u, &mut y).is_ok(),
+                    Kind::Hybrid(h) => h.step(u, &mut y),
                 };
             for i in 0..n_out {
                 let v = if ok && y[i].is_finite() {
@@ -443,19 +460,16 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
             .map_err(|e| err!("{}: {e}", path.display()))?;
             Kind::StateSpace(Box::new(model), states)
         }
-        dynnet::AnyModel::Physics(m) => {
-            let mut flat = vec![0.0f32; m.model.param_count()];
-            m.model.to_flat(&mut flat);
-            let flat64: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
-            let model = dynnet::Physics::<f64>::from_flat(
-                m.model.n_inputs(),
-                m.model.substeps(),
-                meta.sample_time as f64,
-                &flat64,
-            )
-            .map_err(|e| err!("{}: {e}", path.display()))?;
-            Kind::Physics(Box::new(model), Default::default())
-        }
+        dynnet::AnyModel::Physics(m) => Kind::Physics(
+            Box::new(
+                crate::identify::hybrid::physics_f64(&m.model)
+                    .map_err(|e| err!("{}: {e}", path.display()))?,
+            ),
+            Default::default(),
+        ),
+        dynnet::AnyModel::Hybrid(m) => Kind::Hybrid(Box::new(
+            crate::identify::hybrid::Hybrid::of(m).map_err(|e| err!("{}: {e}", path.display()))?,
+        )),
     };
     Ok(LoadedModel {
         kind,

@@ -27,6 +27,8 @@ pub enum ModelFamily {
     Statespace,
     /// Fossen's equations with identified coefficients.
     Physics,
+    /// The physics model plus a state-space residual on what it leaves.
+    Hybrid,
 }
 
 impl std::fmt::Display for ModelFamily {
@@ -35,6 +37,7 @@ impl std::fmt::Display for ModelFamily {
             ModelFamily::Network => "network",
             ModelFamily::Statespace => "statespace",
             ModelFamily::Physics => "physics",
+            ModelFamily::Hybrid => "hybrid",
         })
     }
 }
@@ -161,6 +164,10 @@ impl Recipe {
             ModelFamily::Network => Recipe::network(),
             ModelFamily::Statespace => Recipe::state_space(),
             ModelFamily::Physics => Recipe::physics(),
+            ModelFamily::Hybrid => Recipe {
+                family: ModelFamily::Hybrid,
+                ..Recipe::physics()
+            },
         }
     }
 
@@ -339,6 +346,7 @@ mod tests {
             ModelFamily::Network,
             ModelFamily::Statespace,
             ModelFamily::Physics,
+            ModelFamily::Hybrid,
         ] {
             let r = Recipe::of(family);
             assert!(r.time_limit.is_infinite());

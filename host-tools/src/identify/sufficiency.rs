@@ -312,7 +312,8 @@ impl Run<'_> {
                         self.signals,
                         serde_json::json!({}),
                     )?,
-                    ModelFamily::Physics => {
+                    // The hybrid's sufficiency is its physics part's.
+                    ModelFamily::Physics | ModelFamily::Hybrid => {
                         let Some(p) = self.physics else {
                             crate::error::bail!(
                                 "the physics model's data sufficiency needs its options"

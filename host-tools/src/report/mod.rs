@@ -234,6 +234,23 @@ pub(crate) fn describe(model: &LoadedModel) -> String {
             m.substeps(),
             if m.substeps() == 1 { "" } else { "s" }
         ),
+        Kind::Hybrid(h) => {
+            let dynnet::StateSpaceShape { nx, h: width, .. } = h.residual.shape();
+            let corrected: Vec<&str> = model
+                .outputs
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| h.mask >> i & 1 != 0)
+                .map(|(_, n)| n.as_str())
+                .collect();
+            format!(
+                "hybrid: the physics model ({} inputs, {} RK4 step{} per sample) plus a state-space residual ({nx} states, {width} hidden) correcting {}",
+                h.physics.n_inputs(),
+                h.physics.substeps(),
+                if h.physics.substeps() == 1 { "" } else { "s" },
+                corrected.join(" ")
+            )
+        }
     }
 }
 

@@ -1,8 +1,9 @@
 //! One loader for either model kind.
 
 use super::{
-    decode, load, load_physics, load_state_space, LoadError, Model, ModelMeta, PhysicsModel,
-    StateSpaceModel, KIND_DYNAMIC, KIND_PHYSICS, KIND_STATE_SPACE,
+    decode, load, load_hybrid, load_physics, load_state_space, HybridModel, LoadError, Model,
+    ModelMeta, PhysicsModel, StateSpaceModel, KIND_DYNAMIC, KIND_HYBRID, KIND_PHYSICS,
+    KIND_STATE_SPACE,
 };
 
 /// A model file of either kind, loaded at the capacities
@@ -28,6 +29,9 @@ pub enum AnyModel<
     StateSpace(StateSpaceModel<'a, NX, NU, H, H2>),
     /// The physics-structured model (kind 2).
     Physics(PhysicsModel<'a>),
+    /// The physics model plus a state-space residual (kind 3), the
+    /// residual at the state-space capacities.
+    Hybrid(HybridModel<'a, NX, NU, H, H2>),
 }
 
 impl<
@@ -53,15 +57,17 @@ impl<
             AnyModel::Network(m) => &m.meta,
             AnyModel::StateSpace(m) => &m.meta,
             AnyModel::Physics(m) => &m.meta,
+            AnyModel::Hybrid(m) => &m.meta,
         }
     }
 
-    /// `"network"`, `"statespace"` or `"physics"`.
+    /// `"network"`, `"statespace"`, `"physics"` or `"hybrid"`.
     pub fn kind_name(&self) -> &'static str {
         match self {
             AnyModel::Network(_) => "network",
             AnyModel::StateSpace(_) => "statespace",
             AnyModel::Physics(_) => "physics",
+            AnyModel::Hybrid(_) => "hybrid",
         }
     }
 
@@ -72,6 +78,7 @@ impl<
             AnyModel::Network(m) => m.network.param_count(),
             AnyModel::StateSpace(m) => m.model.param_count(),
             AnyModel::Physics(m) => m.model.param_count(),
+            AnyModel::Hybrid(m) => m.physics.param_count() + m.residual.param_count(),
         }
     }
 }
@@ -93,6 +100,7 @@ pub fn load_any<
         KIND_DYNAMIC => load(bytes).map(AnyModel::Network),
         KIND_STATE_SPACE => load_state_space(bytes).map(AnyModel::StateSpace),
         KIND_PHYSICS => load_physics(bytes).map(AnyModel::Physics),
+        KIND_HYBRID => load_hybrid(bytes).map(AnyModel::Hybrid),
         kind => Err(LoadError::UnknownKind { kind }),
     }
 }

@@ -55,6 +55,15 @@ pub enum LoadError {
     Network(NetError),
     /// The physics model's coefficients or shape are invalid.
     Physics(crate::physics::PhysError),
+    /// A hybrid model's output mask is empty or has bits past the six
+    /// outputs.
+    HybridMask {
+        /// The file's mask.
+        mask: u8,
+    },
+    /// A hybrid model's residual does not take the model's inputs or give
+    /// its six outputs.
+    HybridShape,
 }
 
 impl From<crate::physics::PhysError> for LoadError {
@@ -103,6 +112,14 @@ impl core::fmt::Display for LoadError {
             LoadError::ParamBytes => write!(f, "parameter block does not match the shape"),
             LoadError::Network(e) => write!(f, "{e}"),
             LoadError::Physics(e) => write!(f, "physics model: {e}"),
+            LoadError::HybridMask { mask } => write!(
+                f,
+                "hybrid model: output mask {mask:#04x} corrects no output or names one past the six"
+            ),
+            LoadError::HybridShape => write!(
+                f,
+                "hybrid model: the residual does not take the model's inputs or give its six outputs"
+            ),
         }
     }
 }

@@ -7,10 +7,10 @@ use super::*;
 /// A decoded message of either version, before the shape is checked.
 pub(super) struct Decoded<'a> {
     pub(super) kind: u8,
-    n_inputs: u8,
-    layers: &'a [u8],
-    params: &'a [u8],
-    meta: ModelMeta<'a>,
+    pub(super) n_inputs: u8,
+    pub(super) layers: &'a [u8],
+    pub(super) params: &'a [u8],
+    pub(super) meta: ModelMeta<'a>,
 }
 
 /// Length, magic, version, CRC and message structure: the checks every
@@ -104,7 +104,7 @@ pub(super) fn decode(bytes: &[u8]) -> Result<Decoded<'_>, LoadError> {
 
 /// The kind check's error: a kind this build knows, or one it does not.
 pub(crate) fn wrong_kind(found: u8, expected: u8) -> LoadError {
-    if found == KIND_DYNAMIC || found == KIND_STATE_SPACE || found == KIND_PHYSICS {
+    if found <= KIND_HYBRID {
         LoadError::WrongKind { found, expected }
     } else {
         LoadError::UnknownKind { kind: found }
@@ -146,15 +146,30 @@ pub fn load_state_space_into<
     if d.kind != KIND_STATE_SPACE {
         return Err(wrong_kind(d.kind, KIND_STATE_SPACE));
     }
-    let (nx, nu, h, n_out) = match d.layers {
+    let shape = state_space_shape(d.layers, d.meta.version)?;
+    if d.n_inputs as usize != shape.nu
+        || d.meta.inputs.len() != shape.nu
+        || d.meta.outputs.len() != shape.n_out
+        || (d.meta.version >= 2 && d.meta.states.len() != shape.nx)
+    {
+        return Err(LoadError::NameCount);
+    }
+    assign_state_space(shape, d.meta.sample_time, d.params, model)?;
+    Ok(d.meta)
+}
+
+/// A state-space model's shape from its `layers` bytes (kind 1's
+/// `nx, nu, h, n_out[, h2[, activation[, 1]]]`).
+pub(super) fn state_space_shape(layers: &[u8], version: u16) -> Result<StateSpaceShape, LoadError> {
+    let (nx, nu, h, n_out) = match layers {
         [a, b, c, e, ..] => (*a as usize, *b as usize, *c as usize, *e as usize),
         _ => return Err(LoadError::Malformed),
     };
-    let (h2, code, linear) = match d.layers[4..] {
+    let (h2, code, linear) = match layers[4..] {
         [] => (0, None, false),
         [g] if g > 0 => (g as usize, None, false),
         [g, code] => (g as usize, Some(code), false),
-        [g, code, 1] if d.meta.version >= 3 => (g as usize, Some(code), true),
+        [g, code, 1] if version >= 3 => (g as usize, Some(code), true),
         _ => return Err(LoadError::Malformed),
     };
     let activation = match code.map(Activation::from_code) {
@@ -162,14 +177,7 @@ pub fn load_state_space_into<
         Some(Some(a @ (Activation::Tanh | Activation::FastTanh))) => a,
         Some(_) => return Err(LoadError::UnknownActivation { layer: 0 }),
     };
-    if d.n_inputs as usize != nu
-        || d.meta.inputs.len() != nu
-        || d.meta.outputs.len() != n_out
-        || (d.meta.version >= 2 && d.meta.states.len() != nx)
-    {
-        return Err(LoadError::NameCount);
-    }
-    let shape = StateSpaceShape {
+    Ok(StateSpaceShape {
         nx,
         nu,
         h,
@@ -177,17 +185,31 @@ pub fn load_state_space_into<
         n_out,
         activation,
         linear,
-    };
+    })
+}
+
+/// A state-space model of `shape` from exactly its parameter bytes,
+/// checked and written into `model` in place (unchanged on error).
+pub(super) fn assign_state_space<
+    const NX: usize,
+    const NU: usize,
+    const H: usize,
+    const H2: usize,
+>(
+    shape: StateSpaceShape,
+    dt: f32,
+    params: &[u8],
+    model: &mut StateSpace<f32, NX, NU, H, H2>,
+) -> Result<(), LoadError> {
     let count = shape.param_count();
-    if d.params.len() != 4 * count {
+    if params.len() != 4 * count {
         return Err(LoadError::ParamBytes);
     }
-    let values = d
-        .params
+    let values = params
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
-    model.assign_from_flat_iter(shape, d.meta.sample_time, values, count)?;
-    Ok(d.meta)
+    model.assign_from_flat_iter(shape, dt, values, count)?;
+    Ok(())
 }
 
 /// Validates and loads a physics model file (kind 2): `layers` holds
@@ -213,23 +235,33 @@ pub fn load_physics(bytes: &[u8]) -> Result<PhysicsModel<'_>, LoadError> {
     if !named {
         return Err(crate::physics::PhysError::States.into());
     }
-    let count = crate::physics::Layout::of(n_in).count();
-    if n_in == 0 || n_in > crate::physics::PHYS_MAX_INPUTS {
-        return Err(crate::physics::PhysError::InputCount.into());
-    }
-    if d.params.len() != 4 * count {
-        return Err(LoadError::ParamBytes);
-    }
-    let values = d
-        .params
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
-    let model =
-        crate::physics::Physics::from_flat_iter(n_in, substeps, d.meta.sample_time, values, count)?;
+    let model = physics_of(n_in, substeps, d.meta.sample_time, d.params)?;
     Ok(PhysicsModel {
         model,
         meta: d.meta,
     })
+}
+
+/// A physics model of `n_in` inputs from exactly its coefficient bytes.
+pub(super) fn physics_of(
+    n_in: usize,
+    substeps: usize,
+    dt: f32,
+    params: &[u8],
+) -> Result<crate::physics::Physics<f32>, LoadError> {
+    if n_in == 0 || n_in > crate::physics::PHYS_MAX_INPUTS {
+        return Err(crate::physics::PhysError::InputCount.into());
+    }
+    let count = crate::physics::Layout::of(n_in).count();
+    if params.len() != 4 * count {
+        return Err(LoadError::ParamBytes);
+    }
+    let values = params
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
+    Ok(crate::physics::Physics::from_flat_iter(
+        n_in, substeps, dt, values, count,
+    )?)
 }
 
 /// Validates and loads a model file into a network of capacity

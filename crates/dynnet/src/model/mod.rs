@@ -15,15 +15,15 @@
 //! |---|---|---|
 //! | `magic` | `[u8; 4]` | `b"RVNT"` |
 //! | `version` | `u16` | format version, [`VERSION`] |
-//! | `kind` | `u8` | 0 = dynamic feedforward network (paper §3), 1 = state-space model, 2 = physics model |
+//! | `kind` | `u8` | 0 = dynamic feedforward network (paper §3), 1 = state-space model, 2 = physics model, 3 = hybrid (physics model plus a state-space residual) |
 //! | `sample_time` | `f32` | s, > 0 and ≤ [`MAX_SAMPLE_TIME`] |
 //! | `n_inputs` | `u8` | model inputs |
-//! | `layers` | bytes | kind 0: 3 bytes per layer: width, filter order, activation code (0 tanh, 1 logistic, 2 linear, 3 fast tanh); kind 1: `nx, nu, h, n_out[, h2[, activation[, 1]]]` (no `h2`: one hidden layer; no activation byte: tanh; a last byte 1: the parameters hold the linear part, version 3 on); kind 2: `n_inputs, substeps` |
+//! | `layers` | bytes | kind 0: 3 bytes per layer: width, filter order, activation code (0 tanh, 1 logistic, 2 linear, 3 fast tanh); kind 1: `nx, nu, h, n_out[, h2[, activation[, 1]]]` (no `h2`: one hidden layer; no activation byte: tanh; a last byte 1: the parameters hold the linear part, version 3 on); kind 2: `n_inputs, substeps`; kind 3: `n_inputs, substeps, mask, nx, nu, h, n_out, h2, activation, linear` (the physics model's, the output mask, the residual's shape) |
 //! | `inputs` | bytes: seq of [`Channel`] | one per input: name, unit, training range |
 //! | `outputs` | bytes: seq of [`Channel`] | one per output: name, unit, training range |
-//! | `states` | bytes: seq of str | kinds 1 and 2: the name of every state (outputs first; kind 2: `u v w p q r phi theta`); kind 0: empty |
+//! | `states` | bytes: seq of str | kinds 1 and 2: the name of every state (outputs first; kind 2: `u v w p q r phi theta`); kind 3: kind 2's then the residual's; kind 0: empty |
 //! | `current` | `u8` | how the ocean current entered training, [`CurrentUse`] |
-//! | `params` | bytes | the runtime parameters as `f32` little-endian, in the layout of [`Network::from_flat`](crate::Network::from_flat) (kind 0), [`StateSpace::from_flat`](crate::StateSpace::from_flat) (kind 1) or [`Physics::from_flat`](crate::Physics::from_flat) (kind 2: the coefficients of [`Layout`](crate::physics::Layout)) |
+//! | `params` | bytes | the runtime parameters as `f32` little-endian, in the layout of [`Network::from_flat`](crate::Network::from_flat) (kind 0), [`StateSpace::from_flat`](crate::StateSpace::from_flat) (kind 1) or [`Physics::from_flat`](crate::Physics::from_flat) (kind 2: the coefficients of [`Layout`](crate::physics::Layout)); kind 3: kind 2's then kind 1's (the residual) |
 //! | `notes` | str | free-text training record (the trainer writes JSON: data hashes, flags, seed, costs) |
 //!
 //! A [`Channel`] is `name: str, unit: str, range: Option<[f32; 2]>`: the
@@ -31,6 +31,12 @@
 //! dimensionless value (a unitless stick command in [-1, 1], a gravity
 //! direction), `""` when unknown; the range is the smallest and largest
 //! value in the training data.
+//!
+//! A hybrid file (kind 3) is a physics model and a state-space residual
+//! whose outputs, for the outputs its mask selects, add to the physics
+//! model's ([`load_hybrid`]; the `hybrid` module says the rest). Kind 3 is
+//! new in version 3 without changing the other kinds: a reader of version
+//! 3 that predates it refuses it as an unknown kind.
 //!
 //! Version 2 is version 3 without the state-space model's linear part
 //! (a state-space model's `layers` has at most 6 bytes); version 2 files
@@ -56,9 +62,11 @@ mod lists;
 pub mod write;
 
 mod error;
+mod hybrid;
 mod load;
 pub use any::{load_any, AnyModel};
 pub use error::LoadError;
+pub use hybrid::{load_hybrid, load_hybrid_into, HybridModel, HYBRID_MASK_BITS};
 pub use lists::{ChannelIter, Channels, NameIter, Names};
 use load::decode;
 pub use load::*;
@@ -78,6 +86,9 @@ pub const KIND_DYNAMIC: u8 = 0;
 pub const KIND_STATE_SPACE: u8 = 1;
 /// `kind` of the physics-structured model (Fossen's equations).
 pub const KIND_PHYSICS: u8 = 2;
+/// `kind` of the hybrid model: the physics model plus a state-space
+/// residual ([`load_hybrid`]).
+pub const KIND_HYBRID: u8 = 3;
 /// Most inputs, outputs or states a model file may name.
 pub const MAX_CHANNELS: usize = 255;
 /// Longest sample time a model file may have, s (about 28 h): with every

@@ -149,6 +149,43 @@ pub fn physics_to_bytes(
     encode(KIND_PHYSICS, n_inputs, &layers, params, &info)
 }
 
+/// Encodes a hybrid model (kind 3): the physics model of `n_inputs`
+/// inputs and `substeps` RK4 steps (its coefficients `physics`), the
+/// state-space residual of `shape` (its parameters `residual`, its state
+/// names `residual_states`) and the output mask (bit `i`: the residual
+/// corrects output `i`). `info`'s `states` are ignored.
+pub fn hybrid_to_bytes(
+    n_inputs: usize,
+    substeps: usize,
+    physics: &[f64],
+    shape: StateSpaceShape,
+    residual: &[f64],
+    residual_states: &[String],
+    mask: u8,
+    info: &ModelInfo,
+) -> Result<Vec<u8>, EncodeError> {
+    let mut info = info.clone();
+    info.states = crate::physics::PHYS_STATE_NAMES
+        .iter()
+        .map(|s| String::from(*s))
+        .chain(residual_states.iter().cloned())
+        .collect();
+    let layers = [
+        byte(n_inputs)?,
+        byte(substeps)?,
+        mask,
+        byte(shape.nx)?,
+        byte(shape.nu)?,
+        byte(shape.h)?,
+        byte(shape.n_out)?,
+        byte(shape.h2)?,
+        shape.activation as u8,
+        shape.linear as u8,
+    ];
+    let params: Vec<f64> = physics.iter().chain(residual).copied().collect();
+    encode(KIND_HYBRID, n_inputs, &layers, &params, &info)
+}
+
 /// Encodes a network from its shape and runtime parameters (rounded to
 /// `f32`). The result loads with [`load`] into any network whose capacity
 /// fits the shape.

@@ -3,14 +3,15 @@
 //! ([`crate::identify::fit`]), the model and its report committed
 //! together, the validation scores printed.
 
-use crate::data::sequences::{load_sequences, CurrentMode, Resample};
+use crate::data::sequences::{CurrentMode, Resample};
 use crate::data::signals::UnitOverrides;
-use crate::error::{bail, Interrupted, Result};
-use crate::evaluate::EvalConfig;
+use crate::error::{Interrupted, Result};
 use crate::identify::fit::*;
 use crate::identify::recipe::{Attitude, ModelFamily, Recipe};
-use crate::identify::trainer::TrainReport;
+use kinds::*;
 use rovnet_io::outputs::{Out, Outputs};
+
+mod kinds;
 use std::path::{Path, PathBuf};
 
 /// A training's settings.
@@ -48,7 +49,7 @@ pub struct TrainConfig {
     pub recipe: Recipe,
 }
 
-/// The physics model's settings (`--model physics`).
+/// The physics model's settings (`--model physics` and `--model hybrid`).
 #[derive(Debug, Clone)]
 pub struct PhysicsConfig {
     /// RK4 steps per sample (at least).
@@ -113,11 +114,11 @@ fn resolve_inputs(c: &TrainConfig) -> Result<Vec<String>> {
 /// Where a training's outputs go, declared before any work: the model,
 /// the sufficiency figure (PNG and SVG), the report last (the JSON records
 /// the model's CRC: a pair one run wrote), the checkpoint written in place.
-struct Declared {
+pub(crate) struct Declared {
     outs: Outputs,
     model: Out,
     /// The physics model's identified vehicle file.
-    vehicle: Option<Out>,
+    pub(crate) vehicle: Option<Out>,
     figure: Option<(Out, Out)>,
     report: Option<Out>,
 }
@@ -167,7 +168,9 @@ fn declare(c: &TrainConfig) -> Result<Declared> {
     };
     let report = report.map(|r| outs.file("--report", &r)).transpose()?;
     let vehicle = match c.recipe.family {
-        ModelFamily::Physics => Some(outs.file("--vehicle-out", &c.physics.vehicle_out)?),
+        ModelFamily::Physics | ModelFamily::Hybrid => {
+            Some(outs.file("--vehicle-out", &c.physics.vehicle_out)?)
+        }
         _ => None,
     };
     if let Some(ck) = &c.recipe.checkpoint {
@@ -223,6 +226,7 @@ pub fn train(c: &TrainConfig) -> Result<()> {
         ModelFamily::Network => train_network(c, &inputs, &signals, &staged)?,
         ModelFamily::Statespace => train_state_space(c, &inputs, &signals, &staged)?,
         ModelFamily::Physics => train_physics(c, &inputs, &signals, &staged, &d)?,
+        ModelFamily::Hybrid => train_hybrid(c, &inputs, &signals, &staged, &d)?,
     };
     let bytes = std::fs::read(&staged)?;
     json["model"] = model_record(&c.out, &bytes);
@@ -294,200 +298,6 @@ pub fn train(c: &TrainConfig) -> Result<()> {
     }
 }
 
-/// What a training produced: its JSON report so far, the training
-/// report, the sample time, the score table to print, and (the network)
-/// ARX's validation FIT on all the data.
-type Trained = (
-    serde_json::Value,
-    TrainReport,
-    f64,
-    String,
-    Option<Vec<f64>>,
-);
-
-/// The paper's network trained on `c`, its model written to `model`.
-fn train_network(
-    c: &TrainConfig,
-    inputs: &[String],
-    signals: &Signals,
-    model: &Path,
-) -> Result<Trained> {
-    let outputs = &c.outputs;
-    let (train_seqs, dt) = load_sequences(&c.data, inputs, outputs, c.current, c.sampling)?;
-    let (val_seqs, dtv) = if c.val.is_empty() {
-        (vec![], dt)
-    } else {
-        load_sequences(&c.val, inputs, outputs, c.current, c.sampling)?
-    };
-    if (dtv - dt).abs() > 1e-6 * dt {
-        bail!("validation sample time {dtv} s differs from training {dt} s");
-    }
-    crate::identify::arx::require_samples(&train_seqs, "the training data")?;
-    if let Some(s) = train_seqs.iter().find(|s| s.x.len() <= c.recipe.burn_in) {
-        bail!(
-            "--burn-in {} samples is not shorter than {} ({} samples): no sample would be scored",
-            c.recipe.burn_in,
-            s.name,
-            s.x.len()
-        );
-    }
-    let meta = serde_json::json!({
-        "data": data_meta(&c.data),
-        "current": c.current,
-        "hidden": c.recipe.hidden, "order": c.recipe.order, "output_order": c.recipe.output_order,
-    });
-    let o = fit_and_score(
-        &c.recipe, inputs, outputs, train_seqs, val_seqs, None, dt, model, signals, meta,
-    )?;
-    let json = serde_json::json!({
-        "training": o.report,
-        "validation": {
-            "fit": crate::evaluate::fits_json(&o.fit_net),
-            "rmse": o.rmse_net,
-            "arx_fit": crate::evaluate::fits_json(&o.fit_arx),
-            "arx_rmse": o.rmse_arx,
-            "outputs": outputs,
-        },
-    });
-    let head = if c.val.is_empty() {
-        "(no --val given: the scores below are on the training data)"
-    } else {
-        "validation data, free run from rest:"
-    };
-    let text = format!("{head}\n{}", table(outputs, &o));
-    // ARX on the full data was scored on the validation files.
-    let arx = Some(o.fit_arx.clone());
-    Ok((json, o.report, dt, text, arx))
-}
-
-/// After a training stopped by Ctrl-C: what it kept.
-fn interrupted_text(report: &TrainReport, model: &Path) -> String {
-    format!(
-        "training stopped after {} iterations; {} holds the best parameters so far",
-        report.iterations,
-        model.display()
-    )
-}
-
-/// A training of the state-space model, written to `model`, scored on
-/// the validation files.
-fn train_state_space(
-    c: &TrainConfig,
-    inputs: &[String],
-    signals: &Signals,
-    model: &Path,
-) -> Result<Trained> {
-    let meta = serde_json::json!({ "data": data_meta(&c.data) });
-    let report = fit_state_space(
-        &c.recipe, c.attitude, &c.windows, inputs, &c.outputs, c.current, c.sampling, &c.data,
-        &c.val, model, signals, meta,
-    )?;
-    let dt = crate::evaluate::load_model(model)?.sample_time;
-    let mut json = serde_json::json!({ "training": report });
-    let text = if c.val.is_empty() {
-        "(no --val given: no validation scores)".to_string()
-    } else {
-        let mut ev = crate::evaluate::evaluate(
-            &EvalConfig {
-                sampling: c.sampling,
-                ..EvalConfig::new(vec![model.to_path_buf()], c.val.clone())
-            },
-            &mut Outputs::new(),
-        )?
-        .ev;
-        for m in &mut ev.models {
-            m.file = Some(c.out.clone());
-        }
-        json["validation"] = serde_json::to_value(&ev)?;
-        format!("validation data:\n{}", crate::report::table(&ev))
-    };
-    Ok((json, report, dt, text, None))
-}
-
-/// The physics model's options of a training (its vehicle file written
-/// to `vehicle_out`).
-pub(crate) fn physics_options(
-    c: &TrainConfig,
-    vehicle_out: &Path,
-) -> Result<crate::identify::physics::fit::PhysicsOptions> {
-    let true_vehicle = match &c.physics.true_vehicle {
-        Some(v) => Some((
-            v.clone(),
-            *crate::simulate::vehicle::load(v)
-                .map_err(|e| crate::error::err!("--true-vehicle: {e}"))?
-                .params(),
-        )),
-        None => None,
-    };
-    if let Some(m) = c.physics.mass {
-        if !(m > 0.0) || !m.is_finite() {
-            bail!("--mass must be a number of kg > 0 (got {m})");
-        }
-    }
-    Ok(crate::identify::physics::fit::PhysicsOptions {
-        windows: c.windows.clone(),
-        substeps: c.physics.substeps,
-        mass: c.physics.mass,
-        true_vehicle,
-        vehicle_out: vehicle_out.to_path_buf(),
-    })
-}
-
-/// A training of the physics model, its model written to `model` and its
-/// vehicle file to the staged `--vehicle-out`.
-fn train_physics(
-    c: &TrainConfig,
-    inputs: &[String],
-    signals: &Signals,
-    model: &Path,
-    d: &Declared,
-) -> Result<Trained> {
-    let vehicle = d.vehicle.map(|v| d.outs.path(v).to_path_buf());
-    let o = physics_options(c, vehicle.as_deref().unwrap_or(model))?;
-    let meta = serde_json::json!({ "data": data_meta(&c.data) });
-    let rep = crate::identify::physics::fit::fit_physics(
-        &c.recipe, &o, inputs, &c.outputs, c.current, c.sampling, &c.data, &c.val, model, signals,
-        meta,
-    )?;
-    let shown = rep
-        .vehicle_file
-        .as_ref()
-        .map(|_| c.physics.vehicle_out.clone());
-    let mut json = serde_json::json!({ "training": rep.training, "physics": {
-        "start": rep.start, "coefficients": rep.coefficients, "warnings": rep.warnings,
-        "vehicle_file": shown, "vehicle_note": rep.vehicle_note,
-    }});
-    let truth = o.true_vehicle.as_ref().map(|(n, _)| n.as_str());
-    let mut text =
-        crate::report::coefficient_table(&rep.coefficients, &c.out.display().to_string(), truth)
-            .markdown();
-    let dt = crate::evaluate::load_model(model)?.sample_time;
-    if c.val.is_empty() {
-        text.push_str("\n(no --val given: no validation scores)");
-    } else {
-        let mut ev = crate::evaluate::evaluate(
-            &EvalConfig {
-                sampling: c.sampling,
-                ..EvalConfig::new(vec![model.to_path_buf()], c.val.clone())
-            },
-            &mut Outputs::new(),
-        )?
-        .ev;
-        for m in &mut ev.models {
-            m.file = Some(c.out.clone());
-        }
-        json["validation"] = serde_json::to_value(&ev)?;
-        text.push_str(&format!(
-            "\nvalidation data:\n{}",
-            crate::report::table(&ev)
-        ));
-    }
-    if let Some(v) = &shown {
-        text.push_str(&format!("\nthe identified vehicle: {}", v.display()));
-    }
-    Ok((json, rep.training, dt, text, None))
-}
-
 /// `sufficiency`: the recipe of `c` again on 25 % and 50 % of each
 /// training file, every model (and ARX) scored in free run on the
 /// validation files ([`crate::identify::sufficiency::Run`]); `model` is the
@@ -501,7 +311,7 @@ fn sufficiency(
     model: &Path,
 ) -> Result<Vec<crate::identify::sufficiency::Curve>> {
     let physics = match c.recipe.family {
-        ModelFamily::Physics => Some(physics_options(c, model)?),
+        ModelFamily::Physics | ModelFamily::Hybrid => Some(physics_options(c, model)?),
         _ => None,
     };
     let run = crate::identify::sufficiency::Run {
