@@ -13,6 +13,12 @@
 //! into `$OUT_DIR/models.rs`, which the image includes. A file that does
 //! not load fails the build with the file and the reason; the image
 //! validates the weights again at boot before flying them.
+//!
+//! With `MCU_HYBRID_MODEL` set (a hybrid model file, e.g.
+//! `firmware-sim/models/zak110_hybrid.rvnt`) the image is the hybrid's
+//! (cfg `mcu_hybrid`): the physics weights are the hybrid's physics part,
+//! the state-space weights its residual, `HYB_MASK` its output mask, and
+//! the self-test flies the hybrid alone.
 use std::fmt::Write as _;
 use std::{env, fs, path::PathBuf};
 
@@ -56,6 +62,14 @@ fn main() {
         "MCU_PHYS_MODEL",
         "../../firmware-sim/models/zak110_physics.rvnt",
     );
+    println!("cargo::rustc-check-cfg=cfg(mcu_hybrid)");
+    println!("cargo:rerun-if-env-changed=MCU_HYBRID_MODEL");
+    let hybrid_path = env::var_os("MCU_HYBRID_MODEL").map(|p| {
+        let p = PathBuf::from(p);
+        let p = fs::canonicalize(&p).unwrap_or(p);
+        println!("cargo:rerun-if-changed={}", p.display());
+        p
+    });
     let read = |p: &PathBuf| {
         fs::read(p).unwrap_or_else(|e| fail(&format!("cannot read {}: {e}", p.display())))
     };
@@ -84,52 +98,71 @@ fn main() {
         net.network.param_count(),
         net_bytes.len(),
     );
-    let dynnet::AnyModel::StateSpace(ss) = load(&ss_bytes, &ss_path, "MCU_SS_MODEL") else {
-        fail(&format!(
-            "{} (MCU_SS_MODEL): a network where the image flies the state-space model",
-            ss_path.display()
-        ))
-    };
-    state_space(&mut src, &ss.model.parts());
-    let s = ss.model.shape();
-    writeln!(
-        src,
-        "pub const SS_NX: usize = {};\npub const SS_NU: usize = {};\npub const SS_H: usize = {};\npub const SS_H2: usize = {};",
-        s.nx, s.nu, s.h, s.h2
-    )
-    .unwrap();
-    // Which states are measured, by the controller's own rule. A model
-    // whose states it would not fly still builds (any value will do): the
-    // controller refuses it at boot, as it does a model of other signals.
-    let measured = onboard::Measured::of(s.nx, ss.meta.states.iter())
-        .map_or(onboard::Measured::Velocities, |(m, _)| m);
-    writeln!(
-        src,
-        "pub const SS_MEASURED: onboard::Measured = onboard::Measured::{measured:?};"
-    )
-    .unwrap();
-    meta(
-        &mut src,
-        "SS",
-        &ss.meta,
-        ss.model.param_count(),
-        ss_bytes.len(),
-    );
-    let phys_bytes = read(&phys_path);
-    let dynnet::AnyModel::Physics(ph) = load(&phys_bytes, &phys_path, "MCU_PHYS_MODEL") else {
-        fail(&format!(
-            "{} (MCU_PHYS_MODEL): not a physics model, where the image flies one",
-            phys_path.display()
-        ))
-    };
-    physics(&mut src, &ph.model.parts());
-    meta(
-        &mut src,
-        "PHYS",
-        &ph.meta,
-        ph.model.param_count(),
-        phys_bytes.len(),
-    );
+    if let Some(hp) = &hybrid_path {
+        println!("cargo:rustc-cfg=mcu_hybrid");
+        let bytes = read(hp);
+        let dynnet::AnyModel::Hybrid(hy) = load(&bytes, hp, "MCU_HYBRID_MODEL") else {
+            fail(&format!(
+                "{} (MCU_HYBRID_MODEL): not a hybrid model, where the image flies one",
+                hp.display()
+            ))
+        };
+        let residual = &hy.residual;
+        // The residual's states are corrections: none is measured.
+        ss_consts(&mut src, residual, onboard::Measured::Velocities);
+        meta(
+            &mut src,
+            "SS",
+            &hy.meta,
+            residual.param_count(),
+            bytes.len(),
+        );
+        physics(&mut src, &hy.physics.parts());
+        meta(
+            &mut src,
+            "PHYS",
+            &hy.meta,
+            hy.physics.param_count(),
+            bytes.len(),
+        );
+        writeln!(src, "pub const HYB_MASK: u8 = {:#04x};", hy.mask).unwrap();
+    } else {
+        let dynnet::AnyModel::StateSpace(ss) = load(&ss_bytes, &ss_path, "MCU_SS_MODEL") else {
+            fail(&format!(
+                "{} (MCU_SS_MODEL): a network where the image flies the state-space model",
+                ss_path.display()
+            ))
+        };
+        // Which states are measured, by the controller's own rule. A model
+        // whose states it would not fly still builds (any value will do):
+        // the controller refuses it at boot, as it does a model of other
+        // signals.
+        let measured = onboard::Measured::of(ss.model.shape().nx, ss.meta.states.iter())
+            .map_or(onboard::Measured::Velocities, |(m, _)| m);
+        ss_consts(&mut src, &ss.model, measured);
+        meta(
+            &mut src,
+            "SS",
+            &ss.meta,
+            ss.model.param_count(),
+            ss_bytes.len(),
+        );
+        let phys_bytes = read(&phys_path);
+        let dynnet::AnyModel::Physics(ph) = load(&phys_bytes, &phys_path, "MCU_PHYS_MODEL") else {
+            fail(&format!(
+                "{} (MCU_PHYS_MODEL): not a physics model, where the image flies one",
+                phys_path.display()
+            ))
+        };
+        physics(&mut src, &ph.model.parts());
+        meta(
+            &mut src,
+            "PHYS",
+            &ph.meta,
+            ph.model.param_count(),
+            phys_bytes.len(),
+        );
+    }
     fs::write(out.join("models.rs"), src).unwrap();
     thrusters(&out);
     if env::var("TARGET")
@@ -148,6 +181,24 @@ fn main() {
             }
         }
     }
+}
+
+/// A state-space model's parts, its dimensions (the exact-shape kernel's)
+/// and which of its states are measured.
+fn ss_consts(src: &mut String, m: &dynnet::McuStateSpace<f32>, measured: onboard::Measured) {
+    state_space(src, &m.parts());
+    let s = m.shape();
+    writeln!(
+        src,
+        "pub const SS_NX: usize = {};\npub const SS_NU: usize = {};\npub const SS_H: usize = {};\npub const SS_H2: usize = {};",
+        s.nx, s.nu, s.h, s.h2
+    )
+    .unwrap();
+    writeln!(
+        src,
+        "pub const SS_MEASURED: onboard::Measured = onboard::Measured::{measured:?};"
+    )
+    .unwrap();
 }
 
 /// The model file at the controller's capacities (`dynnet::McuModel`),

@@ -2,30 +2,10 @@
 //! the coefficients beside the truth, the model file `evaluate` scores,
 //! the vehicle file `simulate` replays, and the errors.
 
+mod common;
+
+use common::{column, fit, ok, rovnet, run};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn rovnet() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_rovnet"));
-    c.env_remove("RUST_BACKTRACE");
-    c
-}
-
-fn run(c: &mut Command) -> Output {
-    let o = c.output().unwrap();
-    assert!(
-        !String::from_utf8_lossy(&o.stderr).contains("panicked"),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
-
-fn ok(c: &mut Command) -> String {
-    let o = run(c);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
 
 /// Two training logs and a validation log of zak110 in currents.
 fn logs(d: &Path) -> [PathBuf; 3] {
@@ -49,28 +29,6 @@ fn logs(d: &Path) -> [PathBuf; 3] {
             .arg(&p));
         p
     })
-}
-
-/// FIT of `y` against `yh`, %.
-fn fit(y: &[f64], yh: &[f64]) -> f64 {
-    let m = y.iter().sum::<f64>() / y.len() as f64;
-    let num: f64 = y.iter().zip(yh).map(|(a, b)| (a - b).powi(2)).sum();
-    let den: f64 = y.iter().map(|a| (a - m).powi(2)).sum();
-    100.0 * (1.0 - (num / den).sqrt())
-}
-
-fn column(path: &Path, name: &str) -> Vec<f64> {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let i = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .position(|c| c == name)
-        .unwrap();
-    lines
-        .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
-        .collect()
 }
 
 #[test]

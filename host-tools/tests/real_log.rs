@@ -2,31 +2,11 @@
 //! properties of a real ROV's (`rovnet simulate --log-style real` on
 //! `bluerov2-heavy`) without a panic, a silent drop or an unbounded model.
 
+mod common;
+
+use common::{column, fit, ok_all, rovnet, run};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn rovnet() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_rovnet"));
-    c.env_remove("RUST_BACKTRACE");
-    c
-}
-
-fn run(c: &mut Command) -> Output {
-    let o = c.output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!err.contains("panicked"), "panic: {err}");
-    o
-}
-
-fn ok(c: &mut Command) -> String {
-    let o = run(c);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use std::process::Command;
 
 /// The fixture's vehicle: the BlueROV2 Heavy carrying a payload.
 const VEHICLE: &str = concat!(
@@ -57,7 +37,7 @@ fn fixture(dir: &Path, seconds: &[u32; 7]) -> Vec<PathBuf> {
             if i == 2 || i == 6 {
                 c.arg("--roll-over");
             }
-            ok(&mut c);
+            ok_all(&mut c);
             p
         })
         .collect()
@@ -145,11 +125,13 @@ fn a_regular_log_with_epoch_time_stamps_loads() {
         s += &format!("{t},{x},{},{},{}\n", -x, 0.1 * x, -0.1 * x);
     }
     std::fs::write(&p, s).unwrap();
-    ok(rovnet()
-        .args(["train", "--iters", "3", "--outputs", "u,r", "--data"])
-        .arg(&p)
-        .arg("--out")
-        .arg(d.path().join("m.rvnt")));
+    ok_all(
+        rovnet()
+            .args(["train", "--iters", "3", "--outputs", "u,r", "--data"])
+            .arg(&p)
+            .arg("--out")
+            .arg(d.path().join("m.rvnt")),
+    );
 }
 
 /// The end-to-end check on the real-style fixture at a real pool
@@ -163,14 +145,14 @@ fn both_kinds_train_bounded_on_a_real_style_log_and_are_scored_against_a_fair_ar
     let net = d.path().join("net.rvnt");
     let ss = d.path().join("ss.rvnt");
     let t0 = std::time::Instant::now();
-    let text = ok(&mut train(&files, &net, &[]));
+    let text = ok_all(&mut train(&files, &net, &[]));
     let t_net = t0.elapsed().as_secs_f64();
     assert!(
         text.contains("inputs: tau_x,tau_y,tau_z,tau_k,tau_m,tau_n"),
         "{text}"
     );
     let t0 = std::time::Instant::now();
-    ok(&mut train(&files, &ss, &["--model", "statespace"]));
+    ok_all(&mut train(&files, &ss, &["--model", "statespace"]));
     let t_ss = t0.elapsed().as_secs_f64();
     // The model files say what the data is: six unitless stick commands
     // (their training range within [-1, 1]), velocities in SI units, no
@@ -244,29 +226,6 @@ fn both_kinds_train_bounded_on_a_real_style_log_and_are_scored_against_a_fair_ar
     }
 }
 
-/// FIT of `y` against `yh`, %.
-fn fit(y: &[f64], yh: &[f64]) -> f64 {
-    let m = y.iter().sum::<f64>() / y.len() as f64;
-    let num: f64 = y.iter().zip(yh).map(|(a, b)| (a - b).powi(2)).sum();
-    let den: f64 = y.iter().map(|a| (a - m).powi(2)).sum();
-    100.0 * (1.0 - (num / den).sqrt())
-}
-
-/// A column of a CSV file.
-fn column(path: &Path, name: &str) -> Vec<f64> {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let i = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .position(|c| c == name)
-        .unwrap();
-    lines
-        .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
-        .collect()
-}
-
 /// The physics model on the real-style fixture (unitless commands through
 /// a stabiliser, irregular sampling, noise): bounded, far ahead of ARX's
 /// mean, and its vehicle file, replayed with the model's input map in
@@ -277,7 +236,7 @@ fn the_physics_model_of_a_real_style_log_beats_arx_and_its_vehicle_file_replays_
     let files = fixture(d.path(), &POOL);
     let model = d.path().join("phys.rvnt");
     let t0 = std::time::Instant::now();
-    ok(&mut train(
+    ok_all(&mut train(
         &files,
         &model,
         &["--model", "physics", "--true-vehicle", VEHICLE],
@@ -320,15 +279,17 @@ fn the_physics_model_of_a_real_style_log_beats_arx_and_its_vehicle_file_replays_
     let (mut y, mut yh) = (vec![vec![]; 6], vec![vec![]; 6]);
     for f in &files[5..] {
         let replay = d.path().join("replay.csv");
-        ok(rovnet()
-            .args(["simulate", "--vehicle"])
-            .arg(&vehicle)
-            .arg("--input-map")
-            .arg(&model)
-            .arg("--inputs")
-            .arg(f)
-            .arg("--out")
-            .arg(&replay));
+        ok_all(
+            rovnet()
+                .args(["simulate", "--vehicle"])
+                .arg(&vehicle)
+                .arg("--input-map")
+                .arg(&model)
+                .arg("--inputs")
+                .arg(f)
+                .arg("--out")
+                .arg(&replay),
+        );
         for (i, c) in ["u", "v", "w", "p", "q", "r"].iter().enumerate() {
             y[i].extend(column(f, c));
             yh[i].extend(column(&replay, c));

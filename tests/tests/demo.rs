@@ -58,6 +58,18 @@ fn demo_quick_produces_model_report_and_data() {
         report.contains("Identified coefficients") && report.contains("<td>M11</td>"),
         "the coefficient table"
     );
+    // The hybrid: its model file (the hybrid, or the physics model alone
+    // when the residual improves no output), its training report with both
+    // parts' scores and the mask, its flight in the loop.
+    let hyb = std::fs::read(out.join("hybrid_model.rvnt")).unwrap();
+    let rep: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("hybrid_model.json")).unwrap()).unwrap();
+    let h = &rep["hybrid"];
+    let kind = dynnet::McuModel::load(&hyb).unwrap().kind_name();
+    assert_eq!(kind == "hybrid", h["kept"] == true, "{kind}: {h}");
+    assert_eq!(h["mask"].as_array().unwrap().len(), 6);
+    assert_eq!(h["physics_fit"].as_array().unwrap().len(), 6);
+    assert!(out.join("sim_lawnmower_hybrid.csv").exists());
     // Every figure exists, is a valid, non-trivial PNG/SVG, and the report
     // shows each PNG: the paper's figures once per test file (and for the
     // held-out file), the training curve, the horizon curve and the
@@ -117,7 +129,10 @@ fn demo_quick_produces_model_report_and_data() {
         .iter()
         .map(|m| m["label"].as_str().unwrap())
         .collect();
-    assert_eq!(labels, ["network", "statespace", "physics", "ARX"]);
+    assert_eq!(
+        labels,
+        ["network", "statespace", "physics", "hybrid", "ARX"]
+    );
     let fits = models[0]["free"]["fit"].as_array().unwrap();
     assert_eq!(fits.len(), 6);
     for m in models {

@@ -108,6 +108,10 @@ fn zak110_identification_beats_arx_and_meets_the_fit_targets() {
             "physics_model.rvnt",
             "firmware-sim/models/zak110_physics.rvnt",
         ),
+        (
+            "hybrid_model.rvnt",
+            "firmware-sim/models/zak110_hybrid.rvnt",
+        ),
     ] {
         assert!(
             std::fs::read(out.join(made)).unwrap() == std::fs::read(ws.join(fixture)).unwrap(),
@@ -146,9 +150,47 @@ fn zak110_identification_beats_arx_and_meets_the_fit_targets() {
             assert!(limit > 0.03, "{}: a driven axis not identified", r["name"]);
         }
     }
+    // The hybrid: the physics model's targets, and no worse than the
+    // physics model on any output, in-family and held out (its residual
+    // is kept only where it raised the validation FIT; on other data it
+    // may cost a trace).
+    let hyb = get("hybrid");
+    let hf = fits(hyb, "free");
+    let hho = |i: usize| -> (f64, f64) {
+        let f = |label: &str| {
+            json["heldout"]["models"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|m| m["label"] == label)
+                .unwrap()["free"]["fit"][i]
+                .as_f64()
+                .unwrap()
+        };
+        (f("hybrid"), f("physics"))
+    };
+    println!(
+        "hybrid in-family {:.2} ({hf:?}), held-out {:.2}",
+        mean(&hf),
+        mean_ho("hybrid")
+    );
+    assert!(mean(&hf) >= 95.0 && mean_ho("hybrid") >= 93.0);
+    for i in 0..6 {
+        let (h, p) = hho(i);
+        assert!(
+            hf[i] >= pf[i] - 0.05,
+            "in-family output {i}: hybrid {} vs physics {}",
+            hf[i],
+            pf[i]
+        );
+        assert!(
+            h >= p - 0.05,
+            "held-out output {i}: hybrid {h} vs physics {p}"
+        );
+    }
     // Every trained model stays bounded for 30 min at zero and full ±
     // thrust, and under three random inputs.
-    for m in [net, ss, phys] {
+    for m in [net, ss, phys, hyb] {
         let st = &m["stability"];
         assert_eq!(st["seconds"].as_f64(), Some(1800.0));
         let cases: Vec<&str> = st["cases"]

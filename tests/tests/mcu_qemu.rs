@@ -118,6 +118,23 @@ fn mcu_image_with_latent_states_matches_the_host_bit_for_bit() {
     );
 }
 
+/// The hybrid's image (the physics model plus its residual, built with
+/// `MCU_HYBRID_MODEL`) flies with the host's bits too.
+#[test]
+#[ignore = "needs qemu-system-arm and the thumbv7em-none-eabihf target; .ci/run runs it with --ignored"]
+fn mcu_hybrid_image_matches_the_host_bit_for_bit() {
+    let ws = workspace();
+    let hybrid = ws.join("firmware-sim/models/zak110_hybrid.rvnt");
+    let dir = ws.join("target/mcu-hybrid");
+    matches_the_host(
+        &[
+            ("MCU_HYBRID_MODEL", hybrid.as_os_str()),
+            ("CARGO_TARGET_DIR", dir.as_os_str()),
+        ],
+        &[("H ", "zak110_hybrid.rvnt")],
+    );
+}
+
 /// Builds the image with `env`, runs it, and checks each `(tag, model)`'s
 /// 600 ticks against the host's controller flying the same file.
 fn matches_the_host(env: &[(&str, &std::ffi::OsStr)], models: &[(&str, &str)]) {

@@ -53,4 +53,12 @@ markers! {
     bench_phystick_begin = 0xFFFF_000F;
     /// After it.
     bench_phystick_end = 0x1010_0010;
+    /// Before one residual step (the hybrid image).
+    bench_res_begin = 0x1212_0012;
+    /// After it.
+    bench_res_end = 0x1313_0013;
+    /// Before one self-test tick with the hybrid.
+    bench_hybtick_begin = 0x1414_0014;
+    /// After it.
+    bench_hybtick_end = 0x1515_0015;
 }

@@ -12,6 +12,8 @@
 //!   high-water mark,
 //!   and exits through semihosting (status 0 on success, 1 on a model
 //!   error);
+//! * the hybrid image (built with `MCU_HYBRID_MODEL`, cfg `mcu_hybrid`):
+//!   the same self-test with the hybrid alone (`H` lines);
 //! * the link image (`--features link`): serves the MAVLink link on UART0
 //!   with the state-space model (`mcu::serve`), each tick between the
 //!   `bench_link_*` markers, forever or, with `ticks=N` on the
@@ -51,14 +53,18 @@ mod image {
     #[cfg(feature = "link")]
     use onboard::link::{Link, LinkConfig};
     #[cfg(not(feature = "link"))]
-    use onboard::{selftest, ModelRef, WeightsRef};
+    use onboard::selftest;
     use onboard::{Config, Controller};
+    #[cfg(not(any(feature = "link", mcu_hybrid)))]
+    use onboard::{ModelRef, WeightsRef};
 
     #[cfg(not(any(feature = "link", feature = "defmt")))]
     use mcu::bench::*;
-    use mcu::models::{self, Exact, SS};
+    #[cfg(not(any(feature = "link", mcu_hybrid)))]
+    use mcu::models::NET;
     #[cfg(not(feature = "link"))]
-    use mcu::models::{NET, PHYS};
+    use mcu::models::PHYS;
+    use mcu::models::{self, Exact, SS};
     use mcu::stack;
 
     fn exit(ok: bool) -> ! {
@@ -100,7 +106,48 @@ mod image {
         exit(true)
     }
 
-    #[cfg(not(any(feature = "defmt", feature = "link")))]
+    #[cfg(all(mcu_hybrid, not(any(feature = "defmt", feature = "link"))))]
+    #[entry]
+    fn main() -> ! {
+        stack::paint();
+        let Ok(mut out) = hio::hstdout() else {
+            exit(false)
+        };
+        if PHYS.validate().is_err() || SS.validate().is_err() {
+            let _ = out.write_str("HYBRID MODEL INVALID\n");
+            exit(false);
+        }
+        let mut ctl = Controller::<Exact>::with_kernels(Config::ZAK110, models::hybrid());
+        if !ctl.has_model() {
+            let _ = out.write_str(
+                "HYBRID MODEL INVALID for the controller (needs tau_x,tau_z,tau_n -> u,v,w,p,q,r)\n",
+            );
+            exit(false);
+        }
+        let _ = writeln!(out, "BOOT hybrid model {} bytes", models::PHYS_FILE_BYTES);
+        // One residual step (the kernel the tick uses), on a state of
+        // its own.
+        let mut x = core::hint::black_box([0.0f32; onboard::SS_CAP]);
+        let mut y = [0.0f32; 6];
+        let u = core::hint::black_box([230.0f32, -60.0, 40.0]);
+        bench_res_begin();
+        let r =
+            <Exact as onboard::Kernels>::ss_step(core::hint::black_box(&SS), &mut x, &u, &mut y);
+        bench_res_end();
+        step_line(&mut out, "RES", x[0], x[5], r.is_ok());
+        run(
+            &mut ctl,
+            &mut out,
+            "H",
+            bench_hybtick_begin,
+            bench_hybtick_end,
+        );
+        let _ = writeln!(out, "STACK {}", stack::used());
+        let _ = writeln!(out, "DONE");
+        exit(true)
+    }
+
+    #[cfg(not(any(feature = "defmt", feature = "link", mcu_hybrid)))]
     #[entry]
     fn main() -> ! {
         stack::paint();

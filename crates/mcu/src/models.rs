@@ -39,6 +39,7 @@ impl onboard::Kernels for Exact {
             // degrees of freedom) for any input count: the generic
             // kernel steps every physics model.
             WeightsRef::Physics(_) => true,
+            WeightsRef::Hybrid(_, r, _) => r.is_shape([SS_NX, SS_NU, SS_H, SS_H2]),
         }
     }
     #[inline(always)]
@@ -99,5 +100,18 @@ pub fn physics() -> onboard::ModelRef<'static> {
         inputs: &PHYS_INPUTS,
         outputs: &PHYS_OUTPUTS,
         states: &PHYS_STATES,
+    }
+}
+
+/// The hybrid (an image built with `MCU_HYBRID_MODEL`): the physics
+/// weights and the residual (the state-space weights) as the controller
+/// takes them.
+#[cfg(mcu_hybrid)]
+pub fn hybrid() -> onboard::ModelRef<'static> {
+    onboard::ModelRef {
+        weights: WeightsRef::Hybrid(&PHYS, &SS, HYB_MASK),
+        inputs: &PHYS_INPUTS,
+        outputs: &PHYS_OUTPUTS,
+        states: &[],
     }
 }

@@ -62,7 +62,10 @@ pub struct TrainArgs {
     /// equations with identified masses, couplings, damping, restoring
     /// and input map; states u v w p q r φ θ; a least-squares start, then
     /// --iters per --windows stage; also writes the identified vehicle
-    /// file, --vehicle-out).
+    /// file, --vehicle-out) or `hybrid` (the physics model, then a small
+    /// state-space residual, --iters per stage, trained on what it leaves
+    /// and kept per output only where it improves the validation FIT;
+    /// the physics model's flags apply).
     #[arg(long, value_enum, default_value = "network")]
     pub model: ModelFamily,
     /// How the state-space model carries the attitude (when the data has
@@ -101,7 +104,7 @@ pub struct TrainArgs {
     /// and `.svg`). Takes about 1.75× the training time.
     #[arg(long, requires = "val")]
     pub sufficiency: bool,
-    /// Physics model: RK4 steps per sample (at least; more where the
+    /// Physics model (and the hybrid's): RK4 steps per sample (at least; more where the
     /// quadratic damping makes the equations stiff).
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub substeps: usize,

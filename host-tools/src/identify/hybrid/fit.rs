@@ -20,12 +20,13 @@ const HOLDOUT: f64 = 0.2;
 
 /// The residual's recipe: the state-space model's defaults, smaller (a
 /// residual corrects a model that is mostly right; the MCU flies it beside
-/// the physics model within one tick), with the physics recipe's seed,
-/// clock and boundedness settings.
+/// the physics model within one tick), with the physics recipe's
+/// iterations per stage, seed, clock and boundedness settings.
 pub fn residual_recipe(physics: &Recipe) -> Recipe {
     Recipe {
         hidden: vec![8],
         activation: dynnet::Activation::FastTanh,
+        iters: physics.iters,
         seed: physics.seed,
         time_limit: physics.time_limit,
         allow_unbounded: physics.allow_unbounded,

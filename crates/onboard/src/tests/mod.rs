@@ -3,15 +3,18 @@
 
 use super::*;
 
-const MODEL: &[u8] = include_bytes!("../../dynnet/tests/fixtures/reference.rvnt");
-const PHYS_MODEL: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_physics.rvnt");
+mod physics;
+
+const MODEL: &[u8] = include_bytes!("../../../dynnet/tests/fixtures/reference.rvnt");
+const HYB_MODEL: &[u8] = include_bytes!("../../../../firmware-sim/models/zak110_hybrid.rvnt");
+const PHYS_MODEL: &[u8] = include_bytes!("../../../../firmware-sim/models/zak110_physics.rvnt");
 
 /// A configuration with negative or NaN limits is odd but not a
 /// panic (`f32::clamp` would panic on it).
 #[test]
 fn odd_limits_in_the_configuration_do_not_panic() {
-    let ss_file: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
-    for file in [MODEL, ss_file, PHYS_MODEL] {
+    let ss_file: &[u8] = include_bytes!("../../../../firmware-sim/models/zak110_ss.rvnt");
+    for file in [MODEL, ss_file, PHYS_MODEL, HYB_MODEL] {
         for bad in [-1.0f32, f32::NAN] {
             let mut config = Config::ZAK110;
             config.max_speed = bad;
@@ -33,8 +36,8 @@ fn odd_limits_in_the_configuration_do_not_panic() {
 /// non-finite or unstable weight, or other names, is refused.
 #[test]
 fn weights_kept_elsewhere_fly_bit_for_bit_as_the_loaded_file() {
-    let ss_file: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
-    for file in [MODEL, ss_file, PHYS_MODEL] {
+    let ss_file: &[u8] = include_bytes!("../../../../firmware-sim/models/zak110_ss.rvnt");
+    for file in [MODEL, ss_file, PHYS_MODEL, HYB_MODEL] {
         let mut storage = ModelStorage::placeholder();
         let mut loaded = Controller::new(Config::ZAK110, &mut storage, file);
         assert!(loaded.has_model());
@@ -49,6 +52,11 @@ fn weights_kept_elsewhere_fly_bit_for_bit_as_the_loaded_file() {
             WeightsRef::Physics(m) => WeightsRef::Physics(std::boxed::Box::leak(
                 std::boxed::Box::new(PhysNet::from_parts(m.parts())),
             )),
+            WeightsRef::Hybrid(m, r, mask) => WeightsRef::Hybrid(
+                std::boxed::Box::leak(std::boxed::Box::new(PhysNet::from_parts(m.parts()))),
+                std::boxed::Box::leak(std::boxed::Box::new(SsNet::from_parts(r.parts()).unwrap())),
+                mask,
+            ),
         };
         let model = ModelRef {
             weights,
@@ -84,7 +92,7 @@ fn weights_kept_elsewhere_fly_bit_for_bit_as_the_loaded_file() {
     let _ = Controller::new(
         Config::ZAK110,
         &mut storage,
-        include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt"),
+        include_bytes!("../../../../firmware-sim/models/zak110_ss.rvnt"),
     );
     let mut p = storage.state_space.parts();
     p.w1x[1][4] = f32::INFINITY;
@@ -185,9 +193,9 @@ fn sincos_accuracy() {
     assert!(sincosf(f32::NAN).0.is_nan());
 }
 
-const SS_MODEL: &[u8] = include_bytes!("../../../firmware-sim/models/zak110_ss.rvnt");
+const SS_MODEL: &[u8] = include_bytes!("../../../../firmware-sim/models/zak110_ss.rvnt");
 
-fn sensors(dvl: Option<[f32; 3]>) -> Sensors {
+pub(super) fn sensors(dvl: Option<[f32; 3]>) -> Sensors {
     Sensors {
         dvl,
         ahrs: Some(Ahrs {
@@ -196,76 +204,6 @@ fn sensors(dvl: Option<[f32; 3]>) -> Sensors {
         }),
         depth: Some(5.0),
     }
-}
-
-/// The physics model flies as the state-space model does: reset to each
-/// fix, propagated between fixes by Fossen's equations (the bits of its
-/// own f32 step), accelerating under full thrust.
-#[test]
-fn physics_model_is_reset_at_each_fix_and_propagated_between_fixes() {
-    let mut st = ModelStorage::placeholder();
-    let mut c = Controller::new(Config::ZAK110, &mut st, PHYS_MODEL);
-    assert_eq!(c.model_kind(), ModelKind::Physics);
-    let full = Sticks {
-        surge: 1.0,
-        heave: 0.0,
-        yaw: 0.0,
-    };
-    let fix = [0.8f32, 0.0, 0.02];
-    for _ in 0..200 {
-        c.tick(&full, &sensors(Some(fix)));
-    }
-    let c_before = c.est.current;
-    let fix2 = [0.5f32, 0.0, 0.0];
-    let att = [0.0f32, 0.0, 0.3];
-    let o = c.tick(&full, &sensors(Some(fix2)));
-    let c_after = c.est.current;
-    let a = c.tick(&full, &sensors(None)).estimate.nu;
-    // By hand: the corrected state reset to the fix minus the current,
-    // stepped twice with this tick's τ (the previous force is the same τ:
-    // it has not changed since the fix).
-    let m = dynnet::load_physics(PHYS_MODEL).unwrap().model;
-    let cb = ned_to_body(&att, &c_before);
-    let mut s = m
-        .start(
-            &[
-                fix2[0] - cb[0],
-                fix2[1] - cb[1],
-                fix2[2] - cb[2],
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-            ],
-            &o.tau,
-        )
-        .unwrap();
-    let mut y = [0.0f32; 6];
-    m.step_state(&mut s, &o.tau, &mut y).unwrap();
-    m.step_state(&mut s, &o.tau, &mut y).unwrap();
-    let ca = ned_to_body(&att, &c_after);
-    for i in 0..3 {
-        assert!(
-            (a[i] - (y[i] + ca[i])).abs() < 1e-6,
-            "axis {i}: estimate {} vs the model from the fix {}",
-            a[i],
-            y[i] + ca[i]
-        );
-    }
-    let mut b = a;
-    for _ in 0..20 {
-        b = c.tick(&full, &sensors(None)).estimate.nu;
-    }
-    assert!(
-        b[0] > a[0] + 0.05,
-        "full thrust accelerates: {} → {}",
-        a[0],
-        b[0]
-    );
-    let o = c.tick(&full, &sensors(Some([f32::NAN, 0.0, 0.0])));
-    assert!(o.flags & flags::DVL_REJECTED != 0);
-    assert!(o.estimate.nu.iter().all(|v| v.is_finite()));
 }
 
 #[test]
