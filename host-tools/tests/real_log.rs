@@ -308,3 +308,68 @@ fn the_physics_model_of_a_real_style_log_beats_arx_and_its_vehicle_file_replays_
         "the replay {replayed:?} against the model {phys:?}"
     );
 }
+
+/// The hybrid on the real-style fixture: the residual kept per output only
+/// where it raises the hold-out FIT, the model bounded and, on the test
+/// runs, far ahead of ARX's mean.
+#[test]
+fn the_hybrid_of_a_real_style_log_is_bounded_and_beats_arx() {
+    let d = tempfile::tempdir().unwrap();
+    let files = fixture(d.path(), &POOL);
+    let model = d.path().join("hyb.rvnt");
+    let t0 = std::time::Instant::now();
+    ok_all(&mut train(
+        &files,
+        &model,
+        &["--model", "hybrid", "--true-vehicle", VEHICLE],
+    ));
+    let seconds = t0.elapsed().as_secs_f64();
+    let rep: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(model.with_extension("json")).unwrap()).unwrap();
+    let h = &rep["hybrid"];
+    let floats = |v: &serde_json::Value| -> Vec<f64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let (pf, hf) = (floats(&h["physics_fit"]), floats(&h["hybrid_fit"]));
+    for i in 0..6 {
+        assert_eq!(h["mask"][i] == true, hf[i] > pf[i], "output {i}");
+    }
+    let mut c = rovnet();
+    c.args([
+        "evaluate",
+        "--json",
+        "--resample",
+        "0.1",
+        "--horizons",
+        "10",
+    ])
+    .arg("--model")
+    .arg(&model);
+    for f in &files[5..] {
+        c.arg("--data").arg(f);
+    }
+    for f in &files[..4] {
+        c.arg("--arx-data").arg(f);
+    }
+    let o = run(&mut c);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ev: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (hyb, arx) = (
+        floats(&ev["models"][0]["free"]["fit"]),
+        floats(&ev["models"][1]["free"]["fit"]),
+    );
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    println!(
+        "real-style fixture, free-run FIT on runs 6-7 (u v w p q r, mean):\n {}  {hyb:.1?} {:.1}\n ARX     {arx:.1?} {:.1}\n on the hold-out: physics {pf:.2?}, hybrid {hf:.2?}, mask {}\n training: hybrid {seconds:.1} s",
+        ev["models"][0]["label"].as_str().unwrap(),
+        mean(&hyb),
+        mean(&arx),
+        h["mask"]
+    );
+    assert_eq!(ev["models"][0]["stability"]["bounded"], true);
+    assert!(mean(&hyb) > mean(&arx) + 5.0, "{hyb:?} vs ARX {arx:?}");
+}

@@ -31,6 +31,7 @@ pub static PHYS: onboard::PhysNet = dynnet::Physics::from_parts(PHYS_PARTS);
 pub struct Exact;
 impl onboard::Kernels for Exact {
     const MEASURED: Option<Measured> = Some(SS_MEASURED);
+    const HYBRID: bool = cfg!(mcu_hybrid);
     fn fits(model: WeightsRef<'_>) -> bool {
         match model {
             WeightsRef::Network(w) => w.is_shape(NET_I, &[NET_H, NET_O]),

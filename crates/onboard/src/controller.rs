@@ -112,7 +112,7 @@ impl<'n, K: Kernels> Controller<'n, K> {
             }
             // The residual's rest: zero (its states are corrections).
             (Some(WeightsRef::Hybrid(m, r, mask)), _)
-                if m.n_inputs() == 3 && r.shape().nu == 3 && r.shape().n_out == 6 =>
+                if K::HYBRID && m.n_inputs() == 3 && r.shape().nu == 3 && r.shape().n_out == 6 =>
             {
                 Some(Model::Hybrid(
                     m,

@@ -404,6 +404,10 @@ pub trait Kernels {
     fn fits(_model: WeightsRef<'_>) -> bool {
         true
     }
+    /// Whether these kernels fly the hybrid (an image built for another
+    /// model says `false`, so that the tick's hybrid case and the
+    /// single-state step it calls compile out; a hybrid is then not flown).
+    const HYBRID: bool = true;
     /// One network step ([`dynnet::NetWeights::step`]).
     #[inline(always)]
     fn net_step(

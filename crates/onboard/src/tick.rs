@@ -233,7 +233,7 @@ impl<'n, K: Kernels> Controller<'n, K> {
                     have_net = true;
                 }
             }
-            Some(Model::Hybrid(m, st, r, rs, mask)) => {
+            Some(Model::Hybrid(m, st, r, rs, mask)) if K::HYBRID => {
                 // The physics model as above, its measured states less the
                 // residual's correction, then the correction added: the
                 // residual (driven by τ alone, one state for both) steps
@@ -285,7 +285,8 @@ impl<'n, K: Kernels> Controller<'n, K> {
                     have_net = true;
                 }
             }
-            None => fl |= flags::MODEL_INVALID,
+            // (Kernels without the hybrid never build one.)
+            Some(Model::Hybrid(..)) | None => fl |= flags::MODEL_INVALID,
         }
         if have_net {
             for (i, v) in net_nu.iter_mut().enumerate() {
