@@ -145,5 +145,5 @@ fn physics_errors_name_the_flag() {
         .arg(d.path().join("r.csv")));
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("takes a physics model"), "{err}");
+    assert!(err.contains("takes a physics or hybrid model"), "{err}");
 }

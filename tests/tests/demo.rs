@@ -158,7 +158,7 @@ fn demo_quick_produces_model_report_and_data() {
     // Links relative to the report's folder (it can be moved whole).
     assert!(!report.contains("src=\"/") && report.contains("src=\"figures/test_operator/"));
     let ho = json["heldout"]["models"].as_array().unwrap();
-    assert_eq!(ho.len(), 4);
+    assert_eq!(ho.len(), 5);
     assert_eq!(
         json["heldout"]["models"][0]["per_file"]
             .as_array()

@@ -450,7 +450,7 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         .markdown()
     );
     outln!(
-        "models:  {} (paper's network), {} (state-space), {} (physics; its vehicle file {}), {} (hybrid: {})\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
+        "models:  {} (paper's network), {} (state-space), {} (physics; its vehicle file {}), {} ({})\nreport:  {}\nfigures: {}\ndata:    {}\ntotal {:.1} s",
         model.display(),
         ss_model.display(),
         ph_model.display(),

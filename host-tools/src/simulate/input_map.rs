@@ -12,24 +12,27 @@ pub fn load(path: &Path) -> Result<(dynnet::Physics<f64>, Vec<String>)> {
     let bytes = std::fs::read(path).map_err(|e| err!("cannot read {}: {e}", path.display()))?;
     let any = dynnet::HostModel::load(&bytes)
         .map_err(|e| err!("{}: invalid model file: {e}", path.display()))?;
-    let dynnet::AnyModel::Physics(m) = any else {
-        bail!(
-            "{}: --input-map takes a physics model (rovnet train --model physics), not a {} model",
+    // A hybrid's input map is its physics part's.
+    let (phys, meta) = match &any {
+        dynnet::AnyModel::Physics(m) => (&m.model, &m.meta),
+        dynnet::AnyModel::Hybrid(m) => (&m.physics, &m.meta),
+        _ => bail!(
+            "{}: --input-map takes a physics or hybrid model (rovnet train --model physics), not a {} model",
             path.display(),
             any.kind_name()
-        );
+        ),
     };
-    let mut flat = vec![0.0f32; m.model.param_count()];
-    m.model.to_flat(&mut flat);
+    let mut flat = vec![0.0f32; phys.param_count()];
+    phys.to_flat(&mut flat);
     let flat: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
     let model = dynnet::Physics::<f64>::from_flat(
-        m.model.n_inputs(),
-        m.model.substeps(),
-        m.meta.sample_time as f64,
+        phys.n_inputs(),
+        phys.substeps(),
+        meta.sample_time as f64,
         &flat,
     )
     .map_err(|e| err!("{}: {e}", path.display()))?;
-    let names = m.meta.inputs.iter().map(|c| c.name.to_string()).collect();
+    let names = meta.inputs.iter().map(|c| c.name.to_string()).collect();
     Ok((model, names))
 }
 
