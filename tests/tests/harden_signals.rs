@@ -42,7 +42,7 @@ fn stopped_demo(stage: &str) {
 
 #[test]
 fn row08_a_demo_stopped_after_training_writes_no_report() {
-    stopped_demo("evaluating the three models");
+    stopped_demo("evaluating the four models");
     stopped_demo("data sufficiency:");
 }
 

@@ -359,10 +359,8 @@ pub enum WeightsRef<'n> {
     StateSpace(&'n SsNet),
     /// The physics model.
     Physics(&'n PhysNet),
-    /// The hybrid: the physics model, the state-space residual (driven by
-    /// the same inputs; its states the residual velocities, then latent
-    /// ones) and the output mask (bit `i`: the residual corrects output
-    /// `i`; `dynnet::hybrid`).
+    /// The hybrid (`dynnet::hybrid`): the physics model, the residual
+    /// driven by the same inputs, the mask (bit `i`: it corrects output `i`).
     Hybrid(&'n PhysNet, &'n SsNet, u8),
 }
 
@@ -404,9 +402,8 @@ pub trait Kernels {
     fn fits(_model: WeightsRef<'_>) -> bool {
         true
     }
-    /// Whether these kernels fly the hybrid (an image built for another
-    /// model says `false`, so that the tick's hybrid case and the
-    /// single-state step it calls compile out; a hybrid is then not flown).
+    /// Whether these kernels fly the hybrid (`false`: the tick's hybrid case
+    /// compiles out, for an image built for other models).
     const HYBRID: bool = true;
     /// One network step ([`dynnet::NetWeights::step`]).
     #[inline(always)]
