@@ -300,7 +300,8 @@ pub struct ModelStorage {
     pub network: Net,
     /// The recurrent state-space model.
     pub state_space: SsNet,
-    /// The physics model (`None` until a physics model file is loaded).
+    /// The physics model (`None` until a physics or hybrid model file is
+    /// loaded; a hybrid's residual goes into `state_space`).
     pub physics: Option<PhysNet>,
 }
 
@@ -327,6 +328,8 @@ pub enum ModelKind {
     StateSpace,
     /// The physics model.
     Physics,
+    /// The physics model plus a state-space residual.
+    Hybrid,
 }
 
 /// A model whose weights live elsewhere, e.g. a `static` in flash that a
@@ -356,6 +359,9 @@ pub enum WeightsRef<'n> {
     StateSpace(&'n SsNet),
     /// The physics model.
     Physics(&'n PhysNet),
+    /// The hybrid (`dynnet::hybrid`): the physics model, the residual
+    /// driven by the same inputs, the mask (bit `i`: it corrects output `i`).
+    Hybrid(&'n PhysNet, &'n SsNet, u8),
 }
 
 // No allocation on the MCU, and one model at a time: the 328 B variant
@@ -372,6 +378,9 @@ enum Model<'n> {
     /// `u v w p q r φ θ`, and the previous tick's force (which both
     /// share).
     Physics(&'n PhysNet, PhysStates),
+    /// The hybrid's parts and mask, the physics model's states, and the
+    /// residual's state (one for both: it reads the inputs alone).
+    Hybrid(&'n PhysNet, PhysStates, &'n SsNet, SsState, u8),
 }
 
 /// How the controller steps its model. [`Generic`] runs any shape; an MCU
@@ -393,6 +402,9 @@ pub trait Kernels {
     fn fits(_model: WeightsRef<'_>) -> bool {
         true
     }
+    /// Whether these kernels fly the hybrid (`false`: the tick's hybrid case
+    /// compiles out, for an image built for other models).
+    const HYBRID: bool = true;
     /// One network step ([`dynnet::NetWeights::step`]).
     #[inline(always)]
     fn net_step(
@@ -482,5 +494,6 @@ pub mod link;
 pub mod selftest;
 #[cfg(test)]
 mod tests;
+mod tick;
 
 pub use geometry::*;
