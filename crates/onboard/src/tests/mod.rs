@@ -9,8 +9,8 @@ const MODEL: &[u8] = include_bytes!("../../../dynnet/tests/fixtures/reference.rv
 const HYB_MODEL: &[u8] = include_bytes!("../../../../firmware-sim/models/zak110_hybrid.rvnt");
 const PHYS_MODEL: &[u8] = include_bytes!("../../../../firmware-sim/models/zak110_physics.rvnt");
 
-/// A configuration with negative or NaN limits is odd but not a
-/// panic (`f32::clamp` would panic on it).
+/// A configuration with negative or NaN limits is odd but neither a
+/// panic (`f32::clamp` would panic on it) nor a non-finite estimate.
 #[test]
 fn odd_limits_in_the_configuration_do_not_panic() {
     let ss_file: &[u8] = include_bytes!("../../../../firmware-sim/models/zak110_ss.rvnt");
@@ -25,7 +25,11 @@ fn odd_limits_in_the_configuration_do_not_panic() {
             for k in 0..100 {
                 let (sticks, sensors) = selftest::inputs(k);
                 let o = c.tick(&sticks, &sensors);
-                assert!(o.estimate.nu.iter().all(|v| !v.is_infinite()));
+                assert!(
+                    o.estimate.nu.iter().all(|v| v.is_finite()),
+                    "tick {k}: {:?}",
+                    o.estimate.nu
+                );
             }
         }
     }
