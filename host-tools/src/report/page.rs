@@ -10,12 +10,12 @@ use std::path::{Component, Path, PathBuf};
 
 static TEMPLATE: &str = include_str!("report.html.j2");
 
-/// The report.
+/// A whole report page: title, opening paragraphs, the models compared and the sections.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Page {
-    /// Title.
+    /// The page's title, shown as its top heading.
     pub title: String,
-    /// Opening paragraphs.
+    /// Paragraphs shown before the model list and the sections.
     pub intro: Vec<String>,
     /// The models compared.
     pub models: Vec<ModelLine>,
@@ -28,7 +28,7 @@ pub struct Page {
 pub struct ModelLine {
     /// The name a reader knows it by.
     pub name: String,
-    /// Its file.
+    /// The model file's path as the report names it.
     pub file: String,
     /// Its architecture in words.
     pub description: String,
@@ -44,11 +44,11 @@ pub struct Section {
     pub heading: String,
     /// Things the reader must not miss (e.g. why there are no figures).
     pub notes: Vec<String>,
-    /// Paragraphs.
+    /// Paragraphs of plain text, shown in order before the tables.
     pub text: Vec<String>,
-    /// Tables.
+    /// Tables shown in the section, in order.
     pub tables: Vec<Table>,
-    /// Figures.
+    /// Figures shown in the section, in order.
     pub figures: Vec<Figure>,
     /// Preformatted text (e.g. the firmware-in-the-loop summaries).
     pub pre: Option<String>,
@@ -61,7 +61,7 @@ pub struct Table {
     pub heading: String,
     /// What it shows, on which data.
     pub caption: String,
-    /// Column headers.
+    /// The header row's cells, one per column.
     pub header: Vec<String>,
     /// Rows (each as long as the header).
     pub rows: Vec<Vec<String>>,
@@ -90,7 +90,7 @@ pub struct Figure {
     pub src: String,
     /// The SVG, relative to the page.
     pub svg: String,
-    /// Caption.
+    /// The text shown under the figure.
     pub caption: String,
 }
 

@@ -10,7 +10,7 @@ use super::frame::MAX_PAYLOAD;
 /// How to check a message's frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Spec {
-    /// Message id.
+    /// The MAVLink message id this spec checks.
     pub id: u32,
     /// The checksum's seed byte, from the message's definition.
     pub crc_extra: u8,
@@ -117,7 +117,7 @@ pub fn spec(id: u32) -> Option<&'static Spec> {
 /// A decoded message.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Message {
-    /// `ATTITUDE`.
+    /// `ATTITUDE`: the autopilot's attitude and body rates.
     Attitude {
         /// Autopilot time since boot, ms.
         time_ms: u32,
@@ -135,14 +135,14 @@ pub enum Message {
         /// p q r, rad/s.
         gyro: [f32; 3],
     },
-    /// `SCALED_PRESSURE2`.
+    /// `SCALED_PRESSURE2`: the second barometer's absolute pressure (the depth sensor).
     Pressure {
         /// Autopilot time since boot, ms.
         time_ms: u32,
         /// Absolute pressure, hPa.
         hpa: f32,
     },
-    /// `SERVO_OUTPUT_RAW`.
+    /// `SERVO_OUTPUT_RAW`: the PWM widths sent to the motor outputs.
     Servo {
         /// Autopilot time since boot, µs (wraps after 71 min).
         time_us: u32,
@@ -151,7 +151,7 @@ pub enum Message {
         /// Which group of outputs (0 = 1..16).
         port: u8,
     },
-    /// `VISION_POSITION_DELTA`.
+    /// `VISION_POSITION_DELTA`: the position change since the previous delta.
     PositionDelta {
         /// Time stamp, µs.
         time_us: u64,
@@ -159,10 +159,10 @@ pub enum Message {
         dt_us: u64,
         /// Position change, m, body FRD.
         delta: [f32; 3],
-        /// Confidence, %.
+        /// The sender's confidence in the delta, % (0..100).
         confidence: f32,
     },
-    /// `VISION_SPEED_ESTIMATE`.
+    /// `VISION_SPEED_ESTIMATE`: the velocity from the vision or DVL source.
     SpeedEstimate {
         /// Time stamp, µs.
         time_us: u64,
