@@ -120,13 +120,13 @@ pub mod flags {
 pub struct Output {
     /// Thrust command τ_X, τ_Z, τ_N (N, N, N·m).
     pub tau: [f32; 3],
-    /// State estimate.
+    /// The estimator's velocity and position after this tick.
     pub estimate: Estimate,
-    /// [`flags`] bits.
+    /// Status bits of this tick, from [`flags`].
     pub flags: u16,
 }
 
-/// Controller settings.
+/// The controller's settings: period, thrust limits, stick shaping, timeouts and speed limit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Config {
@@ -338,7 +338,7 @@ pub enum ModelKind {
 /// it before flying it.
 #[derive(Clone, Copy, Debug)]
 pub struct ModelRef<'n> {
-    /// The weights.
+    /// The network's weights, as the build script laid them out.
     pub weights: WeightsRef<'n>,
     /// Input names (must be [`MODEL_INPUTS`]).
     pub inputs: &'n [&'n str],

@@ -25,12 +25,12 @@ pub struct SimulateConfig {
     pub current: CurrentSpec,
     /// Sensor noise level on the logged states (0 = none, 1 = typical).
     pub noise: f64,
-    /// Initial state.
+    /// The vehicle's state at time 0.
     pub initial: State,
     /// With a replay: the physics model whose input map turns the
     /// commands into forces.
     pub input_map: Option<PathBuf>,
-    /// Output CSV.
+    /// Path of the CSV file the run's log is written to.
     pub out: PathBuf,
     /// Also a synthetic MAVLink telemetry log of the run.
     pub tlog: Option<PathBuf>,
@@ -47,14 +47,14 @@ pub enum Drive {
     Generate {
         /// The kind of commands.
         excitation: Excitation,
-        /// Length, s.
+        /// How long the generated run lasts, s.
         duration: f64,
         /// Log interval (the control rate), s.
         log_dt: f64,
     },
     /// A log with a real vehicle's properties (its own stick commands).
     RealStyle {
-        /// Length, s.
+        /// How long the generated run lasts, s.
         duration: f64,
         /// The pilot rolls the vehicle over once.
         roll_over: bool,

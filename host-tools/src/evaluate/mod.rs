@@ -32,9 +32,9 @@ use std::path::PathBuf;
 /// A figure written as PNG and SVG, with its caption.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct FigureFile {
-    /// The PNG.
+    /// Path of the figure's PNG file.
     pub png: PathBuf,
-    /// The SVG.
+    /// Path of the figure's SVG file.
     pub svg: PathBuf,
     /// What it shows, on which data.
     pub caption: String,
@@ -68,12 +68,12 @@ pub struct ModelEval {
 /// What an evaluation produced.
 #[derive(Debug, serde::Serialize)]
 pub struct Evaluation {
-    /// Output names.
+    /// The outputs scored, in the models' column order.
     pub outputs: Vec<String>,
     /// Output units, from the (first) model file (`"1"` unitless, `""`
     /// unknown).
     pub units: Vec<String>,
-    /// Horizons, s.
+    /// The prediction horizons scored, s.
     pub horizons: Vec<f64>,
     /// Burn-in of the paper's network before each horizon window, s.
     pub burn_in: f64,
@@ -112,7 +112,7 @@ pub const DEFAULT_HORIZONS: [f64; 2] = [10.0, 60.0];
 /// from ([`crate::report::write_evaluation`] draws them).
 #[derive(Debug)]
 pub struct Evaluated {
-    /// The scores.
+    /// The scores per model, output and horizon.
     pub ev: Evaluation,
     /// The first model's data, its outputs only (empty unless ARX or the
     /// figures need it).

@@ -31,20 +31,20 @@ const Z95: f64 = 1.959_963_984_540_054;
 /// One coefficient's estimate and interval.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Interval {
-    /// Flat index.
+    /// The coefficient's position in the model's flat coefficient vector.
     pub index: usize,
-    /// Its name.
+    /// The coefficient's name, as the model file and report show it.
     pub name: String,
-    /// Its unit.
+    /// The unit of `value` and of the interval's ends.
     pub unit: String,
-    /// The estimate.
+    /// The fitted value, in `unit`.
     pub value: f64,
     /// Standard error (`None`: the data do not see the coefficient; 0 for
     /// a fixed one).
     pub se: Option<f64>,
     /// The 95 % interval.
     pub lo: Option<f64>,
-    /// See `lo`.
+    /// The upper end of the 95 % interval (`None` as for `lo`).
     pub hi: Option<f64>,
     /// Whether the data identify it.
     pub identifiable: bool,
