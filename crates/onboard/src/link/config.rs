@@ -4,7 +4,7 @@
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Emit {
-    /// Every tick.
+    /// Send the estimate on every tick.
     Always,
     /// Only while the DVL is stale (the DVL itself feeds the autopilot
     /// otherwise).
@@ -21,7 +21,7 @@ pub enum Clock {
     External,
 }
 
-/// Link settings.
+/// The link's settings: MAVLink ids, when to send, the tick clock, depth conversion, DVL checks and staleness.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct LinkConfig {
@@ -42,7 +42,7 @@ pub struct LinkConfig {
     pub surface_hpa: f32,
     /// Water density, kg/m³.
     pub water_density: f32,
-    /// Gravity, m/s².
+    /// Gravitational acceleration for the pressure-to-depth conversion, m/s².
     pub gravity: f32,
     /// A `VISION_POSITION_DELTA` below this confidence (%) has no bottom
     /// lock.

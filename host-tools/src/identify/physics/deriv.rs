@@ -13,7 +13,7 @@ const COS_MIN: f64 = 1e-6;
 /// The coefficients unpacked, with `M⁻¹`.
 #[derive(Clone, Debug)]
 pub struct Coefs {
-    /// Inputs.
+    /// How many inputs (command columns) the model's input map takes.
     pub n_in: usize,
     /// Diagonal of `M`.
     pub mass: [f64; 6],
@@ -33,11 +33,11 @@ pub struct Coefs {
     pub dead_band: Vec<f64>,
     /// Bias per degree of freedom.
     pub bias: [f64; 6],
-    /// Alignment.
+    /// The alignment `α ∈ [0, 1]`: the weight of the previous sample's command in the force, `τ = (1 − α)·F(u_now) + α·F(u_prev)`.
     pub align: f64,
     /// The full `M`.
     pub m: [[f64; 6]; 6],
-    /// `M⁻¹`.
+    /// The inverse of the full `M`, for solving `M ν̇ = rhs`.
     pub m_inv: [[f64; 6]; 6],
 }
 
@@ -160,7 +160,7 @@ fn trig(x: &[f64; 8]) -> (f64, f64, f64, f64, f64) {
 /// The derivative at one point and what its Jacobians need.
 #[derive(Clone, Debug)]
 pub struct Point {
-    /// `ẋ`.
+    /// The state derivative `ẋ` at the point, one entry per state.
     pub f: [f64; 8],
     /// `∂rhs/∂x` (rhs = `M ν̇`), 6 × 8.
     pub a: [[f64; 8]; 6],

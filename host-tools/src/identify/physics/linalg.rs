@@ -8,13 +8,13 @@
 /// problem given row by row.
 #[derive(Clone, Debug)]
 pub struct Normal {
-    /// `AᵀWA`.
+    /// The accumulated matrix `AᵀWA`, one row and column per unknown.
     pub ata: Vec<Vec<f64>>,
-    /// `AᵀWy`.
+    /// The accumulated right-hand side `AᵀWy`, one entry per unknown.
     pub aty: Vec<f64>,
-    /// `Σ w·y²`.
+    /// The weighted sum of squared targets `Σ w·y²` (the residual's constant part).
     pub yy: f64,
-    /// Rows added.
+    /// How many rows [`Normal::add`] has added.
     pub rows: usize,
 }
 
