@@ -61,9 +61,9 @@ pub const LOG_COLUMNS: &[&str] = &[
 /// Errors at the end of one dropout, horizontal, m.
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct DropoutResult {
-    /// Window, s.
+    /// The dropout's start and end time, s.
     pub window: [f64; 2],
-    /// Network-aided estimator.
+    /// The network-aided estimator's error at the dropout's end, m.
     pub network: f64,
     /// Hold the last DVL velocity.
     pub hold: f64,
@@ -74,7 +74,7 @@ pub struct DropoutResult {
 /// The run's summary.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Summary {
-    /// Ticks run.
+    /// How many controller ticks the run executed.
     pub ticks: usize,
     /// The model the estimator flies: `network`, `statespace` or `none`.
     pub model: &'static str,

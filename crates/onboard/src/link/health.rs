@@ -6,7 +6,7 @@
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Drops {
-    /// Frames decoded.
+    /// Good frames (checksum and length right) from other components, decoded.
     pub frames: u32,
     /// Bytes that start no frame (noise, or the first byte of a frame
     /// with unknown flags).
@@ -36,9 +36,9 @@ pub struct Drops {
 /// Which sensors have been quiet past their timeout (bits of
 /// [`super::Health::stale`]).
 pub mod stale {
-    /// No `ATTITUDE`.
+    /// No `ATTITUDE` within the stale timeout.
     pub const ATTITUDE: u8 = 1 << 0;
-    /// No `SCALED_PRESSURE2`.
+    /// No `SCALED_PRESSURE2` within the stale timeout (no depth).
     pub const PRESSURE: u8 = 1 << 1;
     /// No `SERVO_OUTPUT_RAW` (the thrust is held).
     pub const SERVO: u8 = 1 << 2;

@@ -102,7 +102,7 @@ fn put(p: &mut [u8], i: usize, v: &[u8]) {
 pub mod payload {
     use super::put;
 
-    /// `ATTITUDE`.
+    /// The 28-byte `ATTITUDE` payload: boot time, ms; roll, pitch, yaw, rad; their rates, rad/s.
     pub fn attitude(time_ms: u32, att: [f32; 3], rates: [f32; 3]) -> [u8; 28] {
         let mut p = [0u8; 28];
         put(&mut p, 0, &time_ms.to_le_bytes());
@@ -136,7 +136,7 @@ pub mod payload {
         p
     }
 
-    /// `SCALED_PRESSURE2`.
+    /// The 16-byte `SCALED_PRESSURE2` payload: boot time, ms; absolute pressure, hPa (differential 0, temperature 18.50 °C).
     pub fn scaled_pressure2(time_ms: u32, hpa: f32) -> [u8; 16] {
         let mut p = [0u8; 16];
         put(&mut p, 0, &time_ms.to_le_bytes());
@@ -155,7 +155,7 @@ pub mod payload {
         p
     }
 
-    /// `VISION_POSITION_DELTA`.
+    /// The 44-byte `VISION_POSITION_DELTA` payload: time stamp and interval, µs; position change, m; confidence, % (angle change 0).
     pub fn vision_position_delta(
         time_us: u64,
         dt_us: u64,
