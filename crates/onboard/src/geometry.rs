@@ -89,7 +89,7 @@ pub fn rotation(att: &[f32; 3]) -> [[f32; 3]; 3] {
     ]
 }
 
-/// `R·v`.
+/// The matrix–vector product `R·v` (with [`rotation`]'s matrix: body → NED).
 pub fn rotate(r: &[[f32; 3]; 3], v: &[f32; 3]) -> [f32; 3] {
     [
         r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2],
@@ -98,7 +98,7 @@ pub fn rotate(r: &[[f32; 3]; 3], v: &[f32; 3]) -> [f32; 3] {
     ]
 }
 
-/// `Rᵀ·v`.
+/// The product `Rᵀ·v` of the transpose (with [`rotation`]'s matrix: NED → body).
 pub fn rotate_t(r: &[[f32; 3]; 3], v: &[f32; 3]) -> [f32; 3] {
     [
         r[0][0] * v[0] + r[1][0] * v[1] + r[2][0] * v[2],

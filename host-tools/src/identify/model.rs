@@ -16,13 +16,13 @@ pub struct LoadedModel {
     pub params: usize,
     /// Sample time, s.
     pub sample_time: f64,
-    /// Input names.
+    /// The model's input column names, in the order it reads them.
     pub inputs: Vec<String>,
     /// Input units (`"1"` unitless, `""` unknown).
     pub input_units: Vec<String>,
-    /// Output names.
+    /// The model's output column names, in the order it predicts them.
     pub outputs: Vec<String>,
-    /// Output units.
+    /// The outputs' units (`"1"` unitless, `""` unknown).
     pub output_units: Vec<String>,
     /// Each input's training range, when the file records it.
     pub input_range: Option<Vec<[f64; 2]>>,

@@ -25,7 +25,7 @@ pub struct Point {
     /// Validation FIT % per output, free run.
     #[serde(serialize_with = "crate::identify::metrics::ser_fits")]
     pub fit: Vec<f64>,
-    /// Their mean.
+    /// The mean of `fit` over the outputs, %.
     #[serde(serialize_with = "crate::identify::metrics::ser_fit")]
     pub mean_fit: f64,
 }
@@ -206,9 +206,9 @@ pub(crate) struct Run<'a> {
     pub train: &'a [PathBuf],
     /// The validation files every model is scored on.
     pub val: &'a [PathBuf],
-    /// Input columns.
+    /// The input column names every model is trained on.
     pub inputs: &'a [String],
-    /// Output columns.
+    /// The output column names every model predicts and is scored on.
     pub outputs: &'a [String],
     /// How current columns are used.
     pub current: CurrentMode,

@@ -56,13 +56,13 @@ pub fn crc(bytes: &[u8], extra: u8) -> u16 {
 pub struct Frame<'a> {
     /// 1 or 2.
     pub version: u8,
-    /// Sequence number.
+    /// The sender's frame counter, 0..255, wrapping.
     pub seq: u8,
     /// Sender's system id.
     pub sysid: u8,
     /// Sender's component id.
     pub compid: u8,
-    /// Message id.
+    /// The MAVLink message id (24 bits in MAVLink 2, 8 in MAVLink 1).
     pub msgid: u32,
     /// The payload as received (a MAVLink 2 sender may have cut trailing
     /// zeros; [`Frame::padded`] restores them).

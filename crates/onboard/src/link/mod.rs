@@ -84,7 +84,7 @@ pub const MAX_CATCHUP: u32 = 10;
 /// `ATTITUDE`s this much older than the last (ms), [`REBOOT_AFTER`] in a
 /// row and in order, are an autopilot reboot, not samples out of order.
 const REBOOT_MS: i32 = 5000;
-/// How many.
+/// How many such `ATTITUDE`s in a row make a reboot.
 const REBOOT_AFTER: u8 = 3;
 
 /// One tick's inputs for [`Controller::estimate`](crate::Controller::estimate).
@@ -103,7 +103,7 @@ pub struct Inputs {
 pub struct Health {
     /// Drops since the last health line.
     pub drops: Drops,
-    /// [`stale`] bits.
+    /// Sensors quiet past their timeout, as [`stale`] bits.
     pub stale: u8,
 }
 

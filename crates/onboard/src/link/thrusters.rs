@@ -10,7 +10,7 @@
 
 use super::ThrustMap;
 
-/// Most motors.
+/// The most motors a thrust map drives (the rest of a layout is ignored).
 pub const MOTORS: usize = 8;
 /// Table points: PWM from [`PWM_LO`] to [`PWM_HI`] µs in steps of
 /// [`PWM_STEP`] (the T200 table's).

@@ -120,11 +120,11 @@ pub fn mse(
 pub struct LineChart<'a> {
     /// Title (with the file or data it is about).
     pub title: &'a str,
-    /// x-axis description.
+    /// The label written under the x axis.
     pub x_desc: &'a str,
-    /// y-axis description.
+    /// The label written beside the y axis.
     pub y_desc: &'a str,
-    /// x range.
+    /// The x-axis range, from and to.
     pub x: (f64, f64),
     /// x ticks (the caller's: e.g. horizons on a log axis).
     pub x_ticks: Ticks,
