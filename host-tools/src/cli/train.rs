@@ -37,7 +37,7 @@ pub struct TrainArgs {
     /// is not constant; the constant ones are named in a note).
     #[arg(long, value_delimiter = ',')]
     pub inputs: Vec<String>,
-    /// Output columns.
+    /// Output columns to predict.
     #[arg(long, value_delimiter = ',', default_value = "u,v,w,p,q,r")]
     pub outputs: Vec<String>,
     /// How current columns are used.

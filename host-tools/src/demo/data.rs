@@ -57,9 +57,9 @@ fn simulate_to(dir: &Path, d: &DataSpec, current: CurrentSpec) -> Result<PathBuf
 /// The demo's data files by role.
 #[derive(Debug, Default)]
 pub(super) struct Files {
-    /// Training.
+    /// The files the demo's models are trained on.
     pub tr: Vec<PathBuf>,
-    /// Validation.
+    /// The validation files, held out of training.
     pub va: Vec<PathBuf>,
     /// Test manoeuvres of the training families.
     pub te: Vec<PathBuf>,

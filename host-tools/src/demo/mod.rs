@@ -25,7 +25,7 @@ use stop::stopped;
 /// What `rovnet demo` is asked for.
 #[derive(Debug, Clone)]
 pub struct DemoConfig {
-    /// Output directory.
+    /// The directory the demo writes its files and report into.
     pub out: PathBuf,
     /// A short run (small data, few iterations) for tests and a first look.
     pub quick: bool,

@@ -62,7 +62,7 @@ pub struct Recipe {
     pub order: u8,
     /// Filter order of the network's output neurons.
     pub output_order: u8,
-    /// Hidden activation.
+    /// The activation function of the hidden neurons.
     pub activation: Activation,
     /// Neurons with a bias.
     pub bias: bool,

@@ -238,7 +238,7 @@ pub struct Model<'a, const L: usize, const N: usize, const W: usize, const S: us
 /// A loaded physics model and what the file says about it.
 #[derive(Clone, Debug)]
 pub struct PhysicsModel<'a> {
-    /// The model.
+    /// The physics model's coefficients, ready to step.
     pub model: crate::physics::Physics<f32>,
     /// Names, units, ranges, sample time, notes.
     pub meta: ModelMeta<'a>,

@@ -9,7 +9,7 @@ use std::vec::Vec;
 /// One input or output as the trainer describes it.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ChannelInfo {
-    /// Column name.
+    /// The channel's column name in the data files.
     pub name: String,
     /// SI unit text, `"1"` dimensionless, `""` unknown.
     pub unit: String,

@@ -29,7 +29,7 @@ pub struct TrainConfig {
     /// Input columns; `None`: every `tau_*` column of the training data
     /// that varies.
     pub inputs: Option<Vec<String>>,
-    /// Output columns.
+    /// The output columns the model predicts.
     pub outputs: Vec<String>,
     /// Units given for columns (`name:unit`).
     pub units: UnitOverrides,

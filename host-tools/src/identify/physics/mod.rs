@@ -43,7 +43,7 @@ pub struct PhysProblem {
     pub spec: Spec,
     /// Sample time, sub-steps, error scales.
     pub setup: Setup,
-    /// The sequences.
+    /// The training sequences: inputs and measured states per sample.
     pub seqs: Vec<Seq>,
     /// The coefficients that are not free take these values (and the free
     /// ones start here).
@@ -72,7 +72,7 @@ pub struct PhysProblem {
 /// BFGS for hundreds of iterations short of the optimum.
 #[derive(Clone, Debug)]
 pub struct Precond {
-    /// θ₀.
+    /// The point `θ₀` the change is centred on, one entry per coefficient.
     pub theta0: Vec<f64>,
     /// `P`, row by row.
     pub p: Vec<Vec<f64>>,

@@ -28,7 +28,7 @@ pub enum Transform {
 pub struct Free {
     /// Index into the flat coefficient vector.
     pub index: usize,
-    /// Its transform.
+    /// How the coefficient follows from its θ, the trainer's variable.
     pub transform: Transform,
     /// Its scale `S`.
     pub scale: f64,
@@ -120,7 +120,7 @@ pub struct Spec {
 }
 
 impl Spec {
-    /// Inputs.
+    /// How many inputs the model takes.
     pub fn n_in(&self) -> usize {
         self.inputs.len()
     }

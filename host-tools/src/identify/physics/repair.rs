@@ -37,7 +37,7 @@ pub struct Repair<'a> {
     pub val: Option<&'a PhysProblem>,
     /// The training's options.
     pub opts: &'a TrainOptions,
-    /// Progress lines.
+    /// The reporter the repair's training runs write their progress lines to.
     pub progress: &'a mut Progress,
     /// The trainer's variables, updated.
     pub x: &'a mut Vec<f64>,

@@ -8,7 +8,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 pub struct Panel<'a> {
     /// y-axis label with unit.
     pub label: String,
-    /// Measured series.
+    /// The measured values, one per sample.
     pub measured: &'a [f64],
     /// Model series with their legend labels (none, one or several).
     pub models: Vec<(String, &'a [f64])>,
