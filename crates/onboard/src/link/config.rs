@@ -21,7 +21,8 @@ pub enum Clock {
     External,
 }
 
-/// The link's settings: MAVLink ids, when to send, the tick clock, depth conversion, DVL checks and staleness.
+/// The link's settings: MAVLink ids, when to send, the tick clock, depth
+/// conversion, DVL checks and staleness.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct LinkConfig {

@@ -136,7 +136,8 @@ pub mod payload {
         p
     }
 
-    /// The 16-byte `SCALED_PRESSURE2` payload: boot time, ms; absolute pressure, hPa (differential 0, temperature 18.50 °C).
+    /// The 16-byte `SCALED_PRESSURE2` payload: boot time, ms; absolute
+    /// pressure, hPa (differential 0, temperature 18.50 °C).
     pub fn scaled_pressure2(time_ms: u32, hpa: f32) -> [u8; 16] {
         let mut p = [0u8; 16];
         put(&mut p, 0, &time_ms.to_le_bytes());
@@ -155,7 +156,8 @@ pub mod payload {
         p
     }
 
-    /// The 44-byte `VISION_POSITION_DELTA` payload: time stamp and interval, µs; position change, m; confidence, % (angle change 0).
+    /// The 44-byte `VISION_POSITION_DELTA` payload: time stamp and interval,
+    /// µs; position change, m; confidence, % (angle change 0).
     pub fn vision_position_delta(
         time_us: u64,
         dt_us: u64,

@@ -33,7 +33,8 @@ pub struct Coefs {
     pub dead_band: Vec<f64>,
     /// Bias per degree of freedom.
     pub bias: [f64; 6],
-    /// The alignment `α ∈ [0, 1]`: the weight of the previous sample's command in the force, `τ = (1 − α)·F(u_now) + α·F(u_prev)`.
+    /// The alignment `α ∈ [0, 1]`: the weight of the previous sample's
+    /// command in the force, `τ = (1 − α)·F(u_now) + α·F(u_prev)`.
     pub align: f64,
     /// The full `M`.
     pub m: [[f64; 6]; 6],
