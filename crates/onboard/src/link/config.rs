@@ -17,7 +17,7 @@ pub enum Emit {
 pub enum Clock {
     /// The autopilot's `ATTITUDE.time_boot_ms` (see the module's docs).
     Stream,
-    /// The caller's timer: [`Link::inputs`] once per period.
+    /// The caller's timer: `Link::inputs` once per period.
     External,
 }
 

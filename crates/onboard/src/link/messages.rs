@@ -42,7 +42,7 @@ pub const SCALED_IMU2: u32 = 116;
 /// `SCALED_PRESSURE2`: `time_boot_ms` u32, `press_abs` f32 (hPa),
 /// `press_diff` f32, `temperature` i16, ext. `temperature_press_diff` i16.
 pub const SCALED_PRESSURE2: u32 = 137;
-/// `STATUSTEXT`: `severity` u8, `text` char[50], ext. `id` u16,
+/// `STATUSTEXT`: `severity` u8, `text` `char[50]`, ext. `id` u16,
 /// `chunk_seq` u8.
 pub const STATUSTEXT: u32 = 253;
 /// `VISION_POSITION_DELTA` (ardupilotmega): `time_usec` u64,
