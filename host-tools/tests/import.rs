@@ -378,3 +378,44 @@ fn a_malformed_mcap_chunk_is_not_a_crash() {
         assert!(!err.contains("panicked"), "{name}: {err}");
     }
 }
+
+/// What the import fuzz target found next: DataFlash logs whose velocity
+/// records are so large that interpolating or rotating them overflows.
+/// Such grid times are left out (and counted in the summary); every row
+/// written is finite.
+#[test]
+fn overflowing_velocity_records_leave_only_finite_rows() {
+    use host_tools::import::pipeline::from_bytes;
+    use host_tools::import::rows::{rows, Inputs, RowOptions, Span};
+    for name in [
+        "fuzz_nonfinite_velocity.BIN",
+        "fuzz_nonfinite_velocity2.BIN",
+    ] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/fixtures/ardusub")
+            .join(name);
+        let bytes = std::fs::read(&path).unwrap();
+        let (rec, _) = from_bytes(&bytes, host_tools::import::LogFormat::DataFlash, &path)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut left_out = 0;
+        for inputs in [Inputs::Thrust, Inputs::Commands] {
+            let o = RowOptions {
+                dt: 1e4,
+                inputs,
+                layout: dynamics::HEAVY_THRUSTERS,
+                battery: None,
+                reverse: [1, -1, 1, -1, 1, -1, 1, -1],
+                velocity: None,
+                span: Span::All,
+            };
+            if let Ok(r) = rows(&rec, &o) {
+                left_out += r.dropped;
+                for row in &r.rows {
+                    assert_eq!(row.len(), r.columns.len());
+                    assert!(row.iter().all(|v| v.is_finite()), "{name}: {row:?}");
+                }
+            }
+        }
+        assert!(left_out > 0, "{name}: no grid time was left out");
+    }
+}

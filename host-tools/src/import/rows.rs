@@ -70,6 +70,10 @@ pub struct Rows {
     pub volts: (f64, f64),
     /// Where the voltage came from.
     pub volts_from: String,
+    /// Grid times left out because a value there is not a finite number
+    /// (corrupt records: a velocity or position so large that its
+    /// interpolation or rotation overflows).
+    pub dropped: usize,
 }
 
 /// A sampler of one series at increasing times.
@@ -333,7 +337,11 @@ pub fn rows(rec: &Recording, o: &RowOptions) -> Result<Rows> {
         if have_att {
             row.extend(e);
         }
-        out.rows.push(row);
+        if row.iter().all(|v| v.is_finite()) {
+            out.rows.push(row);
+        } else {
+            out.dropped += 1;
+        }
     }
     out.velocity = velocity.map(|v| v.2);
     out.position = position.map(|p| p.label.clone());

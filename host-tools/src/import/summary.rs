@@ -173,6 +173,12 @@ pub fn summary(name: &str, rec: &Recording, rows: Option<&Rows>, dt: f64) -> Vec
                 r.columns.join(",")
             ));
         }
+        if r.dropped > 0 {
+            l.push(format!(
+                "  {} grid times left out: a value there is not a finite number (corrupt records)",
+                r.dropped
+            ));
+        }
         if let Some(v) = &r.velocity {
             l.push(format!("  u v w from {v}"));
         }
