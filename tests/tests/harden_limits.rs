@@ -111,7 +111,10 @@ fn row13_a_model_or_scenario_larger_than_any_is_refused_before_it_is_read() {
 fn row15_restarts_are_capped_and_stop_at_the_time_limit() {
     let t = tempfile::tempdir().unwrap();
     let d = t.path();
-    let a = simulated(d, "a.csv", 30, 1);
+    // 600 s of data: one restart takes ~11 ms here (91 of 1000 in 1 s), so
+    // all 1000 inside the 1-s limit would need a machine ten times faster;
+    // on 30 s of data a fast CI machine finished all 1000 in under 1 s.
+    let a = simulated(d, "a.csv", 600, 1);
     let m = d.join("m.rvnt");
     let train = |restarts: &str| {
         let mut c = rovnet();
