@@ -14,7 +14,8 @@ pub struct Hybrid {
     pub physics: dynnet::Physics<f64>,
     /// The physics model's state.
     pub state: dynnet::PhysState<f64>,
-    /// The residual.
+    /// The state-space model of what the physics model leaves, added to
+    /// the outputs its mask selects.
     pub residual: crate::identify::state_space::HostStateSpace,
     /// The residual's state.
     pub res_state: [f64; RES_STATES],
@@ -36,6 +37,8 @@ impl Hybrid {
         }
     }
 
+    /// One sample under the inputs `u` into `y`; `false` where the physics
+    /// step or the residual does not stay finite.
     pub(crate) fn step(&mut self, u: &[f64], y: &mut [f64]) -> bool {
         dynnet::hybrid::step(
             &self.physics,

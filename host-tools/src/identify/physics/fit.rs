@@ -13,6 +13,7 @@ use crate::error::{bail, err, Result};
 use crate::identify::fit::{require_bounded, stability_of, Signals};
 use crate::identify::recipe::Recipe;
 use crate::identify::trainer::{train, TrainReport};
+use crate::identify::window::Window;
 use crate::progress::Progress;
 use dynnet::physics::PHYS_STATE_NAMES;
 use std::path::{Path, PathBuf};
@@ -244,18 +245,14 @@ pub fn fit_physics(
     );
     let typ = typical(&spec, &start.coefficients, &seqs);
     let free = spec.free(&start.coefficients, &typ);
-    let windows: Vec<f64> = o
-        .windows
-        .iter()
-        .map(|w| if *w <= 0.0 { 1e9 } else { *w })
-        .collect();
+    let windows: Vec<Window> = o.windows.iter().map(|w| Window::from_seconds(*w)).collect();
     let mut pr = PhysProblem {
         spec: spec.clone(),
         setup: setup.clone(),
         seqs,
         base: start.coefficients.clone(),
         free,
-        window: usize::MAX / 4,
+        window: Window::Whole,
         schedule: windows.clone(),
         precond: None,
         holds: vec![],
@@ -264,7 +261,7 @@ pub fn fit_physics(
     // The preconditioner from the first stage's windows: over long free
     // runs from a poor start, the sensitivities of a run that tumbles say
     // nothing of the stage the training begins with.
-    pr.window = pr.stage_window(windows[0]);
+    pr.window = windows[0];
     pr.precondition(&pr.start());
     eprintln!(
         "{} in {:.2} s",
@@ -299,8 +296,8 @@ pub fn fit_physics(
     );
     let mut opts = recipe.options_for(
         &format!(
-            "physics inputs {inputs:?} forces {forces} substeps {} windows {windows:?} dt {dt} gains {own_gain:?}",
-            o.substeps
+            "physics inputs {inputs:?} forces {forces} substeps {} windows {:?} dt {dt} gains {own_gain:?}",
+            o.substeps, o.windows
         ),
         train_raw.iter().chain(&val_raw),
         pr.free.len(),
@@ -396,7 +393,7 @@ pub fn fit_physics(
     let c = pr.coefficients(&pr.theta(&x));
     // Intervals from whole-sequence runs of the training data.
     let mut whole = pr.clone();
-    whole.window = usize::MAX / 4;
+    whole.window = Window::Whole;
     let truth = o
         .true_vehicle
         .as_ref()

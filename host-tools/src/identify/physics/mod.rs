@@ -30,6 +30,7 @@ pub mod sim;
 pub mod start;
 pub mod vehicle;
 
+use crate::identify::window::Window;
 use deriv::Coefs;
 use params::{Free, Spec};
 use rayon::prelude::*;
@@ -50,11 +51,10 @@ pub struct PhysProblem {
     pub base: Vec<f64>,
     /// The free coefficients.
     pub free: Vec<Free>,
-    /// Window length in samples (longer than a sequence: the whole of it).
-    pub window: usize,
-    /// The training schedule: window lengths in seconds, one stage each
-    /// (≥ 1e9: the whole sequence).
-    pub schedule: Vec<f64>,
+    /// The training windows' length.
+    pub window: Window,
+    /// The training schedule: one stage per window length.
+    pub schedule: Vec<Window>,
     /// The trainer's variables `z` map to θ by `θ = θ₀ + P·z`
     /// ([`PhysProblem::precondition`]; `None`: `z = θ`).
     pub precond: Option<Precond>,
@@ -221,7 +221,7 @@ impl PhysProblem {
     /// Windows `(start, end)` of a sequence of `n` samples: half
     /// overlapping, the last one ending at the sequence's end.
     pub fn windows(&self, n: usize) -> Vec<(usize, usize)> {
-        crate::identify::window::half_overlapping(n, self.window)
+        crate::identify::window::half_overlapping(n, self.window.samples(self.setup.dt, n))
     }
 
     /// The runs of a cost: `(sequence, start, end)`, sequences past the
@@ -362,15 +362,6 @@ impl PhysProblem {
     pub fn cost_grad(&self, theta: &[f64]) -> (f64, Vec<f64>) {
         self.eval(theta, true)
     }
-
-    /// Window length in samples of a stage of `seconds` (≥ 1e9: whole).
-    pub fn stage_window(&self, seconds: f64) -> usize {
-        if seconds >= 1e9 {
-            usize::MAX / 4
-        } else {
-            ((seconds / self.setup.dt).round() as usize).max(2)
-        }
-    }
 }
 
 /// The trainer's variables are `z` ([`PhysProblem::precond`]).
@@ -397,14 +388,15 @@ impl crate::identify::trainer::Objective for PhysProblem {
     }
     fn set_stage(&mut self, stage: usize) {
         if let Some(w) = self.schedule.get(stage) {
-            self.window = self.stage_window(*w);
+            self.window = *w;
         }
     }
     fn stage_label(&self, stage: usize) -> String {
-        match self.schedule.get(stage) {
-            Some(w) if *w < 1e9 => format!("{} s windows", crate::data::sequences::short(*w)),
-            _ => "whole-sequence windows".into(),
-        }
+        self.schedule
+            .get(stage)
+            .copied()
+            .unwrap_or(Window::Whole)
+            .label()
     }
 }
 

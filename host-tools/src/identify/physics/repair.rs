@@ -17,6 +17,7 @@ use super::PhysProblem;
 use crate::error::Result;
 use crate::identify::stability::Stability;
 use crate::identify::trainer::{train, TrainOptions, TrainReport};
+use crate::identify::window::Window;
 use crate::progress::Progress;
 use dynnet::physics::Layout;
 
@@ -104,8 +105,8 @@ impl Repair<'_> {
             }
         );
         self.pr.base = c;
-        let schedule = std::mem::replace(&mut self.pr.schedule, vec![1e9]);
-        self.pr.window = usize::MAX / 4;
+        let schedule = std::mem::replace(&mut self.pr.schedule, vec![Window::Whole]);
+        self.pr.window = Window::Whole;
         let theta0 = self.pr.start();
         self.pr.precondition(&theta0);
         let val = self.val.map(|v| PhysProblem {
@@ -134,7 +135,7 @@ impl Repair<'_> {
     ) -> Result<(Stability, String)> {
         let bound: [f64; 6] = core::array::from_fn(|i| st.bound[i]);
         let o = self.options("repair");
-        let schedule = std::mem::replace(&mut self.pr.schedule, vec![1e9]);
+        let schedule = std::mem::replace(&mut self.pr.schedule, vec![Window::Whole]);
         let (mut st, mut text) = (st.clone(), text.to_string());
         for hold_s in [120.0, 600.0, st.seconds] {
             if st.bounded || o.interrupted() {

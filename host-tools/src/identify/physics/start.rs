@@ -7,6 +7,7 @@ use super::params::Spec;
 use super::sim::{Seq, Setup};
 use super::{ls, PhysProblem};
 use crate::error::{bail, Result};
+use crate::identify::window::Window;
 use dynnet::physics::Layout;
 
 pub(super) fn to_seqs(seqs: &[crate::identify::network::Sequence]) -> Vec<Seq> {
@@ -90,7 +91,7 @@ pub(super) fn best_start(spec: &Spec, setup: &Setup, seqs: &[Seq]) -> Result<ls:
             seqs: seqs.to_vec(),
             base: s.coefficients.clone(),
             free: vec![],
-            window: ((30.0 / setup.dt).round() as usize).max(2),
+            window: Window::Seconds(30.0),
             schedule: vec![],
             precond: None,
             holds: vec![],

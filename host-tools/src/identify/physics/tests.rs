@@ -2,6 +2,7 @@ use super::deriv::{derivative, force, linearise, Coefs};
 use super::params::Spec;
 use super::sim::{window, Info, Seq, Setup};
 use super::*;
+use crate::identify::window::Window;
 use dynnet::physics::Layout;
 
 /// zak110's coefficients in the model's layout (forces on tau_x, tau_z,
@@ -66,7 +67,7 @@ fn problem(spec: Spec, c: &[f64], seqs: Vec<Seq>) -> PhysProblem {
         seqs,
         base: c.to_vec(),
         free,
-        window: 60,
+        window: Window::Seconds(6.0),
         schedule: vec![],
         precond: None,
         holds: vec![],
