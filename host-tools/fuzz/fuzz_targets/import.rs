@@ -16,10 +16,15 @@ fuzz_target!(|data: &[u8]| {
             continue;
         };
         let _ = summary::summary("fuzz.log", &rec, None, 0.1);
+        // A coarse grid of at most ~4,000 rows: a fuzzed time stamp may
+        // span millennia, and a grid of `import::rows::MAX_ROWS` rows per
+        // input is legitimate work that would take the fuzzer's time.
+        let (lo, hi) = rec.span;
+        let dt = ((hi - lo) / 4096.0).max(1e4);
+        let dt = if dt.is_finite() { dt } else { 1e4 };
         for inputs in [Inputs::Thrust, Inputs::Commands] {
             let o = RowOptions {
-                // A coarse grid: a fuzzed time stamp may span years.
-                dt: 1e4,
+                dt,
                 inputs,
                 layout: dynamics::HEAVY_THRUSTERS,
                 battery: None,

@@ -13,7 +13,7 @@ use crate::progress::Progress;
 use std::path::Path;
 
 mod bounded;
-mod state_space;
+pub(crate) mod state_space;
 pub(crate) use bounded::{check_bounded, require_bounded, stability_of};
 pub(crate) use state_space::fit_state_space;
 

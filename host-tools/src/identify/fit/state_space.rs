@@ -21,11 +21,16 @@ pub(crate) fn state_names(
     data: &[PathBuf],
     attitude: Attitude,
 ) -> Result<Vec<String>> {
-    let mut states = outputs.to_vec();
     let first = data
         .first()
         .ok_or_else(|| crate::error::err!("no training data given"))?;
     let columns = crate::data::read_header(first)?;
+    Ok(states_of(outputs, &columns, attitude))
+}
+
+/// [`state_names`] of data with the columns `columns`.
+pub(crate) fn states_of(outputs: &[String], columns: &[String], attitude: Attitude) -> Vec<String> {
+    let mut states = outputs.to_vec();
     let has_attitude = ["phi", "theta"]
         .iter()
         .all(|c| columns.iter().any(|h| h == c));
@@ -40,7 +45,7 @@ pub(crate) fn state_names(
             }
         }
     }
-    Ok(states)
+    states
 }
 
 /// Share of each training sequence held out for validation when no
@@ -76,8 +81,11 @@ fn holdout(train: &mut [Sequence]) -> Vec<Sequence> {
     val
 }
 
-/// Trains a state-space model on `train` (selected on `val`) and writes it
-/// to `out`; returns the training report.
+/// Trains a state-space model on the files `train` (selected on `val`)
+/// and writes it to `out`; returns the training report. The phases:
+/// [`check`] the recipe against the model's states and inputs, load the
+/// data once, then [`fit_on`] the sequences.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn fit_state_space(
     recipe: &Recipe,
     attitude: Attitude,
@@ -92,11 +100,53 @@ pub(crate) fn fit_state_space(
     signals: &Signals,
     metadata: serde_json::Value,
 ) -> Result<TrainReport> {
-    use crate::identify::state_space::{Spec, StateProblem, StateSequence, Window};
     if current == CurrentMode::Input {
         bail!("--model statespace learns the water-relative velocity: use --current relative or ignore");
     }
     let states = state_names(outputs, train, attitude)?;
+    let setup = check(recipe, states, inputs, windows_s)?;
+    let (train_seqs, dt) = load_sequences(train, inputs, &setup.states, current, resample)?;
+    let val_seqs = if val.is_empty() {
+        vec![]
+    } else {
+        let (v, dtv) = load_sequences(val, inputs, &setup.states, current, resample)?;
+        if (dtv - dt).abs() > 1e-6 * dt {
+            bail!("validation sample time {dtv} s differs from training {dt} s");
+        }
+        v
+    };
+    let data = Data {
+        train: train_seqs,
+        val: val_seqs,
+        dt,
+    };
+    fit_on(
+        recipe, &setup, inputs, outputs, data, out, signals, metadata,
+    )
+}
+
+/// A state-space fit's shape, checked against the recipe before any data
+/// is read.
+pub(crate) struct Setup<'a> {
+    /// The model's measured states (the outputs first).
+    pub states: Vec<String>,
+    /// Hidden width.
+    pub hidden: usize,
+    /// Indices into `states` of the integrating outputs.
+    pub integrating: Vec<usize>,
+    /// The training schedule as given, s (0: the whole sequence).
+    pub windows_s: &'a [f64],
+}
+
+/// Checks `recipe` for a model of `states` and `inputs` trained over the
+/// windows `windows_s`: the capacity, the hidden width, the windows and
+/// the integrating outputs.
+pub(crate) fn check<'a>(
+    recipe: &Recipe,
+    states: Vec<String>,
+    inputs: &[String],
+    windows_s: &'a [f64],
+) -> Result<Setup<'a>> {
     let latent = recipe.latent;
     if states.len() + latent > crate::identify::state_space::MAX_STATES
         || inputs.len() > crate::identify::state_space::MAX_INPUTS
@@ -119,7 +169,6 @@ pub(crate) fn fit_state_space(
                 .join(",")
         );
     }
-    let h = hidden[0] as usize;
     if windows_s.is_empty() || windows_s.iter().any(|w| !w.is_finite() || *w < 0.0) {
         bail!("--windows must be seconds ≥ 0 (0 = the whole sequence), e.g. 6,30,0");
     }
@@ -135,6 +184,53 @@ pub(crate) fn fit_state_space(
             })
         })
         .collect::<Result<_>>()?;
+    Ok(Setup {
+        states,
+        hidden: hidden[0] as usize,
+        integrating,
+        windows_s,
+    })
+}
+
+/// The sequences a state-space model trains on: inputs `x` and the
+/// measured states `y` (in [`Setup::states`]' order) per sample.
+pub(crate) struct Data {
+    /// Training sequences.
+    pub train: Vec<Sequence>,
+    /// Validation sequences (empty: the last [`HOLDOUT`] of each training
+    /// sequence validates).
+    pub val: Vec<Sequence>,
+    /// Sample time, s.
+    pub dt: f64,
+}
+
+/// Trains the model of `setup` on `data` and writes it to `out`: the
+/// hold-out when there is no validation data, the trainer over the window
+/// schedule, the model file with its metadata, and its boundedness.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn fit_on(
+    recipe: &Recipe,
+    setup: &Setup<'_>,
+    inputs: &[String],
+    outputs: &[String],
+    data: Data,
+    out: &Path,
+    signals: &Signals,
+    metadata: serde_json::Value,
+) -> Result<TrainReport> {
+    use crate::identify::state_space::{Spec, StateProblem, StateSequence, Window};
+    let Data {
+        train: mut train_seqs,
+        val: mut val_seqs,
+        dt,
+    } = data;
+    if val_seqs.is_empty() {
+        val_seqs = holdout(&mut train_seqs);
+    }
+    let states = &setup.states;
+    let (h, latent, windows_s) = (setup.hidden, recipe.latent, setup.windows_s);
+    let integrating = setup.integrating.clone();
+    let hidden = &recipe.hidden;
     let to_ss = |s: &[Sequence]| {
         s.iter()
             .map(|q| StateSequence {
@@ -143,18 +239,8 @@ pub(crate) fn fit_state_space(
             })
             .collect::<Vec<_>>()
     };
-    let (mut train_seqs, dt) = load_sequences(train, inputs, &states, current, resample)?;
-    let val_seqs = if val.is_empty() {
-        holdout(&mut train_seqs)
-    } else {
-        let (v, dtv) = load_sequences(val, inputs, &states, current, resample)?;
-        if (dtv - dt).abs() > 1e-6 * dt {
-            bail!("validation sample time {dtv} s differs from training {dt} s");
-        }
-        v
-    };
     let ranges = crate::data::signals::Ranges::of(&train_seqs);
-    let rest = crate::identify::model::rest_state(&states);
+    let rest = crate::identify::model::rest_state(states);
     let shared_scale: Vec<usize> = crate::data::sequences::GRAVITY_COLUMNS
         .iter()
         .filter_map(|g| states.iter().position(|s| s == g))

@@ -7,7 +7,7 @@
 
 use crate::data::sequences::{load_sequences, CurrentMode, Resample, Sequence};
 use crate::error::{err, Context, Result};
-use crate::identify::fit::{fit_state_space, Signals};
+use crate::identify::fit::{state_space, Signals};
 use crate::identify::model::{load_model, Kind, LoadedModel};
 use crate::identify::physics::fit::{fit_physics, states, PhysReport, PhysicsOptions};
 use crate::identify::recipe::{Attitude, ModelFamily, Recipe};
@@ -125,37 +125,47 @@ pub fn fit_hybrid(
         load_sequences(val_files, inputs, &st, current, resample)?.0
     };
     // The residual's data: the inputs, and the outputs less the physics
-    // model's free run, one scratch file per sequence.
-    let write = |seqs: &[Sequence], tag: &str, phys: &mut LoadedModel| -> Result<Vec<PathBuf>> {
-        let mut files = vec![];
-        for (k, s) in seqs.iter().enumerate() {
-            let pred = phys.run(&s.x, &s.y);
-            let mut text = String::from("t");
-            for n in inputs.iter().chain(outputs) {
-                text.push(',');
-                text.push_str(n);
-            }
-            text.push('\n');
-            for (i, (u, (y, p))) in s.x.iter().zip(s.y.iter().zip(&pred)).enumerate() {
-                text.push_str(&format!("{}", i as f64 * dt));
-                for v in u {
-                    text.push_str(&format!(",{v}"));
+    // model's free run (0 where that is not finite).
+    let residual_of = |seqs: &[Sequence], phys: &mut LoadedModel| -> Vec<Sequence> {
+        seqs.iter()
+            .map(|s| {
+                let pred = phys.run(&s.x, &s.y);
+                let y =
+                    s.y.iter()
+                        .zip(&pred)
+                        .map(|(y, p)| {
+                            (0..outputs.len())
+                                .map(|q| {
+                                    let r = y[q] - p[q];
+                                    if r.is_finite() {
+                                        r
+                                    } else {
+                                        0.0
+                                    }
+                                })
+                                .collect()
+                        })
+                        .collect();
+                Sequence {
+                    name: format!("{} (residual)", s.name),
+                    x: s.x.clone(),
+                    y,
                 }
-                for q in 0..outputs.len() {
-                    let r = y[q] - p[q];
-                    text.push_str(&format!(",{}", if r.is_finite() { r } else { 0.0 }));
-                }
-                text.push('\n');
-            }
-            let path = tmp.path().join(format!("{tag}{k}.csv"));
-            std::fs::write(&path, text)
-                .with_context(|| format!("cannot write {}", path.display()))?;
-            files.push(path);
-        }
-        Ok(files)
+            })
+            .collect()
     };
-    let res_train = write(&train, "train", &mut phys)?;
-    let res_val = write(&val, "val", &mut phys)?;
+    let columns: Vec<String> = inputs.iter().chain(outputs).cloned().collect();
+    let setup = state_space::check(
+        residual,
+        state_space::states_of(outputs, &columns, Attitude::Euler),
+        inputs,
+        &o.windows,
+    )?;
+    let data = state_space::Data {
+        train: residual_of(&train, &mut phys),
+        val: residual_of(&val, &mut phys),
+        dt,
+    };
     let res_path = tmp.path().join("residual.rvnt");
     eprintln!("training the residual: a state-space model of what the physics model leaves");
     let res_signals = Signals {
@@ -164,16 +174,12 @@ pub fn fit_hybrid(
     };
     let mut meta = metadata.clone();
     meta["hybrid_part"] = "residual".into();
-    let res_report = fit_state_space(
+    let res_report = state_space::fit_on(
         residual,
-        Attitude::Euler,
-        &o.windows,
+        &setup,
         inputs,
         outputs,
-        CurrentMode::Ignore,
-        None,
-        &res_train,
-        &res_val,
+        data,
         &res_path,
         &res_signals,
         meta,
