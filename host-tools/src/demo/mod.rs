@@ -59,7 +59,6 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     let mode = CurrentMode::Relative;
     let (train_seqs, dt) = load_sequences(&tr, &inputs, &outputs, mode, None)?;
     let (val_seqs, _) = load_sequences(&va, &inputs, &outputs, mode, None)?;
-    let (test_seqs, _) = load_sequences(&te, &inputs, &outputs, mode, None)?;
     let net = Recipe {
         iters: if a.quick { 15 } else { 400 },
         patience: 60,
@@ -77,31 +76,52 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     // ARX on all the training data, for the data-sufficiency curve below
     // (before the network's training takes the sequences).
     let arx_full = arx_val_fit(&train_seqs, &val_seqs, None);
-    let o = fit_and_score(
-        &net,
-        &inputs,
-        &outputs,
-        train_seqs,
-        val_seqs.clone(),
-        Some(&test_seqs),
+    // Every model of the demo through the one fit path, on the same files.
+    let job = |recipe: &'_ Recipe,
+               out: &'_ Path,
+               metadata: serde_json::Value,
+               physics: Option<&'_ crate::identify::physics::fit::PhysicsOptions>,
+               residual: Option<&'_ Recipe>,
+               loaded: Option<Loaded>| {
+        fit(Job {
+            recipe,
+            inputs: &inputs,
+            outputs: &outputs,
+            current: mode,
+            resample: None,
+            train: &tr,
+            val: &va,
+            loaded,
+            out,
+            signals: &signals,
+            metadata,
+            // The state-space recipe: Euler angles (zak110 stays near
+            // level), the 6 s → 30 s → whole-sequence window schedule.
+            attitude: Attitude::Euler,
+            windows: &[6.0, 30.0, 0.0],
+            physics,
+            residual,
+        })
+    };
+    let loaded = Loaded {
+        train: train_seqs,
+        val: val_seqs,
         dt,
-        &model,
-        &signals,
-        meta,
-    )?;
+    };
+    let o = job(&net, &model, meta, None, None, Some(loaded))?;
     let record = |p: &Path| -> Result<serde_json::Value> {
         Ok(crate::commands::train::model_record(
             &outs.shown(p),
             &std::fs::read(p)?,
         ))
     };
-    let training = serde_json::json!({"training": o.report, "model": record(&model)?});
+    let training = serde_json::json!({"training": o.training, "model": record(&model)?});
     let train_json = dir.join("training.json");
     crate::atomic::write_bytes(
         &train_json,
         serde_json::to_string_pretty(&training)?.as_bytes(),
     )?;
-    if o.report.interrupted || rovnet_io::signals::stopped() {
+    if o.training.interrupted || rovnet_io::signals::stopped() {
         return stopped(
             outs,
             &dir,
@@ -120,30 +140,15 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         ..Recipe::state_space()
     };
     let ss_model = dir.join("ss_model.rvnt");
-    // The state-space recipe: Euler angles (zak110 stays near level), the
-    // 6 s → 30 s → whole-sequence window schedule.
-    let fit_ss = |net: &Recipe, train: &[PathBuf], out: &Path, meta: serde_json::Value| {
-        fit_state_space(
-            net,
-            Attitude::Euler,
-            &[6.0, 30.0, 0.0],
-            &inputs,
-            &outputs,
-            mode,
-            None,
-            train,
-            &va,
-            out,
-            &signals,
-            meta,
-        )
-    };
-    let ss_report = fit_ss(
+    let ss_report = job(
         &ss_net,
-        &tr,
         &ss_model,
         serde_json::json!({"demo": true, "vehicle": "zak110", "quick": a.quick}),
-    )?;
+        None,
+        None,
+        None,
+    )?
+    .training;
     crate::atomic::write_bytes(
         &ss_model.with_extension("json"),
         serde_json::to_string_pretty(
@@ -176,22 +181,16 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         true_vehicle: Some(("zak110".into(), dynamics::ZAK110)),
         vehicle_out: dir.join("physics_vehicle.toml"),
     };
-    let fit_ph = |net: &Recipe, train: &[PathBuf], out: &Path, vehicle: PathBuf, meta| {
-        let o = crate::identify::physics::fit::PhysicsOptions {
-            vehicle_out: vehicle,
-            ..ph_opts.clone()
-        };
-        crate::identify::physics::fit::fit_physics(
-            net, &o, &inputs, &outputs, mode, None, train, &va, out, &signals, meta,
-        )
-    };
-    let ph = fit_ph(
+    let ph = job(
         &ph_net,
-        &tr,
         &ph_model,
-        ph_opts.vehicle_out.clone(),
         serde_json::json!({"demo": true, "vehicle": "zak110", "quick": a.quick}),
-    )?;
+        Some(&ph_opts),
+        None,
+        None,
+    )?
+    .physics
+    .ok_or_else(|| crate::error::err!("internal error: a physics fit without its report"))?;
     let ph_json = serde_json::json!({"training": ph.training, "physics": {
         "start": ph.start, "coefficients": ph.coefficients, "warnings": ph.warnings,
         "vehicle_file": ph.vehicle_file.as_ref().map(|_| a.out.join("physics_vehicle.toml")),
@@ -225,26 +224,27 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         vehicle_out: dir.join("hybrid_vehicle.toml"),
         ..ph_opts.clone()
     };
-    let (hy_ph, hy) = crate::identify::hybrid::fit::fit_hybrid(
-        &ph_net,
-        &hy_res,
-        &hy_opts,
-        &inputs,
-        &outputs,
-        mode,
-        None,
-        &tr,
-        &va,
+    let hy_fit = job(
+        &Recipe {
+            family: crate::identify::recipe::ModelFamily::Hybrid,
+            ..ph_net.clone()
+        },
         &hy_model,
-        &signals,
         serde_json::json!({"demo": true, "vehicle": "zak110", "quick": a.quick}),
+        Some(&hy_opts),
+        Some(&hy_res),
+        None,
     )?;
-    let hy_json = serde_json::json!({"training": hy_ph.training, "hybrid": hy});
+    let hy = hy_fit
+        .hybrid
+        .ok_or_else(|| crate::error::err!("internal error: a hybrid fit without its report"))?;
+    let hy_ph = hy_fit.training;
+    let hy_json = serde_json::json!({"training": hy_ph, "hybrid": hy});
     crate::atomic::write_bytes(
         &hy_model.with_extension("json"),
         serde_json::to_string_pretty(&hy_json)?.as_bytes(),
     )?;
-    if hy_ph.training.interrupted || rovnet_io::signals::stopped() {
+    if hy_ph.interrupted || rovnet_io::signals::stopped() {
         return stopped(
             outs,
             &dir,
@@ -413,7 +413,7 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
     )?;
     page.write(&dir.join("report.html"))?;
     let json = serde_json::json!({
-        "training": {"network": o.report, "statespace": ss_report, "physics": ph_json, "hybrid": hy_json},
+        "training": {"network": o.training, "statespace": ss_report, "physics": ph_json, "hybrid": hy_json},
         "test": ev,
         "heldout": ev_ho,
         "sufficiency": curves,

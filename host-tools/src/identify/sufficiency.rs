@@ -5,7 +5,7 @@
 
 use crate::data::sequences::{load_sequences, CurrentMode, Resample};
 use crate::error::{Context, Interrupted, Result};
-use crate::identify::fit::{fit_and_score, fit_state_space, Signals};
+use crate::identify::fit::{fit, Job, Loaded, Signals};
 use crate::identify::metrics::{mean, scores};
 use crate::identify::model::load_model;
 use crate::identify::recipe::{Attitude, ModelFamily, Recipe};
@@ -282,64 +282,40 @@ impl Run<'_> {
                     resume: false,
                     ..recipe.clone()
                 };
-                let report = match recipe.family {
-                    ModelFamily::Network => {
-                        let o = fit_and_score(
-                            &quiet,
-                            self.inputs,
-                            self.outputs,
-                            part.clone(),
-                            val_seqs.clone(),
-                            None,
-                            dt,
-                            scratch,
-                            self.signals,
-                            serde_json::json!({}),
-                        )?;
-                        o.report
-                    }
-                    ModelFamily::Statespace => fit_state_space(
-                        &quiet,
-                        self.attitude,
-                        self.windows,
-                        self.inputs,
-                        self.outputs,
-                        self.current,
-                        self.sampling,
-                        files,
-                        self.val,
-                        scratch,
-                        self.signals,
-                        serde_json::json!({}),
-                    )?,
-                    // The hybrid's sufficiency is its physics part's.
-                    ModelFamily::Physics | ModelFamily::Hybrid => {
-                        let Some(p) = self.physics else {
-                            crate::error::bail!(
-                                "the physics model's data sufficiency needs its options"
-                            );
-                        };
-                        let o = crate::identify::physics::fit::PhysicsOptions {
-                            vehicle_out: scratch.with_extension("toml"),
-                            true_vehicle: None,
-                            ..p.clone()
-                        };
-                        crate::identify::physics::fit::fit_physics(
-                            &quiet,
-                            &o,
-                            self.inputs,
-                            self.outputs,
-                            self.current,
-                            self.sampling,
-                            files,
-                            self.val,
-                            scratch,
-                            self.signals,
-                            serde_json::json!({}),
-                        )?
-                        .training
-                    }
+                // The hybrid's sufficiency is its physics part's.
+                let family = match recipe.family {
+                    ModelFamily::Hybrid => ModelFamily::Physics,
+                    f => f,
                 };
+                let physics = self
+                    .physics
+                    .map(|p| crate::identify::physics::fit::PhysicsOptions {
+                        vehicle_out: scratch.with_extension("toml"),
+                        true_vehicle: None,
+                        ..p.clone()
+                    });
+                let report = fit(Job {
+                    recipe: &Recipe { family, ..quiet },
+                    inputs: self.inputs,
+                    outputs: self.outputs,
+                    current: self.current,
+                    resample: self.sampling,
+                    train: files,
+                    val: self.val,
+                    loaded: (family == ModelFamily::Network).then(|| Loaded {
+                        train: part.clone(),
+                        val: val_seqs.clone(),
+                        dt,
+                    }),
+                    out: scratch,
+                    signals: self.signals,
+                    metadata: serde_json::json!({}),
+                    attitude: self.attitude,
+                    windows: self.windows,
+                    physics: physics.as_ref(),
+                    residual: None,
+                })?
+                .training;
                 if report.interrupted || rovnet_io::signals::stopped() {
                     stopped()?;
                 }

@@ -22,16 +22,125 @@ pub(super) type Trained = (
     Option<Vec<f64>>,
 );
 
-/// The paper's network trained on `c`, its model written to `model`.
-pub(super) fn train_network(
+/// The model of `c`'s recipe trained through the one fit path
+/// ([`fit`]), written to `model` (the physics model's vehicle file to the
+/// staged `--vehicle-out`): the JSON report, the scores on the validation
+/// files and the text printed, which the families share but for what only
+/// one of them has (the network's ARX scores from its training, the
+/// physics model's coefficients, the hybrid's mask).
+pub(super) fn train_model(
     c: &TrainConfig,
     inputs: &[String],
     signals: &Signals,
     model: &Path,
+    d: &Declared,
 ) -> Result<Trained> {
+    use crate::identify::recipe::ModelFamily;
+    let family = c.recipe.family;
+    let loaded = match family {
+        ModelFamily::Network => Some(network_data(c, inputs)?),
+        _ => None,
+    };
+    let vehicle = d.vehicle.map(|v| d.outs.path(v).to_path_buf());
+    let physics = match family {
+        ModelFamily::Physics | ModelFamily::Hybrid => {
+            Some(physics_options(c, vehicle.as_deref().unwrap_or(model))?)
+        }
+        _ => None,
+    };
+    let metadata = match family {
+        ModelFamily::Network => serde_json::json!({
+            "data": data_meta(&c.data),
+            "current": c.current,
+            "hidden": c.recipe.hidden, "order": c.recipe.order, "output_order": c.recipe.output_order,
+        }),
+        _ => serde_json::json!({ "data": data_meta(&c.data) }),
+    };
+    let net_dt = loaded.as_ref().map(|l| l.dt);
+    let f = fit(Job {
+        recipe: &c.recipe,
+        inputs,
+        outputs: &c.outputs,
+        current: c.current,
+        resample: c.sampling,
+        train: &c.data,
+        val: &c.val,
+        loaded,
+        out: model,
+        signals,
+        metadata,
+        attitude: c.attitude,
+        windows: &c.windows,
+        physics: physics.as_ref(),
+        residual: None,
+    })?;
+    let mut json = serde_json::json!({ "training": f.training });
+    let mut text: Vec<String> = vec![];
+    if let Some(o) = &f.scores {
+        // The network and ARX, scored on the validation files in training.
+        json["validation"] = serde_json::json!({
+            "fit": crate::evaluate::fits_json(&o.fit_net),
+            "rmse": o.rmse_net,
+            "arx_fit": crate::evaluate::fits_json(&o.fit_arx),
+            "arx_rmse": o.rmse_arx,
+            "outputs": c.outputs,
+        });
+        let head = if c.val.is_empty() {
+            "(no --val given: the scores below are on the training data)"
+        } else {
+            "validation data, free run from rest:"
+        };
+        text.push(format!("{head}\n{}", table(&c.outputs, o)));
+    }
+    let shown = f
+        .physics
+        .as_ref()
+        .and_then(|rep| rep.vehicle_file.as_ref())
+        .map(|_| c.physics.vehicle_out.clone());
+    if let Some(rep) = &f.physics {
+        json["physics"] = physics_json(rep, shown.as_deref());
+        let truth = physics
+            .as_ref()
+            .and_then(|o| o.true_vehicle.as_ref())
+            .map(|(n, _)| n.as_str());
+        text.push(
+            crate::report::coefficient_table(
+                &rep.coefficients,
+                &c.out.display().to_string(),
+                truth,
+            )
+            .markdown(),
+        );
+    }
+    if let Some(hy) = &f.hybrid {
+        json["hybrid"] = serde_json::to_value(hy)?;
+        text.push(hybrid_table(&c.outputs, hy));
+    }
+    if f.scores.is_none() {
+        // The other families, scored by the evaluator.
+        text.push(match validation(c, model, &mut json)? {
+            Some(t) => format!("validation data:\n{t}"),
+            None => "(no --val given: no validation scores)".to_string(),
+        });
+    }
+    if let Some(v) = &shown {
+        text.push(format!("the identified vehicle: {}", v.display()));
+    }
+    let dt = match net_dt {
+        Some(dt) => dt,
+        None => crate::evaluate::load_model(model)?.sample_time,
+    };
+    // ARX on the full data was scored on the validation files.
+    let arx = f.scores.map(|o| o.fit_arx);
+    Ok((json, f.training, dt, text.join("\n"), arx))
+}
+
+/// The network's sequences of `c`'s training and validation files, each
+/// long enough for the recipe's burn-in and for the ARX baseline.
+fn network_data(c: &TrainConfig, inputs: &[String]) -> Result<Loaded> {
     let outputs = &c.outputs;
-    let (train_seqs, dt) = load_sequences(&c.data, inputs, outputs, c.current, c.sampling)?;
-    let (val_seqs, dtv) = if c.val.is_empty() {
+    let (train, dt) = load_sequences(&c.data, inputs, outputs, c.current, c.sampling)?;
+    let (val, dtv) = if c.val.is_empty() {
         (vec![], dt)
     } else {
         load_sequences(&c.val, inputs, outputs, c.current, c.sampling)?
@@ -39,8 +148,8 @@ pub(super) fn train_network(
     if (dtv - dt).abs() > 1e-6 * dt {
         bail!("validation sample time {dtv} s differs from training {dt} s");
     }
-    crate::identify::arx::require_samples(&train_seqs, "the training data")?;
-    if let Some(s) = train_seqs.iter().find(|s| s.x.len() <= c.recipe.burn_in) {
+    crate::identify::arx::require_samples(&train, "the training data")?;
+    if let Some(s) = train.iter().find(|s| s.x.len() <= c.recipe.burn_in) {
         bail!(
             "--burn-in {} samples is not shorter than {} ({} samples): no sample would be scored",
             c.recipe.burn_in,
@@ -48,33 +157,7 @@ pub(super) fn train_network(
             s.x.len()
         );
     }
-    let meta = serde_json::json!({
-        "data": data_meta(&c.data),
-        "current": c.current,
-        "hidden": c.recipe.hidden, "order": c.recipe.order, "output_order": c.recipe.output_order,
-    });
-    let o = fit_and_score(
-        &c.recipe, inputs, outputs, train_seqs, val_seqs, None, dt, model, signals, meta,
-    )?;
-    let json = serde_json::json!({
-        "training": o.report,
-        "validation": {
-            "fit": crate::evaluate::fits_json(&o.fit_net),
-            "rmse": o.rmse_net,
-            "arx_fit": crate::evaluate::fits_json(&o.fit_arx),
-            "arx_rmse": o.rmse_arx,
-            "outputs": outputs,
-        },
-    });
-    let head = if c.val.is_empty() {
-        "(no --val given: the scores below are on the training data)"
-    } else {
-        "validation data, free run from rest:"
-    };
-    let text = format!("{head}\n{}", table(outputs, &o));
-    // ARX on the full data was scored on the validation files.
-    let arx = Some(o.fit_arx.clone());
-    Ok((json, o.report, dt, text, arx))
+    Ok(Loaded { train, val, dt })
 }
 
 /// After a training stopped by Ctrl-C: what it kept.
@@ -84,28 +167,6 @@ pub(super) fn interrupted_text(report: &TrainReport, model: &Path) -> String {
         report.iterations,
         model.display()
     )
-}
-
-/// A training of the state-space model, written to `model`, scored on
-/// the validation files.
-pub(super) fn train_state_space(
-    c: &TrainConfig,
-    inputs: &[String],
-    signals: &Signals,
-    model: &Path,
-) -> Result<Trained> {
-    let meta = serde_json::json!({ "data": data_meta(&c.data) });
-    let report = fit_state_space(
-        &c.recipe, c.attitude, &c.windows, inputs, &c.outputs, c.current, c.sampling, &c.data,
-        &c.val, model, signals, meta,
-    )?;
-    let dt = crate::evaluate::load_model(model)?.sample_time;
-    let mut json = serde_json::json!({ "training": report });
-    let text = match validation(c, model, &mut json)? {
-        Some(t) => format!("validation data:\n{t}"),
-        None => "(no --val given: no validation scores)".to_string(),
-    };
-    Ok((json, report, dt, text, None))
 }
 
 /// The model `model` scored by the evaluator on the validation files
@@ -162,42 +223,6 @@ pub(crate) fn physics_options(
     })
 }
 
-/// A training of the physics model, its model written to `model` and its
-/// vehicle file to the staged `--vehicle-out`.
-pub(super) fn train_physics(
-    c: &TrainConfig,
-    inputs: &[String],
-    signals: &Signals,
-    model: &Path,
-    d: &Declared,
-) -> Result<Trained> {
-    let vehicle = d.vehicle.map(|v| d.outs.path(v).to_path_buf());
-    let o = physics_options(c, vehicle.as_deref().unwrap_or(model))?;
-    let meta = serde_json::json!({ "data": data_meta(&c.data) });
-    let rep = crate::identify::physics::fit::fit_physics(
-        &c.recipe, &o, inputs, &c.outputs, c.current, c.sampling, &c.data, &c.val, model, signals,
-        meta,
-    )?;
-    let shown = rep
-        .vehicle_file
-        .as_ref()
-        .map(|_| c.physics.vehicle_out.clone());
-    let mut json = serde_json::json!({ "training": rep.training, "physics": physics_json(&rep, shown.as_deref()) });
-    let truth = o.true_vehicle.as_ref().map(|(n, _)| n.as_str());
-    let mut text =
-        crate::report::coefficient_table(&rep.coefficients, &c.out.display().to_string(), truth)
-            .markdown();
-    let dt = crate::evaluate::load_model(model)?.sample_time;
-    match validation(c, model, &mut json)? {
-        Some(t) => text.push_str(&format!("\nvalidation data:\n{t}")),
-        None => text.push_str("\n(no --val given: no validation scores)"),
-    }
-    if let Some(v) = &shown {
-        text.push_str(&format!("\nthe identified vehicle: {}", v.display()));
-    }
-    Ok((json, rep.training, dt, text, None))
-}
-
 /// What a training report records of the physics model besides its
 /// training: the start, the coefficients, the warnings, the vehicle file.
 pub(crate) fn physics_json(
@@ -208,59 +233,6 @@ pub(crate) fn physics_json(
         "start": rep.start, "coefficients": rep.coefficients, "warnings": rep.warnings,
         "vehicle_file": vehicle, "vehicle_note": rep.vehicle_note,
     })
-}
-
-/// A training of the hybrid model (the physics model as
-/// [`train_physics`] trains it, then the residual), written to `model`,
-/// its physics part's vehicle file to the staged `--vehicle-out`.
-pub(super) fn train_hybrid(
-    c: &TrainConfig,
-    inputs: &[String],
-    signals: &Signals,
-    model: &Path,
-    d: &Declared,
-) -> Result<Trained> {
-    use crate::identify::hybrid::fit::{fit_hybrid, residual_recipe};
-    let vehicle = d.vehicle.map(|v| d.outs.path(v).to_path_buf());
-    let o = physics_options(c, vehicle.as_deref().unwrap_or(model))?;
-    let meta = serde_json::json!({ "data": data_meta(&c.data) });
-    let (rep, hy) = fit_hybrid(
-        &c.recipe,
-        &residual_recipe(&c.recipe),
-        &o,
-        inputs,
-        &c.outputs,
-        c.current,
-        c.sampling,
-        &c.data,
-        &c.val,
-        model,
-        signals,
-        meta,
-    )?;
-    let shown = rep
-        .vehicle_file
-        .as_ref()
-        .map(|_| c.physics.vehicle_out.clone());
-    let mut json = serde_json::json!({
-        "training": rep.training,
-        "physics": physics_json(&rep, shown.as_deref()),
-        "hybrid": hy,
-    });
-    let truth = o.true_vehicle.as_ref().map(|(n, _)| n.as_str());
-    let mut text =
-        crate::report::coefficient_table(&rep.coefficients, &c.out.display().to_string(), truth)
-            .markdown();
-    text.push_str(&format!("\n{}", hybrid_table(&c.outputs, &hy)));
-    let dt = crate::evaluate::load_model(model)?.sample_time;
-    match validation(c, model, &mut json)? {
-        Some(t) => text.push_str(&format!("\nvalidation data:\n{t}")),
-        None => text.push_str("\n(no --val given: no validation scores)"),
-    }
-    if let Some(v) = &shown {
-        text.push_str(&format!("\nthe identified vehicle: {}", v.display()));
-    }
-    Ok((json, rep.training, dt, text, None))
 }
 
 /// The hybrid's scores per output: the physics model's, the hybrid's with

@@ -222,12 +222,7 @@ pub fn train(c: &TrainConfig) -> Result<()> {
         current: crate::data::signals::current_use(c.current, &c.data)?,
     };
     let staged = d.outs.path(d.model).to_path_buf();
-    let (mut json, training, dt, table, arx_full) = match c.recipe.family {
-        ModelFamily::Network => train_network(c, &inputs, &signals, &staged)?,
-        ModelFamily::Statespace => train_state_space(c, &inputs, &signals, &staged)?,
-        ModelFamily::Physics => train_physics(c, &inputs, &signals, &staged, &d)?,
-        ModelFamily::Hybrid => train_hybrid(c, &inputs, &signals, &staged, &d)?,
-    };
+    let (mut json, training, dt, table, arx_full) = train_model(c, &inputs, &signals, &staged, &d)?;
     let bytes = std::fs::read(&staged)?;
     json["model"] = model_record(&c.out, &bytes);
     // The training is complete (or stopped: the best so far); the data

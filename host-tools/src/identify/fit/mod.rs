@@ -13,11 +13,14 @@ use crate::progress::Progress;
 use std::path::Path;
 
 mod bounded;
+pub(crate) mod job;
 pub(crate) mod state_space;
 pub(crate) use bounded::{check_bounded, require_bounded, stability_of};
+pub(crate) use job::{fit, Job, Loaded};
 pub(crate) use state_space::fit_state_space;
 
 /// The trained network and ARX, evaluated.
+#[derive(Clone)]
 pub(crate) struct Outcome {
     pub(crate) fit_net: Vec<f64>,
     pub(crate) rmse_net: Vec<f64>,

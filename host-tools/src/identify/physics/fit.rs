@@ -42,7 +42,7 @@ pub struct PhysicsOptions {
 }
 
 /// What the training produced, for its report.
-#[derive(Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize)]
 pub struct PhysReport {
     /// The trainer's report.
     pub training: TrainReport,

@@ -43,7 +43,7 @@ pub trait Objective {
 
 /// What a training returns besides θ: the chosen run's iterations, costs
 /// and why it stopped, and every restart's best validation cost.
-#[derive(Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize)]
 pub struct TrainReport {
     /// Trainable parameters (θ; the model file holds these plus the fixed
     /// normalisation).
