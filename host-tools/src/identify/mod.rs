@@ -3,8 +3,9 @@
 //! ([`trainer`], with [`bfgs`]) and the free-run windows it trains on
 //! ([`window`]), the ARX baseline ([`arx`]), the fit from data to a model
 //! file ([`fit`]) by a [`recipe`], and whether the data suffice
-//! ([`sufficiency`]); the model file loaded in f64 ([`model`], the
-//! network's start in [`start`]), its scores ([`metrics`]) and
+//! ([`sufficiency`]); the model file loaded in f64 ([`model`], each
+//! family's runs in [`runtime`], the network's start in [`start`]), its
+//! scores ([`metrics`]) and
 //! boundedness check ([`mod@stability`]), which the fit and the evaluation
 //! both run.
 
@@ -17,6 +18,7 @@ pub mod model;
 pub mod network;
 pub mod physics;
 pub mod recipe;
+pub mod runtime;
 pub mod stability;
 pub mod start;
 pub mod state_space;

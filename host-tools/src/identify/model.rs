@@ -3,15 +3,17 @@
 
 use crate::data::sequences::CurrentMode;
 use crate::error::{bail, err, Result};
-use crate::identify::start::{reset_to_measured, Start};
+use crate::identify::recipe::ModelFamily;
+use crate::identify::runtime::{PhysicsRun, Runtime, Span, StateSpaceRun};
+use crate::identify::start::Start;
 use dynnet::HostNetwork;
 use std::path::Path;
 
 /// A model file loaded for evaluation (in f64).
 #[derive(Debug)]
 pub struct LoadedModel {
-    /// The network (paper) or the state-space model.
-    pub kind: Kind,
+    /// The model of its family, with its run's state.
+    pub runtime: Box<dyn Runtime>,
     /// Parameters in the file.
     pub params: usize,
     /// Sample time, s.
@@ -48,52 +50,22 @@ pub struct LoadedModel {
     /// How the paper's network starts a run (the state-space model always
     /// starts from the measured state).
     pub start: Start,
-    /// The state-space model's latent states' encoder and its weights
-    /// (`None`: every state is measured).
-    pub encoder: Option<(crate::identify::state_space::Encoder, Vec<f64>)>,
-}
-
-/// The two model families.
-#[derive(Debug)]
-pub enum Kind {
-    /// The paper's dynamic feedforward network, run from rest.
-    Network(Box<HostNetwork<f64>>),
-    /// The recurrent state-space model, started from the measured state;
-    /// the names of all its states (outputs first).
-    StateSpace(
-        Box<crate::identify::state_space::HostStateSpace>,
-        Vec<String>,
-    ),
-    /// The physics model (Fossen's equations), started from the measured
-    /// state `u v w p q r φ θ`, and its state.
-    Physics(Box<dynnet::Physics<f64>>, dynnet::PhysState<f64>),
-    /// The hybrid model: the physics model and a state-space residual
-    /// (`dynnet::hybrid`), started as the physics model with the
-    /// residual at zero.
-    Hybrid(Box<crate::identify::hybrid::Hybrid>),
 }
 
 impl LoadedModel {
     /// Names of the columns the model needs as targets / initial state.
     pub fn state_names(&self) -> Vec<String> {
-        match &self.kind {
-            Kind::Network(_) => self.outputs.clone(),
-            Kind::StateSpace(_, names) => {
-                let latent = self.encoder.as_ref().map_or(0, |(e, _)| e.latent);
-                names[..names.len() - latent].to_vec()
-            }
-            Kind::Physics(..) | Kind::Hybrid(_) => crate::identify::physics::fit::states(),
-        }
+        self.runtime.state_names(&self.outputs)
+    }
+
+    /// The model's family.
+    pub fn family(&self) -> ModelFamily {
+        self.runtime.family()
     }
 
     /// `"network"`, `"statespace"`, `"physics"` or `"hybrid"`.
     pub fn kind_name(&self) -> &'static str {
-        match &self.kind {
-            Kind::Network(_) => "network",
-            Kind::StateSpace(..) => "statespace",
-            Kind::Physics(..) => "physics",
-            Kind::Hybrid(_) => "hybrid",
-        }
+        self.family().name()
     }
 
     /// Free run over a sequence (inputs `x`, measured states `y`, columns as
@@ -131,86 +103,15 @@ impl LoadedModel {
         burn_in: usize,
         sink: &mut dyn FnMut(&[f64]),
     ) {
-        match &mut self.kind {
-            Kind::Network(net)
-                if self.start == Start::Measured && y.get(k0).is_some_and(|r| !r.is_empty()) =>
-            {
-                let mut out = vec![0.0; net.n_outputs()];
-                reset_to_measured(net, &x[k0], &y[k0]);
-                for u in &x[k0..end] {
-                    if net.step(u, &mut out).is_err() {
-                        out.fill(f64::NAN);
-                    }
-                    sink(&out);
-                }
-            }
-            Kind::Network(net) => {
-                let b = k0.saturating_sub(burn_in);
-                if b >= end {
-                    return;
-                }
-                let mut out = vec![0.0; net.n_outputs()];
-                if net.reset_to_rest(&x[b], &mut out).is_err() {
-                    out.fill(f64::NAN);
-                }
-                for (k, u) in x[b..end].iter().enumerate() {
-                    if net.step(u, &mut out).is_err() {
-                        out.fill(f64::NAN);
-                    }
-                    if b + k >= k0 {
-                        sink(&out);
-                    }
-                }
-            }
-            Kind::StateSpace(m, _) => {
-                let n_out = m.shape().n_out;
-                // The measured state, then the latent states from the
-                // encoder (the past before the file's start: its first
-                // sample).
-                let mut x0 = y[k0].clone();
-                if let Some((e, w)) = &self.encoder {
-                    let mut lat = vec![0.0; e.latent];
-                    e.start(w, y, x, k0, &mut vec![], &mut lat);
-                    x0.extend(lat);
-                }
-                let started = m.set_state(&x0).is_ok();
-                let mut out = vec![0.0; n_out];
-                for u in &x[k0..end] {
-                    if !started || m.step(u, &mut out).is_err() {
-                        out.fill(f64::NAN);
-                    }
-                    sink(&out);
-                }
-            }
-            Kind::Physics(m, s) => {
-                // From the measured state, the previous sample's input
-                // before the file's start its first.
-                let started = match m.start(&y[k0], &x[k0.saturating_sub(1)]) {
-                    Ok(st) => {
-                        *s = st;
-                        true
-                    }
-                    Err(_) => false,
-                };
-                let mut out = vec![0.0; 6];
-                for u in &x[k0..end] {
-                    if !started || m.step_state(s, u, &mut out).is_err() {
-                        out.fill(f64::NAN);
-                    }
-                    sink(&out);
-                }
-            }
-            Kind::Hybrid(h) => {
-                let started = h.start(&y[k0], &x[k0.saturating_sub(1)]);
-                let mut out = vec![0.0; 6];
-                for u in &x[k0..end] {
-                    if !started || !h.step(u, &mut out) {
-                        out.fill(f64::NAN);
-                    }
-                    sink(&out);
-                }
-            }
-        }
+        let run = Span {
+            x,
+            y,
+            k0,
+            end,
+            burn_in,
+            start: self.start,
+        };
+        self.runtime.free_run(&run, sink);
     }
 
     /// Output after `steps` steps of the constant input `u` from rest
@@ -238,27 +139,10 @@ impl LoadedModel {
         let zero = vec![0.0; self.inputs.len()];
         let dt = self.sample_time;
         let mut prev = vec![f64::NAN; n_out];
-        let started = match &mut self.kind {
-            Kind::Network(net) => net.reset_to_rest(&zero, &mut y).is_ok(),
-            Kind::StateSpace(m, names) => m.set_state(&rest_state(names)).is_ok(),
-            Kind::Physics(m, s) => match m.start(&[0.0; 8], &zero) {
-                Ok(st) => {
-                    *s = st;
-                    true
-                }
-                Err(_) => false,
-            },
-            Kind::Hybrid(h) => h.start(&[0.0; 8], &zero),
-        };
+        let started = self.runtime.start_rest(&zero, &mut y);
         for k in 0..steps {
             let u = input(k);
-            let ok = started
-                && match &mut self.kind {
-                    Kind::Network(net) => net.step(u, &mut y).is_ok(),
-                    Kind::StateSpace(m, _) => m.step(u, &mut y).is_ok(),
-                    Kind::Physics(m, s) => m.step_state(s, u, &mut y).is_ok(),
-                    Kind::Hybrid(h) => h.step(u, &mut y),
-                };
+            let ok = started && self.runtime.step(u, &mut y);
             for i in 0..n_out {
                 let v = if ok && y[i].is_finite() {
                     y[i]
@@ -406,16 +290,15 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
         dynnet::CurrentUse::Ignored => CurrentMode::Ignore,
     };
     let params = any.param_count();
-    let mut encoder = None;
-    let kind = match &any {
+    let runtime: Box<dyn Runtime> = match &any {
         dynnet::AnyModel::Network(m) => {
             let mut flat = vec![0.0f32; m.network.param_count()];
             m.network.to_flat(&mut flat);
             let flat64: Vec<f64> = flat.iter().map(|v| *v as f64).collect();
-            Kind::Network(Box::new(
+            Box::new(
                 HostNetwork::<f64>::from_flat(m.network.n_inputs(), m.network.shapes(), &flat64)
                     .map_err(|e| err!("{}: {e}", path.display()))?,
-            ))
+            )
         }
         dynnet::AnyModel::StateSpace(m) => {
             let shape = m.model.shape();
@@ -450,7 +333,7 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
             let (nx, nu) = (shape.nx, shape.nu);
             let x_std = &flat64[nx..2 * nx];
             let u_std = &flat64[2 * nx + nu..2 * nx + 2 * nu];
-            encoder = crate::identify::state_space::Encoder::from_json(
+            let encoder = crate::identify::state_space::Encoder::from_json(
                 &notes,
                 nx,
                 x_std,
@@ -458,21 +341,25 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
                 &rest_state(&states),
             )
             .map_err(|e| err!("{}: {e}", path.display()))?;
-            Kind::StateSpace(Box::new(model), states)
+            Box::new(StateSpaceRun {
+                model: Box::new(model),
+                states,
+                encoder,
+            })
         }
-        dynnet::AnyModel::Physics(m) => Kind::Physics(
-            Box::new(
+        dynnet::AnyModel::Physics(m) => Box::new(PhysicsRun {
+            model: Box::new(
                 crate::identify::hybrid::physics_f64(&m.model)
                     .map_err(|e| err!("{}: {e}", path.display()))?,
             ),
-            Default::default(),
-        ),
-        dynnet::AnyModel::Hybrid(m) => Kind::Hybrid(Box::new(
+            state: Default::default(),
+        }),
+        dynnet::AnyModel::Hybrid(m) => Box::new(
             crate::identify::hybrid::Hybrid::of(m).map_err(|e| err!("{}: {e}", path.display()))?,
-        )),
+        ),
     };
     Ok(LoadedModel {
-        kind,
+        runtime,
         params,
         sample_time: meta.sample_time as f64,
         input_units: units(&meta.inputs),
@@ -488,7 +375,6 @@ pub fn load_model_bytes(path: &Path, bytes: &[u8]) -> Result<LoadedModel> {
         metadata: notes,
         current,
         start: Start::Measured,
-        encoder,
     })
 }
 

@@ -31,14 +31,22 @@ pub enum ModelFamily {
     Hybrid,
 }
 
-impl std::fmt::Display for ModelFamily {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
+impl ModelFamily {
+    /// Its name on the command line and in reports: `network`,
+    /// `statespace`, `physics` or `hybrid`.
+    pub fn name(self) -> &'static str {
+        match self {
             ModelFamily::Network => "network",
             ModelFamily::Statespace => "statespace",
             ModelFamily::Physics => "physics",
             ModelFamily::Hybrid => "hybrid",
-        })
+        }
+    }
+}
+
+impl std::fmt::Display for ModelFamily {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 

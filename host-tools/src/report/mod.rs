@@ -202,56 +202,9 @@ pub fn table(ev: &Evaluation) -> String {
 }
 
 pub(crate) fn describe(model: &LoadedModel) -> String {
-    match &model.kind {
-        Kind::Network(net) => format!(
-            "paper's dynamic network: {} inputs → {}",
-            model.inputs.len(),
-            net.shapes()
-                .iter()
-                .map(|s| format!("{} × order {} {}", s.width, s.order, s.activation))
-                .collect::<Vec<_>>()
-                .join(" → ")
-        ),
-        Kind::StateSpace(m, names) => {
-            let dynnet::StateSpaceShape { nx, nu, h, h2, .. } = m.shape();
-            let hidden = match h2 {
-                0 => format!("{h} tanh hidden"),
-                h2 => format!("{h} + {h2} tanh hidden (two layers)"),
-            };
-            format!(
-                "state-space model: {nx} states ({}), {nu} inputs, {hidden}",
-                names.join(" ")
-            )
-        }
-        Kind::Physics(m, _) => format!(
-            "physics model (Fossen's 6-DOF equations with identified coefficients): states u v w p q r φ θ, {} inputs ({}), {} RK4 step{} per sample",
-            m.n_inputs(),
-            if model.metadata["forces"] == true {
-                "forces as given"
-            } else {
-                "unitless commands through an identified input map"
-            },
-            m.substeps(),
-            if m.substeps() == 1 { "" } else { "s" }
-        ),
-        Kind::Hybrid(h) => {
-            let dynnet::StateSpaceShape { nx, h: width, .. } = h.residual.shape();
-            let corrected: Vec<&str> = model
-                .outputs
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| h.mask >> i & 1 != 0)
-                .map(|(_, n)| n.as_str())
-                .collect();
-            format!(
-                "hybrid: the physics model ({} inputs, {} RK4 step{} per sample) plus a state-space residual ({nx} states, {width} hidden) correcting {}",
-                h.physics.n_inputs(),
-                h.physics.substeps(),
-                if h.physics.substeps() == 1 { "" } else { "s" },
-                corrected.join(" ")
-            )
-        }
-    }
+    model
+        .runtime
+        .describe(model.inputs.len(), &model.outputs, &model.metadata)
 }
 
 /// The identified coefficients of each physics model among `models`,
@@ -261,7 +214,7 @@ pub fn coefficient_tables(models: &[LoadedModel], files: &[std::path::PathBuf]) 
     models
         .iter()
         .zip(files)
-        .filter(|(m, _)| matches!(m.kind, Kind::Physics(..)))
+        .filter(|(m, _)| m.family() == crate::identify::recipe::ModelFamily::Physics)
         .filter_map(|(m, f)| {
             let rows: Vec<crate::identify::physics::intervals::Interval> =
                 serde_json::from_value(m.metadata["coefficients"].clone()).ok()?;

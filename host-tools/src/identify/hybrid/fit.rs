@@ -8,7 +8,7 @@
 use crate::data::sequences::{load_sequences, CurrentMode, Resample, Sequence};
 use crate::error::{err, Context, Result};
 use crate::identify::fit::{state_space, Signals};
-use crate::identify::model::{load_model, Kind, LoadedModel};
+use crate::identify::model::{load_model, LoadedModel};
 use crate::identify::physics::fit::{fit_physics, states, PhysReport, PhysicsOptions};
 use crate::identify::recipe::{Attitude, ModelFamily, Recipe};
 use crate::identify::trainer::TrainReport;
@@ -374,5 +374,5 @@ fn hybrid_bytes<const NX: usize, const NU: usize, const H: usize, const H2: usiz
 
 /// Whether a loaded model is a hybrid.
 pub fn is_hybrid(m: &LoadedModel) -> bool {
-    matches!(m.kind, Kind::Hybrid(_))
+    m.family() == ModelFamily::Hybrid
 }
