@@ -1,8 +1,7 @@
 //! Helpers of the end-to-end tests (`tests/tests/*.rs`): the workspace's
-//! binaries, built here if they are missing or stale (a nested
-//! `cargo build` of the same profile, a no-op when `cargo test
-//! --workspace` built them already), the workspace root, and a quick
-//! demo's data shared by the tests of one binary.
+//! binaries, built here if they are missing or older than a source (a
+//! nested `cargo build` of the same profile), the workspace root, and a
+//! quick demo's data shared by the tests of one binary.
 #![warn(missing_docs)]
 
 pub mod link;
@@ -30,26 +29,75 @@ fn profile_dir() -> PathBuf {
         .to_path_buf()
 }
 
-/// The binary `name` of package `package`, built (once per test binary)
-/// with the profile of the running tests.
+/// The newest modification time of what the workspace's binaries are
+/// built from: every file under the package directories (`crates`,
+/// `host-tools`, `firmware-sim`) but their `target` and `fuzz`
+/// directories, and the workspace's `Cargo.toml` and `Cargo.lock`.
+fn newest_source(root: &Path) -> Option<std::time::SystemTime> {
+    fn walk(dir: &Path, newest: &mut Option<std::time::SystemTime>) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for e in entries.flatten() {
+            let path = e.path();
+            let Ok(meta) = e.metadata() else { continue };
+            if meta.is_dir() {
+                if !matches!(e.file_name().to_str(), Some("target" | "fuzz" | ".git")) {
+                    walk(&path, newest);
+                }
+            } else if let Ok(t) = meta.modified() {
+                *newest = Some(newest.map_or(t, |n| n.max(t)));
+            }
+        }
+    }
+    let mut newest = None;
+    for d in ["crates", "host-tools", "firmware-sim"] {
+        walk(&root.join(d), &mut newest);
+    }
+    for f in ["Cargo.toml", "Cargo.lock"] {
+        if let Ok(t) = std::fs::metadata(root.join(f)).and_then(|m| m.modified()) {
+            newest = Some(newest.map_or(t, |n: std::time::SystemTime| n.max(t)));
+        }
+    }
+    newest
+}
+
+/// The binary `name` of package `package` with the profile of the running
+/// tests: as `cargo test --workspace` built it when it is newer than
+/// every source ([`newest_source`]), else built here (once per test
+/// binary). A nested `cargo build -p` resolves the features of one
+/// package, not the workspace's, so it would build the binary again
+/// (about 25 s for `rovnet-sim`) even when `cargo test` just built it.
 pub fn binary(package: &str, name: &str) -> PathBuf {
     static BUILT: OnceLock<std::sync::Mutex<Vec<String>>> = OnceLock::new();
     let dir = profile_dir();
+    let path = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+    let fresh = || {
+        let built = std::fs::metadata(&path).and_then(|m| m.modified()).ok();
+        matches!((built, newest_source(&workspace())), (Some(b), Some(s)) if b > s)
+    };
     let built = BUILT.get_or_init(Default::default);
     let mut done = built.lock().unwrap_or_else(|e| e.into_inner());
     if !done.iter().any(|n| n == name) {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut c = Command::new(cargo);
-        c.args(["build", "-q", "-p", package, "--bin", name])
-            .current_dir(workspace());
-        if dir.ends_with("release") {
-            c.arg("--release");
+        if !fresh() {
+            build(package, name, &dir);
         }
-        let st = c.status().expect("cargo");
-        assert!(st.success(), "building {name} failed");
         done.push(name.to_string());
     }
-    dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX))
+    path
+}
+
+/// `cargo build` of the binary `name` of `package` into `dir`'s profile.
+fn build(package: &str, name: &str, dir: &Path) {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let mut c = Command::new(cargo);
+    c.args(["build", "-q", "-p", package, "--bin", name])
+        .current_dir(workspace());
+    if dir.ends_with("release") {
+        c.arg("--release");
+    }
+    let st = c.status().expect("cargo");
+    assert!(st.success(), "building {name} failed");
 }
 
 /// `rovnet`, ready to take arguments (no backtraces in its errors).
