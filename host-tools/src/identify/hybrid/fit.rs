@@ -5,11 +5,11 @@
 //! the model inputs alone; the residual's correction kept, per output,
 //! only where it improves validation.
 
-use crate::data::sequences::{load_sequences, CurrentMode, Resample, Sequence};
+use crate::data::sequences::{CurrentMode, Resample, Sequence};
 use crate::error::{err, Context, Result};
 use crate::identify::fit::{state_space, Signals};
 use crate::identify::model::{load_model, LoadedModel};
-use crate::identify::physics::fit::{fit_physics, states, PhysReport, PhysicsOptions};
+use crate::identify::physics::fit::{fit_physics_on, PhysReport, PhysicsOptions};
 use crate::identify::recipe::{Attitude, ModelFamily, Recipe};
 use crate::identify::trainer::TrainReport;
 use std::path::{Path, PathBuf};
@@ -87,15 +87,18 @@ pub fn fit_hybrid(
     };
     let mut meta = metadata.clone();
     meta["hybrid_part"] = "physics".into();
-    let rep = fit_physics(
+    // The data read once: the physics model trains on it, the residual on
+    // what the physics model leaves of it.
+    crate::identify::physics::fit::check(o, inputs, outputs, current)?;
+    let data =
+        crate::identify::physics::fit::load(inputs, current, resample, train_files, val_files)?;
+    let (train, val, dt) = (data.train.clone(), data.val.clone(), data.dt);
+    let rep = fit_physics_on(
         &phys_recipe,
         o,
         inputs,
         outputs,
-        current,
-        resample,
-        train_files,
-        val_files,
+        data,
         &phys_path,
         signals,
         meta,
@@ -117,13 +120,6 @@ pub fn fit_hybrid(
         return Ok((rep, hr));
     }
     let mut phys = load_model(&phys_path)?;
-    let st = states();
-    let (train, dt) = load_sequences(train_files, inputs, &st, current, resample)?;
-    let val = if val_files.is_empty() {
-        vec![]
-    } else {
-        load_sequences(val_files, inputs, &st, current, resample)?.0
-    };
     // The residual's data: the inputs, and the outputs less the physics
     // model's free run (0 where that is not finite).
     let residual_of = |seqs: &[Sequence], phys: &mut LoadedModel| -> Vec<Sequence> {

@@ -8,7 +8,7 @@ use super::params::{dof_of, Spec};
 use super::sim::Setup;
 use super::start::{best_start, force_limits, sigmas, to_seqs, typical};
 use super::{ls, PhysProblem};
-use crate::data::sequences::{load_sequences, CurrentMode, Resample};
+use crate::data::sequences::{load_sequences, CurrentMode, Resample, Sequence};
 use crate::error::{bail, err, Result};
 use crate::identify::fit::{require_bounded, stability_of, Signals};
 use crate::identify::recipe::Recipe;
@@ -136,6 +136,18 @@ pub fn fit_physics(
     signals: &Signals,
     metadata: serde_json::Value,
 ) -> Result<PhysReport> {
+    check(o, inputs, outputs, current)?;
+    let data = load(inputs, current, resample, train_files, val_files)?;
+    fit_physics_on(recipe, o, inputs, outputs, data, out, signals, metadata)
+}
+
+/// Checks a physics fit's options and channels before any data is read.
+pub(crate) fn check(
+    o: &PhysicsOptions,
+    inputs: &[String],
+    outputs: &[String],
+    current: CurrentMode,
+) -> Result<()> {
     if current == CurrentMode::Input {
         bail!(
             "--model physics learns the water-relative velocity: use --current relative or ignore"
@@ -165,9 +177,33 @@ pub fn fit_physics(
     if o.windows.is_empty() || o.windows.iter().any(|w| !w.is_finite() || *w < 0.0) {
         bail!("--windows must be seconds ≥ 0 (0 = the whole sequence), e.g. 6,30,0");
     }
+    Ok(())
+}
+
+/// The sequences a physics model trains on ([`load`]).
+pub(crate) struct Data<'a> {
+    /// The inputs and states [`states`] of each training sequence.
+    pub train: Vec<Sequence>,
+    /// Of each validation sequence.
+    pub val: Vec<Sequence>,
+    /// Their sample time, s.
+    pub dt: f64,
+    /// The training files (the vehicle file names them).
+    pub files: &'a [PathBuf],
+}
+
+/// The sequences a physics model trains on: the inputs and the states
+/// [`states`] of the training and validation files, and their sample time.
+pub(crate) fn load<'a>(
+    inputs: &[String],
+    current: CurrentMode,
+    resample: Option<Resample>,
+    train_files: &'a [PathBuf],
+    val_files: &[PathBuf],
+) -> Result<Data<'a>> {
     let st = states();
-    let (train_raw, dt) = load_sequences(train_files, inputs, &st, current, resample)?;
-    let val_raw = if val_files.is_empty() {
+    let (train, dt) = load_sequences(train_files, inputs, &st, current, resample)?;
+    let val = if val_files.is_empty() {
         vec![]
     } else {
         let (v, dtv) = load_sequences(val_files, inputs, &st, current, resample)?;
@@ -176,6 +212,34 @@ pub fn fit_physics(
         }
         v
     };
+    Ok(Data {
+        train,
+        val,
+        dt,
+        files: train_files,
+    })
+}
+
+/// [`fit_physics`] on sequences loaded already ([`load`]), its options
+/// and channels checked ([`check`]).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn fit_physics_on(
+    recipe: &Recipe,
+    o: &PhysicsOptions,
+    inputs: &[String],
+    outputs: &[String],
+    data: Data<'_>,
+    out: &Path,
+    signals: &Signals,
+    metadata: serde_json::Value,
+) -> Result<PhysReport> {
+    let Data {
+        train: train_raw,
+        val: val_raw,
+        dt,
+        files: train_files,
+    } = data;
+    let st = states();
     let ranges = crate::data::signals::Ranges::of(&train_raw);
     let in_channels = crate::data::signals::channels(inputs, &ranges.inputs, &signals.units);
     let forces = in_channels.iter().all(|c| c.unit == "N" || c.unit == "N·m");
