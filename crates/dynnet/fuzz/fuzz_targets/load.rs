@@ -47,7 +47,8 @@ fn check(data: &[u8]) {
             }
             ss.step(&u[..nu], &mut y[..n_out]).unwrap();
             assert!(y[..n_out].iter().all(|v| v.is_finite()));
-            ss.step_state(&mut fused, &u[..nu], &mut y[..n_out]).unwrap();
+            ss.step_state(&mut fused, &u[..nu], &mut y[..n_out])
+                .unwrap();
             assert!(fused[..nx].iter().all(|v| v.is_finite()));
         }
     }
@@ -70,8 +71,16 @@ fn check(data: &[u8]) {
         let mut rs = dynnet::hybrid::residual_start::<f32, NX>();
         let mut y = [0.0f32; 6];
         for _ in 0..64 {
-            dynnet::hybrid::step(&m.physics, &m.residual, m.mask, &mut ps, &mut rs, &u[..n_in], &mut y)
-                .unwrap();
+            dynnet::hybrid::step(
+                &m.physics,
+                &m.residual,
+                m.mask,
+                &mut ps,
+                &mut rs,
+                &u[..n_in],
+                &mut y,
+            )
+            .unwrap();
             assert!(y.iter().all(|v| v.is_finite()));
         }
     }
