@@ -54,6 +54,19 @@ fn demo_quick_produces_model_report_and_data() {
     assert!(
         out.join("physics_vehicle.toml").exists() && out.join("sim_lawnmower_physics.csv").exists()
     );
+    // Its header names the data where the demo left it, not the staging
+    // directory the run wrote into before committing.
+    for v in ["physics_vehicle.toml", "hybrid_vehicle.toml"] {
+        let text = std::fs::read_to_string(out.join(v)).unwrap();
+        let first = text.lines().next().unwrap_or_default();
+        let data = out.join("data").join("train_operator.csv");
+        assert!(
+            first.starts_with("# Identified by rovnet demo from ")
+                && first.contains(&data.display().to_string())
+                && !first.contains(".rovnet-"),
+            "{v}: {first}"
+        );
+    }
     assert!(
         report.contains("Identified coefficients") && report.contains("<td>M11</td>"),
         "the coefficient table"

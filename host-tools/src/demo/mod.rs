@@ -180,6 +180,14 @@ pub fn demo(a: &DemoConfig) -> Result<()> {
         mass: None,
         true_vehicle: Some(("zak110".into(), dynamics::ZAK110)),
         vehicle_out: dir.join("physics_vehicle.toml"),
+        // The files where the demo leaves them, not where it stages them.
+        provenance: Some(format!(
+            "rovnet demo from {}",
+            tr.iter()
+                .map(|p| outs.shown(p).display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )),
     };
     let ph = job(
         &ph_net,

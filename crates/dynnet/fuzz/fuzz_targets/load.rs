@@ -12,6 +12,11 @@ static CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 /// The controller's state-space capacity (`dynnet::McuModel`'s).
 const NX: usize = dynnet::MCU_STATES;
 
+/// Samples a physics model or hybrid is stepped: fewer than the networks'
+/// 64, as each of its samples may take up to `dynnet::physics::ADAPTIVE_MAX` RK4 steps at
+/// full input (at 64 samples the target ran at ~1,300 executions per second).
+const PHYS_SAMPLES: usize = 16;
+
 fn check(data: &[u8]) {
     // The one loader agrees with the kind-specific ones.
     let any = dynnet::McuModel::load(data);
@@ -60,7 +65,7 @@ fn check(data: &[u8]) {
         let n_in = p.n_inputs();
         let mut s = p.start(&[0.5f32; 8], &u[..n_in]).unwrap();
         let mut y = [0.0f32; 6];
-        for _ in 0..64 {
+        for _ in 0..PHYS_SAMPLES {
             p.step_state(&mut s, &u[..n_in], &mut y).unwrap();
             assert!(y.iter().all(|v| v.is_finite()));
         }
@@ -70,7 +75,7 @@ fn check(data: &[u8]) {
         let mut ps = m.physics.start(&[0.5f32; 8], &u[..n_in]).unwrap();
         let mut rs = dynnet::hybrid::residual_start::<f32, NX>();
         let mut y = [0.0f32; 6];
-        for _ in 0..64 {
+        for _ in 0..PHYS_SAMPLES {
             dynnet::hybrid::step(
                 &m.physics,
                 &m.residual,

@@ -220,6 +220,7 @@ pub(crate) fn physics_options(
         mass: c.physics.mass,
         true_vehicle,
         vehicle_out: vehicle_out.to_path_buf(),
+        provenance: None,
     })
 }
 

@@ -39,6 +39,10 @@ pub struct PhysicsOptions {
     pub true_vehicle: Option<(String, dynamics::VehicleParams)>,
     /// The vehicle file to write.
     pub vehicle_out: PathBuf,
+    /// What the vehicle file's header says it was identified by and from
+    /// (`None`: `rovnet train --model physics` from the training files as
+    /// given).
+    pub provenance: Option<String>,
 }
 
 /// What the training produced, for its report.
@@ -491,12 +495,15 @@ pub(crate) fn fit_physics_on(
     let (vehicle_file, vehicle_note) = match vehicle {
         Ok(v) => {
             let header = format!(
-                "Identified by rovnet train --model physics from {}.\nTotal masses M = m + added mass; the rigid-body mass {} kg is {}.{}",
-                train_files
-                    .iter()
-                    .map(|p| p.display().to_string())
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                "Identified by {}.\nTotal masses M = m + added mass; the rigid-body mass {} kg is {}.{}",
+                o.provenance.clone().unwrap_or_else(|| format!(
+                    "rovnet train --model physics from {}",
+                    train_files
+                        .iter()
+                        .map(|p| p.display().to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )),
                 v.rigid_body.mass,
                 if mass.is_some() { "given" } else { "the smallest linear M (no --mass)" },
                 if forces {
