@@ -105,3 +105,35 @@ fn bad_coefficients_and_names_are_refused_with_their_reason() {
         LoadError::BadCrc
     );
 }
+
+/// A model the loader accepts whose input map gives 3.7·10⁸ N at full stick
+/// (as the load fuzz target found in a mutated hybrid): within a few
+/// samples its RK4 step would leave the finite range. The step refuses
+/// it (`NonFiniteState`) and keeps the state, outputs stay finite, and the
+/// model steps on from the kept state.
+#[test]
+fn a_step_that_would_leave_the_finite_range_is_refused_and_the_state_kept() {
+    let mut c = coefficients();
+    // tau_z's gain on heave.
+    c[Layout::GAIN + 2 * 3 + 1] = 3.7e5;
+    let bytes = physics_to_bytes(3, 1, &c, &info()).unwrap();
+    let p = load_physics(&bytes).unwrap().model;
+    let u = [1e3f32, 1e3, 1e3];
+    let mut s = p.start(&[0.5f32; 8], &u).unwrap();
+    let mut y = [0.0f32; 6];
+    let mut refused = 0;
+    for _ in 0..16 {
+        let before = s;
+        match p.step_state(&mut s, &u, &mut y) {
+            Ok(()) => {}
+            Err(dynnet::StepError::NonFiniteState) => {
+                refused += 1;
+                assert_eq!(s, before);
+            }
+            Err(e) => panic!("{e:?}"),
+        }
+        assert!(y.iter().all(|v| v.is_finite()), "{y:?}");
+        assert!(s.x.iter().all(|v| v.is_finite()), "{:?}", s.x);
+    }
+    assert!(refused > 0, "the step never left the finite range");
+}

@@ -1,7 +1,8 @@
 //! The model loaders (every kind) never panic, and whatever they accept
 //! is a valid model whose steps stay finite (the network's filters are
 //! stable; the state-space model's state is bounded; the physics model and
-//! the hybrid step without error). Each input is tried as is and with its
+//! the hybrid give finite outputs, or refuse a step that would leave the
+//! finite range and keep their state). Each input is tried as is and with its
 //! trailing CRC-32 recomputed, so that mutations reach the decoder and the
 //! shape/finiteness/stability checks behind the CRC.
 #![no_main]
@@ -66,8 +67,9 @@ fn check(data: &[u8]) {
         let mut s = p.start(&[0.5f32; 8], &u[..n_in]).unwrap();
         let mut y = [0.0f32; 6];
         for _ in 0..PHYS_SAMPLES {
-            p.step_state(&mut s, &u[..n_in], &mut y).unwrap();
-            assert!(y.iter().all(|v| v.is_finite()));
+            let before = s;
+            let r = p.step_state(&mut s, &u[..n_in], &mut y);
+            documented(r, before == s, &y);
         }
     }
     if let Ok(m) = hyb {
@@ -76,7 +78,8 @@ fn check(data: &[u8]) {
         let mut rs = dynnet::hybrid::residual_start::<f32, NX>();
         let mut y = [0.0f32; 6];
         for _ in 0..PHYS_SAMPLES {
-            dynnet::hybrid::step(
+            let before = (ps, rs);
+            let r = dynnet::hybrid::step(
                 &m.physics,
                 &m.residual,
                 m.mask,
@@ -84,10 +87,21 @@ fn check(data: &[u8]) {
                 &mut rs,
                 &u[..n_in],
                 &mut y,
-            )
-            .unwrap();
-            assert!(y.iter().all(|v| v.is_finite()));
+            );
+            documented(r, before == (ps, rs), &y);
         }
+    }
+}
+
+/// A physics (or hybrid) step's documented outcomes: finite outputs, or
+/// `NonFiniteState` (RK4 would leave the finite range: with coefficients
+/// the loader accepts, e.g. an input gain of 10⁸ N at full stick, that
+/// happens within a few samples) with the state kept as it was.
+fn documented(r: Result<(), dynnet::StepError>, kept: bool, y: &[f32]) {
+    match r {
+        Ok(()) => assert!(y.iter().all(|v| v.is_finite())),
+        Err(dynnet::StepError::NonFiniteState) => assert!(kept),
+        Err(e) => panic!("{e:?}"),
     }
 }
 
