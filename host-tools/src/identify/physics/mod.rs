@@ -17,8 +17,10 @@
 //! * [`intervals`]: standard errors and identifiability from the
 //!   Gauss–Newton Hessian;
 //! * [`vehicle`]: the identified vehicle as a vehicle TOML file;
+//! * [`data`]: the fit's options checked and its data loaded once;
 //! * [`fit`]: data to model file, vehicle file and report.
 
+pub mod data;
 pub mod deriv;
 pub mod fit;
 pub mod intervals;
