@@ -1,7 +1,10 @@
-//! Fitting a model to data and writing its file: the network and its ARX
-//! baseline trained and scored here, the state-space model in
-//! `state_space`, the boundedness check every fit runs before it writes
-//! in `bounded`; each model file with its typed metadata.
+//! Fitting a model to data and writing its file. `fit` (`job`) is the
+//! one fit path over the families, which `rovnet train`, the demo and the
+//! data-sufficiency runs call; the network and its ARX baseline are
+//! trained and scored here, the state-space model in `state_space`, the
+//! physics model and the hybrid in their modules; every fit runs the
+//! boundedness check of `bounded` before it writes its model file with its
+//! typed metadata.
 
 use crate::error::Result;
 use crate::identify::arx::Arx;

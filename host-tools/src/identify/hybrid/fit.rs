@@ -56,7 +56,7 @@ pub struct HybridReport {
 }
 
 /// Trains the hybrid on `train_files` (the residual selected on
-/// `val_files`, or without them on the last [`HOLDOUT`] of each training
+/// `val_files`, or without them on the last `HOLDOUT` of each training
 /// sequence) and writes the model file `out` (the hybrid, or the physics
 /// model alone when the residual improves no output) and the physics
 /// model's vehicle file. `residual` is the residual's recipe

@@ -1,7 +1,7 @@
 //! What a physics fit reads: its options ([`PhysicsOptions`]) and
-//! channels checked before any data is read ([`check`]), and the training
+//! channels checked before any data is read (`check`), and the training
 //! and validation files loaded once into the sequences of the states it
-//! runs on ([`states`], [`load`]), which the hybrid's residual then uses
+//! runs on ([`states`], `load`), which the hybrid's residual then uses
 //! too.
 
 use super::params::dof_of;
