@@ -92,13 +92,13 @@ pub fn fit_hybrid(
     crate::identify::physics::fit::check(o, inputs, outputs, current)?;
     let data =
         crate::identify::physics::fit::load(inputs, current, resample, train_files, val_files)?;
-    let (train, val, dt) = (data.train.clone(), data.val.clone(), data.dt);
+    let (train, val) = (&data.train, &data.val);
     let rep = fit_physics_on(
         &phys_recipe,
         o,
         inputs,
         outputs,
-        data,
+        &data,
         &phys_path,
         signals,
         meta,
@@ -158,9 +158,9 @@ pub fn fit_hybrid(
         &o.windows,
     )?;
     let data = state_space::Data {
-        train: residual_of(&train, &mut phys),
-        val: residual_of(&val, &mut phys),
-        dt,
+        train: residual_of(train, &mut phys),
+        val: residual_of(val, &mut phys),
+        dt: data.dt,
     };
     let res_path = tmp.path().join("residual.rvnt");
     eprintln!("training the residual: a state-space model of what the physics model leaves");
@@ -207,11 +207,11 @@ pub fn fit_hybrid(
                 "the last {:.0} % of each training sequence",
                 100.0 * HOLDOUT
             ),
-            &train,
+            train,
             k0s,
         )
     } else {
-        ("the validation files".to_string(), &val, vec![0; val.len()])
+        ("the validation files".to_string(), val, vec![0; val.len()])
     };
     let full = hybrid_bytes(phys_model, res_model, 0x3f, metadata.clone())?;
     let mut hyb = crate::identify::model::load_model_bytes(out, &full)?;

@@ -115,10 +115,10 @@ pub fn fit_physics(
 ) -> Result<PhysReport> {
     check(o, inputs, outputs, current)?;
     let data = load(inputs, current, resample, train_files, val_files)?;
-    fit_physics_on(recipe, o, inputs, outputs, data, out, signals, metadata)
+    fit_physics_on(recipe, o, inputs, outputs, &data, out, signals, metadata)
 }
 
-/// [`fit_physics`] on sequences loaded already ([`load`]), its options
+/// [`fit_physics`] on sequences loaded already (`load`), borrowed, its options
 /// and channels checked ([`check`]).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn fit_physics_on(
@@ -126,7 +126,7 @@ pub(crate) fn fit_physics_on(
     o: &PhysicsOptions,
     inputs: &[String],
     outputs: &[String],
-    data: Data<'_>,
+    data: &Data<'_>,
     out: &Path,
     signals: &Signals,
     metadata: serde_json::Value,
@@ -137,8 +137,9 @@ pub(crate) fn fit_physics_on(
         dt,
         files: train_files,
     } = data;
+    let dt = *dt;
     let st = states();
-    let ranges = crate::data::signals::Ranges::of(&train_raw);
+    let ranges = crate::data::signals::Ranges::of(train_raw);
     let in_channels = crate::data::signals::channels(inputs, &ranges.inputs, &signals.units);
     let forces = in_channels.iter().all(|c| c.unit == "N" || c.unit == "N·m");
     let truth_v = o.true_vehicle.as_ref().map(|(_, v)| *v);
@@ -173,7 +174,7 @@ pub(crate) fn fit_physics_on(
         own_gain: own_gain.clone(),
         substeps: o.substeps,
     };
-    let seqs = to_seqs(&train_raw);
+    let seqs = to_seqs(train_raw);
     let setup = Setup {
         dt,
         substeps: o.substeps,
@@ -235,7 +236,7 @@ pub(crate) fn fit_physics_on(
         t1.elapsed().as_secs_f64()
     );
     let val_pr = (!val_raw.is_empty()).then(|| PhysProblem {
-        seqs: to_seqs(&val_raw),
+        seqs: to_seqs(val_raw),
         schedule: vec![],
         ..pr.clone()
     });
@@ -261,7 +262,7 @@ pub(crate) fn fit_physics_on(
             "physics inputs {inputs:?} forces {forces} substeps {} windows {:?} dt {dt} gains {own_gain:?}",
             o.substeps, o.windows
         ),
-        train_raw.iter().chain(&val_raw),
+        train_raw.iter().chain(val_raw),
         pr.free.len(),
     );
     // From the least-squares start, preconditioned, the iterates close in
@@ -341,7 +342,7 @@ pub(crate) fn fit_physics_on(
             x: &mut x,
             report: &mut report,
         };
-        r.floors(&stab, &text, &train_raw)?;
+        r.floors(&stab, &text, train_raw)?;
         (stab, text) = bounded(&r.coefficients(), &meta)?;
         if !stab.bounded {
             meta["damping_floors"] = true.into();
@@ -370,7 +371,7 @@ pub(crate) fn fit_physics_on(
     let bytes = encode(&c, &meta)?;
     // The vehicle file: forces in N and N·m from the input map's largest
     // force over the training commands.
-    let tau_max = force_limits(&c, &spec, &train_raw);
+    let tau_max = force_limits(&c, &spec, train_raw);
     let (env, mass) = match (&truth_v, o.mass) {
         (_, Some(m)) => (
             truth_v.map_or(super::vehicle::ENVIRONMENT, |v| v.environment),
